@@ -1,0 +1,139 @@
+"""The Plant contract: quasi-LPV form, nonlinearities and vector field (Sec. 2.1)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Nonlinearity", "Param", "Plant"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Param:
+    """A physical parameter with its unit and thesis source."""
+
+    value: float
+    unit: str
+    source: str
+
+
+@dataclass(frozen=True, slots=True)
+class Nonlinearity:
+    """A scalar nonlinearity theta_k(z) of the quasi-LPV form (2.6).
+
+    ``fn`` takes the premise values it depends on, shape (N, len(premises)),
+    and returns shape (N,).
+    """
+
+    name: str
+    premises: tuple[str, ...]
+    fn: Callable[[Array], Array]
+    expression: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class Plant:
+    """A nonlinear plant ``x' = A(theta) x + B(theta) u`` (2.6).
+
+    Attributes
+    ----------
+    name : str
+        Registry name, e.g. ``"pendulum"``.
+    state_names, state_units : tuple of str, length n
+        In the thesis's state order.
+    input_names, input_units : tuple of str, length m
+    premise_names : tuple of str
+        Premise variables z_s. A premise that is a state name is read from x;
+        others are exogenous (e.g. a reference trajectory, Ex. 9.2.1).
+    nonlinearities : tuple of Nonlinearity, length p
+    A_of : callable, theta (N, p) -> (N, n, n)
+    B_of : callable, theta (N, p) -> (N, n, m)
+    f : callable or None, x (N, n), u (N, m) -> (N, n)
+        The explicit nonlinear vector field. ``None`` means the quasi-LPV form
+        is the model (then ``vector_field`` uses it).
+    params : mapping of name -> Param
+    vertex_order : "max-first" or "min-first"
+        Order of the SE-NL vertices (2.12); Ex. 2.2.3 uses min-first.
+    equilibrium_basis : (n, l) array or None
+        N with x* = N z for all equilibria (Thm 6.4.1), None if unknown.
+    """
+
+    name: str
+    title: str
+    source: str
+    state_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_names: tuple[str, ...]
+    input_units: tuple[str, ...]
+    premise_names: tuple[str, ...]
+    nonlinearities: tuple[Nonlinearity, ...]
+    A_of: Callable[[Array], Array]
+    B_of: Callable[[Array], Array]
+    f: Callable[[Array, Array], Array] | None = None
+    params: Mapping[str, Param] = field(default_factory=dict)
+    vertex_order: str = "max-first"
+    equilibrium_basis: Array | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.state_units) != len(self.state_names):
+            raise ValueError("state_units must match state_names in length")
+        if len(self.input_units) != len(self.input_names):
+            raise ValueError("input_units must match input_names in length")
+        if self.vertex_order not in ("max-first", "min-first"):
+            raise ValueError("vertex_order must be 'max-first' or 'min-first'")
+        for nl in self.nonlinearities:
+            unknown = set(nl.premises) - set(self.premise_names)
+            if unknown:
+                raise ValueError(f"nonlinearity {nl.name} uses unknown premises {unknown}")
+
+    @property
+    def n(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def m(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def premise_state_index(self) -> tuple[int | None, ...]:
+        """Index into x of each premise, None for exogenous premises."""
+        return tuple(
+            self.state_names.index(z) if z in self.state_names else None
+            for z in self.premise_names
+        )
+
+    @property
+    def has_state_premises_only(self) -> bool:
+        return all(i is not None for i in self.premise_state_index)
+
+    def premises_of(self, x: Array) -> Array:
+        """Premise values z_s of states x (N, n) -> (N, q)."""
+        idx = self.premise_state_index
+        if any(i is None for i in idx):
+            raise ValueError(f"plant {self.name} has exogenous premises")
+        return np.asarray(x)[..., list(idx)]
+
+    def theta(self, z: Array) -> Array:
+        """Nonlinearities at premise values z (N, q) -> (N, p)."""
+        z = np.atleast_2d(z)
+        cols = []
+        for nl in self.nonlinearities:
+            sel = [self.premise_names.index(p) for p in nl.premises]
+            cols.append(np.broadcast_to(nl.fn(z[:, sel]), (z.shape[0],)))
+        return np.stack(cols, axis=-1)
+
+    def vector_field(self, x: Array, u: Array) -> Array:
+        """Nonlinear dynamics x' = f(x, u), batched over the leading axis."""
+        x = np.atleast_2d(x)
+        u = np.atleast_2d(u)
+        if self.f is not None:
+            return self.f(x, u)
+        th = self.theta(self.premises_of(x))
+        return np.einsum("nij,nj->ni", self.A_of(th), x) + np.einsum(
+            "nij,nj->ni", self.B_of(th), u
+        )

@@ -1,0 +1,266 @@
+"""Set-point DA LMIs of Ch. 2-3 in one builder.
+
+Covers input amplitude saturation by polytopic modelling (Lemma 2.2.1/2.2.2,
+(2.41), (2.46), (2.48)), the actuator-augmented rate/amplitude case (Lemma
+3.2.1, Thm 3.2.2 (3.21), Prop. 3.2.1 (3.25), Thm 3.2.3 (3.26)), state and UoD
+boxes (3.5a), and a decay rate alpha (V' <= -alpha V: +alpha Q in Q-form,
+(2.37)), with fixed or co-designed gains (Rmk 3.2.2).
+
+Everything is built in scaled coordinates x = W x' (W from the state bounds,
+then optionally sqrtm of a first solution), with gain rows normalised by their
+limits, so the LMI data is O(1). ``decode`` maps a solution back.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from studio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
+
+__all__ = ["BoxRow", "DAData", "DASolution", "branches", "da_problem", "decode"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class BoxRow:
+    """A constraint |m^T x| <= bound on the DA, LMI (2.41) / (3.5a)."""
+
+    vector: Array
+    bound: float
+    family: str
+    label: str
+
+
+@dataclass(frozen=True, slots=True)
+class DAData:
+    """Data of one DA problem.
+
+    Attributes
+    ----------
+    A : (r, n, n)  vertex matrices (A_hat_i when ``K`` is set)
+    B : (r, n, m)  input matrices (B_hat when ``K`` is set)
+    u_max : (m,)   amplitude limits
+    gains : (r, m, n) or None  fixed F_j, or None to co-design (Rmk 3.2.2)
+    saturation : "over" (auxiliary gains, over-saturating DA) or "avoid"
+    pairs : ((i, j), ...)  Lyapunov vertex/controller pairs (i = j: Thm 2.2.3/3.2.3)
+    boxes : state and UoD constraints (3.5a)
+    alpha : decay rate, V' <= -alpha V
+    K : (m, n) or None  actuator K = [0, -T] (3.12)
+    tau : (m,) or None
+    udot_max : (m,) or None  rate limits
+    strict : float  added to alpha in the Lyapunov family (strictness margin)
+    box_margin : float  boxes are solved as m^T Q m <= (1 - box_margin) bound^2
+    """
+
+    A: Array
+    B: Array
+    u_max: Array
+    gains: Array | None
+    saturation: str
+    pairs: tuple[tuple[int, int], ...]
+    boxes: tuple[BoxRow, ...]
+    alpha: float
+    K: Array | None = None
+    tau: Array | None = None
+    udot_max: Array | None = None
+    strict: float = 1e-3
+    box_margin: float = 1e-6
+
+    @property
+    def augmented(self) -> bool:
+        return self.K is not None
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[1]
+
+    @property
+    def m(self) -> int:
+        return self.B.shape[2]
+
+    @property
+    def controllers(self) -> tuple[int, ...]:
+        return tuple(sorted({j for _, j in self.pairs}))
+
+
+@dataclass(frozen=True, slots=True)
+class DASolution:
+    """Decoded DA: Q = eta P^-1 and the gains, in plant coordinates."""
+
+    Q: Array
+    F: Array
+    H: Array | None
+    J: Array | None
+
+
+def branches(data: DAData) -> list[tuple[str, ...]]:
+    """Saturation branches: one option per channel, Lemma 2.2.1 (2^m) or 3.2.1 (3^m).
+
+    "F" unsaturated, "H" amplitude saturated (auxiliary gain H), "J" rate
+    saturated (auxiliary gain J).
+    """
+    if data.saturation == "avoid":
+        opts: tuple[str, ...] = ("F",)
+    else:
+        opts = ("F", "H", "J") if data.augmented else ("F", "H")
+    return list(itertools.product(opts, repeat=data.m))
+
+
+def _families(data: DAData) -> dict[str, str]:
+    diag = all(i == j for i, j in data.pairs)
+    if data.augmented:
+        lyap = (
+            "Lyapunov (3.25), Prop. 3.2.1"
+            if data.saturation == "avoid"
+            else ("Lyapunov (3.26), Thm 3.2.3" if diag else "Lyapunov (3.21a), Thm 3.2.2")
+        )
+    else:
+        lyap = (
+            ("Lyapunov (2.46a), Thm 2.2.3" if diag else "Lyapunov (2.36), Thm 2.2.2")
+            if data.saturation == "avoid"
+            else "Lyapunov (2.48a), Lemma 2.2.2"
+        )
+    return {
+        "lyap": lyap,
+        "F": "input box (2.41), (3.5b)",
+        "H": "amplitude box (3.21b)" if data.augmented else "amplitude box (2.48b)",
+        "J": "rate box (3.21c)",
+        "rate": "rate box (3.25), Prop. 3.2.1",
+    }
+
+
+def _channel_scale(data: DAData, kind: str) -> tuple[Array, Array]:
+    """(multiplier, normaliser) of a gain kind: G enters as mult * G, rows / zeta."""
+    ones = np.ones(data.m)
+    if kind == "J":
+        return ones, np.asarray(data.udot_max, dtype=float)
+    mult = np.asarray(data.tau, dtype=float) if data.augmented else ones
+    return mult, np.asarray(data.u_max, dtype=float)
+
+
+def _box_block(n: int, family: str, label: str, margin: float,
+               terms: list[Term]) -> LMIBlock:
+    """[[1, row], [row^T, Q']] >= 0 with the Q' corner added; ``terms`` give row."""
+    s = n + 1
+    C = np.zeros((s, s))
+    C[0, 0] = 1.0 - margin
+    Lq = np.zeros((s, n))
+    Lq[1:] = np.eye(n)
+    Rq = np.zeros((n, s))
+    Rq[:, 1:] = 0.5 * np.eye(n)
+    return LMIBlock(family, label, C, (Term("Q", Lq, Rq), *terms))
+
+
+def _row_selector(n: int) -> Array:
+    R = np.zeros((n, n + 1))
+    R[:, 1:] = np.eye(n)
+    return R
+
+
+def da_problem(data: DAData, W: Array) -> LMIProblem:
+    """The DA problem (2.42): max log det Q s.t. the Lyapunov and box families.
+
+    Parameters
+    ----------
+    data : DAData
+    W : (n, n) float
+        Scaling, x = W x'; Q = W Q' W^T.
+    """
+    n, m = data.n, data.m
+    Wi = np.linalg.inv(W)
+    fam = _families(data)
+    codesign = data.gains is None
+    I = np.eye(n)
+    alpha_s = data.alpha + data.strict
+    var_kinds = [k for k in ("F", "H", "J") if k != "F" or codesign]
+    used = {k for br in branches(data) for k in br}
+    var_kinds = [k for k in var_kinds if k in used]
+    variables = [MatrixVar("Q", n, n, symmetric=True)]
+    for j in data.controllers:
+        variables += [MatrixVar(f"{k}{j}", m, n) for k in var_kinds]
+
+    blocks: list[LMIBlock] = []
+    Kc = data.K if data.augmented else np.zeros((m, n))
+    T = np.asarray(data.tau, dtype=float) if data.augmented else np.ones(m)
+    for i, j in data.pairs:
+        Bi = data.B[i]
+        for br in branches(data):
+            Cb = np.zeros((m, n))
+            for l, opt in enumerate(br):
+                if opt == "F":
+                    Cb[l] = Kc[l] + (0 if codesign else T[l] * data.gains[j][l])
+                elif opt == "H":
+                    Cb[l] = Kc[l]
+            X0 = Wi @ (data.A[i] + Bi @ Cb) @ W
+            terms = [Term("Q", -(X0 + 0.5 * alpha_s * I), I)]
+            for kind in var_kinds:
+                sel = np.array([opt == kind for opt in br], dtype=float)
+                if not sel.any():
+                    continue
+                mult, zeta = _channel_scale(data, kind)
+                terms.append(Term(f"{kind}{j}", -Wi @ Bi @ np.diag(sel * mult * zeta), I))
+            blocks.append(LMIBlock(fam["lyap"], f"i={i + 1}, j={j + 1}, s={''.join(br)}",
+                                   np.zeros((n, n)), tuple(terms)))
+
+    R = _row_selector(n)
+    for j in data.controllers:
+        for kind in var_kinds:
+            if kind == "F" and data.saturation == "over":
+                continue  # F may saturate; only its polytope gains are boxed
+            for l in range(m):
+                E = np.zeros((n + 1, m))
+                E[0, l] = 1.0
+                blocks.append(_box_block(n, fam[kind], f"j={j + 1}, channel {l + 1}",
+                                         data.box_margin, [Term(f"{kind}{j}", E, R)]))
+        if data.saturation == "avoid":
+            for l in range(m):
+                rows: list[tuple[Array, float, str]] = []
+                if not codesign:
+                    rows.append((data.gains[j][l], data.u_max[l], "F"))
+                    if data.augmented:
+                        rows.append((Kc[l] + T[l] * data.gains[j][l],
+                                     data.udot_max[l], "rate"))
+                    for vec, bound, fk in rows:
+                        L = np.zeros((n + 1, n))
+                        L[0] = W.T @ vec / bound
+                        blocks.append(_box_block(n, fam[fk], f"j={j + 1}, channel {l + 1}",
+                                                 data.box_margin, [Term("Q", L, R)]))
+                elif data.augmented:
+                    L = np.zeros((n + 1, n))
+                    L[0] = (Kc[l] @ W) / data.udot_max[l]
+                    E = np.zeros((n + 1, m))
+                    E[0, l] = T[l] * data.u_max[l] / data.udot_max[l]
+                    blocks.append(_box_block(n, fam["rate"], f"j={j + 1}, channel {l + 1}",
+                                             data.box_margin,
+                                             [Term("Q", L, R), Term(f"F{j}", E, R)]))
+    for bx in data.boxes:
+        L = np.zeros((n + 1, n))
+        L[0] = W.T @ bx.vector / bx.bound
+        blocks.append(_box_block(n, bx.family, bx.label, data.box_margin,
+                                 [Term("Q", L, R)]))
+    return LMIProblem(tuple(variables), tuple(blocks), "Q")
+
+
+def decode(data: DAData, W: Array, values: dict[str, Array]) -> DASolution:
+    """Back to plant coordinates: Q = W Q' W^T, G = diag(zeta) G' W^T Q^-1."""
+    Q = W @ values["Q"] @ W.T
+    Q = 0.5 * (Q + Q.T)
+    Qi = np.linalg.inv(Q)
+    r = data.A.shape[0] if data.gains is None else data.gains.shape[0]
+
+    def gains(kind: str) -> Array | None:
+        if not any(f"{kind}{j}" in values for j in data.controllers):
+            return None
+        _, zeta = _channel_scale(data, kind)
+        G = np.zeros((r, data.m, data.n))
+        for j in data.controllers:
+            G[j] = np.diag(zeta) @ values[f"{kind}{j}"] @ W.T @ Qi
+        return G
+
+    F = data.gains if data.gains is not None else gains("F")
+    return DASolution(Q=Q, F=np.asarray(F), H=gains("H"), J=gains("J"))

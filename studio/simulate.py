@@ -1,0 +1,267 @@
+"""Closed loops with the actuator (3.10), both saturations and a T-S controller.
+
+One model code serves a single accurate run (LSODA, scipy) and batched runs
+(vectorised fixed-step RK4 over a leading batch axis). The controller is the
+T-S state feedback v = sum_j h_j(z_c) F_j x (2.16), (3.13), optionally about a
+set point: v = u_t + sum_j h_j F_j (x - x_t) (Sec. 6.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from plants.base import Plant
+
+__all__ = [
+    "ClosedLoop",
+    "Trace",
+    "random_weights",
+    "saturate",
+    "simulate",
+    "simulate_batch",
+    "stable_step",
+]
+
+Array = NDArray[np.float64]
+WeightsFn = Callable[[Array], Array]
+
+
+def saturate(v: Array, limit: Array) -> Array:
+    """sigma(v)_i = sign(v_i) min(|v_i|, limit_i), (2.21)."""
+    return np.clip(v, -limit, limit)
+
+
+@dataclass(frozen=True, slots=True)
+class ClosedLoop:
+    """The nonlinear closed loop of a design.
+
+    Attributes
+    ----------
+    n : int
+        Plant states; the loop state is [x; u] (n + m) when ``tau`` is set.
+    m : int
+    gains : (r, m, n_hat) float
+        F_j of the controller.
+    controller_weights : callable (N, n_hat) -> (N, r), or None
+        Controller blending h_j(z_c); None means the per-sample weights ``w``
+        passed to ``rhs`` (a vertex plant without membership functions).
+    plant_field : callable (x (N, n), u (N, m), w) -> (N, n)
+        The plant's own vector field (the original nonlinear system).
+    u_max, tau, udot_max : (m,) float
+        Amplitude limit, actuator inverse time constants and rate limit;
+        ``tau`` None means no actuator model (amplitude saturation only).
+    """
+
+    n: int
+    m: int
+    gains: Array
+    controller_weights: WeightsFn | None
+    plant_field: Callable[[Array, Array, Array | None], Array]
+    u_max: Array
+    tau: Array | None = None
+    udot_max: Array | None = None
+
+    @property
+    def n_hat(self) -> int:
+        return self.n + (self.m if self.tau is not None else 0)
+
+    @classmethod
+    def for_plant(
+        cls,
+        plant: Plant,
+        gains: Array,
+        controller_weights: WeightsFn,
+        u_max: Array,
+        tau: Array | None = None,
+        udot_max: Array | None = None,
+    ) -> ClosedLoop:
+        """Closed loop of a Plant's own nonlinear vector field."""
+        return cls(
+            n=plant.n,
+            m=plant.m,
+            gains=np.asarray(gains, dtype=float),
+            controller_weights=controller_weights,
+            plant_field=lambda x, u, w: plant.vector_field(x, u),
+            u_max=np.asarray(u_max, dtype=float),
+            tau=None if tau is None else np.asarray(tau, dtype=float),
+            udot_max=None if udot_max is None else np.asarray(udot_max, dtype=float),
+        )
+
+    @classmethod
+    def for_vertices(
+        cls,
+        A: Array,
+        B: Array,
+        gains: Array,
+        u_max: Array,
+        tau: Array | None = None,
+        udot_max: Array | None = None,
+    ) -> ClosedLoop:
+        """Closed loop of a vertex T-S plant x' = sum_i w_i (A_i x + B_i u), w per sample."""
+        A = np.asarray(A, dtype=float)
+        B = np.asarray(B, dtype=float)
+
+        def field(x: Array, u: Array, w: Array | None) -> Array:
+            if w is None:
+                raise ValueError("a vertex plant needs per-sample weights w")
+            return np.einsum("nr,rij,nj->ni", w, A, x) + np.einsum("nr,rij,nj->ni", w, B, u)
+
+        return cls(
+            n=A.shape[1],
+            m=B.shape[2],
+            gains=np.asarray(gains, dtype=float),
+            controller_weights=None,
+            plant_field=field,
+            u_max=np.asarray(u_max, dtype=float),
+            tau=None if tau is None else np.asarray(tau, dtype=float),
+            udot_max=None if udot_max is None else np.asarray(udot_max, dtype=float),
+        )
+
+    def weights(self, xh: Array, w: Array | None = None) -> Array:
+        if self.controller_weights is None:
+            if w is None:
+                raise ValueError("controller weights w are required for this loop")
+            return w
+        return self.controller_weights(xh)
+
+    def command(
+        self, xh: Array, w: Array | None = None,
+        x_t: Array | None = None, u_t: Array | None = None,
+    ) -> Array:
+        """Controller output v = u_t + sum_j h_j F_j (x_hat - x_t), (2.16)/(3.13)."""
+        h = self.weights(xh, w)
+        e = xh if x_t is None else xh - x_t
+        r, m, nh = self.gains.shape
+        g = (e @ self.gains.reshape(r * m, nh).T).reshape(-1, r, m)
+        v = np.einsum("nr,nrm->nm", h, g)
+        return v if u_t is None else v + u_t
+
+    def rhs(
+        self, xh: Array, w: Array | None = None,
+        x_t: Array | None = None, u_t: Array | None = None,
+    ) -> Array:
+        """Time derivative of the loop state, batched: (N, n_hat) -> (N, n_hat)."""
+        v = self.command(xh, w, x_t, u_t)
+        if self.tau is None:
+            return self.plant_field(xh, saturate(v, self.u_max), w)
+        x, u = xh[:, : self.n], xh[:, self.n :]
+        udot = self.tau * (saturate(v, self.u_max) - u)
+        if self.udot_max is not None:
+            udot = saturate(udot, self.udot_max)
+        return np.concatenate([self.plant_field(x, u, w), udot], axis=1)
+
+    def input_of(self, xh: Array, w: Array | None = None) -> Array:
+        """The plant input: the actuator state, or the saturated command."""
+        if self.tau is not None:
+            return xh[:, self.n :]
+        return saturate(self.command(xh, w), self.u_max)
+
+
+def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> float:
+    """A fixed RK4 step inside the stability region: 1 / spectral radius.
+
+    The radius is taken over the open-loop vertices A_i, the unsaturated closed
+    loops A_i + B_i (K + T F_i) and the actuator's tau (the RK4 region reaches
+    2.78 on the negative real axis, so 1/rho keeps a margin).
+    """
+    r = loop.gains.shape[0]
+    mats = list(A)
+    for i in range(A.shape[0]):
+        F = loop.gains[i % r]
+        if loop.tau is None:
+            mats.append(A[i] + B[i] @ F)
+        else:
+            K = np.hstack([np.zeros((loop.m, loop.n)), -np.diag(loop.tau)])
+            mats.append(A[i] + B[i] @ (K + np.diag(loop.tau) @ F))
+    rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in mats)
+    if loop.tau is not None:
+        rho = max(rho, float(np.max(loop.tau)))
+    return min(dt_max, 1.0 / rho) if rho > 0 else dt_max
+
+
+@dataclass(frozen=True, slots=True)
+class Trace:
+    """A simulated run: t (K,), x (K, n_hat), u (K, m) plant input, v (K, m) command."""
+
+    t: Array
+    x: Array
+    u: Array
+    v: Array
+    state_names: tuple[str, ...]
+
+
+def simulate(
+    loop: ClosedLoop,
+    x0: Array,
+    t_end: float,
+    state_names: tuple[str, ...],
+    w: Array | None = None,
+    n_points: int = 1001,
+    rtol: float = 1e-7,
+    atol: float = 1e-9,
+) -> Trace:
+    """One accurate run with LSODA."""
+    x0 = np.asarray(x0, dtype=float)
+    wb = None if w is None else np.atleast_2d(w)
+    t_eval = np.linspace(0.0, t_end, n_points)
+    sol = solve_ivp(
+        lambda t, x: loop.rhs(x[None, :], wb)[0],
+        (0.0, t_end),
+        x0,
+        method="LSODA",
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
+    )
+    X = sol.y.T
+    wk = None if wb is None else np.repeat(wb, len(sol.t), axis=0)
+    return Trace(
+        t=sol.t,
+        x=X,
+        u=loop.input_of(X, wk),
+        v=loop.command(X, wk),
+        state_names=state_names,
+    )
+
+
+def simulate_batch(
+    loop: ClosedLoop,
+    x0: Array,
+    t_end: float,
+    dt: float,
+    w: Array | None = None,
+    observe: Callable[[float, Array, Array], bool | None] | None = None,
+    every: int = 1,
+) -> Array:
+    """Batched fixed-step RK4 from x0 (N, n_hat); returns the final states.
+
+    ``observe(t, x, xdot)`` is called every ``every`` steps (and at t = 0);
+    returning True stops the run early.
+    """
+    x = np.array(x0, dtype=float)
+    steps = int(np.ceil(t_end / dt - 1e-9))
+    f = loop.rhs
+    for k in range(steps):
+        k1 = f(x, w)
+        if observe is not None and k % every == 0 and observe(k * dt, x, k1):
+            return x
+        k2 = f(x + 0.5 * dt * k1, w)
+        k3 = f(x + 0.5 * dt * k2, w)
+        k4 = f(x + dt * k3, w)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    if observe is not None:
+        observe(steps * dt, x, f(x, w))
+    return x
+
+
+def random_weights(r: int, count: int, rng: np.random.Generator) -> Array:
+    """Convex weights for a vertex plant: half at vertices, half Dirichlet(1)."""
+    w = rng.dirichlet(np.ones(r), size=count)
+    corners = rng.integers(0, r, size=count // 2)
+    w[: count // 2] = np.eye(r)[corners]
+    return w

@@ -1,0 +1,241 @@
+"""Independent checks of a Design (architecture.md §7; never trust a solver status).
+
+(a) every LMI of the design re-evaluated with numpy at the returned point, in
+    a coordinate-free form: for a Lyapunov block the margin is -lambda_max of
+    Q^-1/2 (X Q + Q X^T + alpha Q) Q^-1/2 (an extra decay rate, 1/s), for a box
+    it is 1 - m^T Q m / bound^2;
+(b) V' = 2 x^T P f(x) sampled on the DA boundary and on interior shells of the
+    original nonlinear closed loop;
+(c) Monte-Carlo: trajectories from random points of the DA (with a physically
+    reachable actuator state |u| <= u_max) must stay in the DA, keep every
+    limit and converge.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from studio.ellipsoid import boundary_samples, interior_samples, level_values
+from studio.simulate import ClosedLoop, random_weights, simulate_batch, stable_step
+
+if TYPE_CHECKING:
+    from studio.design import Design, Progress, Synthesis
+
+__all__ = ["Verification", "check_lmis", "monte_carlo", "verify"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Verification:
+    """The verdict on a Design."""
+
+    certificate_ok: bool
+    min_margin: float
+    binding: str
+    lmi_checked: int
+    vdot_ok: bool
+    vdot_samples: int
+    vdot_max_ratio: float
+    mc_runs: int
+    mc_violations: int
+    mc_details: dict[str, int] = field(default_factory=dict)
+    mc_t_end: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.certificate_ok and self.vdot_ok and self.mc_violations == 0
+
+    def summary(self) -> str:
+        word = "verified" if self.ok else "NOT verified"
+        return (
+            f"{word}: certificate margin {self.min_margin:.2g} ({self.binding}), "
+            f"V' < 0 on {self.vdot_samples} samples: {'yes' if self.vdot_ok else 'NO'} "
+            f"(max V'/V = {self.vdot_max_ratio:.3g}), "
+            f"{self.mc_violations} of {self.mc_runs} Monte-Carlo runs violated"
+        )
+
+
+def _inv_sqrt(Q: Array) -> tuple[Array, Array]:
+    lam, U = np.linalg.eigh(Q)
+    return (U / np.sqrt(lam)) @ U.T, (U * np.sqrt(lam)) @ U.T
+
+
+def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
+    """(a): the smallest margin over every LMI of the design, its label, and the count."""
+    data = syn.data
+    Q = design.level.eta0 * np.linalg.inv(design.P)
+    Si, S = _inv_sqrt(Q)
+    m, n = data.m, data.n
+    aug = data.K is not None
+    K = data.K if aug else np.zeros((m, n))
+    T = np.diag(data.tau) if aug else np.eye(m)
+    F, H, J = design.gains, design.H, design.J
+    opts = ("F",) if data.saturation == "avoid" else (("F", "H", "J") if aug else ("F", "H"))
+    worst, label, count = np.inf, "", 0
+
+    def take(margin: float, what: str) -> None:
+        nonlocal worst, label, count
+        count += 1
+        if margin < worst:
+            worst, label = margin, what
+
+    for i, j in data.pairs:
+        for br in itertools.product(opts, repeat=m):
+            D = np.zeros((m, n))
+            for l, o in enumerate(br):
+                if o == "F":
+                    D[l] = K[l] + T[l] @ F[j]
+                elif o == "H":
+                    D[l] = K[l] + T[l] @ H[j]
+                else:
+                    D[l] = J[j][l]
+            X = Si @ (data.A[i] + data.B[i] @ D) @ S
+            M = X + X.T + design.alpha * np.eye(n)
+            take(-float(np.linalg.eigvalsh(M)[-1]), f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}")
+
+    def box(vec: Array, bound: float, what: str, Qx: Array = Q) -> None:
+        take(1.0 - float(vec @ Qx @ vec) / bound**2, what)
+
+    for j in sorted({j for _, j in data.pairs}):
+        for l in range(m):
+            if data.saturation == "over":
+                box(H[j][l], data.u_max[l], f"amplitude box j={j + 1}")
+                if aug:
+                    box(J[j][l], data.udot_max[l], f"rate box j={j + 1}")
+            else:
+                box(F[j][l], data.u_max[l], f"input box j={j + 1}")
+                if aug:
+                    box(K[l] + T[l] @ F[j], data.udot_max[l], f"rate box j={j + 1}")
+    for b in data.boxes:
+        box(b.vector, b.bound, f"{b.family} {b.label}")
+    # physical limits must also hold at the enlarged level (Alg. 3.2.1 line 10)
+    Qe = design.eta * np.linalg.inv(design.P)
+    for name, bound in design.spec.x_max.items():
+        g = np.zeros(n)
+        g[design.state_names.index(name)] = 1.0
+        box(g, bound, f"state limit {name} at eta={design.eta:.4g}", Qe)
+    return worst, label, count
+
+
+def _vdot_check(loop: ClosedLoop, P: Array, eta: float, samples: int,
+                rng: np.random.Generator) -> tuple[bool, int, float]:
+    """(b): V' < 0 on the boundary (``samples``) and four interior shells."""
+    pts = [boundary_samples(P, eta, samples, rng)]
+    for frac in (0.75, 0.5, 0.25, 0.05):
+        pts.append(boundary_samples(P, frac * eta, max(samples // 4, 1), rng))
+    x = np.concatenate(pts)
+    w = None if loop.controller_weights is not None else random_weights(
+        loop.gains.shape[0], len(x), rng)
+    vd = 2.0 * np.einsum("ni,ij,nj->n", x, P, loop.rhs(x, w))
+    ratio = vd / level_values(P, x)
+    return bool(np.all(vd < 0)), len(x), float(np.max(ratio))
+
+
+def monte_carlo(
+    loop: ClosedLoop,
+    P: Array,
+    eta: float,
+    runs: int,
+    t_end: float,
+    A: Array,
+    B: Array,
+    rng: np.random.Generator,
+    state_limits: dict[int, float] | None = None,
+    uod_limits: dict[int, float] | None = None,
+    converge: float = 1e-2,
+    tol: float = 1e-6,
+) -> dict[str, int]:
+    """(c): counts of trajectories that left the DA, broke a limit or did not converge."""
+    n = loop.n
+    cand = interior_samples(P, eta, 8 * runs, rng)
+    if loop.tau is not None:
+        cand = cand[np.all(np.abs(cand[:, n:]) <= loop.u_max, axis=1)]
+    x0 = cand[:runs]
+    N = len(x0)
+    w = None if loop.controller_weights is not None else random_weights(
+        loop.gains.shape[0], N, rng)
+    dt = stable_step(loop, A, B)
+    left = np.zeros(N, bool)
+    limit = np.zeros(N, bool)
+    uod = np.zeros(N, bool)
+    V = level_values(P, x0)
+    sl = state_limits or {}
+    ul = uod_limits or {}
+
+    def observe(t: float, x: Array, xdot: Array) -> bool:
+        nonlocal V
+        V = level_values(P, x)
+        left[:] |= V > eta * (1 + tol)
+        for i, b in sl.items():
+            limit[:] |= np.abs(x[:, i]) > b * (1 + tol)
+        for i, b in ul.items():
+            uod[:] |= np.abs(x[:, i]) > b * (1 + tol)
+        if loop.tau is not None:
+            limit[:] |= np.any(np.abs(x[:, n:]) > loop.u_max * (1 + tol), axis=1)
+            if loop.udot_max is not None:
+                limit[:] |= np.any(np.abs(xdot[:, n:]) > loop.udot_max * (1 + tol), axis=1)
+        return bool(np.all(V < 1e-2 * converge * eta))
+
+    simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=5)
+    not_conv = V > converge * eta
+    bad = left | limit | uod | not_conv
+    return {
+        "runs": int(N),
+        "violations": int(bad.sum()),
+        "left_da": int(left.sum()),
+        "limits": int(limit.sum()),
+        "uod_exits": int(uod.sum()),
+        "not_converged": int(not_conv.sum()),
+    }
+
+
+def verify(
+    design: Design,
+    syn: Synthesis,
+    loop: ClosedLoop,
+    progress: Progress | None = None,
+    samples: int | None = None,
+    mc_runs: int | None = None,
+) -> Verification:
+    """All three checks; the verdict goes into the Design."""
+    spec = design.spec
+    rng = np.random.default_rng(spec.seed + 1)
+    margin, binding, count = check_lmis(design, syn)
+    if progress is not None:
+        progress("verification: sampled V'", 0.6)
+    vd_ok, vd_n, vd_ratio = _vdot_check(loop, design.P, design.eta,
+                                        samples or spec.samples, rng)
+    if progress is not None:
+        progress("verification: Monte-Carlo", 0.75)
+    names = design.state_names
+    state_limits = {names.index(k): float(b) for k, b in spec.x_max.items()}
+    # the un-enlarged DA lies in the UoD (Thm 3.2.1): trajectories must stay there
+    uod_limits = (
+        {} if design.eta > design.level.eta0 or not spec.uod_in_lmi
+        else {i: b for i, b in syn.model.premise_state_bounds().items()}
+    )
+    runs = spec.mc_runs if mc_runs is None else mc_runs
+    mc = (
+        monte_carlo(loop, design.P, design.eta, runs, spec.mc_t_end, syn.model.A,
+                    syn.model.B, rng, state_limits, uod_limits)
+        if runs > 0 else {"runs": 0, "violations": 0}
+    )
+    return Verification(
+        certificate_ok=bool(margin > 0),
+        min_margin=float(margin),
+        binding=binding,
+        lmi_checked=count,
+        vdot_ok=vd_ok,
+        vdot_samples=vd_n,
+        vdot_max_ratio=vd_ratio,
+        mc_runs=mc["runs"],
+        mc_violations=mc["violations"],
+        mc_details=mc,
+        mc_t_end=spec.mc_t_end,
+    )
