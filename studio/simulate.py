@@ -246,6 +246,11 @@ def simulate_batch(
     x = np.array(x0, dtype=float)
     steps = int(np.ceil(t_end / dt - 1e-9))
     f = loop.rhs
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _rk4(f, x, w, steps, dt, observe, every)
+
+
+def _rk4(f, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
     for k in range(steps):
         k1 = f(x, w)
         if observe is not None and k % every == 0 and observe(k * dt, x, k1):

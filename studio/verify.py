@@ -171,9 +171,9 @@ def monte_carlo(
     def observe(t: float, x: Array, xdot: Array) -> bool:
         nonlocal V
         V = level_values(P, x)
-        left[:] |= V > eta * (1 + tol)
+        left[:] |= ~(V <= eta * (1 + tol))  # NaN (divergence) counts
         for i, b in sl.items():
-            limit[:] |= np.abs(x[:, i]) > b * (1 + tol)
+            limit[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
         for i, b in ul.items():
             uod[:] |= np.abs(x[:, i]) > b * (1 + tol)
         if loop.tau is not None:
@@ -183,7 +183,7 @@ def monte_carlo(
         return bool(np.all(V < 1e-2 * converge * eta))
 
     simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=5)
-    not_conv = V > converge * eta
+    not_conv = ~(V <= converge * eta)
     bad = left | limit | uod | not_conv
     return {
         "runs": int(N),

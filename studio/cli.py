@@ -1,0 +1,140 @@
+"""The ``tsstudio`` command line.
+
+Exit codes: 0 success; 2 bad input (one line on stderr naming the field);
+3 infeasible design (naming the LMI family); 4 a design was produced but the
+independent verification rejects it; 1 an internal error (one line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from studio.errors import InfeasibleError, SpecError
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_INTERNAL, EXIT_SPEC, EXIT_INFEASIBLE, EXIT_UNVERIFIED = 0, 1, 2, 3, 4
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        print(f"tsstudio: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_SPEC)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 0 or v > 10_000_000:
+        raise argparse.ArgumentTypeError(f"{v} must be in [0, 10000000]")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="tsstudio", description="TS Studio: T-S controller design")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    sub.add_parser("presets", help="list the preset names, one a line")
+    d = sub.add_parser("design", help="synthesise and verify a design")
+    d.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
+    d.add_argument("--out", default="design.json", help="Design JSON (default design.json)")
+    d.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
+    d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
+    d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
+    return p
+
+
+def _summary(design: object) -> str:
+    from studio.design import Design
+
+    assert isinstance(design, Design)
+    s = design.solver
+    lines = [
+        f"plant        {design.spec.plant}",
+        f"states       {', '.join(design.state_names)}",
+        "uod          " + ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in design.uod.items()),
+        f"alpha        {design.alpha:g} 1/s",
+        f"det Q        {design.det_Q:.6g}   (Q = eta P^-1, plant units)",
+        f"eta          {design.eta:.4g}   (Alg. 3.2.1 part 2: {design.level.stop})",
+        f"LMIs         {s.lmi_count}: "
+        + ", ".join(f"{k} x{v}" for k, v in design.families.items()),
+        f"solver       {s.name}: {s.status} ({s.native_status}), build {s.build_s:.3f} s, "
+        f"solve {s.solve_s:.3f} s, {s.iterations} iterations"
+        + (", re-scaled" if s.rescaled else ""),
+    ]
+    if design.verification is not None:
+        lines.append(f"verification {design.verification.summary()}")
+    lines += [f"note         {n}" for n in design.notes]
+    return "\n".join(lines)
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from studio.design import synthesize
+    from studio.spec import design_to_json, load_spec
+
+    spec = load_spec(args.spec)
+    changes = {}
+    if args.samples is not None:
+        if args.samples < 100:
+            raise SpecError(f"--samples = {args.samples}: must be in [100, 10000000]")
+        changes["samples"] = args.samples
+    if args.mc is not None:
+        changes["mc_runs"] = args.mc
+    if args.backend is not None:
+        changes["backend"] = args.backend
+    spec = spec.replace(**changes) if changes else spec
+    t0 = time.perf_counter()
+    design = synthesize(spec)
+    elapsed = time.perf_counter() - t0
+    out = Path(args.out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(design_to_json(design), indent=1))
+        tmp.replace(out)
+    except OSError as err:
+        raise SpecError(f"--out {str(out)!r}: cannot write: {err.strerror}") from None
+    print(_summary(design))
+    print(f"wrote        {out} ({elapsed:.2f} s)")
+    ver = design.verification
+    return EXIT_OK if ver is None or ver.ok else EXIT_UNVERIFIED
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``tsstudio`` console script."""
+    logging.basicConfig(level=logging.WARNING, format="tsstudio: %(message)s")
+    warnings.filterwarnings("ignore", module="cvxpy")
+    args = _parser().parse_args(argv)
+    try:
+        if args.cmd == "presets":
+            from studio.presets import preset_names
+
+            print("\n".join(preset_names()))
+            return EXIT_OK
+        if args.cmd == "design":
+            return _cmd_design(args)
+    except SpecError as err:
+        print(f"tsstudio: error: {err}", file=sys.stderr)
+        return EXIT_SPEC
+    except InfeasibleError as err:
+        print(f"tsstudio: infeasible: {err}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    except KeyboardInterrupt:
+        print("tsstudio: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - the CLI promises no tracebacks
+        msg = str(err).splitlines()[0] if str(err) else ""
+        print(f"tsstudio: internal error: {type(err).__name__}: {msg}", file=sys.stderr)
+        return EXIT_INTERNAL
+    return EXIT_SPEC
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,144 @@
+"""Presets named after the thesis's experiments, each with what it shows."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plants.textbook import PDC_GAINS_2_47
+from studio.design import DesignSpec
+
+__all__ = ["PENDULUM_LQR_Q", "PENDULUM_UOD", "Preset", "get_preset", "preset_names"]
+
+PENDULUM_UOD = {"phi": 0.44, "phi_dot": 2 * np.pi}
+"""UoD (7.3): phi_max = 0.44 rad, phi_dot_max = 2 pi rad/s."""
+PENDULUM_LQR_Q = np.diag([51467.0, 71162.0, 0.0, 0.0])
+"""Q_LQR of (7.4) (R_LQR = 10)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Preset:
+    name: str
+    title: str
+    note: str
+    spec: DesignSpec
+
+
+def _ex223(**kw: object) -> DesignSpec:
+    base = {
+        "plant": "textbook/ex-2.2.3",
+        "uod": {"x1": 1.6},
+        "u_max": np.array([7.0]),
+        "uod_in_lmi": False,
+    }
+    base.update(kw)
+    return DesignSpec(**base)  # type: ignore[arg-type]
+
+
+def _pendulum(u_max: float, **kw: object) -> DesignSpec:
+    base = {
+        "plant": "pendulum",
+        "uod": dict(PENDULUM_UOD),
+        "u_max": np.array([u_max]),
+        "udot_max": np.array([1000.0]),
+        "tau": np.array([1000.0]),
+        "alpha": 1.4,
+        "gains": "lqr",
+        "lqr_Q": PENDULUM_LQR_Q,
+        "lqr_R": np.array([[10.0]]),
+    }
+    base.update(kw)
+    return DesignSpec(**base)  # type: ignore[arg-type]
+
+
+_PDC_3_23 = np.concatenate([PDC_GAINS_2_47, np.zeros((2, 1, 1))], axis=2)
+_EX322 = {
+    "udot_max": np.array([50.0]),
+    "tau": np.array([50.0]),
+    "gains": _PDC_3_23,
+    "alpha": 0.0,
+    "uod_in_lmi": True,
+}
+
+_PRESETS = [
+    Preset(
+        "textbook/ex-2.2.3",
+        "Example 2.2.3 P1: PDC design avoiding saturation",
+        "MAXDET (2.46) with co-designed PDC gains, alpha = 1.5, u_max = 7; "
+        "reproduces the binding gain f2 = [-1.07, -5.06] of (2.47).",
+        _ex223(alpha=1.5, gains="co-design", saturation="avoid"),
+    ),
+    Preset(
+        "textbook/ex-2.2.3-p2",
+        "Example 2.2.3 P2: fixed PDC gains, no decay rate",
+        "The gains (2.47) fixed, alpha = 0: a larger DA than P1 that crosses the "
+        "UoD |x1| <= 1.6, so it is not certified for the nonlinear plant (Ch. 3).",
+        _ex223(alpha=0.0, gains=PDC_GAINS_2_47, saturation="avoid"),
+    ),
+    Preset(
+        "textbook/ex-2.2.3-p3",
+        "Example 2.2.3 P3: over-saturation by polytopic modelling",
+        "Lemma 2.2.2 with auxiliary gains (2.48): the largest DA of the example, "
+        "with over-saturated states; it crosses the UoD.",
+        _ex223(alpha=0.0, gains=PDC_GAINS_2_47, saturation="over"),
+    ),
+    Preset(
+        "textbook/ex-3.2.1",
+        "Example 3.2.1: P3 with the UoD as an LMI (3.8)",
+        "Adding Q11 <= 1.6^2 (3.5a) keeps the DA inside the UoD (Thm 3.2.1): P5.",
+        _ex223(alpha=0.0, gains=PDC_GAINS_2_47, saturation="over", uod_in_lmi=True),
+    ),
+    Preset(
+        "textbook/ex-3.2.2",
+        "Example 3.2.2: rate over-saturation",
+        "Actuator augmentation (3.22), u_max = 7, u_dot_max = 50, tau = 50, PDC "
+        "(3.23); LMIs (3.24) with i = j (Thm 3.2.3): det Q = 580.33 (Table 3.1).",
+        _ex223(**_EX322),
+    ),
+    Preset(
+        "textbook/alg-3.2.1",
+        "Table 3.1: Algorithm 3.2.1",
+        "UoD optimisation (thesis: x1max = 1.27, det Q = 836.50) then level "
+        "enlargement on the nonlinear plant (thesis: eta = 1.28, det Q = 1754.30). "
+        "The controller keeps the PDC blending of its own 1.6 UoD.",
+        _ex223(**_EX322, controller_uod={"x1": 1.6}, uod_search={"x1": (0.8, 1.6)},
+               enlarge=True, samples=200_000),
+    ),
+    Preset(
+        "pendulum/exp-1",
+        "Pendulum experiment I: DA for GINA",
+        "16-vertex SE-NL model with the actuator, UoD (7.3), LQR per vertex (7.4), "
+        "u_max = 16 V, u_dot_max = 1000 V/s, alpha = 1.4 (Sec. 7.1, Fig. 7.2).",
+        _pendulum(16.0),
+    ),
+    Preset(
+        "pendulum/exp-2",
+        "Pendulum experiment II: limits and full Algorithm 3.2.1",
+        "u_max = 33 V, u_dot_max = 1000 V/s, alpha = 1.4, DA enlarged by "
+        "Alg. 3.2.1 part 2 (Sec. 7.1, Fig. 7.3).",
+        _pendulum(33.0, enlarge=True),
+    ),
+    Preset(
+        "pendulum/exp-3",
+        "Pendulum experiment III: limits (position-oriented controller)",
+        "u_max = 12 V with Q_LQR,1 of Table 7.1 (Sec. 7.1, Fig. 7.4); the switched "
+        "architecture comes with the switching work.",
+        _pendulum(12.0, lqr_Q=np.diag([51470.0, 71160.0, 0.0, 0.0])),
+    ),
+]
+
+_BY_NAME = {p.name: p for p in _PRESETS}
+
+
+def preset_names() -> list[str]:
+    return [p.name for p in _PRESETS]
+
+
+def get_preset(name: str) -> Preset:
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(
+            f"unknown preset {name!r}; known presets: {', '.join(preset_names())}"
+        ) from None

@@ -1,0 +1,483 @@
+"""Project JSON <-> DesignSpec, with field-by-field validation.
+
+Every bad value raises SpecError naming the field (a JSON path such as
+``design.u_max[0]``), the value, and what is allowed, with its unit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from plants.registry import get_plant, plant_names
+from studio.design import DesignSpec
+from studio.errors import SpecError
+from studio.presets import get_preset, preset_names
+
+__all__ = [
+    "MAX_PROJECT_BYTES",
+    "design_to_json",
+    "load_spec",
+    "spec_from_json",
+    "spec_to_json",
+]
+
+Array = NDArray[np.float64]
+MAX_PROJECT_BYTES = 10 * 1024 * 1024
+MAX_STATES = 64
+MAX_VERTICES = 4096
+
+_TOP = {"schema_version", "name", "title", "note", "preset", "plant", "design"}
+_DESIGN = {
+    "uod", "u_max", "udot_max", "tau", "x_max", "alpha", "gains", "lqr", "saturation",
+    "pairs", "uod_in_lmi", "controller_uod", "uod_search", "enlarge", "level_step",
+    "samples", "mc_runs", "mc_t_end", "seed", "backend",
+}
+
+
+def _fmt(v: Any) -> str:
+    s = json.dumps(v) if not isinstance(v, float) else f"{v:g}"
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _number(v: Any, field: str, lo: float = -math.inf, hi: float = math.inf,
+            open_lo: bool = False, unit: str = "") -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise SpecError(f"{field} = {_fmt(v)}: must be a number")
+    x = float(v)
+    u = f" {unit}" if unit else ""
+    rng = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
+    if not math.isfinite(x) or x > hi or x < lo or (open_lo and x <= lo):
+        raise SpecError(f"{field} = {_fmt(v)}{u}: must be in {rng}{u}")
+    return x
+
+
+def _integer(v: Any, field: str, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise SpecError(f"{field} = {_fmt(v)}: must be a whole number in [{lo}, {hi}]")
+    if not lo <= v <= hi:
+        raise SpecError(f"{field} = {v}: must be in [{lo}, {hi}]")
+    return v
+
+
+def _vector(v: Any, field: str, length: int, units: tuple[str, ...],
+            lo: float = 0.0, open_lo: bool = True) -> Array:
+    if not isinstance(v, list):
+        v = [v]
+    if len(v) != length:
+        raise SpecError(f"{field} has {len(v)} entries; the plant has {length} input(s)")
+    return np.array([
+        _number(x, f"{field}[{i}]", lo=lo, open_lo=open_lo, unit=units[i])
+        for i, x in enumerate(v)
+    ])
+
+
+def _matrix(v: Any, field: str, shape: tuple[int, ...] | None = None,
+            ndim: int = 2) -> Array:
+    def depth(x: Any) -> int:
+        return 1 + depth(x[0]) if isinstance(x, list) and x else 0
+
+    if not isinstance(v, list) or depth(v) != ndim:
+        raise SpecError(f"{field}: must be a {ndim}-level nested list of numbers")
+    try:
+        arr = np.array(v, dtype=object)
+    except ValueError:
+        arr = None
+    if arr is None or arr.ndim != ndim:
+        raise SpecError(f"{field}: rows of unequal length")
+    if shape is not None and arr.shape != shape:
+        raise SpecError(
+            f"{field} has shape {list(arr.shape)}; expected {list(shape)}"
+        )
+    out = np.empty(arr.shape)
+    for idx, x in np.ndenumerate(arr):
+        out[idx] = _number(x, f"{field}{list(idx)}")
+    return out
+
+
+def _dict(v: Any, field: str) -> dict:
+    if not isinstance(v, dict):
+        raise SpecError(f"{field}: must be an object")
+    return v
+
+
+def _choice(v: Any, field: str, choices: tuple[str, ...]) -> str:
+    if v not in choices:
+        raise SpecError(f"{field} = {_fmt(v)}: must be one of {', '.join(choices)}")
+    return v
+
+
+def _bool(v: Any, field: str) -> bool:
+    if not isinstance(v, bool):
+        raise SpecError(f"{field} = {_fmt(v)}: must be true or false")
+    return v
+
+
+def _unknown(obj: dict, allowed: set[str], where: str) -> None:
+    extra = sorted(set(obj) - allowed)
+    if extra:
+        raise SpecError(
+            f"{where}: unknown field(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}"
+        )
+
+
+def _plant(v: Any) -> tuple[str, dict[str, Any]]:
+    if isinstance(v, str):
+        v = {"type": v}
+    p = _dict(v, "plant")
+    kind = p.get("type")
+    if kind == "ts-vertices":
+        _unknown(p, {"type", "A", "B", "state_names", "input_names"}, "plant")
+        if "A" not in p or "B" not in p:
+            raise SpecError("plant: a ts-vertices plant needs A and B")
+        A = _matrix(p["A"], "plant.A", ndim=3)
+        r, n, n2 = A.shape
+        if n != n2 or not 1 <= n <= MAX_STATES or not 1 <= r <= MAX_VERTICES:
+            raise SpecError(
+                f"plant.A has shape {list(A.shape)}; expected [r, n, n] with "
+                f"1 <= n <= {MAX_STATES}, 1 <= r <= {MAX_VERTICES}"
+            )
+        B = _matrix(p["B"], "plant.B", ndim=3)
+        if B.shape[:2] != (r, n) or not 1 <= B.shape[2] <= n:
+            raise SpecError(f"plant.B has shape {list(B.shape)}; expected [{r}, {n}, m]")
+        names = p.get("state_names", [f"x{i + 1}" for i in range(n)])
+        if (not isinstance(names, list) or len(names) != n
+                or not all(isinstance(s, str) and s for s in names)
+                or len(set(names)) != n):
+            raise SpecError(f"plant.state_names: must be {n} distinct non-empty strings")
+        return "ts-vertices", {"A": A, "B": B, "state_names": tuple(names)}
+    _unknown(p, {"type"}, "plant")
+    if kind not in plant_names():
+        raise SpecError(
+            f"plant.type = {_fmt(kind)}: must be one of ts-vertices, {', '.join(plant_names())}"
+        )
+    return kind, {}
+
+
+def _bounds_dict(v: Any, field: str, names: tuple[str, ...], units: dict[str, str],
+                 allow_interval: bool = False) -> dict:
+    d = _dict(v, field)
+    out: dict[str, Any] = {}
+    for k, b in d.items():
+        if k not in names:
+            raise SpecError(f"{field}.{k}: unknown; choose from {', '.join(names)}")
+        if allow_interval and isinstance(b, list):
+            if len(b) != 2:
+                raise SpecError(f"{field}.{k}: an interval is [lo, hi]")
+            lo = _number(b[0], f"{field}.{k}[0]", unit=units.get(k, ""))
+            hi = _number(b[1], f"{field}.{k}[1]", unit=units.get(k, ""))
+            if not lo < hi:
+                raise SpecError(f"{field}.{k} = {_fmt(b)}: need lo < hi")
+            out[k] = (lo, hi)
+        else:
+            out[k] = _number(b, f"{field}.{k}", lo=0.0, open_lo=True, unit=units.get(k, ""))
+    return out
+
+
+def spec_from_json(obj: Any) -> DesignSpec:
+    """A DesignSpec from a project JSON object (see README, 'Project JSON')."""
+    top = _dict(obj, "project")
+    _unknown(top, _TOP, "project")
+    if "schema_version" in top:
+        _integer(top["schema_version"], "schema_version", 1, 1)
+    if "preset" in top:
+        name = top["preset"]
+        if name not in preset_names():
+            raise SpecError(f"preset = {_fmt(name)}: must be one of {', '.join(preset_names())}")
+        base = get_preset(name).spec
+    else:
+        base = None
+    if "plant" in top:
+        kind, extra = _plant(top["plant"])
+    elif base is not None:
+        kind, extra = base.plant, {}
+        if kind == "ts-vertices":
+            extra = {"A": base.vertices_A, "B": base.vertices_B, "state_names": base.state_names}
+    else:
+        raise SpecError("plant: missing (give a plant or a preset)")
+    if base is not None and kind != base.plant:
+        base = None  # a different plant: the preset's numbers do not apply
+
+    if kind == "ts-vertices":
+        n, m = extra["A"].shape[1], extra["B"].shape[2]
+        state_names = extra["state_names"]
+        state_units = {s: "" for s in state_names}
+        input_units = ("",) * m
+        premises: tuple[str, ...] = ()
+        r = extra["A"].shape[0]
+    else:
+        plant = get_plant(kind)
+        n, m = plant.n, plant.m
+        state_names = plant.state_names
+        state_units = dict(zip(plant.state_names, plant.state_units, strict=True))
+        input_units = plant.input_units
+        premises = plant.premise_names
+        r = 2 ** len(plant.nonlinearities)
+    punits = {z: state_units.get(z, "") for z in premises}
+
+    d = _dict(top.get("design", {}), "design")
+    _unknown(d, _DESIGN, "design")
+    kw: dict[str, Any] = {}
+    if base is not None:
+        kw = {f: getattr(base, f) for f in DesignSpec.__dataclass_fields__}
+    kw["plant"] = kind
+    if kind == "ts-vertices":
+        kw.update(vertices_A=extra["A"], vertices_B=extra["B"], state_names=state_names)
+    for k in ("name", "title", "note"):
+        if k in top:
+            if not isinstance(top[k], str) or len(top[k]) > 10_000:
+                raise SpecError(f"{k}: must be a string of at most 10000 characters")
+            if k != "name":
+                kw[k] = top[k]
+
+    if "uod" in d:
+        kw["uod"] = _bounds_dict(d["uod"], "design.uod", premises, punits, True)
+    elif "uod" not in kw:
+        kw["uod"] = {}
+    missing = [z for z in premises if z not in kw["uod"]]
+    if missing:
+        raise SpecError(f"design.uod: missing bound for premise(s) {', '.join(missing)}")
+    if "u_max" in d:
+        kw["u_max"] = _vector(d["u_max"], "design.u_max", m, input_units)
+    elif "u_max" not in kw:
+        raise SpecError("design.u_max: missing (input amplitude limit, > 0)")
+    rate_units = tuple(f"{u}/s" if u else "1/s" for u in input_units)
+    if "udot_max" in d:
+        kw["udot_max"] = (None if d["udot_max"] is None
+                          else _vector(d["udot_max"], "design.udot_max", m, rate_units))
+    if "tau" in d:
+        kw["tau"] = _vector(d["tau"], "design.tau", m, ("1/s",) * m)
+    if "x_max" in d:
+        kw["x_max"] = _bounds_dict(d["x_max"], "design.x_max", state_names, state_units)
+    if "alpha" in d:
+        kw["alpha"] = _number(d["alpha"], "design.alpha", lo=0.0, hi=1e6, unit="1/s")
+    if "gains" in d:
+        g = d["gains"]
+        if isinstance(g, str):
+            kw["gains"] = _choice(g, "design.gains", ("co-design", "lqr"))
+        else:
+            ndim = 3 if isinstance(g, list) and g and isinstance(g[0], list) and g[0] \
+                and isinstance(g[0][0], list) else 2
+            F = _matrix(g, "design.gains", ndim=ndim)
+            if F.ndim == 2:
+                F = F[None]
+            widths = (n, n + m) if kw.get("udot_max") is not None else (n,)
+            if F.shape[0] not in (1, r) or F.shape[1] != m or F.shape[2] not in widths:
+                raise SpecError(
+                    f"design.gains has shape {list(F.shape)}; expected [{r}, {m}, "
+                    f"{' or '.join(map(str, widths))}] (one F_j per vertex, u = F x)"
+                )
+            kw["gains"] = F
+    if "lqr" in d:
+        lq = _dict(d["lqr"], "design.lqr")
+        _unknown(lq, {"Q", "R"}, "design.lqr")
+        if "Q" in lq:
+            kw["lqr_Q"] = _matrix(lq["Q"], "design.lqr.Q", (n, n))
+        if "R" in lq:
+            kw["lqr_R"] = _matrix(lq["R"], "design.lqr.R", (m, m))
+    if "saturation" in d:
+        kw["saturation"] = _choice(d["saturation"], "design.saturation", ("over", "avoid"))
+    if "pairs" in d:
+        kw["pairs"] = _choice(d["pairs"], "design.pairs", ("auto", "diagonal", "all"))
+    if "uod_in_lmi" in d:
+        kw["uod_in_lmi"] = _bool(d["uod_in_lmi"], "design.uod_in_lmi")
+    if "controller_uod" in d:
+        kw["controller_uod"] = (None if d["controller_uod"] is None else _bounds_dict(
+            d["controller_uod"], "design.controller_uod", premises, punits, True))
+    if "uod_search" in d:
+        us = _dict(d["uod_search"], "design.uod_search")
+        out = {}
+        for k, v in us.items():
+            iv = _bounds_dict({k: v}, "design.uod_search", premises, punits, True)[k]
+            if not isinstance(iv, tuple) or iv[0] <= 0:
+                raise SpecError(f"design.uod_search.{k}: must be [lo, hi] with 0 < lo < hi")
+            out[k] = iv
+        kw["uod_search"] = out
+    if "enlarge" in d:
+        kw["enlarge"] = _bool(d["enlarge"], "design.enlarge")
+    if "level_step" in d:
+        kw["level_step"] = _number(d["level_step"], "design.level_step", 0.0, 10.0, True)
+    if "samples" in d:
+        kw["samples"] = _integer(d["samples"], "design.samples", 100, 5_000_000)
+    if "mc_runs" in d:
+        kw["mc_runs"] = _integer(d["mc_runs"], "design.mc_runs", 0, 1_000_000)
+    if "mc_t_end" in d:
+        kw["mc_t_end"] = _number(d["mc_t_end"], "design.mc_t_end", 0.0, 1e4, True, "s")
+    if "seed" in d:
+        kw["seed"] = _integer(d["seed"], "design.seed", 0, 2**32 - 1)
+    if "backend" in d:
+        kw["backend"] = _choice(d["backend"], "design.backend", ("clarabel", "cvxpy"))
+    if kw.get("udot_max") is None and kw.get("tau") is not None and "tau" in d:
+        raise SpecError("design.tau: only used with design.udot_max (the actuator model)")
+    if isinstance(kw.get("gains"), str) and kw["gains"] == "lqr" and kind == "ts-vertices" \
+            and kw.get("lqr_Q") is None:
+        kw["lqr_Q"] = np.eye(n)
+    return DesignSpec(**kw)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, tuple | list):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def spec_to_json(spec: DesignSpec) -> dict[str, Any]:
+    """The project JSON that reproduces ``spec`` (inverse of spec_from_json)."""
+    if spec.plant == "ts-vertices":
+        plant: Any = {"type": "ts-vertices", "A": _jsonable(spec.vertices_A),
+                      "B": _jsonable(spec.vertices_B),
+                      "state_names": list(spec.state_names)}
+    else:
+        plant = {"type": spec.plant}
+
+    def bounds(d: dict | None) -> Any:
+        if d is None:
+            return None
+        return {k: (list(v) if isinstance(v, tuple) else float(v)) for k, v in d.items()}
+
+    design: dict[str, Any] = {
+        "uod": bounds(spec.uod),
+        "u_max": _jsonable(spec.u_max),
+        "udot_max": _jsonable(spec.udot_max),
+        "x_max": bounds(spec.x_max),
+        "alpha": spec.alpha,
+        "gains": spec.gains if isinstance(spec.gains, str) else _jsonable(spec.gains),
+        "saturation": spec.saturation,
+        "pairs": spec.pairs,
+        "uod_in_lmi": spec.uod_in_lmi,
+        "uod_search": {k: list(v) for k, v in spec.uod_search.items()},
+        "enlarge": spec.enlarge,
+        "level_step": spec.level_step,
+        "samples": spec.samples,
+        "mc_runs": spec.mc_runs,
+        "mc_t_end": spec.mc_t_end,
+        "seed": spec.seed,
+        "backend": spec.backend,
+    }
+    if spec.tau is not None:
+        design["tau"] = _jsonable(spec.tau)
+    if spec.controller_uod is not None:
+        design["controller_uod"] = bounds(spec.controller_uod)
+    lqr = {}
+    if spec.lqr_Q is not None:
+        lqr["Q"] = _jsonable(spec.lqr_Q)
+    if spec.lqr_R is not None:
+        lqr["R"] = _jsonable(spec.lqr_R)
+    if lqr:
+        design["lqr"] = lqr
+    out: dict[str, Any] = {"schema_version": 1, "plant": plant, "design": design}
+    if spec.title:
+        out["title"] = spec.title
+    if spec.note:
+        out["note"] = spec.note
+    return out
+
+
+def load_spec(arg: str) -> DesignSpec:
+    """SPEC of the CLI: a preset name or a project JSON file."""
+    if arg in preset_names():
+        return get_preset(arg).spec
+    path = Path(arg)
+    if not path.is_file():
+        raise SpecError(
+            f"SPEC {arg!r}: not a preset ({', '.join(preset_names())}) nor a readable file"
+        )
+    size = path.stat().st_size
+    if size > MAX_PROJECT_BYTES:
+        raise SpecError(
+            f"SPEC {arg!r}: {size} bytes; project files are limited to {MAX_PROJECT_BYTES} bytes"
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise SpecError(f"SPEC {arg!r}: cannot read: {err}") from None
+    try:
+        obj = json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as err:
+        raise SpecError(
+            f"SPEC {arg!r}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
+        ) from None
+    except RecursionError:
+        raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None
+    try:
+        return spec_from_json(obj)
+    except RecursionError:
+        raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None
+
+
+def _reject_constant(name: str) -> float:
+    raise SpecError(f"JSON constant {name} is not allowed: numbers must be finite")
+
+
+def design_to_json(design: Any) -> dict[str, Any]:
+    """The Design JSON written by ``tsstudio design`` (README, 'Design JSON')."""
+    ver = design.verification
+
+    def bound(v: tuple[float, float]) -> Any:
+        return float(v[1]) if np.isclose(-v[0], v[1]) else [float(v[0]), float(v[1])]
+
+    out: dict[str, Any] = {
+        "schema_version": 1,
+        "plant": design.spec.plant,
+        "state_names": list(design.state_names),
+        "P": design.P.tolist(),
+        "eta": float(design.eta),
+        "eta0": float(design.level.eta0),
+        "det_Q": design.det_Q,
+        "uod": {k: bound(v) for k, v in design.uod.items()},
+        "controller_uod": {k: bound(v) for k, v in design.controller_uod.items()},
+        "alpha": design.alpha,
+        "gains": design.gains.tolist(),
+        "aux_gains": {
+            "H": None if design.H is None else design.H.tolist(),
+            "J": None if design.J is None else design.J.tolist(),
+        },
+        "level": {
+            "eta0": design.level.eta0,
+            "eta": design.level.eta,
+            "samples": design.level.samples,
+            "step": design.level.step,
+            "stop": design.level.stop,
+            "uod_trace": [list(t) for t in design.level.uod_trace],
+        },
+        "lmi_families": dict(design.families),
+        "solver": {
+            "name": design.solver.name,
+            "status": design.solver.status,
+            "native_status": design.solver.native_status,
+            "build_s": design.solver.build_s,
+            "solve_s": design.solver.solve_s,
+            "iterations": design.solver.iterations,
+            "rescaled": design.solver.rescaled,
+            "lmi_count": design.solver.lmi_count,
+        },
+        "notes": list(design.notes),
+        "project": spec_to_json(design.spec),
+    }
+    if ver is not None:
+        out["verification"] = {
+            "ok": ver.ok,
+            "certificate_ok": ver.certificate_ok,
+            "min_margin": ver.min_margin,
+            "binding": ver.binding,
+            "lmi_checked": ver.lmi_checked,
+            "vdot_ok": ver.vdot_ok,
+            "vdot_samples": ver.vdot_samples,
+            "vdot_max_ratio": ver.vdot_max_ratio,
+            "mc_runs": ver.mc_runs,
+            "mc_violations": ver.mc_violations,
+            "mc_details": dict(ver.mc_details),
+            "mc_t_end": ver.mc_t_end,
+        }
+    return out
