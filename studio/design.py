@@ -137,6 +137,8 @@ class Synthesis:
     uod: dict[str, tuple[float, float]]
     controller_uod: dict[str, tuple[float, float]]
     notes: tuple[str, ...]
+    W: Array
+    """The state scaling the final solve used (x = W x')."""
 
     @property
     def det_Q(self) -> float:
@@ -367,7 +369,7 @@ def solve_da(
         rescaled=rescaled,
         lmi_count=len(problem.blocks),
     )
-    return Synthesis(model, data, dsol, info, uod_box, ctrl_box, tuple(notes))
+    return Synthesis(model, data, dsol, info, uod_box, ctrl_box, tuple(notes), W)
 
 
 def diagnose(data: DAData, sol: LMISolution) -> str:

@@ -9,6 +9,7 @@ problems (architecture.md §5).
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import clarabel
@@ -267,7 +268,9 @@ class CvxpyBackend:
         build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         try:
-            prob.solve(solver=getattr(cp, self.solver))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # status is mapped below
+                prob.solve(solver=getattr(cp, self.solver))
             native = str(prob.status)
             status = _CVXPY_STATUS.get(prob.status, "numerically_hard")
         except cp.SolverError as err:

@@ -1,0 +1,43 @@
+"""Closed-loop simulation: batched RK4 and LSODA agree; limits hold."""
+
+import numpy as np
+import pytest
+
+from studio.design import build_loop, solve_da
+from studio.presets import get_preset
+from studio.simulate import random_weights, simulate, simulate_batch, stable_step
+
+
+@pytest.fixture(scope="module")
+def exp1():
+    spec = get_preset("pendulum/exp-1").spec
+    syn = solve_da(spec)
+    return syn, build_loop(syn, spec)
+
+
+def test_batch_rk4_matches_lsoda(exp1):
+    syn, loop = exp1
+    x0 = np.array([0.2, 0.1, 0.0, 0.5, 0.0])
+    tr = simulate(loop, x0, 2.0, syn.model.state_names, n_points=3)
+    dt = stable_step(loop, syn.model.A, syn.model.B)
+    assert dt == pytest.approx(1e-3, rel=1e-3)  # tau = 1000 1/s sets the step
+    xb = simulate_batch(loop, x0[None], 2.0, dt)
+    assert xb[0] == pytest.approx(tr.x[-1], rel=1e-4, abs=1e-6)
+
+
+def test_limits_hold_along_a_saturating_run(exp1):
+    syn, loop = exp1
+    x0 = np.array([0.0, 0.3, 0.0, 0.0, 0.0])  # a 0.3 m step: saturates
+    tr = simulate(loop, x0, 6.0, syn.model.state_names, n_points=6001)
+    assert np.abs(tr.u).max() <= 16.0 * (1 + 1e-6)  # integration tolerance
+    assert np.abs(tr.v).max() > 16.0  # the command over-saturates
+    udot = np.diff(tr.u[:, 0]) / np.diff(tr.t)
+    assert np.abs(udot).max() <= 1000.0 * (1 + 1e-3)
+    assert np.abs(tr.x[-1]).max() < 1e-2
+
+
+def test_random_weights_are_convex(rng):
+    w = random_weights(16, 1001, rng)
+    assert w.shape == (1001, 16)
+    assert np.allclose(w.sum(axis=1), 1.0) and w.min() >= 0
+    assert np.all(w[:500].max(axis=1) == 1.0)

@@ -1,0 +1,72 @@
+"""Independent verification: it passes real designs and rejects false ones."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from studio.design import build_loop, solve_da, synthesize
+from studio.presets import get_preset
+from studio.verify import check_lmis, verify
+
+
+def test_pendulum_exp1_is_verified():
+    # issue 2: certificate_ok, vdot_ok, 0 violations in >= 1000 Monte-Carlo runs
+    d = synthesize(get_preset("pendulum/exp-1").spec)
+    v = d.verification
+    assert v.certificate_ok and v.min_margin > 0
+    assert v.vdot_ok and v.vdot_samples >= 100_000 and v.vdot_max_ratio < 0
+    assert v.mc_runs >= 1000 and v.mc_violations == 0
+    assert v.lmi_checked == 48 + 16 + 16 + 2
+
+
+def test_uod_crossing_design_is_rejected():
+    # P2 of Ex. 2.2.3 crosses the UoD: the LMIs hold for the T-S model but the
+    # nonlinear plant has V' > 0 in the DA, and trajectories leave it.
+    d = synthesize(get_preset("textbook/ex-2.2.3-p2").spec.replace(mc_runs=200,
+                                                                   samples=20_000))
+    assert d.verification.certificate_ok  # the LMIs themselves hold
+    assert not d.verification.vdot_ok
+    assert d.verification.mc_violations > 0
+    assert not d.verification.ok
+
+
+def test_inflated_level_is_caught():
+    spec = get_preset("pendulum/exp-1").spec
+    syn = solve_da(spec)
+    d = synthesize(spec, verify=False)
+    loop = build_loop(syn, spec)
+    bad = dataclasses.replace(d, eta=9.0)  # claim a 9x larger level
+    v = verify(bad, syn, loop, samples=20_000, mc_runs=300)
+    assert not v.ok
+    assert not v.vdot_ok or v.mc_violations > 0
+
+
+def test_check_lmis_sees_a_wrong_gain():
+    spec = get_preset("textbook/ex-3.2.2").spec
+    syn = solve_da(spec)
+    d = synthesize(spec, verify=False)
+    margin, _, _ = check_lmis(d, syn)
+    assert margin > 0
+    H = d.H.copy()
+    H[1] *= 1.5  # auxiliary gain outside L(H): box (3.21b) fails
+    margin2, label, _ = check_lmis(dataclasses.replace(d, H=H), syn)
+    assert margin2 < 0 and "amplitude box" in label
+    bigger = dataclasses.replace(d, P=d.P / 1.1)  # a 10 % larger claimed DA
+    margin3, _, _ = check_lmis(bigger, syn)
+    assert margin3 < 0
+
+
+def test_vertex_plant_design_is_verified():
+    rng = np.random.default_rng(7)
+    A0 = np.array([[0.0, 1.0], [1.0, -0.5]])
+    A = np.stack([A0, A0 + 0.2 * rng.normal(size=(2, 2))])
+    B = np.repeat(np.array([[[0.0], [1.0]]]), 2, axis=0)
+    from studio.design import DesignSpec
+
+    spec = DesignSpec(plant="ts-vertices", uod={}, u_max=np.array([1.0]), alpha=0.5,
+                      vertices_A=A, vertices_B=B, state_names=("p", "v"),
+                      x_max={"p": 2.0}, mc_runs=300, samples=20_000, enlarge=True)
+    d = synthesize(spec)
+    assert d.verification.ok, d.verification.summary()
+    assert d.eta >= 1.0
