@@ -89,7 +89,9 @@ class Plant:
         for nl in self.nonlinearities:
             unknown = set(nl.premises) - set(self.premise_names)
             if unknown:
-                raise ValueError(f"nonlinearity {nl.name} uses unknown premises {unknown}")
+                raise ValueError(
+                    f"nonlinearity {nl.name} uses unknown premises {unknown}"
+                )
 
     @property
     def n(self) -> int:

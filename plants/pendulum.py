@@ -97,10 +97,18 @@ def make_plant(p: PendulumParams | None = None) -> Plant:
         s, c = np.sin(phi), np.cos(phi)
         D = 4 * m_g - 3 * m_p * c**2
         uu = u[:, 0]
-        xdd = (3 * m_p * g * s * c - 4 * d_x * xd - 4 * m_p * a * phid**2 * s
-               + 4 * c_m * uu) / D
-        phidd = (3 * m_g * g * s / a - 3 * d_x * c * xd / a
-                 - 3 * m_p * s * c * phid**2 + 3 * c_m * c * uu / a) / D
+        xdd = (
+            3 * m_p * g * s * c
+            - 4 * d_x * xd
+            - 4 * m_p * a * phid**2 * s
+            + 4 * c_m * uu
+        ) / D
+        phidd = (
+            3 * m_g * g * s / a
+            - 3 * d_x * c * xd / a
+            - 3 * m_p * s * c * phid**2
+            + 3 * c_m * c * uu / a
+        ) / D
         return np.stack([phid, xd, xdd, phidd], axis=-1)
 
     src = "Table C.1"

@@ -44,7 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("presets", help="list the preset names, one a line")
     d = sub.add_parser("design", help="synthesise and verify a design")
     d.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
-    d.add_argument("--out", default="design.json", help="Design JSON (default design.json)")
+    d.add_argument(
+        "--out", default="design.json", help="Design JSON (default design.json)"
+    )
     d.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
     d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
@@ -59,13 +61,15 @@ def _summary(design: object) -> str:
     lines = [
         f"plant        {design.spec.plant}",
         f"states       {', '.join(design.state_names)}",
-        "uod          " + ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in design.uod.items()),
+        "uod          "
+        + ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in design.uod.items()),
         f"alpha        {design.alpha:g} 1/s",
         f"det Q        {design.det_Q:.6g}   (Q = eta P^-1, plant units)",
         f"eta          {design.eta:.4g}   (Alg. 3.2.1 part 2: {design.level.stop})",
         f"LMIs         {s.lmi_count}: "
         + ", ".join(f"{k} x{v}" for k, v in design.families.items()),
-        f"solver       {s.name}: {s.status} ({s.native_status}), build {s.build_s:.3f} s, "
+        f"solver       {s.name}: {s.status} ({s.native_status}), "
+        f"build {s.build_s:.3f} s, "
         f"solve {s.solve_s:.3f} s, {s.iterations} iterations"
         + (", re-scaled" if s.rescaled else ""),
     ]

@@ -184,7 +184,9 @@ def _resolve_plant(spec: DesignSpec) -> Plant | None:
         raise SpecError(f"plant: {err.args[0]}") from None
 
 
-def _as_box(uod: dict[str, float | tuple[float, float]]) -> dict[str, tuple[float, float]]:
+def _as_box(
+    uod: dict[str, float | tuple[float, float]],
+) -> dict[str, tuple[float, float]]:
     return {
         k: ((-float(v), float(v)) if np.isscalar(v) else (float(v[0]), float(v[1])))
         for k, v in uod.items()
@@ -198,8 +200,12 @@ def build_model(spec: DesignSpec, uod: dict | None = None) -> TSModel:
         if spec.vertices_A is None or spec.vertices_B is None:
             raise SpecError("plant.A and plant.B are required for a ts-vertices plant")
         m = spec.vertices_B.shape[2]
-        model = vertex_model(spec.vertices_A, spec.vertices_B, spec.state_names,
-                             tuple(f"u{k + 1}" for k in range(m)))
+        model = vertex_model(
+            spec.vertices_A,
+            spec.vertices_B,
+            spec.state_names,
+            tuple(f"u{k + 1}" for k in range(m)),
+        )
     else:
         model = sector_model(plant, uod if uod is not None else spec.uod)
     if spec.udot_max is not None:
@@ -216,7 +222,11 @@ def _lqr_gains(spec: DesignSpec, ctrl: TSModel, n_hat: int) -> Array:
     else:
         A, B = ctrl.A, ctrl.B
     Qw = np.eye(n) if spec.lqr_Q is None else np.asarray(spec.lqr_Q, dtype=float)
-    Rw = np.eye(B.shape[2]) if spec.lqr_R is None else np.asarray(spec.lqr_R, dtype=float)
+    Rw = (
+        np.eye(B.shape[2])
+        if spec.lqr_R is None
+        else np.asarray(spec.lqr_R, dtype=float)
+    )
     F = np.zeros((A.shape[0], B.shape[2], n_hat))
     for i in range(A.shape[0]):
         try:
@@ -233,18 +243,26 @@ def _fixed_gains(spec: DesignSpec, model: TSModel, ctrl: TSModel) -> Array | Non
             return None
         if spec.gains == "lqr":
             return _lqr_gains(spec, ctrl, model.n)
-        raise SpecError(f"design.gains = {spec.gains!r}: use 'co-design', 'lqr' or a list")
+        raise SpecError(
+            f"design.gains = {spec.gains!r}: use 'co-design', 'lqr' or a list"
+        )
     F = np.asarray(spec.gains, dtype=float)
     r, m, n = model.r, model.m, model.n
     if F.ndim == 2:
         F = F[None]
-    if F.shape[0] not in (1, r) or F.shape[1] != m or F.shape[2] not in (n, n - m if model.actuator else n):
+    if (
+        F.shape[0] not in (1, r)
+        or F.shape[1] != m
+        or F.shape[2] not in (n, n - m if model.actuator else n)
+    ):
         raise SpecError(
             f"design.gains has shape {list(F.shape)}; expected [{r}, {m}, {n}]"
             + (f" or [{r}, {m}, {n - m}]" if model.actuator else "")
         )
     if F.shape[2] != n:
-        F = np.concatenate([F, np.zeros((F.shape[0], m, model.actuator.tau.size))], axis=2)
+        F = np.concatenate(
+            [F, np.zeros((F.shape[0], m, model.actuator.tau.size))], axis=2
+        )
     return np.repeat(F, r, axis=0) if F.shape[0] == 1 else F
 
 
@@ -276,7 +294,8 @@ def _scaling(model: TSModel, boxes: tuple[BoxRow, ...], u_max: Array) -> Array:
     return np.diag(d)
 
 
-def _pairs(spec: DesignSpec, model: TSModel, pdc_exact: bool) -> tuple[tuple[int, int], ...]:
+def _pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
+    """Lyapunov pairs: i = j needs PDC and a common input matrix (Thm 2.2.3/3.2.3)."""
     r = model.r
     diag = tuple((i, i) for i in range(r))
     every = tuple((i, j) for i in range(r) for j in range(r))
@@ -285,7 +304,9 @@ def _pairs(spec: DesignSpec, model: TSModel, pdc_exact: bool) -> tuple[tuple[int
     if spec.pairs == "all":
         return every
     if spec.pairs != "auto":
-        raise SpecError(f"design.pairs = {spec.pairs!r}: use 'auto', 'diagonal' or 'all'")
+        raise SpecError(
+            f"design.pairs = {spec.pairs!r}: use 'auto', 'diagonal' or 'all'"
+        )
     return diag if model.common_B else every
 
 
@@ -302,7 +323,9 @@ def solve_da(
 
     Raises InfeasibleError naming the LMI family when no certificate exists.
     """
-    backend = backend or (CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend())
+    backend = backend or (
+        CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend()
+    )
     uod_box = _as_box(uod if uod is not None else spec.uod)
     model = build_model(spec, uod_box)
     ctrl_box = _as_box(spec.controller_uod) if spec.controller_uod else uod_box
@@ -310,7 +333,7 @@ def solve_da(
     notes: list[str] = []
     pdc_exact = ctrl_box == uod_box
     F = _fixed_gains(spec, model, ctrl)
-    pairs = _pairs(spec, model, pdc_exact)
+    pairs = _pairs(spec, model)
     if not pdc_exact and all(i == j for i, j in pairs):
         notes.append(
             "PDC premise approximate: the controller blends on its own UoD "
@@ -319,7 +342,9 @@ def solve_da(
             "sampled V' check on the nonlinear plant carries the claim."
         )
     if spec.saturation not in ("over", "avoid"):
-        raise SpecError(f"design.saturation = {spec.saturation!r}: use 'over' or 'avoid'")
+        raise SpecError(
+            f"design.saturation = {spec.saturation!r}: use 'over' or 'avoid'"
+        )
     act = model.actuator
     boxes = _boxes(spec, model)
     data = DAData(
@@ -382,8 +407,6 @@ def diagnose(data: DAData, sol: LMISolution) -> str:
         "infeasible": "infeasible",
         "unbounded": "unbounded (the DA is not bounded: add UoD or state limits)",
     }.get(sol.status, f"infeasible or numerically hard ({sol.native_status})")
-    fam = da_problem.__module__  # for the message prefix only
-    del fam
     lyap = "Lyapunov"
     if data.gains is not None:
         m, n = data.m, data.n
@@ -395,23 +418,30 @@ def diagnose(data: DAData, sol: LMISolution) -> str:
             a_max = -2.0 * float(np.max(np.linalg.eigvals(X).real))
             if a_max <= data.alpha:
                 return (
-                    f"{lyap} LMIs: {what} at alpha={data.alpha:g}: the fixed gain F_{j + 1} "
-                    f"does not stabilise vertex {i + 1} (unsaturated branch) at that decay "
-                    f"rate (largest feasible alpha for it: {max(a_max, 0):.3g}); lower alpha, "
+                    f"{lyap} LMIs: {what} at alpha={data.alpha:g}: "
+                    f"the fixed gain F_{j + 1} "
+                    f"does not stabilise vertex {i + 1} (unsaturated branch) "
+                    "at that decay "
+                    f"rate (largest feasible alpha for it: {max(a_max, 0):.3g}); "
+                    "lower alpha, "
                     "shrink the UoD or change the gains"
                 )
     if sol.status == "unbounded":
         return f"DA problem {what}"
     n_branch = len(branches(data))
     return (
-        f"{lyap} LMIs ({len(data.pairs)} pairs x {n_branch} saturation branches): {what} "
+        f"{lyap} LMIs ({len(data.pairs)} pairs x {n_branch} saturation "
+        f"branches): {what} "
         f"at alpha={data.alpha:g}; Clarabel status {sol.native_status}. Lower alpha, "
         "shrink the UoD, raise u_max or u_dot_max, or use co-designed gains"
     )
 
 
 def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
-    """The original nonlinear closed loop of a synthesis (plant, actuator, controller)."""
+    """The original nonlinear closed loop of a synthesis.
+
+    Plant, actuator (3.10) and T-S controller (3.13).
+    """
     model = syn.model
     act = model.actuator
     tau = None if act is None else act.tau
@@ -421,15 +451,22 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
         return ClosedLoop.for_vertices(
             model.A[:, :n0, :n0] if act else model.A,
             model.A[:, :n0, n0:] if act else model.B,
-            syn.sol.F, syn.data.u_max, tau, udot,
+            syn.sol.F,
+            syn.data.u_max,
+            tau,
+            udot,
         )
-    ctrl = model if syn.controller_uod == syn.uod else build_model(spec, syn.controller_uod)
+    ctrl = (
+        model
+        if syn.controller_uod == syn.uod
+        else build_model(spec, syn.controller_uod)
+    )
     return ClosedLoop.for_plant(
         model.plant, syn.sol.F, ctrl.weights, syn.data.u_max, tau, udot
     )
 
 
-def families(data: DAData, problem_blocks: list | None = None) -> dict[str, int]:
+def families(data: DAData) -> dict[str, int]:
     """LMI count per family of a DA problem."""
     out: dict[str, int] = {}
     for b in da_problem(data, np.eye(data.n)).blocks:
@@ -451,7 +488,9 @@ def synthesize(
         if progress is not None:
             progress(phase, frac)
 
-    backend = backend or (CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend())
+    backend = backend or (
+        CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend()
+    )
     trace: tuple[tuple[float, float], ...] = ()
     say("LMI synthesis", 0.05)
     if spec.uod_search:
@@ -462,12 +501,24 @@ def synthesize(
     P = eta0 * np.linalg.inv(syn.sol.Q)
     P = 0.5 * (P + P.T)
     loop = build_loop(syn, spec)
-    lvl = LevelInfo(eta0=eta0, eta=eta0, samples=0, step=spec.level_step, stop="not run",
-                    uod_trace=trace)
+    lvl = LevelInfo(
+        eta0=eta0,
+        eta=eta0,
+        samples=0,
+        step=spec.level_step,
+        stop="not run",
+        uod_trace=trace,
+    )
     if spec.enlarge:
         say("level enlargement (Alg. 3.2.1 part 2)", 0.3)
         eta, stop = level_mod.enlarge(
-            loop, P, eta0, syn.model, spec.x_max, spec.samples, spec.level_step,
+            loop,
+            P,
+            eta0,
+            syn.model,
+            spec.x_max,
+            spec.samples,
+            spec.level_step,
             np.random.default_rng(spec.seed),
         )
         lvl = dataclasses.replace(lvl, eta=eta, samples=spec.samples, stop=stop)

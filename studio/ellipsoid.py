@@ -23,7 +23,10 @@ def _inverse_root(P: Array) -> Array:
 
 
 def boundary_samples(
-    P: Array, eta: float, count: int, rng: np.random.Generator,
+    P: Array,
+    eta: float,
+    count: int,
+    rng: np.random.Generator,
     center: Array | None = None,
 ) -> Array:
     """Points on the bounding level set dX(P, eta), (2.39): x = sqrt(eta) R^-1 w."""
@@ -33,13 +36,20 @@ def boundary_samples(
 
 
 def interior_samples(
-    P: Array, eta: float, count: int, rng: np.random.Generator,
+    P: Array,
+    eta: float,
+    count: int,
+    rng: np.random.Generator,
     center: Array | None = None,
 ) -> Array:
     """Points uniform in the volume of X(P, eta)."""
     n = P.shape[0]
     radius = rng.random(count) ** (1.0 / n)
-    x = np.sqrt(eta) * (unit_sphere(n, count, rng) * radius[:, None]) @ _inverse_root(P).T
+    x = (
+        np.sqrt(eta)
+        * (unit_sphere(n, count, rng) * radius[:, None])
+        @ _inverse_root(P).T
+    )
     return x if center is None else x + center
 
 

@@ -14,7 +14,7 @@ class SpecError(TSStudioError, ValueError):
 
 
 class InfeasibleError(TSStudioError):
-    """An LMI problem is infeasible or numerically hard; the message names the family."""
+    """An LMI problem is infeasible or numerically hard; names the family."""
 
 
 class CertificateError(TSStudioError):

@@ -29,7 +29,7 @@ Array = NDArray[np.float64]
 
 
 def vdot(loop: ClosedLoop, P: Array, x: Array, w: Array | None = None) -> Array:
-    """V'(x) = 2 x^T P f(x) on the nonlinear closed loop, batched (Alg. 3.2.1 line 9)."""
+    """V'(x) = 2 x^T P f(x) on the nonlinear loop, batched (Alg. 3.2.1 line 9)."""
     return 2.0 * np.einsum("ni,ij,nj->n", x, P, loop.rhs(x, w))
 
 
@@ -52,7 +52,9 @@ def optimize_uod(
     cache: dict[tuple, Synthesis | None] = {}
 
     def solve(cand: dict) -> Synthesis | None:
-        key = tuple(sorted((k, round(float(np.max(np.abs(v))), 12)) for k, v in cand.items()))
+        key = tuple(
+            sorted((k, round(float(np.max(np.abs(v))), 12)) for k, v in cand.items())
+        )
         if key not in cache:
             try:
                 cache[key] = solve_da(spec, uod=cand, backend=backend)
@@ -79,13 +81,16 @@ def optimize_uod(
             vals = [neg_logdet(b) for b in grid]
             k = int(np.argmin(vals))
             a, c = grid[max(k - 1, 0)], grid[min(k + 1, sweep - 1)]
-            res = optimize.minimize_scalar(neg_logdet, bounds=(a, c), method="bounded",
-                                           options={"xatol": xatol})
+            res = optimize.minimize_scalar(
+                neg_logdet, bounds=(a, c), method="bounded", options={"xatol": xatol}
+            )
             best = float(res.x) if res.fun <= vals[k] else float(grid[k])
             uod[name] = best
     best_syn = solve(uod)
     if best_syn is None:
-        raise InfeasibleError("UoD search (Alg. 3.2.1 part 1): no feasible UoD in the range")
+        raise InfeasibleError(
+            "UoD search (Alg. 3.2.1 part 1): no feasible UoD in the range"
+        )
     return best_syn, tuple(trace)
 
 
@@ -110,8 +115,11 @@ def enlarge(
         Why the enlargement stopped.
     """
     unit = boundary_samples(P, 1.0, samples, rng)
-    w = None if loop.controller_weights is not None else random_weights(
-        loop.gains.shape[0], samples, rng)
+    w = (
+        None
+        if loop.controller_weights is not None
+        else random_weights(loop.gains.shape[0], samples, rng)
+    )
     Pinv = np.linalg.inv(P)
     eta_phys = np.inf
     for name, bound in x_max.items():

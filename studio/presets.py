@@ -102,8 +102,13 @@ _PRESETS = [
         "UoD optimisation (thesis: x1max = 1.27, det Q = 836.50) then level "
         "enlargement on the nonlinear plant (thesis: eta = 1.28, det Q = 1754.30). "
         "The controller keeps the PDC blending of its own 1.6 UoD.",
-        _ex223(**_EX322, controller_uod={"x1": 1.6}, uod_search={"x1": (0.8, 1.6)},
-               enlarge=True, samples=200_000),
+        _ex223(
+            **_EX322,
+            controller_uod={"x1": 1.6},
+            uod_search={"x1": (0.8, 1.6)},
+            enlarge=True,
+            samples=200_000,
+        ),
     ),
     Preset(
         "pendulum/exp-1",

@@ -102,14 +102,16 @@ class ClosedLoop:
         tau: Array | None = None,
         udot_max: Array | None = None,
     ) -> ClosedLoop:
-        """Closed loop of a vertex T-S plant x' = sum_i w_i (A_i x + B_i u), w per sample."""
+        """Loop of a vertex plant x' = sum_i w_i (A_i x + B_i u), w per sample."""
         A = np.asarray(A, dtype=float)
         B = np.asarray(B, dtype=float)
 
         def field(x: Array, u: Array, w: Array | None) -> Array:
             if w is None:
                 raise ValueError("a vertex plant needs per-sample weights w")
-            return np.einsum("nr,rij,nj->ni", w, A, x) + np.einsum("nr,rij,nj->ni", w, B, u)
+            return np.einsum("nr,rij,nj->ni", w, A, x) + np.einsum(
+                "nr,rij,nj->ni", w, B, u
+            )
 
         return cls(
             n=A.shape[1],
@@ -130,8 +132,11 @@ class ClosedLoop:
         return self.controller_weights(xh)
 
     def command(
-        self, xh: Array, w: Array | None = None,
-        x_t: Array | None = None, u_t: Array | None = None,
+        self,
+        xh: Array,
+        w: Array | None = None,
+        x_t: Array | None = None,
+        u_t: Array | None = None,
     ) -> Array:
         """Controller output v = u_t + sum_j h_j F_j (x_hat - x_t), (2.16)/(3.13)."""
         h = self.weights(xh, w)
@@ -142,8 +147,11 @@ class ClosedLoop:
         return v if u_t is None else v + u_t
 
     def rhs(
-        self, xh: Array, w: Array | None = None,
-        x_t: Array | None = None, u_t: Array | None = None,
+        self,
+        xh: Array,
+        w: Array | None = None,
+        x_t: Array | None = None,
+        u_t: Array | None = None,
     ) -> Array:
         """Time derivative of the loop state, batched: (N, n_hat) -> (N, n_hat)."""
         v = self.command(xh, w, x_t, u_t)

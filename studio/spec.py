@@ -34,9 +34,26 @@ MAX_VERTICES = 4096
 
 _TOP = {"schema_version", "name", "title", "note", "preset", "plant", "design"}
 _DESIGN = {
-    "uod", "u_max", "udot_max", "tau", "x_max", "alpha", "gains", "lqr", "saturation",
-    "pairs", "uod_in_lmi", "controller_uod", "uod_search", "enlarge", "level_step",
-    "samples", "mc_runs", "mc_t_end", "seed", "backend",
+    "uod",
+    "u_max",
+    "udot_max",
+    "tau",
+    "x_max",
+    "alpha",
+    "gains",
+    "lqr",
+    "saturation",
+    "pairs",
+    "uod_in_lmi",
+    "controller_uod",
+    "uod_search",
+    "enlarge",
+    "level_step",
+    "samples",
+    "mc_runs",
+    "mc_t_end",
+    "seed",
+    "backend",
 }
 
 
@@ -45,8 +62,14 @@ def _fmt(v: Any) -> str:
     return s if len(s) <= 60 else s[:57] + "..."
 
 
-def _number(v: Any, field: str, lo: float = -math.inf, hi: float = math.inf,
-            open_lo: bool = False, unit: str = "") -> float:
+def _number(
+    v: Any,
+    field: str,
+    lo: float = -math.inf,
+    hi: float = math.inf,
+    open_lo: bool = False,
+    unit: str = "",
+) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise SpecError(f"{field} = {_fmt(v)}: must be a number")
     x = float(v)
@@ -65,20 +88,31 @@ def _integer(v: Any, field: str, lo: int, hi: int) -> int:
     return v
 
 
-def _vector(v: Any, field: str, length: int, units: tuple[str, ...],
-            lo: float = 0.0, open_lo: bool = True) -> Array:
+def _vector(
+    v: Any,
+    field: str,
+    length: int,
+    units: tuple[str, ...],
+    lo: float = 0.0,
+    open_lo: bool = True,
+) -> Array:
     if not isinstance(v, list):
         v = [v]
     if len(v) != length:
-        raise SpecError(f"{field} has {len(v)} entries; the plant has {length} input(s)")
-    return np.array([
-        _number(x, f"{field}[{i}]", lo=lo, open_lo=open_lo, unit=units[i])
-        for i, x in enumerate(v)
-    ])
+        raise SpecError(
+            f"{field} has {len(v)} entries; the plant has {length} input(s)"
+        )
+    return np.array(
+        [
+            _number(x, f"{field}[{i}]", lo=lo, open_lo=open_lo, unit=units[i])
+            for i, x in enumerate(v)
+        ]
+    )
 
 
-def _matrix(v: Any, field: str, shape: tuple[int, ...] | None = None,
-            ndim: int = 2) -> Array:
+def _matrix(
+    v: Any, field: str, shape: tuple[int, ...] | None = None, ndim: int = 2
+) -> Array:
     def depth(x: Any) -> int:
         return 1 + depth(x[0]) if isinstance(x, list) and x else 0
 
@@ -91,9 +125,7 @@ def _matrix(v: Any, field: str, shape: tuple[int, ...] | None = None,
     if arr is None or arr.ndim != ndim:
         raise SpecError(f"{field}: rows of unequal length")
     if shape is not None and arr.shape != shape:
-        raise SpecError(
-            f"{field} has shape {list(arr.shape)}; expected {list(shape)}"
-        )
+        raise SpecError(f"{field} has shape {list(arr.shape)}; expected {list(shape)}")
     out = np.empty(arr.shape)
     for idx, x in np.ndenumerate(arr):
         out[idx] = _number(x, f"{field}{list(idx)}")
@@ -122,7 +154,8 @@ def _unknown(obj: dict, allowed: set[str], where: str) -> None:
     extra = sorted(set(obj) - allowed)
     if extra:
         raise SpecError(
-            f"{where}: unknown field(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}"
+            f"{where}: unknown field(s) {', '.join(extra)}; "
+            f"allowed: {', '.join(sorted(allowed))}"
         )
 
 
@@ -144,23 +177,36 @@ def _plant(v: Any) -> tuple[str, dict[str, Any]]:
             )
         B = _matrix(p["B"], "plant.B", ndim=3)
         if B.shape[:2] != (r, n) or not 1 <= B.shape[2] <= n:
-            raise SpecError(f"plant.B has shape {list(B.shape)}; expected [{r}, {n}, m]")
+            raise SpecError(
+                f"plant.B has shape {list(B.shape)}; expected [{r}, {n}, m]"
+            )
         names = p.get("state_names", [f"x{i + 1}" for i in range(n)])
-        if (not isinstance(names, list) or len(names) != n
-                or not all(isinstance(s, str) and s for s in names)
-                or len(set(names)) != n):
-            raise SpecError(f"plant.state_names: must be {n} distinct non-empty strings")
+        if (
+            not isinstance(names, list)
+            or len(names) != n
+            or not all(isinstance(s, str) and s for s in names)
+            or len(set(names)) != n
+        ):
+            raise SpecError(
+                f"plant.state_names: must be {n} distinct non-empty strings"
+            )
         return "ts-vertices", {"A": A, "B": B, "state_names": tuple(names)}
     _unknown(p, {"type"}, "plant")
     if kind not in plant_names():
         raise SpecError(
-            f"plant.type = {_fmt(kind)}: must be one of ts-vertices, {', '.join(plant_names())}"
+            f"plant.type = {_fmt(kind)}: must be one of ts-vertices, "
+            f"{', '.join(plant_names())}"
         )
     return kind, {}
 
 
-def _bounds_dict(v: Any, field: str, names: tuple[str, ...], units: dict[str, str],
-                 allow_interval: bool = False) -> dict:
+def _bounds_dict(
+    v: Any,
+    field: str,
+    names: tuple[str, ...],
+    units: dict[str, str],
+    allow_interval: bool = False,
+) -> dict:
     d = _dict(v, field)
     out: dict[str, Any] = {}
     for k, b in d.items():
@@ -175,7 +221,9 @@ def _bounds_dict(v: Any, field: str, names: tuple[str, ...], units: dict[str, st
                 raise SpecError(f"{field}.{k} = {_fmt(b)}: need lo < hi")
             out[k] = (lo, hi)
         else:
-            out[k] = _number(b, f"{field}.{k}", lo=0.0, open_lo=True, unit=units.get(k, ""))
+            out[k] = _number(
+                b, f"{field}.{k}", lo=0.0, open_lo=True, unit=units.get(k, "")
+            )
     return out
 
 
@@ -188,7 +236,9 @@ def spec_from_json(obj: Any) -> DesignSpec:
     if "preset" in top:
         name = top["preset"]
         if name not in preset_names():
-            raise SpecError(f"preset = {_fmt(name)}: must be one of {', '.join(preset_names())}")
+            raise SpecError(
+                f"preset = {_fmt(name)}: must be one of {', '.join(preset_names())}"
+            )
         base = get_preset(name).spec
     else:
         base = None
@@ -197,7 +247,11 @@ def spec_from_json(obj: Any) -> DesignSpec:
     elif base is not None:
         kind, extra = base.plant, {}
         if kind == "ts-vertices":
-            extra = {"A": base.vertices_A, "B": base.vertices_B, "state_names": base.state_names}
+            extra = {
+                "A": base.vertices_A,
+                "B": base.vertices_B,
+                "state_names": base.state_names,
+            }
     else:
         raise SpecError("plant: missing (give a plant or a preset)")
     if base is not None and kind != base.plant:
@@ -241,15 +295,20 @@ def spec_from_json(obj: Any) -> DesignSpec:
         kw["uod"] = {}
     missing = [z for z in premises if z not in kw["uod"]]
     if missing:
-        raise SpecError(f"design.uod: missing bound for premise(s) {', '.join(missing)}")
+        raise SpecError(
+            f"design.uod: missing bound for premise(s) {', '.join(missing)}"
+        )
     if "u_max" in d:
         kw["u_max"] = _vector(d["u_max"], "design.u_max", m, input_units)
     elif "u_max" not in kw:
         raise SpecError("design.u_max: missing (input amplitude limit, > 0)")
     rate_units = tuple(f"{u}/s" if u else "1/s" for u in input_units)
     if "udot_max" in d:
-        kw["udot_max"] = (None if d["udot_max"] is None
-                          else _vector(d["udot_max"], "design.udot_max", m, rate_units))
+        kw["udot_max"] = (
+            None
+            if d["udot_max"] is None
+            else _vector(d["udot_max"], "design.udot_max", m, rate_units)
+        )
     if "tau" in d:
         kw["tau"] = _vector(d["tau"], "design.tau", m, ("1/s",) * m)
     if "x_max" in d:
@@ -261,8 +320,15 @@ def spec_from_json(obj: Any) -> DesignSpec:
         if isinstance(g, str):
             kw["gains"] = _choice(g, "design.gains", ("co-design", "lqr"))
         else:
-            ndim = 3 if isinstance(g, list) and g and isinstance(g[0], list) and g[0] \
-                and isinstance(g[0][0], list) else 2
+            ndim = (
+                3
+                if isinstance(g, list)
+                and g
+                and isinstance(g[0], list)
+                and g[0]
+                and isinstance(g[0][0], list)
+                else 2
+            )
             F = _matrix(g, "design.gains", ndim=ndim)
             if F.ndim == 2:
                 F = F[None]
@@ -281,27 +347,38 @@ def spec_from_json(obj: Any) -> DesignSpec:
         if "R" in lq:
             kw["lqr_R"] = _matrix(lq["R"], "design.lqr.R", (m, m))
     if "saturation" in d:
-        kw["saturation"] = _choice(d["saturation"], "design.saturation", ("over", "avoid"))
+        kw["saturation"] = _choice(
+            d["saturation"], "design.saturation", ("over", "avoid")
+        )
     if "pairs" in d:
         kw["pairs"] = _choice(d["pairs"], "design.pairs", ("auto", "diagonal", "all"))
     if "uod_in_lmi" in d:
         kw["uod_in_lmi"] = _bool(d["uod_in_lmi"], "design.uod_in_lmi")
     if "controller_uod" in d:
-        kw["controller_uod"] = (None if d["controller_uod"] is None else _bounds_dict(
-            d["controller_uod"], "design.controller_uod", premises, punits, True))
+        kw["controller_uod"] = (
+            None
+            if d["controller_uod"] is None
+            else _bounds_dict(
+                d["controller_uod"], "design.controller_uod", premises, punits, True
+            )
+        )
     if "uod_search" in d:
         us = _dict(d["uod_search"], "design.uod_search")
         out = {}
         for k, v in us.items():
             iv = _bounds_dict({k: v}, "design.uod_search", premises, punits, True)[k]
             if not isinstance(iv, tuple) or iv[0] <= 0:
-                raise SpecError(f"design.uod_search.{k}: must be [lo, hi] with 0 < lo < hi")
+                raise SpecError(
+                    f"design.uod_search.{k}: must be [lo, hi] with 0 < lo < hi"
+                )
             out[k] = iv
         kw["uod_search"] = out
     if "enlarge" in d:
         kw["enlarge"] = _bool(d["enlarge"], "design.enlarge")
     if "level_step" in d:
-        kw["level_step"] = _number(d["level_step"], "design.level_step", 0.0, 10.0, True)
+        kw["level_step"] = _number(
+            d["level_step"], "design.level_step", 0.0, 10.0, True
+        )
     if "samples" in d:
         kw["samples"] = _integer(d["samples"], "design.samples", 100, 5_000_000)
     if "mc_runs" in d:
@@ -313,9 +390,15 @@ def spec_from_json(obj: Any) -> DesignSpec:
     if "backend" in d:
         kw["backend"] = _choice(d["backend"], "design.backend", ("clarabel", "cvxpy"))
     if kw.get("udot_max") is None and kw.get("tau") is not None and "tau" in d:
-        raise SpecError("design.tau: only used with design.udot_max (the actuator model)")
-    if isinstance(kw.get("gains"), str) and kw["gains"] == "lqr" and kind == "ts-vertices" \
-            and kw.get("lqr_Q") is None:
+        raise SpecError(
+            "design.tau: only used with design.udot_max (the actuator model)"
+        )
+    if (
+        isinstance(kw.get("gains"), str)
+        and kw["gains"] == "lqr"
+        and kind == "ts-vertices"
+        and kw.get("lqr_Q") is None
+    ):
         kw["lqr_Q"] = np.eye(n)
     return DesignSpec(**kw)
 
@@ -335,16 +418,21 @@ def _jsonable(v: Any) -> Any:
 def spec_to_json(spec: DesignSpec) -> dict[str, Any]:
     """The project JSON that reproduces ``spec`` (inverse of spec_from_json)."""
     if spec.plant == "ts-vertices":
-        plant: Any = {"type": "ts-vertices", "A": _jsonable(spec.vertices_A),
-                      "B": _jsonable(spec.vertices_B),
-                      "state_names": list(spec.state_names)}
+        plant: Any = {
+            "type": "ts-vertices",
+            "A": _jsonable(spec.vertices_A),
+            "B": _jsonable(spec.vertices_B),
+            "state_names": list(spec.state_names),
+        }
     else:
         plant = {"type": spec.plant}
 
     def bounds(d: dict | None) -> Any:
         if d is None:
             return None
-        return {k: (list(v) if isinstance(v, tuple) else float(v)) for k, v in d.items()}
+        return {
+            k: (list(v) if isinstance(v, tuple) else float(v)) for k, v in d.items()
+        }
 
     design: dict[str, Any] = {
         "uod": bounds(spec.uod),
@@ -391,12 +479,14 @@ def load_spec(arg: str) -> DesignSpec:
     path = Path(arg)
     if not path.is_file():
         raise SpecError(
-            f"SPEC {arg!r}: not a preset ({', '.join(preset_names())}) nor a readable file"
+            f"SPEC {arg!r}: not a preset ({', '.join(preset_names())}) "
+            "nor a readable file"
         )
     size = path.stat().st_size
     if size > MAX_PROJECT_BYTES:
         raise SpecError(
-            f"SPEC {arg!r}: {size} bytes; project files are limited to {MAX_PROJECT_BYTES} bytes"
+            f"SPEC {arg!r}: {size} bytes; project files are limited to "
+            f"{MAX_PROJECT_BYTES} bytes"
         )
     try:
         text = path.read_text(encoding="utf-8")
@@ -406,7 +496,8 @@ def load_spec(arg: str) -> DesignSpec:
         obj = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as err:
         raise SpecError(
-            f"SPEC {arg!r}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
+            f"SPEC {arg!r}: invalid JSON at line {err.lineno} "
+            f"column {err.colno}: {err.msg}"
         ) from None
     except RecursionError:
         raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None

@@ -243,14 +243,22 @@ class TSModel:
         return out
 
 
-def vertex_model(A: Array, B: Array, state_names: tuple[str, ...],
-                 input_names: tuple[str, ...]) -> TSModel:
+def vertex_model(
+    A: Array, B: Array, state_names: tuple[str, ...], input_names: tuple[str, ...]
+) -> TSModel:
     """A T-S model given directly by its vertices (no membership functions)."""
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     return TSModel(
-        A=A, B=B, a=np.zeros(A.shape[:2]), state_names=state_names,
-        input_names=input_names, plant=None, blending=None, uod={}, kind="vertices",
+        A=A,
+        B=B,
+        a=np.zeros(A.shape[:2]),
+        state_names=state_names,
+        input_names=input_names,
+        plant=None,
+        blending=None,
+        uod={},
+        kind="vertices",
     )
 
 
@@ -315,7 +323,9 @@ def sector_model(
     )
 
 
-def _jacobians(plant: Plant, x0: Array, u0: Array, h: float = 1e-6) -> tuple[Array, ...]:
+def _jacobians(
+    plant: Plant, x0: Array, u0: Array, h: float = 1e-6
+) -> tuple[Array, ...]:
     n, m = plant.n, plant.m
     pts_x = np.concatenate([x0 + h * np.eye(n), x0 - h * np.eye(n)])
     fx = plant.vector_field(pts_x, np.repeat(u0[None, :], 2 * n, axis=0))

@@ -67,7 +67,7 @@ def _inv_sqrt(Q: Array) -> tuple[Array, Array]:
 
 
 def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
-    """(a): the smallest margin over every LMI of the design, its label, and the count."""
+    """(a): the smallest margin over every LMI, its label, and the LMI count."""
     data = syn.data
     Q = design.level.eta0 * np.linalg.inv(design.P)
     Si, S = _inv_sqrt(Q)
@@ -76,7 +76,11 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
     K = data.K if aug else np.zeros((m, n))
     T = np.diag(data.tau) if aug else np.eye(m)
     F, H, J = design.gains, design.H, design.J
-    opts = ("F",) if data.saturation == "avoid" else (("F", "H", "J") if aug else ("F", "H"))
+    opts = (
+        ("F",)
+        if data.saturation == "avoid"
+        else (("F", "H", "J") if aug else ("F", "H"))
+    )
     worst, label, count = np.inf, "", 0
 
     def take(margin: float, what: str) -> None:
@@ -97,7 +101,10 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
                     D[l] = J[j][l]
             X = Si @ (data.A[i] + data.B[i] @ D) @ S
             M = X + X.T + design.alpha * np.eye(n)
-            take(-float(np.linalg.eigvalsh(M)[-1]), f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}")
+            take(
+                -float(np.linalg.eigvalsh(M)[-1]),
+                f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}",
+            )
 
     def box(vec: Array, bound: float, what: str, Qx: Array = Q) -> None:
         take(1.0 - float(vec @ Qx @ vec) / bound**2, what)
@@ -123,15 +130,19 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
     return worst, label, count
 
 
-def _vdot_check(loop: ClosedLoop, P: Array, eta: float, samples: int,
-                rng: np.random.Generator) -> tuple[bool, int, float]:
+def _vdot_check(
+    loop: ClosedLoop, P: Array, eta: float, samples: int, rng: np.random.Generator
+) -> tuple[bool, int, float]:
     """(b): V' < 0 on the boundary (``samples``) and four interior shells."""
     pts = [boundary_samples(P, eta, samples, rng)]
     for frac in (0.75, 0.5, 0.25, 0.05):
         pts.append(boundary_samples(P, frac * eta, max(samples // 4, 1), rng))
     x = np.concatenate(pts)
-    w = None if loop.controller_weights is not None else random_weights(
-        loop.gains.shape[0], len(x), rng)
+    w = (
+        None
+        if loop.controller_weights is not None
+        else random_weights(loop.gains.shape[0], len(x), rng)
+    )
     vd = 2.0 * np.einsum("ni,ij,nj->n", x, P, loop.rhs(x, w))
     ratio = vd / level_values(P, x)
     return bool(np.all(vd < 0)), len(x), float(np.max(ratio))
@@ -151,15 +162,18 @@ def monte_carlo(
     converge: float = 1e-2,
     tol: float = 1e-6,
 ) -> dict[str, int]:
-    """(c): counts of trajectories that left the DA, broke a limit or did not converge."""
+    """(c): counts of runs that left the DA, broke a limit or did not converge."""
     n = loop.n
     cand = interior_samples(P, eta, 8 * runs, rng)
     if loop.tau is not None:
         cand = cand[np.all(np.abs(cand[:, n:]) <= loop.u_max, axis=1)]
     x0 = cand[:runs]
     N = len(x0)
-    w = None if loop.controller_weights is not None else random_weights(
-        loop.gains.shape[0], N, rng)
+    w = (
+        None
+        if loop.controller_weights is not None
+        else random_weights(loop.gains.shape[0], N, rng)
+    )
     dt = stable_step(loop, A, B)
     left = np.zeros(N, bool)
     limit = np.zeros(N, bool)
@@ -171,7 +185,7 @@ def monte_carlo(
     def observe(t: float, x: Array, xdot: Array) -> bool:
         nonlocal V
         V = level_values(P, x)
-        left[:] |= ~(V <= eta * (1 + tol))  # NaN (divergence) counts
+        left[:] |= ~(eta * (1 + tol) >= V)  # NaN (divergence) counts
         for i, b in sl.items():
             limit[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
         for i, b in ul.items():
@@ -179,11 +193,13 @@ def monte_carlo(
         if loop.tau is not None:
             limit[:] |= np.any(np.abs(x[:, n:]) > loop.u_max * (1 + tol), axis=1)
             if loop.udot_max is not None:
-                limit[:] |= np.any(np.abs(xdot[:, n:]) > loop.udot_max * (1 + tol), axis=1)
-        return bool(np.all(V < 1e-2 * converge * eta))
+                limit[:] |= np.any(
+                    np.abs(xdot[:, n:]) > loop.udot_max * (1 + tol), axis=1
+                )
+        return bool(np.all(1e-2 * converge * eta > V))
 
     simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=5)
-    not_conv = ~(V <= converge * eta)
+    not_conv = ~(converge * eta >= V)
     bad = left | limit | uod | not_conv
     return {
         "runs": int(N),
@@ -209,22 +225,35 @@ def verify(
     margin, binding, count = check_lmis(design, syn)
     if progress is not None:
         progress("verification: sampled V'", 0.6)
-    vd_ok, vd_n, vd_ratio = _vdot_check(loop, design.P, design.eta,
-                                        samples or spec.samples, rng)
+    vd_ok, vd_n, vd_ratio = _vdot_check(
+        loop, design.P, design.eta, samples or spec.samples, rng
+    )
     if progress is not None:
         progress("verification: Monte-Carlo", 0.75)
     names = design.state_names
     state_limits = {names.index(k): float(b) for k, b in spec.x_max.items()}
     # the un-enlarged DA lies in the UoD (Thm 3.2.1): trajectories must stay there
     uod_limits = (
-        {} if design.eta > design.level.eta0 or not spec.uod_in_lmi
+        {}
+        if design.eta > design.level.eta0 or not spec.uod_in_lmi
         else {i: b for i, b in syn.model.premise_state_bounds().items()}
     )
     runs = spec.mc_runs if mc_runs is None else mc_runs
     mc = (
-        monte_carlo(loop, design.P, design.eta, runs, spec.mc_t_end, syn.model.A,
-                    syn.model.B, rng, state_limits, uod_limits)
-        if runs > 0 else {"runs": 0, "violations": 0}
+        monte_carlo(
+            loop,
+            design.P,
+            design.eta,
+            runs,
+            spec.mc_t_end,
+            syn.model.A,
+            syn.model.B,
+            rng,
+            state_limits,
+            uod_limits,
+        )
+        if runs > 0
+        else {"runs": 0, "violations": 0}
     )
     return Verification(
         certificate_ok=bool(margin > 0),

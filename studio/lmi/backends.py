@@ -50,7 +50,7 @@ _CVXPY_STATUS = {
 
 
 def _tril(n: int) -> tuple[Array, Array]:
-    """Row-major lower-triangle indices = column-major upper triangle (Clarabel svec)."""
+    """Row-major lower triangle = column-major upper triangle (Clarabel svec)."""
     return np.tril_indices(n)
 
 
@@ -118,7 +118,9 @@ class ClarabelBackend:
         # t_i <= log Z_ii (exponential cones).
         S = 2 * nq
         sr, sc, ss = _svec_rows(S)
-        index = {(int(r), int(c)): k for k, (r, c) in enumerate(zip(sr, sc, strict=True))}
+        index = {
+            (int(r), int(c)): k for k, (r, c) in enumerate(zip(sr, sc, strict=True))
+        }
         za, zb = _tril(nq)
         ri, ci, vi = [], [], []
         for k, (a, b) in enumerate(zip(za, zb, strict=True)):
@@ -177,7 +179,9 @@ class ClarabelBackend:
             native_status=native,
             build_s=build_s,
             solve_s=solve_s,
-            objective=float(np.sum(x[t_off:])) if status.startswith("optimal") else np.nan,
+            objective=float(np.sum(x[t_off:]))
+            if status.startswith("optimal")
+            else np.nan,
             iterations=int(sol.iterations),
             info={"rows": row0, "unknowns": nz, "nnz": A.nnz},
         )
@@ -230,7 +234,9 @@ class CvxpyBackend:
         self.name = f"cvxpy-{solver.lower()}" + ("" if parametrize else "-plain")
         self._cache: dict[tuple, tuple[cp.Problem, list[cp.Parameter], dict]] = {}
 
-    def _build(self, problem: LMIProblem) -> tuple[cp.Problem, list[cp.Parameter], dict]:
+    def _build(
+        self, problem: LMIProblem
+    ) -> tuple[cp.Problem, list[cp.Parameter], dict]:
         cvars = {
             v.name: cp.Variable((v.rows, v.cols), symmetric=v.symmetric, name=v.name)
             for v in problem.variables
@@ -278,7 +284,9 @@ class CvxpyBackend:
             status = "numerically_hard"
         solve_s = time.perf_counter() - t1
         values = {
-            name: (np.asarray(v.value) if v.value is not None else np.full(v.shape, np.nan))
+            name: (
+                np.asarray(v.value) if v.value is not None else np.full(v.shape, np.nan)
+            )
             for name, v in cvars.items()
         }
         stats = prob.solver_stats

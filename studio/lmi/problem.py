@@ -34,7 +34,11 @@ class MatrixVar:
     @property
     def size(self) -> int:
         """Number of scalar unknowns."""
-        return self.rows * (self.rows + 1) // 2 if self.symmetric else self.rows * self.cols
+        return (
+            self.rows * (self.rows + 1) // 2
+            if self.symmetric
+            else self.rows * self.cols
+        )
 
 
 @dataclass(frozen=True, slots=True)

@@ -117,7 +117,9 @@ def _families(data: DAData) -> dict[str, str]:
         lyap = (
             "Lyapunov (3.25), Prop. 3.2.1"
             if data.saturation == "avoid"
-            else ("Lyapunov (3.26), Thm 3.2.3" if diag else "Lyapunov (3.21a), Thm 3.2.2")
+            else (
+                "Lyapunov (3.26), Thm 3.2.3" if diag else "Lyapunov (3.21a), Thm 3.2.2"
+            )
         )
     else:
         lyap = (
@@ -143,8 +145,9 @@ def _channel_scale(data: DAData, kind: str) -> tuple[Array, Array]:
     return mult, np.asarray(data.u_max, dtype=float)
 
 
-def _box_block(n: int, family: str, label: str, margin: float,
-               terms: list[Term]) -> LMIBlock:
+def _box_block(
+    n: int, family: str, label: str, margin: float, terms: list[Term]
+) -> LMIBlock:
     """[[1, row], [row^T, Q']] >= 0 with the Q' corner added; ``terms`` give row."""
     s = n + 1
     C = np.zeros((s, s))
@@ -203,9 +206,17 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
                 if not sel.any():
                     continue
                 mult, zeta = _channel_scale(data, kind)
-                terms.append(Term(f"{kind}{j}", -Wi @ Bi @ np.diag(sel * mult * zeta), I))
-            blocks.append(LMIBlock(fam["lyap"], f"i={i + 1}, j={j + 1}, s={''.join(br)}",
-                                   np.zeros((n, n)), tuple(terms)))
+                terms.append(
+                    Term(f"{kind}{j}", -Wi @ Bi @ np.diag(sel * mult * zeta), I)
+                )
+            blocks.append(
+                LMIBlock(
+                    fam["lyap"],
+                    f"i={i + 1}, j={j + 1}, s={''.join(br)}",
+                    np.zeros((n, n)),
+                    tuple(terms),
+                )
+            )
 
     R = _row_selector(n)
     for j in data.controllers:
@@ -215,34 +226,56 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
             for l in range(m):
                 E = np.zeros((n + 1, m))
                 E[0, l] = 1.0
-                blocks.append(_box_block(n, fam[kind], f"j={j + 1}, channel {l + 1}",
-                                         data.box_margin, [Term(f"{kind}{j}", E, R)]))
+                blocks.append(
+                    _box_block(
+                        n,
+                        fam[kind],
+                        f"j={j + 1}, channel {l + 1}",
+                        data.box_margin,
+                        [Term(f"{kind}{j}", E, R)],
+                    )
+                )
         if data.saturation == "avoid":
             for l in range(m):
                 rows: list[tuple[Array, float, str]] = []
                 if not codesign:
                     rows.append((data.gains[j][l], data.u_max[l], "F"))
                     if data.augmented:
-                        rows.append((Kc[l] + T[l] * data.gains[j][l],
-                                     data.udot_max[l], "rate"))
+                        rows.append(
+                            (Kc[l] + T[l] * data.gains[j][l], data.udot_max[l], "rate")
+                        )
                     for vec, bound, fk in rows:
                         L = np.zeros((n + 1, n))
                         L[0] = W.T @ vec / bound
-                        blocks.append(_box_block(n, fam[fk], f"j={j + 1}, channel {l + 1}",
-                                                 data.box_margin, [Term("Q", L, R)]))
+                        blocks.append(
+                            _box_block(
+                                n,
+                                fam[fk],
+                                f"j={j + 1}, channel {l + 1}",
+                                data.box_margin,
+                                [Term("Q", L, R)],
+                            )
+                        )
                 elif data.augmented:
                     L = np.zeros((n + 1, n))
                     L[0] = (Kc[l] @ W) / data.udot_max[l]
                     E = np.zeros((n + 1, m))
                     E[0, l] = T[l] * data.u_max[l] / data.udot_max[l]
-                    blocks.append(_box_block(n, fam["rate"], f"j={j + 1}, channel {l + 1}",
-                                             data.box_margin,
-                                             [Term("Q", L, R), Term(f"F{j}", E, R)]))
+                    blocks.append(
+                        _box_block(
+                            n,
+                            fam["rate"],
+                            f"j={j + 1}, channel {l + 1}",
+                            data.box_margin,
+                            [Term("Q", L, R), Term(f"F{j}", E, R)],
+                        )
+                    )
     for bx in data.boxes:
         L = np.zeros((n + 1, n))
         L[0] = W.T @ bx.vector / bx.bound
-        blocks.append(_box_block(n, bx.family, bx.label, data.box_margin,
-                                 [Term("Q", L, R)]))
+        blocks.append(
+            _box_block(n, bx.family, bx.label, data.box_margin, [Term("Q", L, R)])
+        )
     return LMIProblem(tuple(variables), tuple(blocks), "Q")
 
 

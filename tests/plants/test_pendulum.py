@@ -38,7 +38,10 @@ def test_linearisation_12_1():
 
 @settings(max_examples=60, deadline=None)
 @given(
-    st.floats(-1.5, 1.5), st.floats(-2, 2), st.floats(-3, 3), st.floats(-10, 10),
+    st.floats(-1.5, 1.5),
+    st.floats(-2, 2),
+    st.floats(-3, 3),
+    st.floats(-10, 10),
     st.floats(-40, 40),
 )
 def test_explicit_field_equals_quasi_lpv_form(phi, x, xd, phid, u):

@@ -1,4 +1,4 @@
-"""DA LMIs of Ch. 2-3 on both backends (one battery, cvxpy solver_test_helpers style)."""
+"""DA LMIs of Ch. 2-3 on both backends (one battery, as cvxpy's sdp helpers)."""
 
 import numpy as np
 import pytest
@@ -101,7 +101,10 @@ def test_pendulum_exp1_reference_figures():
     syn = _syn("pendulum/exp-1", ClarabelBackend())
     assert syn.det_Q == pytest.approx(3.11, rel=5e-3)
     assert syn.solver.status == "optimal"
-    assert sum("Lyapunov" in f for f in [b for b in syn.data.pairs for _ in (0, 1, 2)]) == 0
+    assert (
+        sum("Lyapunov" in f for f in [b for b in syn.data.pairs for _ in (0, 1, 2)])
+        == 0
+    )
     assert len(syn.data.pairs) * 3 == 48
 
 
@@ -137,8 +140,13 @@ def test_backends_agree_on_random_systems(seed, rate):
     n, m, r = 3, 2, 4
     A, B = _random_ts(rng, n, m, r)
     spec = DesignSpec(
-        plant="ts-vertices", uod={}, u_max=np.array([1.0, 2.0]), alpha=0.2,
-        vertices_A=A, vertices_B=B, state_names=("a", "b", "c"),
+        plant="ts-vertices",
+        uod={},
+        u_max=np.array([1.0, 2.0]),
+        alpha=0.2,
+        vertices_A=A,
+        vertices_B=B,
+        state_names=("a", "b", "c"),
         x_max={"a": 1.0, "b": 1.0, "c": 1.0},
         udot_max=np.array([5.0, 5.0]) if rate else None,
         tau=np.array([20.0, 20.0]) if rate else None,
@@ -161,7 +169,7 @@ def test_blocks_hold_at_returned_point(backend):
 
 
 def test_infeasible_names_the_family():
-    # a fixed gain that cannot reach the decay rate: the diagnostic names vertex and family
+    # a fixed gain that cannot reach the decay rate: the message names the vertex
     data_spec = get_preset("textbook/ex-3.2.2").spec.replace(alpha=50.0)
     with pytest.raises(InfeasibleError, match=r"Lyapunov.*alpha=50.*vertex"):
         solve_da(data_spec)
@@ -174,8 +182,18 @@ def test_da_data_counts_match_thm_3_2_2():
     B = np.zeros((r, n, m))
     B[:, 1:, :] = np.eye(2)
     K = np.zeros((m, n))
-    base = dict(A=A, B=B, u_max=np.ones(m), gains=None, saturation="over",
-                boxes=(), alpha=0.0, K=K, tau=np.ones(m), udot_max=np.ones(m))
+    base = dict(
+        A=A,
+        B=B,
+        u_max=np.ones(m),
+        gains=None,
+        saturation="over",
+        boxes=(),
+        alpha=0.0,
+        K=K,
+        tau=np.ones(m),
+        udot_max=np.ones(m),
+    )
     diag = DAData(pairs=tuple((i, i) for i in range(r)), **base)
     allp = DAData(pairs=tuple((i, j) for i in range(r) for j in range(r)), **base)
     nb = lambda d: len(da_problem(d, np.eye(n)).blocks)  # noqa: E731

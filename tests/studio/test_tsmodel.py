@@ -47,8 +47,13 @@ def test_ex_9_2_1_exogenous_premises():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.floats(-0.44, 0.44), st.floats(-3, 3), st.floats(-5, 5),
-       st.floats(-6.28, 6.28), st.floats(-20, 20))
+@given(
+    st.floats(-0.44, 0.44),
+    st.floats(-3, 3),
+    st.floats(-5, 5),
+    st.floats(-6.28, 6.28),
+    st.floats(-20, 20),
+)
 def test_pendulum_ts_model_is_exact_in_uod(phi, x, xd, phid, u):
     # Def. 2.1.1: sum_i h_i (A_i x + B_i u) = f(x, u) inside the UoD
     from plants.pendulum import make_plant
@@ -59,7 +64,9 @@ def test_pendulum_ts_model_is_exact_in_uod(phi, x, xd, phid, u):
     h = model.weights(X)
     assert h.sum() == pytest.approx(1.0) and h.min() >= 0
     ts = blend(h, model.A)[0] @ X[0] + blend(h, model.B)[0] @ [u]
-    assert ts == pytest.approx(plant.vector_field(X, np.array([[u]]))[0], rel=1e-9, abs=1e-9)
+    assert ts == pytest.approx(
+        plant.vector_field(X, np.array([[u]]))[0], rel=1e-9, abs=1e-9
+    )
 
 
 def test_weights_are_convex_outside_uod(textbook_212, rng):

@@ -3,7 +3,6 @@
 import dataclasses
 
 import numpy as np
-import pytest
 
 from studio.design import build_loop, solve_da, synthesize
 from studio.presets import get_preset
@@ -23,8 +22,9 @@ def test_pendulum_exp1_is_verified():
 def test_uod_crossing_design_is_rejected():
     # P2 of Ex. 2.2.3 crosses the UoD: the LMIs hold for the T-S model but the
     # nonlinear plant has V' > 0 in the DA, and trajectories leave it.
-    d = synthesize(get_preset("textbook/ex-2.2.3-p2").spec.replace(mc_runs=200,
-                                                                   samples=20_000))
+    d = synthesize(
+        get_preset("textbook/ex-2.2.3-p2").spec.replace(mc_runs=200, samples=20_000)
+    )
     assert d.verification.certificate_ok  # the LMIs themselves hold
     assert not d.verification.vdot_ok
     assert d.verification.mc_violations > 0
@@ -64,9 +64,19 @@ def test_vertex_plant_design_is_verified():
     B = np.repeat(np.array([[[0.0], [1.0]]]), 2, axis=0)
     from studio.design import DesignSpec
 
-    spec = DesignSpec(plant="ts-vertices", uod={}, u_max=np.array([1.0]), alpha=0.5,
-                      vertices_A=A, vertices_B=B, state_names=("p", "v"),
-                      x_max={"p": 2.0}, mc_runs=300, samples=20_000, enlarge=True)
+    spec = DesignSpec(
+        plant="ts-vertices",
+        uod={},
+        u_max=np.array([1.0]),
+        alpha=0.5,
+        vertices_A=A,
+        vertices_B=B,
+        state_names=("p", "v"),
+        x_max={"p": 2.0},
+        mc_runs=300,
+        samples=20_000,
+        enlarge=True,
+    )
     d = synthesize(spec)
     assert d.verification.ok, d.verification.summary()
     assert d.eta >= 1.0
