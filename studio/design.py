@@ -216,7 +216,7 @@ def build_model(spec: DesignSpec, uod: dict | None = None) -> TSModel:
 
 def _lqr_gains(spec: DesignSpec, ctrl: TSModel, n_hat: int) -> Array:
     """One LQR per vertex on (A_i, B_i), padded with zeros for the actuator, (7.4)."""
-    n = ctrl.plant.n if ctrl.plant is not None else ctrl.n
+    n = ctrl.actuator.n_plant if ctrl.actuator is not None else ctrl.n
     if ctrl.actuator is not None:
         A, B = ctrl.A[:, :n, :n], ctrl.A[:, :n, n:]
     else:
@@ -462,7 +462,8 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
         else build_model(spec, syn.controller_uod)
     )
     return ClosedLoop.for_plant(
-        model.plant, syn.sol.F, ctrl.weights, syn.data.u_max, tau, udot
+        model.plant, syn.sol.F, ctrl.weights, syn.data.u_max, tau, udot,
+        controller_blend=ctrl.blend_at,
     )
 
 

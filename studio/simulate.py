@@ -20,6 +20,7 @@ from plants.base import Plant
 __all__ = [
     "ClosedLoop",
     "Trace",
+    "actuator_flow",
     "random_weights",
     "saturate",
     "simulate",
@@ -50,6 +51,8 @@ class ClosedLoop:
     controller_weights : callable (N, n_hat) -> (N, r), or None
         Controller blending h_j(z_c); None means the per-sample weights ``w``
         passed to ``rhs`` (a vertex plant without membership functions).
+    controller_blend : callable (x_hat (N, n_hat), G (N, r, m)) -> (N, m), optional
+        The same blending applied directly, sum_j h_j G_j (faster for SE-NL).
     plant_field : callable (x (N, n), u (N, m), w) -> (N, n)
         The plant's own vector field (the original nonlinear system).
     u_max, tau, udot_max : (m,) float
@@ -65,6 +68,7 @@ class ClosedLoop:
     u_max: Array
     tau: Array | None = None
     udot_max: Array | None = None
+    controller_blend: Callable[[Array, Array], Array] | None = None
 
     @property
     def n_hat(self) -> int:
@@ -79,9 +83,11 @@ class ClosedLoop:
         u_max: Array,
         tau: Array | None = None,
         udot_max: Array | None = None,
+        controller_blend: Callable[[Array, Array], Array] | None = None,
     ) -> ClosedLoop:
         """Closed loop of a Plant's own nonlinear vector field."""
         return cls(
+            controller_blend=controller_blend,
             n=plant.n,
             m=plant.m,
             gains=np.asarray(gains, dtype=float),
@@ -139,11 +145,13 @@ class ClosedLoop:
         u_t: Array | None = None,
     ) -> Array:
         """Controller output v = u_t + sum_j h_j F_j (x_hat - x_t), (2.16)/(3.13)."""
-        h = self.weights(xh, w)
         e = xh if x_t is None else xh - x_t
         r, m, nh = self.gains.shape
         g = (e @ self.gains.reshape(r * m, nh).T).reshape(-1, r, m)
-        v = np.einsum("nr,nrm->nm", h, g)
+        if self.controller_blend is not None and w is None:
+            v = self.controller_blend(xh, g)
+        else:
+            v = np.einsum("nr,nrm->nm", self.weights(xh, w), g)
         return v if u_t is None else v + u_t
 
     def rhs(
@@ -237,6 +245,25 @@ def simulate(
     )
 
 
+def actuator_flow(u0: Array, w: Array, s: float, tau: Array,
+                  udot_max: Array | None) -> Array:
+    """Exact solution of the actuator (3.10) for a held command w over time s.
+
+    u' = sat_rate(tau (w - u)): a ramp at the rate limit until |w - u| reaches
+    udot_max / tau, then exponential convergence with rate tau.
+    """
+    d = w - u0
+    if udot_max is None:
+        return w - d * np.exp(-tau * s)
+    c = udot_max / tau
+    ad = np.abs(d)
+    sg = np.sign(d)
+    t1 = np.maximum(ad - c, 0.0) / udot_max
+    ramp = u0 + sg * udot_max * np.minimum(s, t1)
+    lin = w - np.where(ad > c, sg * c, d) * np.exp(-tau * np.maximum(s - t1, 0.0))
+    return np.where(s <= t1, ramp, lin)
+
+
 def simulate_batch(
     loop: ClosedLoop,
     x0: Array,
@@ -245,20 +272,46 @@ def simulate_batch(
     w: Array | None = None,
     observe: Callable[[float, Array, Array], bool | None] | None = None,
     every: int = 1,
+    method: str = "rk4",
+    workers: int = 1,
 ) -> Array:
-    """Batched fixed-step RK4 from x0 (N, n_hat); returns the final states.
+    """Batched fixed-step integration from x0 (N, n_hat); returns the final states.
+
+    ``method="rk4"`` integrates the continuous loop (controller and actuator
+    included) with classical RK4; ``dt`` must respect the stability limit
+    (``stable_step``). ``method="sampled"`` is the digital implementation: the
+    command is held over each step (sample time ``dt``), the actuator (3.10) is
+    integrated exactly over the step (``actuator_flow``), the plant by RK4; it
+    stays stable for any tau and allows dt = 10 ms on the pendulum.
 
     ``observe(t, x, xdot)`` is called every ``every`` steps (and at t = 0);
-    returning True stops the run early.
+    returning True stops the run early. ``workers > 1`` splits the batch over
+    threads (numpy releases the GIL), only without ``observe``.
     """
     x = np.array(x0, dtype=float)
+    if method not in ("rk4", "sampled"):
+        raise ValueError(f"method = {method!r}: use 'rk4' or 'sampled'")
+    if method == "sampled" and loop.tau is None:
+        method = "rk4"  # no actuator state: the continuous loop is not stiff from it
     steps = int(np.ceil(t_end / dt - 1e-9))
-    f = loop.rhs
+    if workers > 1 and observe is None and len(x) >= 2 * workers:
+        from concurrent.futures import ThreadPoolExecutor
+
+        parts = np.array_split(np.arange(len(x)), workers)
+        with ThreadPoolExecutor(workers) as pool:
+            futs = [
+                pool.submit(simulate_batch, loop, x[p], t_end, dt,
+                            None if w is None else w[p], None, 1, method, 1)
+                for p in parts
+            ]
+            return np.concatenate([f.result() for f in futs])
+    run = _rk4 if method == "rk4" else _sampled
     with np.errstate(over="ignore", invalid="ignore"):
-        return _rk4(f, x, w, steps, dt, observe, every)
+        return run(loop, x, w, steps, dt, observe, every)
 
 
-def _rk4(f, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
+def _rk4(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
+    f = loop.rhs
     for k in range(steps):
         k1 = f(x, w)
         if observe is not None and k % every == 0 and observe(k * dt, x, k1):
@@ -270,6 +323,32 @@ def _rk4(f, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
     if observe is not None:
         observe(steps * dt, x, f(x, w))
     return x
+
+
+def _sampled(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
+    n, tau, rate = loop.n, loop.tau, loop.udot_max
+    field = loop.plant_field
+    xp, u = x[:, :n].copy(), x[:, n:].copy()
+    for k in range(steps):
+        cmd = saturate(loop.command(np.concatenate([xp, u], axis=1), w), loop.u_max)
+        if observe is not None and k % every == 0:
+            udot = np.clip(tau * (cmd - u), -rate, rate) if rate is not None else \
+                tau * (cmd - u)
+            xh = np.concatenate([xp, u], axis=1)
+            if observe(k * dt, xh, np.concatenate([field(xp, u, w), udot], axis=1)):
+                return xh
+        um = actuator_flow(u, cmd, 0.5 * dt, tau, rate)
+        ue = actuator_flow(u, cmd, dt, tau, rate)
+        k1 = field(xp, u, w)
+        k2 = field(xp + 0.5 * dt * k1, um, w)
+        k3 = field(xp + 0.5 * dt * k2, um, w)
+        k4 = field(xp + dt * k3, ue, w)
+        xp = xp + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        u = ue
+    xh = np.concatenate([xp, u], axis=1)
+    if observe is not None:
+        observe(steps * dt, xh, loop.rhs(xh, w))
+    return xh
 
 
 def random_weights(r: int, count: int, rng: np.random.Generator) -> Array:

@@ -118,6 +118,22 @@ class SectorBlending:
         mu_max = np.clip(np.where(hi > lo, (th - lo) / span, 1.0), 0.0, 1.0)
         return mu_max if self.order == "max-first" else 1.0 - mu_max
 
+    def blend(self, z: Array, G: Array) -> Array:
+        """sum_i h_i(z) G_i without forming h: (N, r, ...) -> (N, ...).
+
+        h is multilinear in the memberships (2.12), so the sum contracts one
+        nonlinearity at a time (r + r/2 + ... terms instead of r p products).
+        """
+        mu1 = self.memberships(z)
+        N = G.shape[0]
+        tail = G.shape[2:]
+        extra = (1,) * len(tail)
+        for k in range(mu1.shape[1]):
+            G = G.reshape(N, -1, 2, *tail)
+            a = mu1[:, k].reshape(N, 1, *extra)
+            G = G[:, :, 1] + a * (G[:, :, 0] - G[:, :, 1])
+        return G.reshape(N, *tail)
+
     def weights(self, z: Array) -> Array:
         """h_i(z), (2.12): (N, r), rows on the unit simplex."""
         mu1 = self.memberships(z)
@@ -233,6 +249,15 @@ class TSModel:
             raise ValueError("a vertex model has no membership functions")
         x = np.atleast_2d(x)
         return self.blending.weights(self.plant.premises_of(x[:, : self.plant.n]))
+
+    def blend_at(self, x: Array, G: Array) -> Array:
+        """sum_i h_i(z(x)) G_i for states x (N, n), G (N, r, ...) -> (N, ...)."""
+        if self.plant is None or self.blending is None:
+            raise ValueError("a vertex model has no membership functions")
+        z = self.plant.premises_of(np.atleast_2d(x)[:, : self.plant.n])
+        if isinstance(self.blending, SectorBlending):
+            return self.blending.blend(z, G)
+        return np.einsum("nr,nr...->n...", self.blending.weights(z), G)
 
     def premise_state_bounds(self) -> dict[int, float]:
         """Symmetric UoD bound per premise state index, x_i,max of (3.2)."""
