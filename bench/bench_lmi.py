@@ -35,9 +35,15 @@ def random_spec(r: int, n: int = 8, m: int = 3, seed: int = 0) -> DesignSpec:
     B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
     names = tuple(f"x{i + 1}" for i in range(n))
     return DesignSpec(
-        plant="ts-vertices", uod={}, u_max=np.ones(m), alpha=0.1,
-        udot_max=np.full(m, 10.0), tau=np.full(m, 50.0),
-        vertices_A=A, vertices_B=B, state_names=names,
+        plant="ts-vertices",
+        uod={},
+        u_max=np.ones(m),
+        alpha=0.1,
+        udot_max=np.full(m, 10.0),
+        tau=np.full(m, 50.0),
+        vertices_A=A,
+        vertices_B=B,
+        state_names=names,
         x_max={s: 1.0 for s in names},
     )
 
@@ -57,17 +63,24 @@ def timed(spec: DesignSpec, backend) -> tuple:
 
 def row(label: str, path: str, res) -> None:
     b, s, wall, count, det = res
-    print(f"{label:<22} {path:<16} {count:>5} {b:>9.3f} {s:>9.3f} {(b + s) / s:>8.2f} "
-          f"{wall:>9.3f} {det:>12.5g}")
+    print(
+        f"{label:<22} {path:<16} {count:>5} {b:>9.3f} {s:>9.3f} {(b + s) / s:>8.2f} "
+        f"{wall:>9.3f} {det:>12.5g}"
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--skip-plain-32", action="store_true",
-                    help="skip plain cvxpy at 32 vertices (over 100 s, several GB)")
+    ap.add_argument(
+        "--skip-plain-32",
+        action="store_true",
+        help="skip plain cvxpy at 32 vertices (over 100 s, several GB)",
+    )
     args = ap.parse_args()
-    print(f"{'problem':<22} {'path':<16} {'LMIs':>5} {'build s':>9} {'solve s':>9} "
-          f"{'(b+s)/s':>8} {'wall s':>9} {'det Q':>12}")
+    print(
+        f"{'problem':<22} {'path':<16} {'LMIs':>5} {'build s':>9} {'solve s':>9} "
+        f"{'(b+s)/s':>8} {'wall s':>9} {'det Q':>12}"
+    )
     spec = get_preset("pendulum/exp-1").spec
     direct = timed(spec, ClarabelBackend())
     row("pendulum exp-1", "clarabel-direct", direct)
@@ -83,9 +96,11 @@ def main() -> None:
             continue
         p = timed(spec, CvxpyBackend(parametrize=False))
         row(f"random n=8 m=3 r={r}", "cvxpy plain", p)
-        print(f"{'':<22} direct vs plain cvxpy: build {p[0] / d[0]:.1f}x faster, "
-              f"wall {p[2] / d[2]:.1f}x faster; det Q differ by "
-              f"{abs(p[4] / d[4] - 1) * 100:.3f} %")
+        print(
+            f"{'':<22} direct vs plain cvxpy: build {p[0] / d[0]:.1f}x faster, "
+            f"wall {p[2] / d[2]:.1f}x faster; det Q differ by "
+            f"{abs(p[4] / d[4] - 1) * 100:.3f} %"
+        )
 
 
 if __name__ == "__main__":

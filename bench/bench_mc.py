@@ -50,8 +50,10 @@ def main() -> None:
         xf = simulate_batch(lp, x0, 10.0, dt, method=method)
         s = time.perf_counter() - t0
         vmax = float(np.max(level_values(P, xf)))
-        print(f"{label:<44} N={len(x0):>6} dt={dt:<7g} {s:8.2f} s  "
-              f"ratio to goal {s / GOAL_S:5.2f}  max V(10 s) = {vmax:.1e}")
+        print(
+            f"{label:<44} N={len(x0):>6} dt={dt:<7g} {s:8.2f} s  "
+            f"ratio to goal {s / GOAL_S:5.2f}  max V(10 s) = {vmax:.1e}"
+        )
         return s
 
     print(f"goal: 1e4 trajectories x 10 s in <= {GOAL_S} s")

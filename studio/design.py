@@ -462,7 +462,12 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
         else build_model(spec, syn.controller_uod)
     )
     return ClosedLoop.for_plant(
-        model.plant, syn.sol.F, ctrl.weights, syn.data.u_max, tau, udot,
+        model.plant,
+        syn.sol.F,
+        ctrl.weights,
+        syn.data.u_max,
+        tau,
+        udot,
         controller_blend=ctrl.blend_at,
     )
 

@@ -245,8 +245,9 @@ def simulate(
     )
 
 
-def actuator_flow(u0: Array, w: Array, s: float, tau: Array,
-                  udot_max: Array | None) -> Array:
+def actuator_flow(
+    u0: Array, w: Array, s: float, tau: Array, udot_max: Array | None
+) -> Array:
     """Exact solution of the actuator (3.10) for a held command w over time s.
 
     u' = sat_rate(tau (w - u)): a ramp at the rate limit until |w - u| reaches
@@ -300,8 +301,18 @@ def simulate_batch(
         parts = np.array_split(np.arange(len(x)), workers)
         with ThreadPoolExecutor(workers) as pool:
             futs = [
-                pool.submit(simulate_batch, loop, x[p], t_end, dt,
-                            None if w is None else w[p], None, 1, method, 1)
+                pool.submit(
+                    simulate_batch,
+                    loop,
+                    x[p],
+                    t_end,
+                    dt,
+                    None if w is None else w[p],
+                    None,
+                    1,
+                    method,
+                    1,
+                )
                 for p in parts
             ]
             return np.concatenate([f.result() for f in futs])
@@ -332,8 +343,11 @@ def _sampled(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
     for k in range(steps):
         cmd = saturate(loop.command(np.concatenate([xp, u], axis=1), w), loop.u_max)
         if observe is not None and k % every == 0:
-            udot = np.clip(tau * (cmd - u), -rate, rate) if rate is not None else \
-                tau * (cmd - u)
+            udot = (
+                np.clip(tau * (cmd - u), -rate, rate)
+                if rate is not None
+                else tau * (cmd - u)
+            )
             xh = np.concatenate([xp, u], axis=1)
             if observe(k * dt, xh, np.concatenate([field(xp, u, w), udot], axis=1)):
                 return xh

@@ -41,3 +41,48 @@ def test_random_weights_are_convex(rng):
     assert w.shape == (1001, 16)
     assert np.allclose(w.sum(axis=1), 1.0) and w.min() >= 0
     assert np.all(w[:500].max(axis=1) == 1.0)
+
+
+def test_sampled_integrator_converges_to_the_continuous_loop(exp1):
+    # the digital implementation (held command, exact actuator) tends to the
+    # continuous loop as the sample time shrinks (first order in dt)
+    syn, loop = exp1
+    x0 = np.array([0.0, 0.3, 0.0, 0.0, 0.0])
+    ref = simulate(loop, x0, 1.0, syn.model.state_names, n_points=3).x[-1]
+    err = [
+        np.abs(simulate_batch(loop, x0[None], 1.0, dt, method="sampled")[0] - ref).max()
+        for dt in (1e-2, 2e-3, 5e-4)
+    ]
+    assert err[0] > err[1] > err[2]
+    assert err[2] < 0.01 * np.abs(ref).max()
+
+
+def test_actuator_flow_is_exact():
+    from studio.simulate import actuator_flow
+
+    tau, rate = np.array([1000.0]), np.array([1000.0])
+    u0, w = np.array([0.0]), np.array([5.0])
+    # ramp at 1000 V/s until |w - u| = rate / tau = 1 V (t1 = 4 ms), then exp
+    assert actuator_flow(u0, w, 0.002, tau, rate) == pytest.approx([2.0])
+    assert actuator_flow(u0, w, 0.004, tau, rate) == pytest.approx([4.0])
+    assert actuator_flow(u0, w, 0.005, tau, rate) == pytest.approx([5.0 - np.exp(-1.0)])
+    # integrating the ODE finely gives the same
+    from scipy.integrate import solve_ivp
+
+    sol = solve_ivp(
+        lambda t, u: np.clip(1000.0 * (5.0 - u), -1000.0, 1000.0),
+        (0.0, 0.005),
+        [0.0],
+        rtol=1e-10,
+        atol=1e-12,
+        max_step=1e-5,
+    )
+    assert sol.y[0, -1] == pytest.approx(5.0 - np.exp(-1.0), abs=1e-6)
+
+
+def test_multilinear_blend_equals_weights(exp1, rng):
+    syn, loop = exp1
+    x = rng.normal(size=(500, 5)) * np.array([0.6, 1, 1, 8, 10])  # also outside UoD
+    G = rng.normal(size=(500, 16, 3))
+    h = syn.model.weights(x)
+    assert syn.model.blend_at(x, G) == pytest.approx(np.einsum("nr,nrm->nm", h, G))
