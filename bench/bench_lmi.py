@@ -31,7 +31,7 @@ def random_spec(r: int, n: int = 8, m: int = 3, seed: int = 0) -> DesignSpec:
     rng = np.random.default_rng(seed)
     A0 = rng.normal(size=(n, n))
     A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + 0.3 * rng.normal(size=(n, n)) for _ in range(r)])
+    A = np.stack([A0 + 0.1 * rng.normal(size=(n, n)) for _ in range(r)])
     B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
     names = tuple(f"x{i + 1}" for i in range(n))
     return DesignSpec(

@@ -164,6 +164,10 @@ class Design:
     families: dict[str, int]
     notes: tuple[str, ...]
     verification: object = None  # studio.verify.Verification
+    loop: ClosedLoop | None = None
+    """The nonlinear closed loop the design was verified on (not serialised)."""
+    model: TSModel | None = None
+    """The T-S model of the LMIs (not serialised)."""
 
     @property
     def Q(self) -> Array:
@@ -543,6 +547,8 @@ def synthesize(
         level=lvl,
         families=families(syn.data),
         notes=syn.notes,
+        loop=loop,
+        model=syn.model,
     )
     if verify:
         say("verification", 0.5)

@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["boundary_samples", "interior_samples", "level_values", "unit_sphere"]
+__all__ = [
+    "boundary_samples",
+    "interior_samples",
+    "level_values",
+    "projection_shape",
+    "section_shape",
+    "unit_sphere",
+]
 
 Array = NDArray[np.float64]
 
@@ -57,3 +64,22 @@ def level_values(P: Array, x: Array, center: Array | None = None) -> Array:
     """V(x) = (x - x*)^T P (x - x*), (2.30), batched: (N, n) -> (N,)."""
     e = x if center is None else x - center
     return np.einsum("...i,ij,...j->...", e, P, e)
+
+
+def projection_shape(P: Array, eta: float, axes: tuple[int, ...]) -> Array:
+    """Shape matrix S of the shadow of X(P, eta) on ``axes``: {y : y^T S^-1 y <= 1}.
+
+    The projection of an ellipsoid with Q = eta P^-1 keeps the sub-block Q[axes, axes].
+    """
+    Q = eta * np.linalg.inv(P)
+    idx = np.asarray(axes)
+    return Q[np.ix_(idx, idx)]
+
+
+def section_shape(P: Array, eta: float, axes: tuple[int, ...]) -> Array:
+    """Shape matrix of the slice of X(P, eta) through its centre along ``axes``.
+
+    The other coordinates are fixed at the centre: {y : y^T P[axes, axes] y <= eta}.
+    """
+    idx = np.asarray(axes)
+    return eta * np.linalg.inv(P[np.ix_(idx, idx)])

@@ -74,7 +74,7 @@ def _number(
         raise SpecError(f"{field} = {_fmt(v)}: must be a number")
     x = float(v)
     u = f" {unit}" if unit else ""
-    rng = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
+    rng = f"{'(' if open_lo else '['}{lo:g}, {hi:g}{')' if math.isinf(hi) else ']'}"
     if not math.isfinite(x) or x > hi or x < lo or (open_lo and x <= lo):
         raise SpecError(f"{field} = {_fmt(v)}{u}: must be in {rng}{u}")
     return x

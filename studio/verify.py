@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -161,6 +162,7 @@ def monte_carlo(
     uod_limits: dict[int, float] | None = None,
     converge: float = 1e-2,
     tol: float = 1e-6,
+    report: Callable[[float], None] | None = None,
 ) -> dict[str, int]:
     """(c): counts of runs that left the DA, broke a limit or did not converge."""
     n = loop.n
@@ -184,6 +186,8 @@ def monte_carlo(
 
     def observe(t: float, x: Array, xdot: Array) -> bool:
         nonlocal V
+        if report is not None:
+            report(t / t_end)
         V = level_values(P, x)
         left[:] |= ~(eta * (1 + tol) >= V)  # NaN (divergence) counts
         for i, b in sl.items():
@@ -239,6 +243,11 @@ def verify(
         else {i: b for i, b in syn.model.premise_state_bounds().items()}
     )
     runs = spec.mc_runs if mc_runs is None else mc_runs
+
+    def report(frac: float) -> None:
+        if progress is not None:
+            progress("verification: Monte-Carlo", 0.75 + 0.25 * frac)
+
     mc = (
         monte_carlo(
             loop,
@@ -251,6 +260,7 @@ def verify(
             rng,
             state_limits,
             uod_limits,
+            report=report,
         )
         if runs > 0
         else {"runs": 0, "violations": 0}

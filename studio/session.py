@@ -1,0 +1,231 @@
+"""One studio session: a project being designed by one browser client.
+
+Plain Python (no viser): the panels translate widgets into these calls and the
+results into the scene. Every change goes through the project JSON validation
+(studio.spec), so a bad value raises SpecError and changes nothing.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from studio.design import Design, DesignSpec, build_model, synthesize
+from studio.ellipsoid import boundary_samples, level_values
+from studio.errors import SpecError
+from studio.jobs import JobRunner, Progress
+from studio.lmi.backends import ClarabelBackend
+from studio.presets import get_preset, preset_names
+from studio.simulate import Trace, simulate, simulate_batch, stable_step
+from studio.spec import spec_from_json, spec_to_json
+
+__all__ = ["MCPaths", "PlantInfo", "Session"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class PlantInfo:
+    """What the Plant panel shows."""
+
+    title: str
+    source: str
+    note: str
+    state_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_names: tuple[str, ...]
+    input_units: tuple[str, ...]
+    params: tuple[tuple[str, float, str, str], ...]
+    premises: tuple[str, ...]
+    bounds: tuple[tuple[str, str, float, float], ...]
+    vertices: int
+
+
+@dataclass(frozen=True, slots=True)
+class MCPaths:
+    """Sampled closed-loop paths for the scene: x (K, N, n_hat), ok (N,)."""
+
+    x: Array
+    ok: Array
+
+
+class Session:
+    """Project state of one client, behind a lock; long work goes through ``jobs``."""
+
+    def __init__(self, preset: str = "pendulum/exp-1") -> None:
+        self.lock = threading.RLock()
+        self.jobs = JobRunner()
+        self.backend = ClarabelBackend()
+        self.preset = preset
+        self.spec: DesignSpec = get_preset(preset).spec
+        self.design: Design | None = None
+        self.stale = False
+        self.trace: Trace | None = None
+        self.paths: MCPaths | None = None
+        self._info: PlantInfo | None = None
+
+    # -- project ---------------------------------------------------------------
+    @staticmethod
+    def presets() -> list[str]:
+        return preset_names()
+
+    def choose(self, preset: str) -> None:
+        """Load a preset (plant, limits, design settings)."""
+        if preset not in preset_names():
+            raise SpecError(f"preset {preset!r}: choose one of {', '.join(preset_names())}")
+        with self.lock:
+            self.preset = preset
+            self.spec = get_preset(preset).spec
+            self.design = None
+            self.trace = None
+            self.paths = None
+            self._info = None
+
+    def project(self) -> dict[str, Any]:
+        """The project JSON of the current settings."""
+        with self.lock:
+            return spec_to_json(self.spec)
+
+    def update(self, **design_fields: Any) -> DesignSpec:
+        """Change design fields (JSON names and units); validated, all or nothing."""
+        with self.lock:
+            obj = spec_to_json(self.spec)
+            obj["design"].update(design_fields)
+            spec = spec_from_json(obj)
+            build_model(spec)  # the UoD must give a valid T-S model
+            self.spec = spec
+            self._info = None
+            if self.design is not None:
+                self.stale = True
+            return spec
+
+    # -- plant -----------------------------------------------------------------
+    def plant_info(self) -> PlantInfo:
+        with self.lock:
+            if self._info is not None:
+                return self._info
+            spec = self.spec
+            model = build_model(spec)
+            pre = get_preset(self.preset)
+            plant = model.plant
+            n0 = plant.n if plant is not None else model.n
+            units = plant.state_units if plant is not None else ("",) * n0
+            if model.actuator is not None and plant is not None:
+                units = units + plant.input_units
+            info = PlantInfo(
+                title=pre.title,
+                source=plant.source if plant is not None else "vertex model",
+                note=pre.note,
+                state_names=model.state_names,
+                state_units=units,
+                input_names=plant.input_names if plant is not None else model.input_names,
+                input_units=plant.input_units if plant is not None else ("",) * model.m,
+                params=tuple(
+                    (k, p.value, p.unit, p.source) for k, p in (plant.params.items()
+                                                              if plant else [])
+                ),
+                premises=tuple(model.uod),
+                bounds=tuple(
+                    (b.name, nl.expression, b.lo, b.hi)
+                    for b, nl in zip(model.bounds, plant.nonlinearities, strict=True)
+                ) if plant is not None else (),
+                vertices=model.r,
+            )
+            self._info = info
+            return info
+
+    # -- synthesis -------------------------------------------------------------
+    def run_design(self, progress: Progress | None = None) -> Design:
+        """Synthesise and verify the current spec (call from a job)."""
+        with self.lock:
+            spec = self.spec
+        design = synthesize(spec, backend=self.backend, progress=progress)
+        paths = self._paths(design, progress)
+        with self.lock:
+            if spec is self.spec:  # not changed meanwhile
+                self.design = design
+                self.stale = False
+                self.paths = paths
+                self.trace = None
+        return design
+
+    def _paths(self, design: Design, progress: Progress | None, count: int = 40,
+               t_end: float = 6.0) -> MCPaths:
+        """A few Monte-Carlo paths, recorded, for the scene (green in DA, red not)."""
+        rng = np.random.default_rng(design.spec.seed + 7)
+        loop = design.loop
+        x0 = boundary_samples(design.P, 0.98 * design.eta, 4 * count, rng)
+        if loop.tau is not None:
+            x0 = x0[np.all(np.abs(x0[:, loop.n:]) <= loop.u_max, axis=1)]
+        x0 = x0[:count]
+        dt = stable_step(loop, design.model.A, design.model.B)
+        every = max(1, int(round(0.05 / dt)))
+        rec: list[Array] = []
+
+        def observe(t: float, x: Array, xdot: Array) -> bool:
+            rec.append(x.copy())
+            return False
+
+        w = None
+        if loop.controller_weights is None:
+            from studio.simulate import random_weights
+
+            w = random_weights(loop.gains.shape[0], len(x0), rng)
+        simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
+        X = np.array(rec)
+        V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
+        ok = np.all(V <= design.eta * (1 + 1e-6), axis=0)
+        return MCPaths(X, ok)
+
+    # -- simulation ------------------------------------------------------------
+    def initial_state(self, kind: str, typed: list[float] | None = None,
+                      seed: int = 0) -> Array:
+        """A start point: "inside" (level 0.5), "boundary", "outside" (1.5) or "typed"."""
+        with self.lock:
+            d = self.design
+        if d is None:
+            raise SpecError("simulate: run the synthesis first (no design yet)")
+        n = d.P.shape[0]
+        if kind == "typed":
+            if typed is None or len(typed) != n:
+                raise SpecError(
+                    f"simulate.x0: need {n} values ({', '.join(d.state_names)})"
+                )
+            x0 = np.array(typed, dtype=float)
+            if not np.all(np.isfinite(x0)):
+                raise SpecError("simulate.x0: values must be finite numbers")
+            return x0
+        levels = {"inside": 0.5, "boundary": 1.0, "outside": 1.5}
+        if kind not in levels:
+            raise SpecError(f"simulate.start = {kind!r}: use inside, boundary, outside, typed")
+        rng = np.random.default_rng(seed)
+        cand = boundary_samples(d.P, levels[kind] * d.eta, 200, rng)
+        loop = d.loop
+        if loop.tau is not None:
+            ok = np.all(np.abs(cand[:, loop.n:]) <= loop.u_max, axis=1)
+            cand = cand[ok] if ok.any() else cand
+        return cand[0]
+
+    def simulate(self, x0: Array, t_end: float = 5.0, fps: int = 30) -> Trace:
+        with self.lock:
+            d = self.design
+        if d is None:
+            raise SpecError("simulate: run the synthesis first (no design yet)")
+        if not 0 < t_end <= 120:
+            raise SpecError(f"simulate.t_end = {t_end:g} s: must be in (0, 120] s")
+        tr = simulate(d.loop, x0, t_end, d.state_names, n_points=int(t_end * fps) + 1)
+        with self.lock:
+            self.trace = tr
+        return tr
+
+    def level_along(self, trace: Trace) -> Array:
+        """V(x(t)) / eta of a trace."""
+        d = self.design
+        return level_values(d.P, trace.x) / d.eta
+
+    def close(self) -> None:
+        self.jobs.shutdown()
