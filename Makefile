@@ -18,7 +18,7 @@ $(TSTAMP): $(STAMP)
 	touch $@
 
 run: $(STAMP)
-	$(BIN)/tsstudio design pendulum/exp-1
+	$(BIN)/tsstudio serve --port 8080 --project pendulum/exp-1
 
 test: $(TSTAMP)
 	$(BIN)/ruff check .

@@ -50,6 +50,14 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
     d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
+    sv = sub.add_parser("serve", help="start the studio (a viser web app)")
+    sv.add_argument(
+        "--host", default="127.0.0.1", help="bind address (default 127.0.0.1)"
+    )
+    sv.add_argument(
+        "--port", type=_positive_int, default=8080, help="port (default 8080)"
+    )
+    sv.add_argument("--project", help="a project JSON file or preset to open")
     return p
 
 
@@ -111,6 +119,34 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return EXIT_OK if ver is None or ver.ok else EXIT_UNVERIFIED
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from studio.app import Studio
+    from studio.presets import preset_names
+    from studio.spec import load_spec
+
+    preset, spec = "pendulum/exp-1", None
+    if args.project:
+        if args.project in preset_names():
+            preset = args.project
+        else:
+            spec = load_spec(args.project)
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(
+            f"tsstudio: warning: serving on {args.host}: the studio is reachable from "
+            "other machines and has no authentication",
+            file=sys.stderr,
+        )
+    studio = Studio(host=args.host, port=args.port, preset=preset, spec=spec)
+    print(
+        f"TS Studio on http://{args.host}:{studio.port}  (Ctrl-C stops it)", flush=True
+    )
+    try:
+        while True:
+            time.sleep(3600)
+    finally:
+        studio.stop()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tsstudio`` console script."""
     logging.basicConfig(level=logging.WARNING, format="tsstudio: %(message)s")
@@ -124,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_OK
         if args.cmd == "design":
             return _cmd_design(args)
+        if args.cmd == "serve":
+            return _cmd_serve(args)
     except SpecError as err:
         print(f"tsstudio: error: {err}", file=sys.stderr)
         return EXIT_SPEC

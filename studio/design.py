@@ -489,8 +489,12 @@ def synthesize(
     backend: Backend | None = None,
     progress: Progress | None = None,
     verify: bool = True,
+    on_solved: Callable[[Design], None] | None = None,
 ) -> Design:
-    """Full pipeline: (UoD search) -> DA LMIs -> (level enlargement) -> verification."""
+    """Full pipeline: (UoD search) -> DA LMIs -> (level enlargement) -> verification.
+
+    ``on_solved`` receives the design before its verification (to show it early).
+    """
     from studio import level as level_mod
     from studio import verify as verify_mod
 
@@ -550,6 +554,8 @@ def synthesize(
         loop=loop,
         model=syn.model,
     )
+    if on_solved is not None:
+        on_solved(design)
     if verify:
         say("verification", 0.5)
         ver = verify_mod.verify(design, syn, loop, progress=progress)

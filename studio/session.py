@@ -8,6 +8,7 @@ results into the scene. Every change goes through the project JSON validation
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,12 +57,14 @@ class MCPaths:
 class Session:
     """Project state of one client, behind a lock; long work goes through ``jobs``."""
 
-    def __init__(self, preset: str = "pendulum/exp-1") -> None:
+    def __init__(
+        self, preset: str = "pendulum/exp-1", spec: DesignSpec | None = None
+    ) -> None:
         self.lock = threading.RLock()
         self.jobs = JobRunner()
         self.backend = ClarabelBackend()
         self.preset = preset
-        self.spec: DesignSpec = get_preset(preset).spec
+        self.spec: DesignSpec = spec if spec is not None else get_preset(preset).spec
         self.design: Design | None = None
         self.stale = False
         self.trace: Trace | None = None
@@ -76,7 +79,9 @@ class Session:
     def choose(self, preset: str) -> None:
         """Load a preset (plant, limits, design settings)."""
         if preset not in preset_names():
-            raise SpecError(f"preset {preset!r}: choose one of {', '.join(preset_names())}")
+            raise SpecError(
+                f"preset {preset!r}: choose one of {', '.join(preset_names())}"
+            )
         with self.lock:
             self.preset = preset
             self.spec = get_preset(preset).spec
@@ -111,39 +116,55 @@ class Session:
             spec = self.spec
             model = build_model(spec)
             pre = get_preset(self.preset)
+            title = spec.title or pre.title
+            note = spec.note or pre.note
             plant = model.plant
             n0 = plant.n if plant is not None else model.n
             units = plant.state_units if plant is not None else ("",) * n0
             if model.actuator is not None and plant is not None:
                 units = units + plant.input_units
             info = PlantInfo(
-                title=pre.title,
+                title=title,
                 source=plant.source if plant is not None else "vertex model",
-                note=pre.note,
+                note=note,
                 state_names=model.state_names,
                 state_units=units,
-                input_names=plant.input_names if plant is not None else model.input_names,
+                input_names=plant.input_names
+                if plant is not None
+                else model.input_names,
                 input_units=plant.input_units if plant is not None else ("",) * model.m,
                 params=tuple(
-                    (k, p.value, p.unit, p.source) for k, p in (plant.params.items()
-                                                              if plant else [])
+                    (k, p.value, p.unit, p.source)
+                    for k, p in (plant.params.items() if plant else [])
                 ),
                 premises=tuple(model.uod),
                 bounds=tuple(
                     (b.name, nl.expression, b.lo, b.hi)
                     for b, nl in zip(model.bounds, plant.nonlinearities, strict=True)
-                ) if plant is not None else (),
+                )
+                if plant is not None
+                else (),
                 vertices=model.r,
             )
             self._info = info
             return info
 
     # -- synthesis -------------------------------------------------------------
-    def run_design(self, progress: Progress | None = None) -> Design:
-        """Synthesise and verify the current spec (call from a job)."""
+    def run_design(
+        self,
+        progress: Progress | None = None,
+        on_solved: Callable[[Design], None] | None = None,
+    ) -> Design:
+        """Synthesise and verify the current spec (call from a job).
+
+        ``on_solved`` gets the design as soon as the LMIs are solved, before
+        its verification (the studio shows the DA at once).
+        """
         with self.lock:
             spec = self.spec
-        design = synthesize(spec, backend=self.backend, progress=progress)
+        design = synthesize(
+            spec, backend=self.backend, progress=progress, on_solved=on_solved
+        )
         paths = self._paths(design, progress)
         with self.lock:
             if spec is self.spec:  # not changed meanwhile
@@ -153,14 +174,19 @@ class Session:
                 self.trace = None
         return design
 
-    def _paths(self, design: Design, progress: Progress | None, count: int = 40,
-               t_end: float = 6.0) -> MCPaths:
+    def _paths(
+        self,
+        design: Design,
+        progress: Progress | None,
+        count: int = 40,
+        t_end: float = 6.0,
+    ) -> MCPaths:
         """A few Monte-Carlo paths, recorded, for the scene (green in DA, red not)."""
         rng = np.random.default_rng(design.spec.seed + 7)
         loop = design.loop
         x0 = boundary_samples(design.P, 0.98 * design.eta, 4 * count, rng)
         if loop.tau is not None:
-            x0 = x0[np.all(np.abs(x0[:, loop.n:]) <= loop.u_max, axis=1)]
+            x0 = x0[np.all(np.abs(x0[:, loop.n :]) <= loop.u_max, axis=1)]
         x0 = x0[:count]
         dt = stable_step(loop, design.model.A, design.model.B)
         every = max(1, int(round(0.05 / dt)))
@@ -178,13 +204,14 @@ class Session:
         simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
         X = np.array(rec)
         V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
-        ok = np.all(V <= design.eta * (1 + 1e-6), axis=0)
+        ok = np.all(design.eta * (1 + 1e-6) >= V, axis=0)
         return MCPaths(X, ok)
 
     # -- simulation ------------------------------------------------------------
-    def initial_state(self, kind: str, typed: list[float] | None = None,
-                      seed: int = 0) -> Array:
-        """A start point: "inside" (level 0.5), "boundary", "outside" (1.5) or "typed"."""
+    def initial_state(
+        self, kind: str, typed: list[float] | None = None, seed: int = 0
+    ) -> Array:
+        """A start point: "inside" (level 0.5), "boundary", "outside" (1.5), "typed"."""
         with self.lock:
             d = self.design
         if d is None:
@@ -201,12 +228,14 @@ class Session:
             return x0
         levels = {"inside": 0.5, "boundary": 1.0, "outside": 1.5}
         if kind not in levels:
-            raise SpecError(f"simulate.start = {kind!r}: use inside, boundary, outside, typed")
+            raise SpecError(
+                f"simulate.start = {kind!r}: use inside, boundary, outside, typed"
+            )
         rng = np.random.default_rng(seed)
         cand = boundary_samples(d.P, levels[kind] * d.eta, 200, rng)
         loop = d.loop
         if loop.tau is not None:
-            ok = np.all(np.abs(cand[:, loop.n:]) <= loop.u_max, axis=1)
+            ok = np.all(np.abs(cand[:, loop.n :]) <= loop.u_max, axis=1)
             cand = cand[ok] if ok.any() else cand
         return cand[0]
 

@@ -1,0 +1,1 @@
+"""GUI panels: widgets to engine calls, results to the scene (one module each)."""

@@ -1,0 +1,1 @@
+"""3D scene of the studio: DA views and plant meshes (viser)."""

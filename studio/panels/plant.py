@@ -1,0 +1,77 @@
+"""Plant panel: pick a plant or preset; states, inputs, parameters, T-S structure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import viser
+
+from studio.errors import SpecError
+from studio.panels.units import display_unit
+
+if TYPE_CHECKING:
+    from studio.app import StudioUI
+
+__all__ = ["PlantHandles", "build", "describe"]
+
+
+@dataclass
+class PlantHandles:
+    preset: viser.GuiDropdownHandle
+    info: viser.GuiMarkdownHandle
+
+
+def describe(ui: StudioUI) -> str:
+    """Markdown of the plant and its T-S structure."""
+    i = ui.session.plant_info()
+    states = ", ".join(
+        f"{n} [{display_unit(u)}]"
+        for n, u in zip(i.state_names, i.state_units, strict=True)
+    )
+    inputs = ", ".join(
+        f"{n} [{u}]" for n, u in zip(i.input_names, i.input_units, strict=True)
+    )
+    lines = [
+        f"**{i.title}**",
+        "",
+        i.note,
+        "",
+        f"Source: {i.source}",
+        "",
+        f"States: {states}",
+        "",
+        f"Inputs: {inputs}",
+        "",
+    ]
+    if i.params:
+        lines += ["| parameter | value | source |", "|---|---|---|"]
+        lines += [f"| {k} | {v:g} {u} | {s} |" for k, v, u, s in i.params]
+        lines.append("")
+    lines.append(
+        f"T-S structure: premises {', '.join(i.premises) or 'none'}, "
+        f"{len(i.bounds)} nonlinearities, **{i.vertices} vertices**"
+    )
+    if i.bounds:
+        lines += ["", "| θ | expression | min | max |", "|---|---|---|---|"]
+        lines += [f"| {n} | {e} | {lo:.6g} | {hi:.6g} |" for n, e, lo, hi in i.bounds]
+    return "\n".join(lines)
+
+
+def build(gui: viser.GuiApi, ui: StudioUI) -> PlantHandles:
+    with gui.add_folder("Plant"):
+        preset = gui.add_dropdown(
+            "Preset",
+            options=tuple(ui.session.presets()),
+            initial_value=ui.session.preset,
+        )
+        info = gui.add_markdown(describe(ui))
+
+    @preset.on_update
+    def _(_: viser.GuiEvent) -> None:
+        try:
+            ui.choose(preset.value)
+        except SpecError as err:
+            ui.notify("Invalid preset", str(err), "red")
+
+    return PlantHandles(preset, info)

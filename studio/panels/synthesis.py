@@ -1,0 +1,186 @@
+"""Synthesis panel: decay rate, gains, relaxation, samples; Run / Cancel; results."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import viser
+
+from studio.errors import SpecError
+
+if TYPE_CHECKING:
+    from studio.app import StudioUI
+    from studio.design import Design
+
+__all__ = ["GAINS", "RELAXATIONS", "SynthesisHandles", "build", "describe"]
+
+GAINS = {
+    "LQR per vertex (7.4)": "lqr",
+    "co-design (Rmk 3.2.2)": "co-design",
+    "fixed (preset)": "fixed",
+}
+RELAXATIONS = {
+    "over-saturation, i = j (Thm 3.2.3)": ("over", "auto"),
+    "over-saturation, all pairs (Thm 3.2.2)": ("over", "all"),
+    "avoid saturation (Prop. 3.2.1)": ("avoid", "auto"),
+}
+
+
+@dataclass
+class SynthesisHandles:
+    alpha: viser.GuiNumberHandle
+    gains: viser.GuiDropdownHandle
+    lqr_q: viser.GuiTextHandle
+    lqr_r: viser.GuiTextHandle
+    relaxation: viser.GuiDropdownHandle
+    samples: viser.GuiNumberHandle
+    mc_runs: viser.GuiNumberHandle
+    run: viser.GuiButtonHandle
+    cancel: viser.GuiButtonHandle
+    progress: viser.GuiProgressBarHandle
+    phase: viser.GuiMarkdownHandle
+    results: viser.GuiMarkdownHandle
+
+
+def _numbers(text: str, field: str) -> list[float]:
+    try:
+        vals = [float(t) for t in text.replace(";", ",").split(",") if t.strip()]
+    except ValueError:
+        raise SpecError(
+            f"{field} = {text!r}: must be numbers separated by commas"
+        ) from None
+    return vals
+
+
+def describe(design: Design, stale: bool = False) -> str:
+    """Markdown of a design's results."""
+    v = design.verification
+    s = design.solver
+    verdict = "—" if v is None else ("**verified**" if v.ok else "**NOT verified**")
+    lines = [
+        f"{verdict}" + (" (settings changed since: stale)" if stale else ""),
+        "",
+        f"det Q = **{design.det_Q:.6g}**, η = {design.eta:.4g}, "
+        f"α = {design.alpha:g} 1/s",
+        "",
+        f"solver {s.name}: {s.status}, build {s.build_s:.3f} s, "
+        f"solve {s.solve_s:.3f} s, {s.lmi_count} LMIs",
+    ]
+    if v is not None:
+        lines += [
+            "",
+            f"certificate margin {v.min_margin:.2g} ({v.binding}); V' < 0 on "
+            f"{v.vdot_samples} samples: {'yes' if v.vdot_ok else 'NO'}; "
+            f"{v.mc_violations} of {v.mc_runs} Monte-Carlo runs violated",
+        ]
+    F = np.asarray(design.gains)
+    lines += ["", "gains F_j (u = F x), first vertices:"]
+    lines += [
+        f"- F{j + 1} = [{', '.join(f'{g:.4g}' for g in F[j, 0])}]"
+        for j in range(min(4, F.shape[0]))
+    ]
+    if F.shape[0] > 4:
+        lines.append(f"- … {F.shape[0] - 4} more")
+    lines += ["", *[f"note: {n}" for n in design.notes]]
+    return "\n".join(lines)
+
+
+def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
+    s = ui.session
+    spec = s.spec
+    mode = spec.gains if isinstance(spec.gains, str) else "fixed"
+    gain_label = next(k for k, v in GAINS.items() if v == mode)
+    rel = next(
+        (k for k, v in RELAXATIONS.items() if v == (spec.saturation, spec.pairs)),
+        next(iter(RELAXATIONS)),
+    )
+    q = np.diag(spec.lqr_Q).tolist() if spec.lqr_Q is not None else []
+    r = np.diag(spec.lqr_R).tolist() if spec.lqr_R is not None else []
+    with gui.add_folder("Synthesis"):
+        alpha = gui.add_number(
+            "alpha [1/s]",
+            initial_value=float(spec.alpha),
+            step=1e-3,
+            hint="decay rate: V' <= -alpha V (2.37)",
+        )
+        gains = gui.add_dropdown(
+            "Gains", options=tuple(GAINS), initial_value=gain_label
+        )
+        lqr_q = gui.add_text(
+            "LQR Q (diagonal)", initial_value=", ".join(f"{v:g}" for v in q)
+        )
+        lqr_r = gui.add_text(
+            "LQR R (diagonal)", initial_value=", ".join(f"{v:g}" for v in r)
+        )
+        relaxation = gui.add_dropdown(
+            "LMIs", options=tuple(RELAXATIONS), initial_value=rel
+        )
+        samples = gui.add_number(
+            "boundary samples", initial_value=int(spec.samples), step=1, min=100
+        )
+        mc_runs = gui.add_number(
+            "Monte-Carlo runs", initial_value=int(spec.mc_runs), step=1, min=0
+        )
+        run = gui.add_button("Run synthesis", color="blue")
+        cancel = gui.add_button("Cancel", disabled=True)
+        progress = gui.add_progress_bar(0.0, visible=False)
+        phase = gui.add_markdown("")
+        results = gui.add_markdown("no design yet: press Run")
+
+    h = SynthesisHandles(
+        alpha,
+        gains,
+        lqr_q,
+        lqr_r,
+        relaxation,
+        samples,
+        mc_runs,
+        run,
+        cancel,
+        progress,
+        phase,
+        results,
+    )
+
+    @run.on_click
+    def _(_: viser.GuiEvent) -> None:
+        if s.jobs.busy():
+            ui.notify("Busy", "a synthesis is running; cancel it first", "yellow")
+            return
+        fields: dict = {
+            "alpha": alpha.value,
+            "samples": int(samples.value),
+            "mc_runs": int(mc_runs.value),
+        }
+        g = GAINS[gains.value]
+        if g != "fixed":
+            fields["gains"] = g
+        elif isinstance(s.spec.gains, str):
+            ui.notify(
+                "Invalid gains",
+                "this preset has no fixed gains; choose LQR or co-design",
+                "red",
+            )
+            return
+        sat, pairs = RELAXATIONS[relaxation.value]
+        fields["saturation"], fields["pairs"] = sat, pairs
+        try:
+            if g == "lqr":
+                qd = _numbers(lqr_q.value, "LQR Q")
+                rd = _numbers(lqr_r.value, "LQR R")
+                fields["lqr"] = {"Q": np.diag(qd).tolist(), "R": np.diag(rd).tolist()}
+            s.update(**fields)
+        except SpecError as err:
+            phase.content = f"⚠ {err}"
+            ui.notify("Invalid synthesis settings", str(err), "red")
+            return
+        ui.run_synthesis()
+
+    @cancel.on_click
+    def _(_: viser.GuiEvent) -> None:
+        s.jobs.cancel()
+        phase.content = "cancelling…"
+
+    return h

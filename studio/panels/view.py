@@ -1,0 +1,64 @@
+"""View panel: the three coordinates of the DA view, layers and camera presets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import viser
+
+if TYPE_CHECKING:
+    from studio.app import StudioUI
+
+__all__ = ["ViewHandles", "build"]
+
+
+@dataclass
+class ViewHandles:
+    axes: tuple[viser.GuiDropdownHandle, ...]
+    layers: dict[str, viser.GuiCheckboxHandle]
+    cameras: viser.GuiButtonGroupHandle
+
+
+def build(gui: viser.GuiApi, ui: StudioUI) -> ViewHandles:
+    names = ui.session.plant_info().state_names
+    opt = ui.da.options
+    with gui.add_folder("View"):
+        axes = tuple(
+            gui.add_dropdown(
+                f"{label} axis",
+                options=names,
+                initial_value=names[min(k, len(names) - 1)],
+            )
+            for k, label in enumerate(("X", "Y", "Z"))
+        )
+        layers = {
+            key: gui.add_checkbox(label, initial_value=getattr(opt, key))
+            for key, label in (
+                ("projection", "projection (shadow)"),
+                ("section", "section (slice)"),
+                ("uod", "UoD box"),
+                ("slabs", "saturation slabs"),
+                ("paths", "Monte-Carlo paths"),
+            )
+        }
+        cameras = gui.add_button_group("Camera", options=("DA", "Plant", "Both"))
+
+    def changed(_: viser.GuiEvent) -> None:
+        picked = tuple(names.index(a.value) for a in axes)
+        if len(set(picked)) < 3:
+            ui.notify("Axes", "pick three different coordinates", "yellow")
+            return
+        opt.axes = picked  # type: ignore[assignment]
+        for key, box in layers.items():
+            setattr(opt, key, box.value)
+        ui.refresh_scene()
+
+    for w in (*axes, *layers.values()):
+        w.on_update(changed)
+
+    @cameras.on_click
+    def _(_: viser.GuiEvent) -> None:
+        ui.camera(cameras.value)
+
+    return ViewHandles(axes, layers, cameras)

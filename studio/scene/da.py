@@ -1,0 +1,231 @@
+"""The DA on three chosen coordinates: projection (shadow) and section (slice),
+the UoD box, the input-saturation slabs |f x| <= u_max, Monte-Carlo paths and
+the current state. Coordinates are shown scaled by the DA's half-extent per
+state (so a DA is about a unit ball whatever the units); labels give units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+import viser
+from numpy.typing import NDArray
+
+from studio.design import Design
+from studio.ellipsoid import projection_shape, section_shape
+from studio.session import MCPaths
+
+__all__ = ["DAScene"]
+
+Array = NDArray[np.float64]
+ROOT = "/da"
+
+
+def ellipsoid_mesh(S: Array, subdivisions: int = 3) -> trimesh.Trimesh:
+    """Mesh of {y : y^T S^-1 y <= 1} (3x3 S) from an icosphere."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    L = np.linalg.cholesky(0.5 * (S + S.T))
+    return trimesh.Trimesh(sphere.vertices @ L.T, sphere.faces, process=False)
+
+
+def _box_segments(half: Array) -> Array:
+    corners = (
+        np.array(
+            [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
+            dtype=float,
+        )
+        * half
+    )
+    edges = [
+        (a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1
+    ]
+    return np.array([[corners[a], corners[b]] for a, b in edges])
+
+
+@dataclass
+class ViewOptions:
+    axes: tuple[int, int, int] = (0, 1, 2)
+    projection: bool = True
+    section: bool = True
+    uod: bool = True
+    slabs: bool = True
+    paths: bool = True
+
+
+class DAScene:
+    """Draws one design into ``scene`` under /da."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.options = ViewOptions()
+        self.scale: Array | None = None
+        self.handles: dict[str, object] = {}
+        self.marker = None
+        self.meshes_drawn = 0
+
+    def _put(self, key: str, handle: object) -> None:
+        old = self.handles.pop(key, None)
+        if old is not None:
+            old.remove()
+        self.handles[key] = handle
+
+    def clear(self) -> None:
+        for h in self.handles.values():
+            h.remove()
+        self.handles.clear()
+
+    def draw(self, design: Design, paths: MCPaths | None, stale: bool = False) -> None:
+        """(Re)draw the DA, UoD box, slabs and paths of ``design``."""
+        opt = self.options
+        ax = opt.axes
+        idx = np.asarray(ax)
+        Q = design.Q
+        s = np.sqrt(np.diag(Q))  # display scale: DA half-extent per state
+        self.scale = s
+        D = np.diag(1.0 / s[idx])
+        names = design.state_names
+        self.clear()
+        color = (150, 150, 150) if stale else (80, 170, 255)
+        if opt.projection:
+            S = D @ projection_shape(design.P, design.eta, ax) @ D
+            m = ellipsoid_mesh(S)
+            self._put(
+                "projection",
+                self.scene.add_mesh_simple(
+                    f"{ROOT}/projection",
+                    m.vertices,
+                    m.faces,
+                    color=color,
+                    opacity=0.25,
+                    side="double",
+                ),
+            )
+        if opt.section:
+            S = D @ section_shape(design.P, design.eta, ax) @ D
+            m = ellipsoid_mesh(S)
+            self._put(
+                "section",
+                self.scene.add_mesh_simple(
+                    f"{ROOT}/section", m.vertices, m.faces, color=(30, 90, 200)
+                ),
+            )
+        uod = design.model.premise_state_bounds() if design.model is not None else {}
+        for name, b in design.spec.x_max.items():
+            i = names.index(name)
+            uod[i] = min(uod.get(i, np.inf), float(b))
+        if opt.uod:
+            half = np.array([uod[i] / s[i] if i in uod else 1.5 for i in ax])
+            self._put(
+                "uod",
+                self.scene.add_line_segments(
+                    f"{ROOT}/uod",
+                    _box_segments(half),
+                    colors=(240, 150, 30),
+                    line_width=2,
+                ),
+            )
+        if opt.slabs and design.model is not None:
+            self._slabs(design, ax, s)
+        if opt.paths and paths is not None:
+            self._paths(paths, idx, s)
+        for k, i in enumerate(ax):
+            pos = np.zeros(3)
+            pos[k] = 1.7
+            self._put(
+                f"label{k}",
+                self.scene.add_label(
+                    f"{ROOT}/axis{k}", f"{names[i]} (x{s[i]:.3g})", position=tuple(pos)
+                ),
+            )
+        self._put(
+            "axes",
+            self.scene.add_line_segments(
+                f"{ROOT}/axes",
+                np.array(
+                    [
+                        [[0, 0, 0], [1.6, 0, 0]],
+                        [[0, 0, 0], [0, 1.6, 0]],
+                        [[0, 0, 0], [0, 0, 1.6]],
+                    ],
+                    dtype=float,
+                ),
+                colors=np.array(
+                    [[[220, 60, 60]] * 2, [[60, 180, 60]] * 2, [[60, 60, 220]] * 2],
+                    dtype=np.uint8,
+                ),
+                line_width=3,
+            ),
+        )
+        self.meshes_drawn += 1
+
+    def _slabs(self, design: Design, ax: tuple[int, ...], s: Array) -> None:
+        """Planes f_S . y = +-u_max of the gain at the origin (other states 0)."""
+        n = design.P.shape[0]
+        x0 = np.zeros((1, n))
+        G = design.gains[None, :, 0, :]  # (1, r, n): channel 1
+        f = (
+            design.model.blend_at(x0, G)[0]
+            if design.model.plant is not None
+            else design.gains[:, 0, :].mean(axis=0)
+        )
+        a = f[list(ax)] * s[list(ax)]
+        norm = np.linalg.norm(a)
+        if norm < 1e-9:
+            return
+        nrm = a / norm
+        u_max = float(design.spec.u_max[0])
+        # a square of side 3 spanned by two vectors orthogonal to the normal
+        t1 = np.cross(nrm, [1.0, 0, 0] if abs(nrm[0]) < 0.9 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(nrm, t1)
+        for sign, key in ((1, "slab+"), (-1, "slab-")):
+            c = sign * u_max / norm * nrm
+            if np.linalg.norm(c) > 3:
+                continue
+            quad = np.array(
+                [
+                    c + 1.5 * (p * t1 + q * t2)
+                    for p, q in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+                ]
+            )
+            faces = np.array([[0, 1, 2], [0, 2, 3]])
+            self._put(
+                key,
+                self.scene.add_mesh_simple(
+                    f"{ROOT}/{key}",
+                    quad,
+                    faces,
+                    color=(230, 80, 80),
+                    opacity=0.2,
+                    side="double",
+                ),
+            )
+
+    def _paths(self, paths: MCPaths, idx: Array, s: Array) -> None:
+        X = paths.x[:, :, idx] / s[idx]  # (K, N, 3)
+        seg = np.stack([X[:-1], X[1:]], axis=2).transpose(1, 0, 2, 3).reshape(-1, 2, 3)
+        ok = np.repeat(paths.ok, X.shape[0] - 1)
+        col = np.where(
+            ok[:, None, None], np.array([[40, 180, 60]]), np.array([[220, 40, 40]])
+        ).astype(np.uint8)
+        col = np.broadcast_to(col, (len(seg), 2, 3))
+        self._put(
+            "paths",
+            self.scene.add_line_segments(
+                f"{ROOT}/paths", seg.astype(np.float32), colors=col, line_width=1.5
+            ),
+        )
+
+    def show_state(self, x: Array) -> None:
+        """Move the current-state marker to x (plant units)."""
+        if self.scale is None:
+            return
+        idx = np.asarray(self.options.axes)
+        pos = x[idx] / self.scale[idx]
+        if self.marker is None:
+            self.marker = self.scene.add_icosphere(
+                f"{ROOT}/state", radius=0.05, color=(250, 200, 0)
+            )
+        self.marker.position = tuple(float(p) for p in pos)
