@@ -123,7 +123,8 @@ class DAScene:
                     f"{ROOT}/uod",
                     _box_segments(half),
                     colors=(240, 150, 30),
-                    line_width=2,
+                    thickness=2,
+                    thickness_units="screen",
                 ),
             )
         if opt.slabs and design.model is not None:
@@ -155,7 +156,8 @@ class DAScene:
                     [[[220, 60, 60]] * 2, [[60, 180, 60]] * 2, [[60, 60, 220]] * 2],
                     dtype=np.uint8,
                 ),
-                line_width=3,
+                thickness=3,
+                thickness_units="screen",
             ),
         )
         self.meshes_drawn += 1
@@ -214,7 +216,11 @@ class DAScene:
         self._put(
             "paths",
             self.scene.add_line_segments(
-                f"{ROOT}/paths", seg.astype(np.float32), colors=col, line_width=1.5
+                f"{ROOT}/paths",
+                seg.astype(np.float32),
+                colors=col,
+                thickness=1.5,
+                thickness_units="screen",
             ),
         )
 

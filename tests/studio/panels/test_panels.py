@@ -1,0 +1,137 @@
+"""Every panel's logic on real viser handles (headless server, no browser)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.helpers import wait_for
+
+
+def test_plant_panel_describes_the_ts_structure(make_ui):
+    ui = make_ui()
+    text = ui.plant.info.content
+    assert "16 vertices" in text and "theta4" in text and "Table C.1" in text
+    assert "phi [deg]" in text  # angles shown in degrees
+    ui.plant.preset.value = "textbook/ex-3.2.2"
+    assert ui.session.preset == "textbook/ex-3.2.2"
+    assert "2 vertices" in ui.plant.info.content
+
+
+def test_limits_bad_value_changes_nothing(make_ui):
+    ui = make_ui()
+    before = ui.session.spec
+    ui.limits.u_max.value = -3.0
+    ui.limits.apply.value = True  # a click
+    assert ui.session.spec is before
+    assert ui.limits.u_max.value == 16.0  # widget restored
+    assert "u_max[0] = -3 V" in ui.limits.status.content
+    assert ui.client.notes[-1][0] == "Invalid limits"
+
+
+def test_limits_apply_converts_degrees(make_ui):
+    ui = make_ui()
+    assert ui.limits.uod["phi"].value == pytest.approx(math.degrees(0.44), abs=1e-5)
+    ui.limits.uod["phi"].value = 20.0
+    ui.limits.u_max.value = 12.0
+    ui.limits.udot_max.value = 800.0
+    ui.limits.apply.value = True
+    spec = ui.session.spec
+    assert spec.uod["phi"] == pytest.approx(math.radians(20.0))
+    assert spec.u_max.tolist() == [12.0] and spec.udot_max.tolist() == [800.0]
+    assert ui.limits.status.content == "limits applied"
+
+
+def test_synthesis_run_verifies_and_draws(make_ui):
+    ui = make_ui(mc_runs=200, samples=20_000)
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: "**verified**" in ui.synthesis.results.content)
+    assert "det Q = **3.10" in ui.synthesis.results.content
+    assert ui.da.meshes_drawn >= 2  # once when solved, once when verified
+    assert {"projection", "section", "uod", "paths"} <= set(ui.da.handles)
+    assert ui.solved_after is not None and ui.solved_after < 30
+    assert ui.synthesis.run.disabled is False and ui.synthesis.cancel.disabled is True
+
+
+def test_synthesis_settings_are_validated(make_ui):
+    ui = make_ui()
+    ui.synthesis.lqr_q.value = "1, two, 3"
+    ui.synthesis.run.value = True
+    assert "LQR Q" in ui.synthesis.phase.content
+    assert ui.session.design is None and not ui.session.jobs.busy()
+    ui.synthesis.lqr_q.value = "51467, 71162, 0, 0"
+    ui.synthesis.alpha.value = -1.0
+    ui.synthesis.run.value = True
+    assert "design.alpha = -1" in ui.synthesis.phase.content
+
+
+def test_infeasible_shows_the_diagnostic(make_ui):
+    ui = make_ui()
+    ui.synthesis.alpha.value = 50.0
+    ui.synthesis.run.value = True
+    wait_for(lambda: "infeasible" in ui.synthesis.phase.content)
+    assert "Lyapunov" in ui.synthesis.phase.content
+    assert ui.client.notes[-1][0] == "Infeasible"
+    assert ui.session.design is None
+
+
+def test_cancel_stops_the_job(make_ui):
+    ui = make_ui(mc_runs=100_000)  # long enough to cancel in the Monte-Carlo phase
+    ui.synthesis.mc_runs.value = 100_000
+    ui.synthesis.run.value = True
+    wait_for(lambda: "Monte-Carlo" in ui.synthesis.phase.content, timeout=120)
+    ui.synthesis.cancel.value = True
+    wait_for(lambda: ui.synthesis.phase.content == "cancelled", timeout=60)
+    assert ui.session.design is None
+    assert ui.client.notes[-1][0] == "Synthesis cancelled"
+
+
+def test_simulate_and_play(make_ui):
+    ui = make_ui(mc_runs=100, samples=5_000)
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    ui.sim.start.value = "inside the DA"
+    ui.sim.run.value = True
+    tr = ui.session.trace
+    assert tr is not None and tr.t[-1] == pytest.approx(5.0)
+    assert set(ui.plots) == {"states", "input", "rate", "level"}
+    f0 = ui.player.frame
+    wait_for(lambda: ui.player.frame > f0 + 5, timeout=10)
+    assert ui.sim.clock.content.startswith("frame ")
+    ui.sim.play.value = True  # pause
+    assert not ui.player.playing
+    ui.sim.time.value = 2.0  # scrub
+    assert ui.player.t == pytest.approx(2.0, abs=1 / 30)
+    # a typed state in display units (deg for phi)
+    ui.sim.start.value = "typed"
+    ui.sim.typed.value = "5, 0.1, 0, 0, 0"
+    ui.sim.run.value = True
+    assert ui.session.trace.x[0, 0] == pytest.approx(np.radians(5.0))
+    ui.sim.typed.value = "1, 2"
+    ui.sim.run.value = True
+    assert "need 5 values" in ui.client.notes[-1][1]
+
+
+def test_view_axes_and_layers(make_ui):
+    ui = make_ui(mc_runs=50, samples=2_000)
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    drawn = ui.da.meshes_drawn
+    ui.view.axes[0].value = "x"
+    assert ui.client.notes[-1][0] == "Axes"  # x twice: refused
+    ui.view.axes[1].value = "x_dot"
+    ui.view.axes[2].value = "u"
+    assert ui.da.options.axes == (1, 2, 4)
+    assert ui.da.meshes_drawn > drawn
+    ui.view.layers["paths"].value = False
+    assert "paths" not in ui.da.handles
+    ui.view.cameras.value = "Plant"
+
+
+def test_two_sessions_are_independent(make_ui):
+    a, b = make_ui(), make_ui()
+    a.limits.u_max.value = 10.0
+    a.limits.apply.value = True
+    assert a.session.spec.u_max[0] == 10.0
+    assert b.session.spec.u_max[0] == 16.0
