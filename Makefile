@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-test
 
-.PHONY: run test bench lint clean
+.PHONY: run test bench lint clean chromium screenshot
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -17,16 +17,26 @@ $(TSTAMP): $(STAMP)
 	$(BIN)/pip install -q -e '.[test]'
 	touch $@
 
+# Debian's Chromium for the end-to-end tests (Playwright drives it; no browser download)
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "installing Debian's chromium for the browser tests"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+
 run: $(STAMP)
 	$(BIN)/tsstudio serve --port 8080 --project pendulum/exp-1
 
-test: $(TSTAMP)
+test: $(TSTAMP) chromium
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+bench: $(TSTAMP) chromium
 	$(BIN)/python bench/bench_lmi.py
 	$(BIN)/python bench/bench_mc.py
+	$(BIN)/python bench/bench_studio.py
+
+screenshot: $(TSTAMP) chromium
+	$(BIN)/python docs/screenshot.py docs/studio.png
 
 lint: $(TSTAMP)
 	$(BIN)/ruff check .

@@ -112,6 +112,8 @@ class StudioUI:
         if scene_plant == "pendulum" and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
         self.refresh_scene()
+        if self.client.camera is not None:
+            self.camera("Both")
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:
         self.client.add_notification(title, body, color=color, auto_close_seconds=8.0)

@@ -11,7 +11,9 @@ __all__ = ["PendulumView", "pendulum_meshes", "pendulum_pose"]
 
 Array = NDArray[np.float64]
 ROOT = "/plant"
-OFFSET = (0.0, 3.0, 0.0)
+OFFSET = (0.0, 3.2, -0.8)
+SCALE = 2.5
+"""Display scale of the plant (its meters are shown 2.5x beside the unit-size DA)."""
 
 
 def pendulum_meshes(
@@ -41,9 +43,13 @@ class PendulumView:
     """The animated pendulum on cart in ``scene`` under /plant."""
 
     def __init__(self, scene: viser.SceneApi, rod_length: float = 0.385) -> None:
-        m = pendulum_meshes(rod_length)
+        m = {k: v.copy() for k, v in pendulum_meshes(rod_length).items()}
+        for mesh in m.values():
+            mesh.apply_scale(SCALE)
         self.frame = scene.add_frame(ROOT, position=OFFSET, show_axes=False)
-        scene.add_mesh_trimesh(f"{ROOT}/rail", m["rail"])
+        scene.add_mesh_simple(
+            f"{ROOT}/rail", m["rail"].vertices, m["rail"].faces, color=(170, 170, 175)
+        )
         self.cart = scene.add_frame(f"{ROOT}/cart", show_axes=False)
         scene.add_mesh_simple(
             f"{ROOT}/cart/body", m["cart"].vertices, m["cart"].faces, color=(60, 60, 70)
@@ -60,5 +66,5 @@ class PendulumView:
 
     def show(self, x: Array) -> None:
         pos, q = pendulum_pose(x)
-        self.cart.position = (pos[0], 0.0, 0.0)
+        self.cart.position = (SCALE * pos[0], 0.0, 0.0)
         self.rod.wxyz = q

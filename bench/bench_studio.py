@@ -1,0 +1,114 @@
+"""Studio responsiveness in a real browser (Debian's Chromium via Playwright).
+
+Prints (issue 3 goals):
+* the time from pressing Run to the DA mesh being in the scene for the
+  pendulum (goal <= 1 s), measured on the server (button callback to mesh
+  added) and in the browser (click to the panel showing the solved design);
+* the server's CPU load while animating at 30 frames per second.
+
+    python bench/bench_studio.py [--screenshot docs/studio.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import time
+
+import viser._client_autobuild
+
+FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+GOAL_S = 1.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--screenshot", help="also write a screenshot of the studio here")
+    args = ap.parse_args()
+    viser._client_autobuild.ensure_client_is_built = lambda: None
+    from playwright.sync_api import sync_playwright
+
+    from studio.app import Studio
+
+    st = Studio(host="127.0.0.1", port=0)
+    try:
+        with sync_playwright() as p:
+            br = p.chromium.launch(
+                executable_path=shutil.which("chromium") or "/usr/bin/chromium",
+                args=FLAGS,
+            )
+            pg = br.new_page(viewport={"width": 1440, "height": 900})
+            pg.set_default_timeout(120_000)
+            pg.goto(f"http://127.0.0.1:{st.port}/")
+            pg.get_by_role("button", name="Run synthesis").wait_for()
+            ui = list(st.uis.values())[-1]
+            pressed: list[float] = []
+            run = ui.run_synthesis
+
+            def timed_run() -> None:
+                pressed.append(time.perf_counter())
+                run()
+
+            ui.run_synthesis = timed_run  # type: ignore[method-assign]
+            t0 = time.perf_counter()
+            pg.get_by_role("button", name="Run synthesis").click()
+            pg.get_by_text("verifying…").wait_for()
+            browser_s = time.perf_counter() - pressed[0]
+            click_s = pressed[0] - t0
+            server_s = ui.solved_after
+            pg.get_by_text("verified", exact=True).wait_for()
+            total_s = time.perf_counter() - t0
+            print(
+                f"Run -> DA mesh in the scene (server):  {server_s:.3f} s  "
+                f"ratio to goal {server_s / GOAL_S:.2f}"
+            )
+            print(
+                f"Run -> solved design shown (browser): {browser_s:.3f} s  "
+                f"ratio to goal {browser_s / GOAL_S:.2f}"
+            )
+            print(
+                f"(Playwright's click took {click_s:.2f} s to reach the server: "
+                "its actionability checks wait on frames, slow in software WebGL)"
+            )
+            print(
+                f"Run -> verified (1000 Monte-Carlo runs, 2e5 V' samples): {total_s:.2f} s"
+            )
+            pg.get_by_role("button", name="Simulate", exact=True).click()
+            pg.get_by_text(re.compile(r"^frame \d+")).wait_for()
+            time.sleep(1.0)
+            c0, w0, f0 = time.process_time(), time.perf_counter(), ui.player.frame
+            time.sleep(5.0)
+            c1, w1, f1 = time.process_time(), time.perf_counter(), ui.player.frame
+            frames = (f1 - f0) % len(ui.player.trace.t)
+            print(
+                f"animating: {frames / (w1 - w0):.1f} frames/s shown, server CPU "
+                f"{100 * (c1 - c0) / (w1 - w0):.1f} % of one core"
+            )
+            if args.screenshot:
+                pg.get_by_role("radio", name="Both").click() if pg.get_by_role(
+                    "radio", name="Both"
+                ).count() else pg.get_by_text("Both", exact=True).click()
+                ui.player.playing = False
+                ui.player.seek(0.6)
+                close = pg.locator("button.mantine-Notification-closeButton")
+                for k in range(close.count()):
+                    close.nth(0).click()
+                time.sleep(2.0)
+                pg.screenshot(path=args.screenshot)
+                print(f"wrote {args.screenshot}")
+            br.close()
+    finally:
+        st.stop()
+
+
+if __name__ == "__main__":
+    main()

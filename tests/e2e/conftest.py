@@ -1,0 +1,54 @@
+"""A real studio (viser on 127.0.0.1, port read back) and Debian's Chromium via Playwright."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+import viser._client_autobuild
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+@pytest.fixture(scope="module")
+def studio():
+    from studio.app import Studio
+    from studio.presets import get_preset
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(viser._client_autobuild, "ensure_client_is_built", lambda: None)
+    spec = get_preset("pendulum/exp-1").spec.replace(mc_runs=300, samples=20_000)
+    st = Studio(host="127.0.0.1", port=0, spec=spec)
+    yield st
+    st.stop()
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        br = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        yield br
+        br.close()
+
+
+@pytest.fixture
+def page(browser, studio):
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900})
+    pg = ctx.new_page()
+    pg.set_default_timeout(30_000)
+    pg.goto(f"http://127.0.0.1:{studio.port}/")
+    pg.get_by_role("button", name="Run synthesis").wait_for()
+    yield pg
+    ctx.close()
