@@ -80,7 +80,8 @@ def main() -> None:
                 "its actionability checks wait on frames, slow in software WebGL)"
             )
             print(
-                f"Run -> verified (1000 Monte-Carlo runs, 2e5 V' samples): {total_s:.2f} s"
+                "Run -> verified (1000 Monte-Carlo runs, 2e5 V' samples): "
+                f"{total_s:.2f} s"
             )
             pg.get_by_role("button", name="Simulate", exact=True).click()
             pg.get_by_text(re.compile(r"^frame \d+")).wait_for()
@@ -100,7 +101,7 @@ def main() -> None:
                 ui.player.playing = False
                 ui.player.seek(0.6)
                 close = pg.locator("button.mantine-Notification-closeButton")
-                for k in range(close.count()):
+                for _ in range(close.count()):
                     close.nth(0).click()
                 time.sleep(2.0)
                 pg.screenshot(path=args.screenshot)
