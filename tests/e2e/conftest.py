@@ -1,4 +1,4 @@
-"""A real studio (viser on 127.0.0.1, port read back) and Debian's Chromium via Playwright."""
+"""A real studio on 127.0.0.1 (port read back) and Chromium driven by Playwright."""
 
 from __future__ import annotations
 
