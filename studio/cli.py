@@ -2,7 +2,8 @@
 
 Exit codes: 0 success; 2 bad input (one line on stderr naming the field);
 3 infeasible design (naming the LMI family); 4 a design was produced but the
-independent verification rejects it; 1 an internal error (one line).
+independent verification rejects it (``design``), or the scenario left a
+limit or did not converge (``simulate``); 1 an internal error (one line).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import sys
 import time
 import warnings
 from pathlib import Path
+
+import numpy as np
 
 from studio.errors import InfeasibleError, SpecError
 
@@ -50,6 +53,18 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
     d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
+    sm = sub.add_parser("simulate", help="design, then run the set-point scenario")
+    sm.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
+    sm.add_argument(
+        "--governor",
+        choices=("optimal", "single-level", "fuzzy", "curve", "none"),
+        help="GINA strategy (default: SPEC's)",
+    )
+    sm.add_argument("--t-end", type=float, help="simulated time [s]")
+    sm.add_argument(
+        "--out", default="trace.json", help="trace JSON (default trace.json)"
+    )
+    sm.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
     sv = sub.add_parser("serve", help="start the studio (a viser web app)")
     sv.add_argument(
         "--host", default="127.0.0.1", help="bind address (default 127.0.0.1)"
@@ -119,6 +134,86 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return EXIT_OK if ver is None or ver.ok else EXIT_UNVERIFIED
 
 
+def _write_json(path: str, obj: object) -> Path:
+    out = Path(path)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(obj, indent=1))
+        tmp.replace(out)
+    except OSError as err:
+        raise SpecError(f"--out {str(out)!r}: cannot write: {err.strerror}") from None
+    return out
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from studio.design import synthesize
+    from studio.scenario import run_scenario, summarize
+    from studio.spec import load_project
+
+    spec, scenario = load_project(args.spec)
+    if scenario is None:
+        raise SpecError(
+            f"SPEC {args.spec!r}: has no scenario (add a 'scenario' object)"
+        )
+    changes = {}
+    if args.governor is not None:
+        changes["governor"] = args.governor
+    if args.t_end is not None:
+        if not 0 < args.t_end <= 600:
+            raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+        changes["t_end"] = args.t_end
+    scenario = scenario.replace(**changes) if changes else scenario
+    if args.mc is not None:
+        spec = spec.replace(mc_runs=args.mc)
+    design = synthesize(spec)
+    if design.verification is not None and not design.verification.ok:
+        print(
+            f"tsstudio: warning: the design is {design.verification.summary()}",
+            file=sys.stderr,
+        )
+    trace = run_scenario(design, scenario)
+    summ = summarize(design, scenario, trace)
+    out = _write_json(
+        args.out,
+        {
+            "t": trace.t.tolist(),
+            "x": trace.x.tolist(),
+            "u": trace.u.tolist(),
+            "v": trace.v.tolist(),
+            "x_t": trace.x_t.tolist(),
+            "c": trace.c.tolist(),
+            "state_names": list(trace.state_names),
+            "events": summ["events"],
+            "summary": {k: v for k, v in summ.items() if k != "events"},
+            "design": {"det_Q": design.det_Q, "eta": design.eta, "alpha": design.alpha},
+        },
+    )
+
+    def fmt(v: object) -> str:
+        return "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+
+    print(
+        f"scenario     {scenario.governor}: x0 = {np.round(scenario.x0, 4).tolist()} "
+        f"-> x_d = {np.round(scenario.x_d, 4).tolist()}, {scenario.t_end:g} s"
+    )
+    print(
+        f"design       det Q = {design.det_Q:.5g}, eta = {design.eta:.4g}, "
+        f"{design.verification.summary() if design.verification else ''}"
+    )
+    print(f"x_t* = x_d*  at t = {fmt(summ['t_reach'])} s")
+    print(f"settling     {fmt(summ['settling_time'])} s (V_x_d / eta <= 1 %)")
+    print(f"max |u|      {', '.join(f'{v:.4g}' for v in summ['max_abs_u'])}")
+    print(f"max |u_dot|  {', '.join(f'{v:.4g}' for v in summ['max_abs_udot'])}")
+    for k, v in summ["max_abs_premise"].items():
+        label = f"max |{k}|"
+        print(f"{label:<12} {v:.4g}")
+    print(f"violations   {'; '.join(summ['violations']) or 'none'}")
+    print(f"final error  {fmt(summ['final_error'])}")
+    print(f"wrote        {out}")
+    return EXIT_OK if summ["converged"] and not summ["violations"] else EXIT_UNVERIFIED
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     from studio.app import Studio
     from studio.presets import preset_names
@@ -162,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_design(args)
         if args.cmd == "serve":
             return _cmd_serve(args)
+        if args.cmd == "simulate":
+            return _cmd_simulate(args)
     except SpecError as err:
         print(f"tsstudio: error: {err}", file=sys.stderr)
         return EXIT_SPEC

@@ -8,6 +8,7 @@ import numpy as np
 
 from plants.textbook import PDC_GAINS_2_47
 from studio.design import DesignSpec
+from studio.scenario import Scenario
 
 __all__ = ["PENDULUM_LQR_Q", "PENDULUM_UOD", "Preset", "get_preset", "preset_names"]
 
@@ -23,6 +24,7 @@ class Preset:
     title: str
     note: str
     spec: DesignSpec
+    scenario: Scenario | None = None
 
 
 def _ex223(**kw: object) -> DesignSpec:
@@ -114,15 +116,59 @@ _PRESETS = [
         "pendulum/exp-1",
         "Pendulum experiment I: DA for GINA",
         "16-vertex SE-NL model with the actuator, UoD (7.3), LQR per vertex (7.4), "
-        "u_max = 16 V, u_dot_max = 1000 V/s, alpha = 1.4 (Sec. 7.1, Fig. 7.2).",
+        "u_max = 16 V, u_dot_max = 1000 V/s, alpha = 1.4 (Sec. 7.1, Fig. 7.2). "
+        "Scenario: set point -0.2 m -> 0.45 m with GINA by Alg. 6.4.1 (7.5); "
+        "the thesis reports x_t* = x_d* at t ~ 1.5 s, unstable without GINA.",
         _pendulum(16.0),
+        Scenario(
+            x0=np.array([0.0, -0.2, 0.0, 0.0, 0.0]),
+            x_d=np.array([0.0, 0.45, 0.0, 0.0, 0.0]),
+            governor="fuzzy",
+        ),
     ),
     Preset(
         "pendulum/exp-2",
         "Pendulum experiment II: limits and full Algorithm 3.2.1",
         "u_max = 33 V, u_dot_max = 1000 V/s, alpha = 1.4, DA enlarged by "
-        "Alg. 3.2.1 part 2 (Sec. 7.1, Fig. 7.3).",
+        "Alg. 3.2.1 part 2 (Sec. 7.1, Fig. 7.3). Scenario: from the tilted "
+        "x0 = [0.26, 0, 0, 1.1, 0] to x = 0.5 m with GINA by Alg. 6.3.1; x_r* lies "
+        "on the side opposite to x_d*.",
         _pendulum(33.0, enlarge=True),
+        Scenario(
+            x0=np.array([0.26, 0.0, 0.0, 1.1, 0.0]),
+            x_d=np.array([0.0, 0.5, 0.0, 0.0, 0.0]),
+            governor="optimal",
+        ),
+    ),
+    Preset(
+        "textbook/gina-2in",
+        "GINA on a two-input spring-mass system (not from the thesis)",
+        "A planar mass on springs, x = [p1, p2, v1, v2], two force inputs; its "
+        "equilibria form the position plane with u* = K p* != 0, so the level (6.9) "
+        "and the binding input of Thm 6.4.2 matter. Linear feedback, DA avoiding "
+        "saturation (2.49).",
+        DesignSpec(
+            plant="ts-vertices",
+            uod={},
+            u_max=np.array([2.0, 3.0]),
+            alpha=0.5,
+            vertices_A=np.array(
+                [[[0.0, 0, 1, 0], [0, 0, 0, 1], [-1, 0, -0.5, 0], [0, -2, 0, -0.5]]]
+            ),
+            vertices_B=np.array([[[0.0, 0], [0, 0], [1, 0], [0, 1]]]),
+            state_names=("p1", "p2", "v1", "v2"),
+            gains="lqr",
+            lqr_Q=np.diag([4.0, 4.0, 1.0, 1.0]),
+            lqr_R=np.eye(2),
+            saturation="avoid",
+            x_max={"p1": 3.0, "p2": 3.0},
+        ),
+        Scenario(
+            x0=np.array([-1.0, 0.8, 0.0, 0.0]),
+            x_d=np.array([1.5, -1.2, 0.0, 0.0]),
+            governor="optimal",
+            t_end=20.0,
+        ),
     ),
     Preset(
         "pendulum/exp-3",

@@ -25,6 +25,7 @@ __all__ = [
     "saturate",
     "simulate",
     "simulate_batch",
+    "simulate_governed",
     "stable_step",
 ]
 
@@ -113,6 +114,8 @@ class ClosedLoop:
         B = np.asarray(B, dtype=float)
 
         def field(x: Array, u: Array, w: Array | None) -> Array:
+            if w is None and A.shape[0] == 1:
+                w = np.ones((x.shape[0], 1))  # a linear plant
             if w is None:
                 raise ValueError("a vertex plant needs per-sample weights w")
             return np.einsum("nr,rij,nj->ni", w, A, x) + np.einsum(
@@ -132,6 +135,8 @@ class ClosedLoop:
 
     def weights(self, xh: Array, w: Array | None = None) -> Array:
         if self.controller_weights is None:
+            if w is None and self.gains.shape[0] == 1:
+                return np.ones((xh.shape[0], 1))  # linear feedback
             if w is None:
                 raise ValueError("controller weights w are required for this loop")
             return w
@@ -202,13 +207,22 @@ def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> f
 
 @dataclass(frozen=True, slots=True)
 class Trace:
-    """A simulated run: t (K,), x (K, n_hat), u (K, m) plant input, v (K, m) command."""
+    """A simulated run: t (K,), x (K, n_hat), u (K, m) plant input, v (K, m) command.
+
+    With a governor also x_t (K, n_hat) the temporary set point, c (K,) its
+    interpolation parameter and the governor's events (time, text).
+    """
 
     t: Array
     x: Array
     u: Array
     v: Array
     state_names: tuple[str, ...]
+    x_t: Array | None = None
+    c: Array | None = None
+    events: tuple[tuple[float, str], ...] = ()
+    peaks: dict[str, Array] | None = None
+    """Running maxima over every integration step: |x| (n_hat,), |u_dot| (m,)."""
 
 
 def simulate(
@@ -371,3 +385,74 @@ def random_weights(r: int, count: int, rng: np.random.Generator) -> Array:
     corners = rng.integers(0, r, size=count // 2)
     w[: count // 2] = np.eye(r)[corners]
     return w
+
+
+def simulate_governed(
+    loop: ClosedLoop,
+    x0: Array,
+    t_end: float,
+    dt: float,
+    state_names: tuple[str, ...],
+    governor: object | None = None,
+    x_d: Array | None = None,
+    u_d: Array | None = None,
+    every: int = 1,
+    record_dt: float = 1.0 / 30,
+) -> Trace:
+    """One run with a set point: a governor's temporary point (Sec. 6.1), or x_d.
+
+    The governor (anything with ``step(x) -> (x_t, u_t, c, event)``) is sampled
+    every ``every`` RK4 steps of ``dt`` and its set point held in between;
+    without one the controller acts on x_d directly (the thesis's "without GINA").
+    """
+    x = np.array(x0, dtype=float)[None, :]
+    steps = int(np.ceil(t_end / dt - 1e-9))
+    rec_every = max(1, int(round(record_dt / dt)))
+    T, X, XT, C, U, Vc = [], [], [], [], [], []
+    events: list[tuple[float, str]] = []
+    peak_x = np.abs(x[0]).copy()
+    peak_udot = np.zeros(loop.m)
+    x_t = np.zeros(loop.n_hat) if x_d is None else np.asarray(x_d, dtype=float)
+    u_t = np.zeros(loop.m) if u_d is None else np.asarray(u_d, dtype=float)
+    c = 1.0
+
+    def f(z: Array) -> Array:
+        return loop.rhs(z, None, x_t[None], u_t[None])
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps + 1):
+            if governor is not None and k % every == 0:
+                st = governor.step(x[0])
+                x_t, u_t, c = st.x_t, st.u_t, st.c
+                if st.event:
+                    events.append((k * dt, st.event))
+            if k % rec_every == 0 or k == steps:
+                T.append(k * dt)
+                X.append(x[0].copy())
+                XT.append(x_t.copy())
+                C.append(c)
+                U.append(loop.input_of(x, None)[0])
+                Vc.append(loop.command(x, None, x_t[None], u_t[None])[0])
+            if k == steps or not np.all(np.isfinite(x)):
+                break
+            k1 = f(x)
+            if loop.tau is not None:
+                peak_udot = np.fmax(peak_udot, np.abs(k1[0, loop.n :]))
+            k2 = f(x + 0.5 * dt * k1)
+            k3 = f(x + 0.5 * dt * k2)
+            k4 = f(x + dt * k3)
+            x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            peak_x = np.fmax(peak_x, np.abs(x[0]))
+            if not np.all(np.isfinite(x)):
+                peak_x = np.full_like(peak_x, np.inf)
+    return Trace(
+        t=np.array(T),
+        x=np.array(X),
+        u=np.array(U),
+        v=np.array(Vc),
+        state_names=state_names,
+        x_t=np.array(XT),
+        c=np.array(C),
+        events=tuple(events),
+        peaks={"x": peak_x, "udot": peak_udot},
+    )

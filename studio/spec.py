@@ -17,12 +17,16 @@ from numpy.typing import NDArray
 from plants.registry import get_plant, plant_names
 from studio.design import DesignSpec
 from studio.errors import SpecError
+from studio.governor import STRATEGIES
 from studio.presets import get_preset, preset_names
+from studio.scenario import Scenario
 
 __all__ = [
     "MAX_PROJECT_BYTES",
     "design_to_json",
+    "load_project",
     "load_spec",
+    "scenario_from_json",
     "spec_from_json",
     "spec_to_json",
 ]
@@ -32,7 +36,17 @@ MAX_PROJECT_BYTES = 10 * 1024 * 1024
 MAX_STATES = 64
 MAX_VERTICES = 4096
 
-_TOP = {"schema_version", "name", "title", "note", "preset", "plant", "design"}
+_TOP = {
+    "schema_version",
+    "name",
+    "title",
+    "note",
+    "preset",
+    "plant",
+    "design",
+    "scenario",
+}
+_SCENARIO = {"x0", "x_d", "governor", "t_end", "sample_time", "iterations"}
 _DESIGN = {
     "uod",
     "u_max",
@@ -476,6 +490,17 @@ def load_spec(arg: str) -> DesignSpec:
     """SPEC of the CLI: a preset name or a project JSON file."""
     if arg in preset_names():
         return get_preset(arg).spec
+    return _spec_of(arg, _read_json(arg))
+
+
+def _spec_of(arg: str, obj: Any) -> DesignSpec:
+    try:
+        return spec_from_json(obj)
+    except RecursionError:
+        raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None
+
+
+def _read_json(arg: str) -> Any:
     path = Path(arg)
     if not path.is_file():
         raise SpecError(
@@ -501,10 +526,7 @@ def load_spec(arg: str) -> DesignSpec:
         ) from None
     except RecursionError:
         raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None
-    try:
-        return spec_from_json(obj)
-    except RecursionError:
-        raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None
+    return obj
 
 
 def _reject_constant(name: str) -> float:
@@ -572,3 +594,72 @@ def design_to_json(design: Any) -> dict[str, Any]:
             "mc_t_end": ver.mc_t_end,
         }
     return out
+
+
+def scenario_from_json(obj: Any, spec: DesignSpec) -> Scenario | None:
+    """The project's ``scenario`` (or its preset's), validated against the plant.
+
+    x0 and x_d are objects state name -> value (missing states are 0) or full
+    lists in the loop's state order (with the actuator state u last).
+    """
+    from studio.design import build_model
+
+    top = _dict(obj, "project")
+    base = None
+    if "preset" in top and top["preset"] in preset_names():
+        base = get_preset(top["preset"]).scenario
+    if "scenario" not in top:
+        return base
+    sc = _dict(top["scenario"], "scenario")
+    _unknown(sc, _SCENARIO, "scenario")
+    names = build_model(spec).state_names
+    n = len(names)
+
+    def vec(key: str) -> Array:
+        if key not in sc:
+            if base is not None:
+                return getattr(base, key)
+            raise SpecError(f"scenario.{key}: missing ({', '.join(names)})")
+        v = sc[key]
+        if isinstance(v, dict):
+            out = np.zeros(n)
+            for k, x in v.items():
+                if k not in names:
+                    raise SpecError(
+                        f"scenario.{key}.{k}: unknown; choose from {', '.join(names)}"
+                    )
+                out[names.index(k)] = _number(x, f"scenario.{key}.{k}")
+            return out
+        if not isinstance(v, list) or len(v) != n:
+            raise SpecError(
+                f"scenario.{key}: need {n} values ({', '.join(names)}) "
+                "or an object state -> value"
+            )
+        return np.array([_number(x, f"scenario.{key}[{i}]") for i, x in enumerate(v)])
+
+    kw: dict[str, Any] = {"x0": vec("x0"), "x_d": vec("x_d")}
+    if "governor" in sc:
+        kw["governor"] = _choice(
+            sc["governor"], "scenario.governor", (*STRATEGIES, "none")
+        )
+    if "t_end" in sc:
+        kw["t_end"] = _number(sc["t_end"], "scenario.t_end", 0.0, 600.0, True, "s")
+    if "sample_time" in sc:
+        kw["sample_time"] = _number(
+            sc["sample_time"], "scenario.sample_time", 0.0, 1.0, True, "s"
+        )
+    if "iterations" in sc:
+        kw["iterations"] = _integer(sc["iterations"], "scenario.iterations", 1, 10_000)
+    if base is not None:
+        return base.replace(**kw)
+    return Scenario(**kw)
+
+
+def load_project(arg: str) -> tuple[DesignSpec, Scenario | None]:
+    """SPEC of the CLI with its scenario: a preset name or a project JSON file."""
+    if arg in preset_names():
+        p = get_preset(arg)
+        return p.spec, p.scenario
+    obj = _read_json(arg)
+    spec = _spec_of(arg, obj)
+    return spec, scenario_from_json(obj, spec)

@@ -1,0 +1,167 @@
+"""Set-point scenarios (Ch. 6-7): a start, a desired equilibrium and a governor.
+
+``run_scenario(design, scenario)`` simulates the original nonlinear loop with
+the GINA temporary set point (or without it, ``governor="none"``), and
+``summarize`` gives what the thesis reports: the time until x_t* = x_d*, the
+settling time, the input and rate peaks, the largest premise states, and any
+limit or UoD violation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from studio.design import Design
+from studio.ellipsoid import level_values
+from studio.errors import SpecError
+from studio.governor import STRATEGIES, governor_for
+from studio.simulate import Trace, simulate_governed, stable_step
+
+__all__ = ["Scenario", "run_scenario", "summarize"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A set-point change: start x0, desired x_d (loop states), governor, horizon.
+
+    ``governor`` is one of studio.governor.STRATEGIES or "none"; ``sample_time``
+    is the governor's period (held in between), ``iterations`` its inner
+    iterations per sample (Alg. 6.4.1 / 6.5.1).
+    """
+
+    x0: Array
+    x_d: Array
+    governor: str = "optimal"
+    t_end: float = 6.0
+    sample_time: float = 1e-3
+    iterations: int = 10
+
+    def __post_init__(self) -> None:
+        if self.governor not in (*STRATEGIES, "none"):
+            raise SpecError(
+                f"scenario.governor = {self.governor!r}: use one of "
+                f"{', '.join(STRATEGIES)}, none"
+            )
+        if not 0 < self.t_end <= 600:
+            raise SpecError(f"scenario.t_end = {self.t_end:g} s: must be in (0, 600] s")
+        if not 0 < self.sample_time <= 1:
+            raise SpecError(
+                f"scenario.sample_time = {self.sample_time:g} s: must be in (0, 1] s"
+            )
+
+    def replace(self, **changes: Any) -> Scenario:
+        import dataclasses
+
+        return dataclasses.replace(self, **changes)
+
+
+def run_scenario(design: Design, scenario: Scenario) -> Trace:
+    """Simulate the scenario on the design's nonlinear closed loop."""
+    loop = design.loop
+    n = design.P.shape[0]
+    x0 = np.asarray(scenario.x0, dtype=float)
+    x_d = np.asarray(scenario.x_d, dtype=float)
+    if x0.shape != (n,) or x_d.shape != (n,):
+        raise SpecError(
+            f"scenario.x0 and scenario.x_d need {n} values "
+            f"({', '.join(design.state_names)})"
+        )
+    dt = stable_step(loop, design.model.A, design.model.B)
+    every = max(1, int(round(scenario.sample_time / dt)))
+    if scenario.governor == "none":
+        gov = None
+        from studio.governor import equilibria_of
+
+        plant = design.model.plant
+        eq = equilibria_of(design.model, plant.equilibrium_basis if plant else None)
+        u_d = eq.at(eq.coordinate(x_d))[1]
+    else:
+        gov = governor_for(
+            design, x_d, scenario.governor, iterations=scenario.iterations
+        )
+        u_d = gov.u_d
+    return simulate_governed(
+        loop,
+        x0,
+        scenario.t_end,
+        dt,
+        design.state_names,
+        governor=gov,
+        x_d=x_d,
+        u_d=u_d,
+        every=every,
+    )
+
+
+def summarize(design: Design, scenario: Scenario, trace: Trace) -> dict[str, Any]:
+    """The scenario's figures of merit (what Sec. 7.1 reports)."""
+    names = design.state_names
+    spec = design.spec
+    peaks = trace.peaks or {"x": np.max(np.abs(trace.x), axis=0), "udot": None}
+    finite = bool(np.all(np.isfinite(peaks["x"])))
+    c = trace.c if trace.c is not None else np.ones(len(trace.t))
+    reach = np.flatnonzero(c >= 1.0)
+    t_reach = (
+        float(trace.t[reach[0]]) if reach.size and scenario.governor != "none" else None
+    )
+    x_d = np.asarray(scenario.x_d, dtype=float)
+    lvl = level_values(design.P, trace.x, x_d) / design.eta
+    unsettled = np.flatnonzero(~(lvl <= 0.01))
+    settle = (
+        float(trace.t[min(unsettled[-1] + 1, len(trace.t) - 1)])
+        if unsettled.size
+        else 0.0
+    )
+    if unsettled.size and unsettled[-1] == len(trace.t) - 1:
+        settle = None
+    n0 = design.loop.n
+    if design.loop.tau is not None:
+        u_peak = np.asarray(peaks["x"][n0:], dtype=float)
+        udot_peak = np.asarray(peaks["udot"], dtype=float)
+    else:
+        u_peak = np.max(np.abs(trace.u), axis=0)
+        udot_peak = np.max(np.abs(np.diff(trace.u, axis=0)), axis=0) / np.min(
+            np.diff(trace.t)
+        )
+    violations: list[str] = []
+    if not finite:
+        violations.append("diverged")
+    for i in np.flatnonzero(~(u_peak <= spec.u_max * (1 + 1e-6))):
+        violations.append(f"|u[{i}]| = {u_peak[i]:.4g} > u_max = {spec.u_max[i]:g}")
+    if spec.udot_max is not None:
+        for i in np.flatnonzero(~(udot_peak <= spec.udot_max * (1 + 1e-3))):
+            violations.append(
+                f"|u_dot[{i}]| = {udot_peak[i]:.4g} > u_dot_max = {spec.udot_max[i]:g}"
+            )
+    premise = {}
+    if design.model is not None:
+        for i, b in design.model.premise_state_bounds().items():
+            premise[names[i]] = float(peaks["x"][i])
+            if not peaks["x"][i] <= b * (1 + 1e-9):
+                violations.append(
+                    f"UoD left: max |{names[i]}| = {peaks['x'][i]:.4g} > {b:.4g}"
+                )
+    for k, b in spec.x_max.items():
+        i = names.index(k)
+        if not peaks["x"][i] <= b * (1 + 1e-9):
+            violations.append(f"state limit: max |{k}| = {peaks['x'][i]:.4g} > {b:.4g}")
+    final = float(np.max(np.abs(trace.x[-1] - x_d))) if finite else float("inf")
+    return {
+        "governor": scenario.governor,
+        "t_reach": t_reach,
+        "settling_time": settle,
+        "max_abs_u": u_peak.tolist(),
+        "max_abs_udot": udot_peak.tolist(),
+        "max_abs_premise": premise,
+        "max_level_x_d": float(np.nanmax(lvl)) if finite else float("inf"),
+        "violations": violations,
+        "final_error": final,
+        "converged": bool(finite and lvl[-1] <= 0.01),
+        "events": [list(e) for e in trace.events],
+    }
