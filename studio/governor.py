@@ -242,12 +242,16 @@ class Governor:
         )
 
     # -- reference ----------------------------------------------------------------
-    def _reference(self, x: Array) -> None:
-        """(6.8)/(6.13); for "single-level" the origin (Thm 6.4.2)."""
-        if self.strategy == "single-level":
+    def _reference(self, x: Array) -> str:
+        """(6.8)/(6.13); for "single-level" the origin if it is valid (Thm 6.4.2)."""
+        note = ""
+        origin_ok = self.V(x, np.zeros_like(x)) <= self.level(np.zeros_like(self.u_d))
+        if self.strategy == "single-level" and origin_ok:
             self.x_r = np.zeros_like(x)
             self.u_r = np.zeros_like(self.u_d)
         else:
+            if self.strategy == "single-level":
+                note = "x_r* = 0 not valid (Thm 6.4.2): reference by (6.13)"
             self.x_r = reference_equilibrium(self.P, self.equilibria.N, x)
             self.u_r = self.equilibria.at(self.equilibria.coordinate(self.x_r))[1]
         self.c = 0.0
@@ -255,6 +259,7 @@ class Governor:
         self._shrink = 1.0
         if self.strategy == "curve":
             self._build_curve()
+        return note
 
     def _build_curve(self) -> None:
         """Sampled equilibria from x_r* to x_d* (6.3), refined until each DA
@@ -280,9 +285,8 @@ class Governor:
         x = np.asarray(x, dtype=float)
         event = ""
         if not self.started:
-            self._reference(x)
+            event = self._reference(x) or "reference"
             self.started = True
-            event = "reference"
         if self.c >= 1.0 or self.V(x, self.x_d) <= self.level(self.u_d):
             if self.c < 1.0:
                 event = "desired set point active"
@@ -290,8 +294,8 @@ class Governor:
             return GovernorStep(self.x_d, self.u_d, 1.0, event)
         x_t, u_t = self.point(self.c)
         if self.V(x, x_t) > self.level(u_t) * (1 + 1e-9):
-            self._reference(x)  # lost (disturbance): recover (Alg. 6.3.1 last line)
-            event = "reference recomputed"
+            # lost (disturbance, or x0 outside every DA): recover (Alg. 6.3.1)
+            event = self._reference(x) or "reference recomputed"
         if self.strategy in ("optimal", "single-level"):
             self._optimal(x)
         elif self.strategy == "fuzzy":
@@ -305,7 +309,11 @@ class Governor:
         """Alg. 6.3.1 / Thm 6.4.2: c := max feasible c >= current c."""
         u_max = self.u_max
         du = self.u_d - self.u_r
-        if self.strategy == "single-level" and u_max is not None:
+        if (
+            self.strategy == "single-level"
+            and u_max is not None
+            and np.allclose(self.u_r, 0.0)
+        ):
             i = binding_input(self.u_d, u_max)  # one input decides for all c
             u_max = u_max[i : i + 1]
             du, u_r = du[i : i + 1], self.u_r[i : i + 1]
