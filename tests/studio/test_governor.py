@@ -61,7 +61,7 @@ def test_binding_input_thm_6_4_2(u_d, seed):
     for c in np.linspace(0, 1, 51):
         per = (u_max - np.abs(c * u_d)) ** 2 / u_max**2
         assert per[i] == pytest.approx(per.min(), abs=1e-12)
-    # (A.14): two parabolas a_i (c - s_i)^2 meet at c = 0 and c2 = 2 s_i s_j / (s_i + s_j)
+    # (A.14): the parabolas a_i (c - s_i)^2 meet at 0 and 2 s_i s_j / (s_i + s_j)
     s = u_max / np.maximum(np.abs(u_d), 1e-12)
     a, b = 0, 1
     c2 = 2 * s[a] * s[b] / (s[a] + s[b])
