@@ -287,6 +287,10 @@ class Governor:
         if not self.started:
             event = self._reference(x) or "reference"
             self.started = True
+        if self.u_max is None and self.strategy in ("optimal", "single-level"):
+            fast = self._optimal_constant_level(x, event)
+            if fast is not None:
+                return fast
         if self.c >= 1.0 or self.V(x, self.x_d) <= self.level(self.u_d):
             if self.c < 1.0:
                 event = "desired set point active"
@@ -304,6 +308,33 @@ class Governor:
             self._curve_step(x)
         x_t, u_t = self.point(self.c)
         return GovernorStep(x_t, u_t, self.c, event)
+
+    def _optimal_constant_level(self, x: Array, event: str) -> GovernorStep | None:
+        """Alg. 6.3.1 when eta = eta0 everywhere (Cor. 6.4.1): V(c) = eta0 is one
+        quadratic, c+ = (b + sqrt(b^2 - a (e'Pe - eta0))) / a with e = x - x_r*,
+        d = x_d* - x_r*, a = d'Pd, b = d'Pe (A.9). None: handled by the general path."""
+        if self.c >= 1.0:
+            return GovernorStep(self.x_d, self.u_d, 1.0, event)
+        d = self.x_d - self.x_r
+        e = x - self.x_r
+        Pe = self.P @ e
+        ePe = float(e @ Pe)
+        b = float(d @ Pe)
+        a = float(d @ self.P @ d)
+        eta = self.eta0
+        if ePe - 2 * b + a <= eta:  # V_{x_d*}(x) <= eta: GINA inactive
+            self.c = 1.0
+            return GovernorStep(self.x_d, self.u_d, 1.0, "desired set point active")
+        c = self.c
+        if ePe - 2 * c * b + c * c * a > eta * (1 + 1e-9):
+            return None  # lost: the general path recomputes the reference
+        disc = b * b - a * (ePe - eta)
+        if a > 0 and disc >= 0:
+            self.c = max(c, min(1.0, (b + np.sqrt(disc)) / a))
+        x_t = self.x_r + self.c * d
+        return GovernorStep(
+            x_t, self.u_r + self.c * (self.u_d - self.u_r), self.c, event
+        )
 
     def _optimal(self, x: Array) -> None:
         """Alg. 6.3.1 / Thm 6.4.2: c := max feasible c >= current c."""

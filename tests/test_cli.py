@@ -264,3 +264,68 @@ def test_unwritable_out(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "--out" in err and "cannot write" in err and err.count("\n") == 1
+
+
+def test_simulate_writes_the_trace_json(tmp_path):
+    out = tmp_path / "t.json"
+    p = run(
+        "simulate",
+        "pendulum/exp-1",
+        "--out",
+        str(out),
+        "--mc",
+        "100",
+        "--governor",
+        "optimal",
+        "--t-end",
+        "4",
+    )
+    assert p.returncode == 0, p.stderr
+    assert "x_t* = x_d*" in p.stdout and "violations   none" in p.stdout
+    tr = json.loads(out.read_text())
+    for key in ("t", "x", "u", "x_t", "c", "state_names", "events", "summary"):
+        assert key in tr
+    assert tr["t"][-1] == pytest.approx(4.0)
+    assert 0.5 <= tr["summary"]["t_reach"] <= 4.0
+    assert max(tr["c"]) == 1.0 and len(tr["x"]) == len(tr["t"])
+
+
+def test_simulate_without_governor_exits_4(tmp_path):
+    out = tmp_path / "t.json"
+    code = main(
+        [
+            "simulate",
+            "pendulum/exp-1",
+            "--out",
+            str(out),
+            "--mc",
+            "50",
+            "--governor",
+            "none",
+            "--t-end",
+            "3",
+        ]
+    )
+    assert code == 4
+    assert "UoD left" in " ".join(json.loads(out.read_text())["summary"]["violations"])
+
+
+def test_simulate_scenario_validation(tmp_path, capsys):
+    f = tmp_path / "p.json"
+    f.write_text(
+        json.dumps(
+            {"preset": "pendulum/exp-1", "scenario": {"x_d": {"x": 0.3, "phi": 0.1}}}
+        )
+    )
+    assert (
+        main(["simulate", str(f), "--out", str(tmp_path / "t.json"), "--mc", "0"]) == 2
+    )
+    assert "not an allowed equilibrium" in capsys.readouterr().err
+    f.write_text(
+        json.dumps({"preset": "pendulum/exp-1", "scenario": {"governor": "warp"}})
+    )
+    assert main(["simulate", str(f)]) == 2
+    assert "scenario.governor" in capsys.readouterr().err
+    f.write_text(json.dumps({"preset": "textbook/ex-3.2.2"}))
+    assert main(["simulate", str(f)]) == 2
+    assert "no scenario" in capsys.readouterr().err

@@ -207,3 +207,15 @@ def test_governor_refuses_what_it_cannot_certify(two_input, exp1):
         governor_for(over, p.scenario.x_d, "optimal")
     with pytest.raises(SpecError, match="governor"):
         governor_for(exp1[1], exp1[0].scenario.x_d, "magic")
+
+
+def test_constant_level_fast_path_matches_the_general_closed_form(exp1):
+    p, d = exp1
+    fast = governor_for(d, p.scenario.x_d, "optimal")
+    tr = run_scenario(d, p.scenario.replace(governor="optimal", t_end=2.5))
+    general = governor_for(d, p.scenario.x_d, "optimal")
+    general._optimal_constant_level = lambda x, event: None  # force Alg. 6.3.1's roots
+    cf = [fast.step(x).c for x in tr.x]
+    cg = [general.step(x).c for x in tr.x]
+    assert cf == pytest.approx(cg, abs=1e-9)
+    assert cf[-1] == 1.0
