@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from studio.design import Design, DesignSpec
 from studio.errors import InfeasibleError, TSStudioError
 from studio.jobs import Cancelled
-from studio.panels import limits, plant, simulate, synthesis, view
+from studio.panels import governor, limits, plant, simulate, synthesis, view
 from studio.panels.units import display_unit, to_display
 from studio.scene.da import DAScene
 from studio.scene.plant import OFFSET, PendulumView
@@ -106,6 +106,7 @@ class StudioUI:
             self.limits = limits.build(gui, self)
             self.synthesis = synthesis.build(gui, self)
             self.sim = simulate.build(gui, self)
+            self.governor = governor.build(gui, self)
             self.view = view.build(gui, self)
             self.plots_folder = gui.add_folder("Plots", expand_by_default=False)
         scene_plant = self.session.spec.plant
@@ -114,6 +115,27 @@ class StudioUI:
         self.refresh_scene()
         if self.client.camera is not None:
             self.camera("Both")
+
+    def equilibrium_labels(self) -> list[tuple[str, float, float, float]]:
+        """(label, lo, hi, initial) of each equilibrium coordinate z (x* = N z)."""
+        eq = self.session.equilibria()
+        info = self.session.plant_info()
+        sc = self.session.scenario()
+        z0 = (
+            eq.coordinate(sc.x_d)
+            if sc is not None and sc.x_d.shape[0] == eq.N.shape[0]
+            else np.zeros(eq.N.shape[1])
+        )
+        out = []
+        for k in range(eq.N.shape[1]):
+            i = int(np.argmax(np.abs(eq.N[:, k])))
+            scale = float(eq.N[i, k])
+            unit = info.state_units[i] if i < len(info.state_units) else ""
+            name = info.state_names[i]
+            val = float(z0[k] * scale)
+            span = max(1.0, 2 * abs(val))
+            out.append((f"{name} [{display_unit(unit)}]", -span, span, round(val, 2)))
+        return out
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:
         self.client.add_notification(title, body, color=color, auto_close_seconds=8.0)
@@ -155,8 +177,8 @@ class StudioUI:
             finish()
             wall = time.perf_counter() - started
             h.phase.content = f"done in {wall:.2f} s"
-            h.results.content = synthesis.describe(design)
             self.refresh_scene()
+            h.results.content = synthesis.describe(design)
             ver = design.verification
             ok = ver is not None and ver.ok
             self.notify(
@@ -214,6 +236,10 @@ class StudioUI:
         cam.look_at = look
 
     def show_trace(self, trace: Trace) -> None:
+        if trace.x_t is not None:
+            self.da.set_points(trace.x_t[0], trace.x_t[-1])
+        else:
+            self.da.move_to(np.zeros(trace.x.shape[1]))
         sim = self.sim
         sim.time.max = float(trace.t[-1])
         sim.time.disabled = False
@@ -230,6 +256,8 @@ class StudioUI:
         if self.pendulum is not None:
             self.pendulum.show(x)
         self.da.show_state(x)
+        if tr.x_t is not None:
+            self.da.move_to(tr.x_t[k])
         self.sim.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
         if self.player.playing:
             self.sim.time.value = float(tr.t[k])
@@ -289,9 +317,19 @@ class StudioUI:
                     {"label": "t [s]"},
                     {"label": "V/eta", "stroke": "#2ca02c", "width": 2},
                 ),
-                title="V(x(t)) / eta",
+                title="V(x(t) - x_t*) / eta",
                 aspect=1.6,
             )
+            if trace.c is not None:
+                self.plots["c"] = gui.add_uplot(
+                    (t, trace.c),
+                    (
+                        {"label": "t [s]"},
+                        {"label": "c", "stroke": "#ff7f0e", "width": 2},
+                    ),
+                    title="GINA c(t)",
+                    aspect=1.6,
+                )
 
     def close(self) -> None:
         self.player.stop()

@@ -21,6 +21,7 @@ from studio.errors import SpecError
 from studio.jobs import JobRunner, Progress
 from studio.lmi.backends import ClarabelBackend
 from studio.presets import get_preset, preset_names
+from studio.scenario import Scenario
 from studio.simulate import Trace, simulate, simulate_batch, stable_step
 from studio.spec import spec_from_json, spec_to_json
 
@@ -251,10 +252,61 @@ class Session:
             self.trace = tr
         return tr
 
+    def equilibria(self):  # noqa: ANN201
+        """The design's equilibrium subspace (Assumption 6.1.1) and its coordinates."""
+        from studio.governor import equilibria_of
+
+        with self.lock:
+            model = build_model(self.spec)
+        plant = model.plant
+        return equilibria_of(model, plant.equilibrium_basis if plant else None)
+
+    def scenario(self) -> Scenario | None:
+        """The preset's set-point scenario, if any."""
+        return get_preset(self.preset).scenario
+
+    def run_set_point(
+        self, z_d: list[float], strategy: str, t_end: float, x0: Array | None = None
+    ) -> tuple[Trace, dict]:
+        """A set-point change to x_d* = N z_d with a GINA strategy (or "none").
+
+        Starts from ``x0``, else the preset scenario's start, else the origin.
+        """
+        from studio.scenario import Scenario, run_scenario, summarize
+
+        eq = self.equilibria()
+        with self.lock:
+            d = self.design
+        if d is None:
+            raise SpecError("governor: run the synthesis first (no design yet)")
+        z = np.asarray(z_d, dtype=float)
+        if z.shape != (eq.N.shape[1],) or not np.all(np.isfinite(z)):
+            raise SpecError(f"governor.x_d: need {eq.N.shape[1]} finite coordinates")
+        x_d = eq.at(z)[0]
+        if x0 is None:
+            sc = self.scenario()
+            x0 = (
+                sc.x0
+                if sc is not None and sc.x0.shape == x_d.shape
+                else np.zeros_like(x_d)
+            )
+        scen = Scenario(
+            x0=np.asarray(x0, dtype=float), x_d=x_d, governor=strategy, t_end=t_end
+        )
+        trace = run_scenario(d, scen)
+        summary = summarize(d, scen, trace)
+        with self.lock:
+            self.trace = trace
+        return trace, summary
+
     def level_along(self, trace: Trace) -> Array:
         """V(x(t)) / eta of a trace."""
         d = self.design
-        return level_values(d.P, trace.x) / d.eta
+        center = trace.x_t if trace.x_t is not None else None
+        if center is None:
+            return level_values(d.P, trace.x) / d.eta
+        e = trace.x - center
+        return np.einsum("ki,ij,kj->k", e, d.P, e) / d.eta
 
     def close(self) -> None:
         self.jobs.shutdown()

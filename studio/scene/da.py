@@ -65,11 +65,11 @@ class DAScene:
         self.marker = None
         self.meshes_drawn = 0
 
-    def _put(self, key: str, handle: object) -> None:
+    def _drop(self, key: str) -> None:
+        """Remove the node of ``key`` (before a node of the same name is added)."""
         old = self.handles.pop(key, None)
         if old is not None:
             old.remove()
-        self.handles[key] = handle
 
     def clear(self) -> None:
         for h in self.handles.values():
@@ -91,25 +91,21 @@ class DAScene:
         if opt.projection:
             S = D @ projection_shape(design.P, design.eta, ax) @ D
             m = ellipsoid_mesh(S)
-            self._put(
-                "projection",
-                self.scene.add_mesh_simple(
-                    f"{ROOT}/projection",
-                    m.vertices,
-                    m.faces,
-                    color=color,
-                    opacity=0.25,
-                    side="double",
-                ),
+            self._drop("projection")
+            self.handles["projection"] = self.scene.add_mesh_simple(
+                f"{ROOT}/projection",
+                m.vertices,
+                m.faces,
+                color=color,
+                opacity=0.25,
+                side="double",
             )
         if opt.section:
             S = D @ section_shape(design.P, design.eta, ax) @ D
             m = ellipsoid_mesh(S)
-            self._put(
-                "section",
-                self.scene.add_mesh_simple(
-                    f"{ROOT}/section", m.vertices, m.faces, color=(30, 90, 200)
-                ),
+            self._drop("section")
+            self.handles["section"] = self.scene.add_mesh_simple(
+                f"{ROOT}/section", m.vertices, m.faces, color=(30, 90, 200)
             )
         uod = design.model.premise_state_bounds() if design.model is not None else {}
         for name, b in design.spec.x_max.items():
@@ -117,15 +113,13 @@ class DAScene:
             uod[i] = min(uod.get(i, np.inf), float(b))
         if opt.uod:
             half = np.array([uod[i] / s[i] if i in uod else 1.5 for i in ax])
-            self._put(
-                "uod",
-                self.scene.add_line_segments(
-                    f"{ROOT}/uod",
-                    _box_segments(half),
-                    colors=(240, 150, 30),
-                    thickness=2,
-                    thickness_units="screen",
-                ),
+            self._drop("uod")
+            self.handles["uod"] = self.scene.add_line_segments(
+                f"{ROOT}/uod",
+                _box_segments(half),
+                colors=(240, 150, 30),
+                thickness=2,
+                thickness_units="screen",
             )
         if opt.slabs and design.model is not None:
             self._slabs(design, ax, s)
@@ -134,31 +128,27 @@ class DAScene:
         for k, i in enumerate(ax):
             pos = np.zeros(3)
             pos[k] = 1.7
-            self._put(
-                f"label{k}",
-                self.scene.add_label(
-                    f"{ROOT}/axis{k}", f"{names[i]} (x{s[i]:.3g})", position=tuple(pos)
-                ),
+            self._drop(f"label{k}")
+            self.handles[f"label{k}"] = self.scene.add_label(
+                f"{ROOT}/axis{k}", f"{names[i]} (x{s[i]:.3g})", position=tuple(pos)
             )
-        self._put(
-            "axes",
-            self.scene.add_line_segments(
-                f"{ROOT}/axes",
-                np.array(
-                    [
-                        [[0, 0, 0], [1.6, 0, 0]],
-                        [[0, 0, 0], [0, 1.6, 0]],
-                        [[0, 0, 0], [0, 0, 1.6]],
-                    ],
-                    dtype=float,
-                ),
-                colors=np.array(
-                    [[[220, 60, 60]] * 2, [[60, 180, 60]] * 2, [[60, 60, 220]] * 2],
-                    dtype=np.uint8,
-                ),
-                thickness=3,
-                thickness_units="screen",
+        self._drop("axes")
+        self.handles["axes"] = self.scene.add_line_segments(
+            f"{ROOT}/axes",
+            np.array(
+                [
+                    [[0, 0, 0], [1.6, 0, 0]],
+                    [[0, 0, 0], [0, 1.6, 0]],
+                    [[0, 0, 0], [0, 0, 1.6]],
+                ],
+                dtype=float,
             ),
+            colors=np.array(
+                [[[220, 60, 60]] * 2, [[60, 180, 60]] * 2, [[60, 60, 220]] * 2],
+                dtype=np.uint8,
+            ),
+            thickness=3,
+            thickness_units="screen",
         )
         self.meshes_drawn += 1
 
@@ -193,16 +183,14 @@ class DAScene:
                 ]
             )
             faces = np.array([[0, 1, 2], [0, 2, 3]])
-            self._put(
-                key,
-                self.scene.add_mesh_simple(
-                    f"{ROOT}/{key}",
-                    quad,
-                    faces,
-                    color=(230, 80, 80),
-                    opacity=0.2,
-                    side="double",
-                ),
+            self._drop(key)
+            self.handles[key] = self.scene.add_mesh_simple(
+                f"{ROOT}/{key}",
+                quad,
+                faces,
+                color=(230, 80, 80),
+                opacity=0.2,
+                side="double",
             )
 
     def _paths(self, paths: MCPaths, idx: Array, s: Array) -> None:
@@ -213,23 +201,48 @@ class DAScene:
             ok[:, None, None], np.array([[40, 180, 60]]), np.array([[220, 40, 40]])
         ).astype(np.uint8)
         col = np.broadcast_to(col, (len(seg), 2, 3))
-        self._put(
-            "paths",
-            self.scene.add_line_segments(
-                f"{ROOT}/paths",
-                seg.astype(np.float32),
-                colors=col,
-                thickness=1.5,
-                thickness_units="screen",
-            ),
+        self._drop("paths")
+        self.handles["paths"] = self.scene.add_line_segments(
+            f"{ROOT}/paths",
+            seg.astype(np.float32),
+            colors=col,
+            thickness=1.5,
+            thickness_units="screen",
         )
+
+    def _scaled(self, x: Array) -> tuple[float, float, float]:
+        idx = np.asarray(self.options.axes)
+        return tuple(float(v) for v in x[idx] / self.scale[idx])
+
+    def move_to(self, x_t: Array) -> None:
+        """Move the DA (projection and section) to the temporary set point x_t*."""
+        if self.scale is None:
+            return
+        pos = self._scaled(x_t)
+        for key in ("projection", "section"):
+            h = self.handles.get(key)
+            if h is not None:
+                h.position = pos
+
+    def set_points(self, x_r: Array, x_d: Array) -> None:
+        """Markers of the reference x_r* and the desired x_d* (GINA, Ch. 6)."""
+        if self.scale is None:
+            return
+        for key, x, col in (("x_r", x_r, (150, 60, 200)), ("x_d", x_d, (220, 30, 30))):
+            self._drop(key)
+            self.handles[key] = self.scene.add_icosphere(
+                f"{ROOT}/{key}", radius=0.06, color=col, position=self._scaled(x)
+            )
+            self._drop(f"{key}-label")
+            self.handles[f"{key}-label"] = self.scene.add_label(
+                f"{ROOT}/{key}-label", f"{key}*", position=self._scaled(x)
+            )
 
     def show_state(self, x: Array) -> None:
         """Move the current-state marker to x (plant units)."""
         if self.scale is None:
             return
-        idx = np.asarray(self.options.axes)
-        pos = x[idx] / self.scale[idx]
+        pos = self._scaled(x)
         if self.marker is None:
             self.marker = self.scene.add_icosphere(
                 f"{ROOT}/state", radius=0.05, color=(250, 200, 0)

@@ -48,7 +48,7 @@ def test_synthesis_run_verifies_and_draws(make_ui):
     wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
     wait_for(lambda: "**verified**" in ui.synthesis.results.content)
     assert "det Q = **3.10" in ui.synthesis.results.content
-    assert ui.da.meshes_drawn >= 2  # once when solved, once when verified
+    wait_for(lambda: ui.da.meshes_drawn >= 2)  # once when solved, once when verified
     assert {"projection", "section", "uod", "paths"} <= set(ui.da.handles)
     assert ui.solved_after is not None and ui.solved_after < 30
     assert ui.synthesis.run.disabled is False and ui.synthesis.cancel.disabled is True
@@ -135,3 +135,27 @@ def test_two_sessions_are_independent(make_ui):
     a.limits.apply.value = True
     assert a.session.spec.u_max[0] == 10.0
     assert b.session.spec.u_max[0] == 16.0
+
+
+def test_governor_panel_runs_the_set_point_change(make_ui):
+    ui = make_ui(mc_runs=50, samples=2_000)
+    g = ui.governor
+    assert len(g.targets) == 1 and g.targets[0].value == pytest.approx(0.45)
+    g.run.value = True  # no design yet: refused with a message
+    assert "run the synthesis first" in g.result.content
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    g.strategy.value = "optimal (Alg. 6.3.1)"
+    g.run.value = True
+    assert "**reached x_d***" in g.result.content
+    tr = ui.session.trace
+    assert tr.c[0] < 1.0 and tr.c[-1] == 1.0
+    assert tr.x_t[-1][1] == pytest.approx(0.45)
+    assert "c" in ui.plots and {"x_r", "x_d"} <= set(ui.da.handles)
+    # the DA travels with x_t*
+    wait_for(lambda: ui.player.frame > 10, timeout=10)
+    k = ui.player.frame
+    assert ui.da.handles["projection"].position[1] != 0.0 or tr.x_t[k][1] == 0.0
+    g.strategy.value = "none (set point at once)"
+    g.run.value = True
+    assert "FAILED" in g.result.content and "UoD left" in g.result.content
