@@ -285,50 +285,40 @@ class StudioUI:
         u = trace.u[:, 0]
         udot = np.gradient(u, t) if len(t) > 1 else np.zeros_like(u)
         lvl = s.level_along(trace)
-        with self.plots_folder:
-            gui = self.client.gui
-            self.plots["states"] = gui.add_uplot(
-                (t, *states), series, title="states", aspect=1.6
-            )
-            self.plots["input"] = gui.add_uplot(
-                (t, u, trace.v[:, 0], np.full_like(t, u_max), np.full_like(t, -u_max)),
+        dashed = {"stroke": "#d62728", "dash": [4, 4]}
+        plots = {
+            "states": ("states", states, series[1:]),
+            "input": (
+                "input",
+                (u, trace.v[:, 0], np.full_like(t, u_max), np.full_like(t, -u_max)),
                 (
-                    {"label": "t [s]"},
                     {"label": "u", "stroke": "#1f77b4", "width": 2},
                     {"label": "v (command)", "stroke": "#aaaaaa", "width": 1},
-                    {"label": "+u_max", "stroke": "#d62728", "dash": [4, 4]},
-                    {"label": "-u_max", "stroke": "#d62728", "dash": [4, 4]},
+                    {"label": "+u_max", **dashed},
+                    {"label": "-u_max", **dashed},
                 ),
-                title="input",
-                aspect=1.6,
+            ),
+            "rate": (
+                "input rate",
+                (udot,),
+                ({"label": "u_dot", "stroke": "#9467bd", "width": 1.5},),
+            ),
+            "level": (
+                "V(x(t) - x_t*) / eta",
+                (lvl,),
+                ({"label": "V/eta", "stroke": "#2ca02c", "width": 2},),
+            ),
+        }
+        if trace.c is not None:
+            plots["c"] = (
+                "GINA c(t)",
+                (trace.c,),
+                ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
             )
-            self.plots["rate"] = gui.add_uplot(
-                (t, udot),
-                (
-                    {"label": "t [s]"},
-                    {"label": "u_dot", "stroke": "#9467bd", "width": 1.5},
-                ),
-                title="input rate",
-                aspect=1.6,
-            )
-            self.plots["level"] = gui.add_uplot(
-                (t, lvl),
-                (
-                    {"label": "t [s]"},
-                    {"label": "V/eta", "stroke": "#2ca02c", "width": 2},
-                ),
-                title="V(x(t) - x_t*) / eta",
-                aspect=1.6,
-            )
-            if trace.c is not None:
-                self.plots["c"] = gui.add_uplot(
-                    (t, trace.c),
-                    (
-                        {"label": "t [s]"},
-                        {"label": "c", "stroke": "#ff7f0e", "width": 2},
-                    ),
-                    title="GINA c(t)",
-                    aspect=1.6,
+        with self.plots_folder:
+            for key, (title, ys, ser) in plots.items():
+                self.plots[key] = self.client.gui.add_uplot(
+                    (t, *ys), ({"label": "t [s]"}, *ser), title=title, aspect=1.6
                 )
 
     def close(self) -> None:
