@@ -27,6 +27,7 @@ __all__ = [
     "load_project",
     "load_spec",
     "scenario_from_json",
+    "scenario_to_json",
     "spec_from_json",
     "spec_to_json",
 ]
@@ -45,6 +46,9 @@ _TOP = {
     "plant",
     "design",
     "scenario",
+    "designs",
+    "traces",
+    "gui",
 }
 _SCENARIO = {"x0", "x_d", "governor", "t_end", "sample_time", "iterations"}
 _DESIGN = {
@@ -246,7 +250,7 @@ def spec_from_json(obj: Any) -> DesignSpec:
     top = _dict(obj, "project")
     _unknown(top, _TOP, "project")
     if "schema_version" in top:
-        _integer(top["schema_version"], "schema_version", 1, 1)
+        _integer(top["schema_version"], "schema_version", 1, 2)
     if "preset" in top:
         name = top["preset"]
         if name not in preset_names():
@@ -501,6 +505,11 @@ def _spec_of(arg: str, obj: Any) -> DesignSpec:
 
 
 def _read_json(arg: str) -> Any:
+    """A project file: decoded strictly (storage.schema), migrated, as plain JSON."""
+    import msgspec
+
+    from storage.schema import decode_project
+
     path = Path(arg)
     if not path.is_file():
         raise SpecError(
@@ -514,23 +523,11 @@ def _read_json(arg: str) -> Any:
             f"{MAX_PROJECT_BYTES} bytes"
         )
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise SpecError(f"SPEC {arg!r}: cannot read: {err}") from None
-    try:
-        obj = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as err:
-        raise SpecError(
-            f"SPEC {arg!r}: invalid JSON at line {err.lineno} "
-            f"column {err.colno}: {err.msg}"
-        ) from None
-    except RecursionError:
-        raise SpecError(f"SPEC {arg!r}: JSON nested too deeply") from None
-    return obj
-
-
-def _reject_constant(name: str) -> float:
-    raise SpecError(f"JSON constant {name} is not allowed: numbers must be finite")
+        data = path.read_bytes()
+    except OSError as err:
+        raise SpecError(f"SPEC {arg!r}: cannot read: {err.strerror}") from None
+    project = decode_project(data, where=f"SPEC {arg!r}")
+    return msgspec.to_builtins(project)
 
 
 def design_to_json(design: Any) -> dict[str, Any]:
@@ -663,3 +660,18 @@ def load_project(arg: str) -> tuple[DesignSpec, Scenario | None]:
     obj = _read_json(arg)
     spec = _spec_of(arg, obj)
     return spec, scenario_from_json(obj, spec)
+
+
+def scenario_to_json(scenario: Scenario | None, names: tuple[str, ...]) -> Any:
+    """The ``scenario`` object of a project (state name -> value)."""
+    if scenario is None:
+        return None
+
+    def named(v: Array) -> dict[str, float]:
+        return {k: float(x) for k, x in zip(names, v, strict=True) if x != 0}
+
+    return {
+        "x0": named(scenario.x0), "x_d": named(scenario.x_d),
+        "governor": scenario.governor, "t_end": scenario.t_end,
+        "sample_time": scenario.sample_time, "iterations": scenario.iterations,
+    }

@@ -113,7 +113,7 @@ def test_ts_vertices_project(tmp_path):
 BAD = [
     (
         {"preset": "pendulum/exp-1", "design": {"u_max": ["a"]}},
-        r"design\.u_max\[0\].*number",
+        r"design\.u_max\[0\]: expected `float`",
     ),
     (
         {"preset": "pendulum/exp-1", "design": {"u_max": [0]}},
@@ -156,7 +156,7 @@ BAD = [
         r"plant\.B has shape",
     ),
     ({"plant": "mars-rover"}, r"plant\.type"),
-    ([1, 2, 3], r"project: must be an object"),
+    ([1, 2, 3], r"must be a JSON object"),
 ]
 
 

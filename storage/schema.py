@@ -1,0 +1,220 @@
+"""Versioned project files: msgspec Structs, migrations, strict decoding.
+
+A project is data (never evaluated): decoded with unknown fields refused by
+name, size-limited, migrated from every earlier schema version, and then
+validated field by field (studio.spec) before any engine sees it.
+
+Version history
+---------------
+1  the CLI project of issue 2: plant, design, scenario, preset, title, note.
+2  adds stored designs (name, note, Design JSON), stored traces and the GUI
+   layout; ``schema_version`` is required on save.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import msgspec
+
+from studio.errors import SpecError
+
+__all__ = [
+    "MAX_PROJECT_BYTES",
+    "SCHEMA_VERSION",
+    "DesignSettings",
+    "GuiLayout",
+    "LqrWeights",
+    "PlantRef",
+    "Project",
+    "ScenarioSettings",
+    "StoredDesign",
+    "StoredTrace",
+    "decode_project",
+    "encode_project",
+    "migrate",
+]
+
+SCHEMA_VERSION = 2
+MAX_PROJECT_BYTES = 10 * 1024 * 1024
+_MAX_DEPTH = 64
+
+Matrix = list[list[float]]
+Bound = float | list[float]
+
+
+class _Base(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
+    pass
+
+
+class PlantRef(_Base):
+    """A registered plant by name, or a T-S model by its vertices."""
+
+    type: str
+    A: list[Matrix] | None = None
+    B: list[Matrix] | None = None
+    state_names: list[str] | None = None
+    input_names: list[str] | None = None
+
+
+class LqrWeights(_Base):
+    Q: Matrix | None = None
+    R: Matrix | None = None
+
+
+class DesignSettings(_Base):
+    """The design fields of the project JSON (README, 'Project JSON')."""
+
+    uod: dict[str, Bound] | None = None
+    u_max: list[float] | float | None = None
+    udot_max: list[float] | float | None = None
+    tau: list[float] | float | None = None
+    x_max: dict[str, float] | None = None
+    alpha: float | None = None
+    gains: str | list[Any] | None = None
+    lqr: LqrWeights | None = None
+    saturation: str | None = None
+    pairs: str | None = None
+    uod_in_lmi: bool | None = None
+    controller_uod: dict[str, Bound] | None = None
+    uod_search: dict[str, list[float]] | None = None
+    enlarge: bool | None = None
+    level_step: float | None = None
+    samples: int | None = None
+    mc_runs: int | None = None
+    mc_t_end: float | None = None
+    seed: int | None = None
+    backend: str | None = None
+
+
+class ScenarioSettings(_Base):
+    x0: dict[str, float] | list[float] | None = None
+    x_d: dict[str, float] | list[float] | None = None
+    governor: str | None = None
+    t_end: float | None = None
+    sample_time: float | None = None
+    iterations: int | None = None
+
+
+class StoredDesign(_Base):
+    """A Design kept in the project: its JSON, a name and a note."""
+
+    name: str
+    design: dict[str, Any]
+    note: str = ""
+    created: str = ""
+
+
+class StoredTrace(_Base):
+    name: str
+    t: list[float]
+    x: list[list[float]]
+    state_names: list[str]
+    u: list[list[float]] | None = None
+    x_t: list[list[float]] | None = None
+    c: list[float] | None = None
+
+
+class GuiLayout(_Base):
+    axes: list[str] | None = None
+    layers: dict[str, bool] | None = None
+    camera: str | None = None
+
+
+class Project(_Base):
+    """A TS Studio project, schema version 2."""
+
+    schema_version: int
+    name: str = ""
+    title: str = ""
+    note: str = ""
+    preset: str | None = None
+    plant: PlantRef | str | None = None
+    design: DesignSettings | None = None
+    scenario: ScenarioSettings | None = None
+    designs: list[StoredDesign] = []
+    traces: list[StoredTrace] = []
+    gui: GuiLayout | None = None
+
+
+def _reject_constant(name: str) -> float:
+    raise SpecError(f"JSON constant {name} is not allowed: numbers must be finite")
+
+
+def _depth(obj: Any, limit: int) -> int:
+    stack = [(obj, 1)]
+    deepest = 0
+    while stack:
+        o, d = stack.pop()
+        deepest = max(deepest, d)
+        if d > limit:
+            return d
+        if isinstance(o, dict):
+            stack.extend((v, d + 1) for v in o.values())
+        elif isinstance(o, list):
+            stack.extend((v, d + 1) for v in o)
+    return deepest
+
+
+def migrate(obj: dict[str, Any]) -> dict[str, Any]:
+    """Bring a decoded project object to SCHEMA_VERSION (pure: returns a copy)."""
+    v = obj.get("schema_version", 1)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise SpecError(f"schema_version = {v!r}: must be a whole number")
+    if v < 1 or v > SCHEMA_VERSION:
+        raise SpecError(
+            f"schema_version = {v}: this TS Studio reads versions 1 to {SCHEMA_VERSION}"
+        )
+    out = dict(obj)
+    if v == 1:
+        # v1 -> v2: same fields; the stored designs, traces and layout start empty
+        out["schema_version"] = 2
+    return out
+
+
+def decode_project(data: bytes | str, where: str = "project") -> Project:
+    """Decode, migrate and type-check a project file. SpecError names the field."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    if len(data) > MAX_PROJECT_BYTES:
+        raise SpecError(
+            f"{where}: {len(data)} bytes; project files are limited to "
+            f"{MAX_PROJECT_BYTES} bytes"
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SpecError(f"{where}: not UTF-8 text (byte {err.start})") from None
+    try:
+        obj = json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as err:
+        raise SpecError(
+            f"{where}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
+        ) from None
+    except RecursionError:
+        raise SpecError(f"{where}: JSON nested too deeply") from None
+    if not isinstance(obj, dict):
+        raise SpecError(f"{where}: must be a JSON object")
+    if _depth(obj, _MAX_DEPTH) > _MAX_DEPTH:
+        raise SpecError(f"{where}: JSON nested deeper than {_MAX_DEPTH} levels")
+    obj = migrate(obj)
+    try:
+        return msgspec.convert(obj, Project)
+    except msgspec.ValidationError as err:
+        raise SpecError(_message(str(err), where)) from None
+
+
+def _message(text: str, where: str) -> str:
+    """msgspec's "Expected `float`, got `str` - at `$.design.u_max[0]`" as
+    "<where>: design.u_max[0]: expected `float`, got `str`"."""
+    msg, _, loc = text.partition(" - at `")
+    loc = loc.rstrip("`").removeprefix("$").removeprefix(".")
+    msg = msg[:1].lower() + msg[1:]
+    return f"{where}: {loc}: {msg}" if loc else f"{where}: {msg}"
+
+
+def encode_project(project: Project) -> bytes:
+    """Canonical JSON bytes of a project (sorted keys, indented)."""
+    raw = msgspec.json.encode(project)
+    return msgspec.json.format(raw, indent=1)
