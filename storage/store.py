@@ -15,7 +15,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from storage.schema import MAX_PROJECT_BYTES, Project, decode_project, encode_project
+from storage.schema import (
+    MAX_PROJECT_BYTES,
+    Project,
+    decode_project,
+    encode_project,
+    project_to_spec,
+)
 from studio.errors import SpecError
 
 __all__ = ["Autosaver", "Store", "default_store_dir", "sanitize_name"]
@@ -23,8 +29,14 @@ __all__ = ["Autosaver", "Store", "default_store_dir", "sanitize_name"]
 SUFFIX = ".tsproj.json"
 KEEP = 10
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,63}$")
-_RESERVED = {"con", "prn", "aux", "nul", *(f"com{i}" for i in range(1, 10)),
-             *(f"lpt{i}" for i in range(1, 10))}
+_RESERVED = {
+    "con",
+    "prn",
+    "aux",
+    "nul",
+    *(f"com{i}" for i in range(1, 10)),
+    *(f"lpt{i}" for i in range(1, 10)),
+}
 
 
 def default_store_dir() -> Path:
@@ -70,8 +82,9 @@ def atomic_write(path: Path, data: bytes) -> None:
 class Store:
     """Projects as files in one folder; every path is confined to it."""
 
-    def __init__(self, root: str | Path | None = None,
-                 max_bytes: int = MAX_PROJECT_BYTES) -> None:
+    def __init__(
+        self, root: str | Path | None = None, max_bytes: int = MAX_PROJECT_BYTES
+    ) -> None:
         self.root = Path(root) if root is not None else default_store_dir()
         self.root.mkdir(parents=True, exist_ok=True)
         self.root = self.root.resolve()
@@ -129,6 +142,10 @@ class Store:
                 f"{self.max_bytes} bytes"
             )
         project = decode_project(data, where=f"upload {name!r}")
+        try:
+            project_to_spec(project)  # ranges, shapes and the plant, as the CLI
+        except RecursionError:
+            raise SpecError(f"upload {name!r}: nested too deeply") from None
         self.save(name, project)
         return project
 

@@ -671,7 +671,10 @@ def scenario_to_json(scenario: Scenario | None, names: tuple[str, ...]) -> Any:
         return {k: float(x) for k, x in zip(names, v, strict=True) if x != 0}
 
     return {
-        "x0": named(scenario.x0), "x_d": named(scenario.x_d),
-        "governor": scenario.governor, "t_end": scenario.t_end,
-        "sample_time": scenario.sample_time, "iterations": scenario.iterations,
+        "x0": named(scenario.x0),
+        "x_d": named(scenario.x_d),
+        "governor": scenario.governor,
+        "t_end": scenario.t_end,
+        "sample_time": scenario.sample_time,
+        "iterations": scenario.iterations,
     }
