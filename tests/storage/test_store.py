@@ -135,7 +135,8 @@ CHILD = textwrap.dedent(
     print("ready", flush=True)
     while True:
         k += 1
-        st.save("crash", Project(schema_version=2, title=f"gen {k}", note="x" * 400_000))
+        p = Project(schema_version=2, title=f"gen {k}", note="x" * 400_000)
+        st.save("crash", p)
     """
 )
 
