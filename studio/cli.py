@@ -65,6 +65,12 @@ def _parser() -> argparse.ArgumentParser:
         "--out", default="trace.json", help="trace JSON (default trace.json)"
     )
     sm.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
+    ex = sub.add_parser("export", help="design (and scenario), then write a bundle")
+    ex.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
+    ex.add_argument("--out", required=True, help="bundle folder (new or empty)")
+    ex.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
+    vb = sub.add_parser("verify-bundle", help="re-run a bundle and compare")
+    vb.add_argument("dir", metavar="DIR", help="the bundle folder")
     sv = sub.add_parser("serve", help="start the studio (a viser web app)")
     sv.add_argument(
         "--host", default="127.0.0.1", help="bind address (default 127.0.0.1)"
@@ -214,6 +220,42 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK if summ["converged"] and not summ["violations"] else EXIT_UNVERIFIED
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from storage.bundle import export_bundle
+    from studio.design import synthesize
+    from studio.scenario import run_scenario, summarize
+    from studio.spec import load_project
+
+    spec, scenario = load_project(args.spec)
+    if args.mc is not None:
+        spec = spec.replace(mc_runs=args.mc)
+    design = synthesize(spec)
+    trace = summary = None
+    if scenario is not None:
+        trace = run_scenario(design, scenario)
+        summary = summarize(design, scenario, trace)
+    out = export_bundle(args.out, design, scenario, trace, summary)
+    print(
+        f"design       det Q = {design.det_Q:.6g}, eta = {design.eta:.4g}, "
+        f"{design.verification.summary()}"
+    )
+    print(f"wrote        {out}/ ({', '.join(sorted(p.name for p in out.iterdir()))})")
+    return EXIT_OK if design.verification.ok else EXIT_UNVERIFIED
+
+
+def _cmd_verify_bundle(args: argparse.Namespace) -> int:
+    from storage.bundle import verify_bundle
+
+    diffs = verify_bundle(args.dir)
+    if diffs:
+        print("NOT reproduced:")
+        for d in diffs:
+            print(f"  - {d}")
+        return EXIT_UNVERIFIED
+    print("reproduced within tolerance")
+    return EXIT_OK
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     from studio.app import Studio
     from studio.presets import preset_names
@@ -259,6 +301,10 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_serve(args)
         if args.cmd == "simulate":
             return _cmd_simulate(args)
+        if args.cmd == "export":
+            return _cmd_export(args)
+        if args.cmd == "verify-bundle":
+            return _cmd_verify_bundle(args)
     except SpecError as err:
         print(f"tsstudio: error: {err}", file=sys.stderr)
         return EXIT_SPEC

@@ -1,0 +1,91 @@
+"""Export bundles reproduce in a fresh folder; tampering is reported."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from storage.bundle import verify_bundle
+from studio.cli import main
+from studio.errors import SpecError
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("export") / "exp1"
+    assert main(["export", "pendulum/exp-1", "--out", str(out), "--mc", "200"]) == 0
+    return out
+
+
+def test_bundle_contents(bundle):
+    names = {p.name for p in bundle.iterdir()}
+    assert names == {
+        "project.json",
+        "design.json",
+        "gains.csv",
+        "gains.npz",
+        "trace.csv",
+        "report.html",
+        "reproduce.py",
+        "manifest.json",
+    }
+    man = json.loads((bundle / "manifest.json").read_text())
+    assert set(man["files"]) == names - {"manifest.json"}
+    d = json.loads((bundle / "design.json").read_text())
+    z = np.load(bundle / "gains.npz")
+    assert np.allclose(z["F"], d["gains"]) and np.allclose(z["P"], d["P"])
+    rows = (bundle / "gains.csv").read_text().splitlines()
+    assert rows[0] == "vertex,channel,phi,x,x_dot,phi_dot,u" and len(rows) == 17
+    html = (bundle / "report.html").read_text()
+    for needle in (
+        "Lyapunov (3.26), Thm 3.2.3",
+        "det Q",
+        "verified",
+        "data:image/png;base64,",
+        "Scenario",
+    ):
+        assert needle in html
+    assert "<script" not in html and "http" not in html.split("<body>")[1][:2000]
+
+
+def test_bundle_reproduces_in_a_fresh_folder(bundle, tmp_path):
+    fresh = tmp_path / "copy"
+    shutil.copytree(bundle, fresh)
+    assert verify_bundle(fresh, mc_runs=200) == []
+    p = subprocess.run(
+        [sys.executable, "reproduce.py"],
+        cwd=fresh,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0 and "reproduced within tolerance" in p.stdout
+    assert main(["verify-bundle", str(fresh)]) == 0
+
+
+def test_tampering_is_reported(bundle, tmp_path):
+    bad = tmp_path / "bad"
+    shutil.copytree(bundle, bad)
+    d = json.loads((bad / "design.json").read_text())
+    d["det_Q"] *= 1.01
+    (bad / "design.json").write_text(json.dumps(d))
+    diffs = verify_bundle(bad, mc_runs=50)
+    assert any("design.json: changed" in x for x in diffs)
+    assert any(x.startswith("det_Q") for x in diffs)
+    assert main(["verify-bundle", str(bad)]) == 4
+
+
+def test_export_refuses_a_non_empty_folder(tmp_path, capsys):
+    (tmp_path / "x").write_text("keep me")
+    assert (
+        main(["export", "textbook/ex-3.2.2", "--out", str(tmp_path), "--mc", "10"]) == 2
+    )
+    assert "not empty" in capsys.readouterr().err
+    assert (tmp_path / "x").read_text() == "keep me"
+    with pytest.raises(SpecError, match="no manifest"):
+        verify_bundle(tmp_path)
+    assert main(["verify-bundle", str(Path(tmp_path) / "nothing")]) == 2
