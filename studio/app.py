@@ -16,10 +16,11 @@ import numpy as np
 import viser
 from numpy.typing import NDArray
 
+from storage.store import Store
 from studio.design import Design, DesignSpec
 from studio.errors import InfeasibleError, TSStudioError
 from studio.jobs import Cancelled
-from studio.panels import governor, limits, plant, simulate, synthesis, view
+from studio.panels import governor, limits, plant, project, simulate, synthesis, view
 from studio.panels.units import display_unit, to_display
 from studio.scene.da import DAScene
 from studio.scene.plant import OFFSET, PendulumView
@@ -91,6 +92,7 @@ class StudioUI:
         self.root: viser.GuiFolderHandle | None = None
         self.plots: dict[str, viser.GuiUplotHandle] = {}
         self.solved_after: float | None = None
+        self.delete_modal: tuple | None = None
         """Seconds from Run to the DA mesh in the scene (last synthesis)."""
         self.build()
 
@@ -102,6 +104,7 @@ class StudioUI:
         self.plots = {}
         with gui.add_folder("TS Studio") as root:
             self.root = root
+            self.project = project.build(gui, self)
             self.plant = plant.build(gui, self)
             self.limits = limits.build(gui, self)
             self.synthesis = synthesis.build(gui, self)
@@ -136,6 +139,12 @@ class StudioUI:
             span = max(1.0, 2 * abs(val))
             out.append((f"{name} [{display_unit(unit)}]", -span, span, round(val, 2)))
         return out
+
+    def send_file(self, name: str, data: bytes) -> None:
+        """A download for this client (browser) or, headless, a record."""
+        send = getattr(self.client, "send_file_download", None)
+        if send is not None:
+            send(name, data)
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:
         self.client.add_notification(title, body, color=color, auto_close_seconds=8.0)
@@ -335,9 +344,11 @@ class Studio:
         port: int = 8080,
         preset: str = "pendulum/exp-1",
         spec: DesignSpec | None = None,
+        store: Store | None = None,
     ) -> None:
         self.preset = preset
         self.spec = spec
+        self.store = store
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.configure_theme(
             show_share_button=False, control_width="large", dark_mode=False
@@ -353,7 +364,7 @@ class Studio:
         return self.server.get_port()
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        ui = StudioUI(client, Session(self.preset, self.spec))
+        ui = StudioUI(client, Session(self.preset, self.spec, self.store))
         with self._lock:
             self.uis[client.client_id] = ui
 

@@ -79,6 +79,9 @@ def _parser() -> argparse.ArgumentParser:
         "--port", type=_positive_int, default=8080, help="port (default 8080)"
     )
     sv.add_argument("--project", help="a project JSON file or preset to open")
+    sv.add_argument(
+        "--store", help="project store folder (default: the user's data dir)"
+    )
     return p
 
 
@@ -273,7 +276,15 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             "other machines and has no authentication",
             file=sys.stderr,
         )
-    studio = Studio(host=args.host, port=args.port, preset=preset, spec=spec)
+    from storage.store import Store
+
+    try:
+        store = Store(args.store)
+    except OSError as err:
+        raise SpecError(f"--store {args.store!r}: {err.strerror}") from None
+    studio = Studio(
+        host=args.host, port=args.port, preset=preset, spec=spec, store=store
+    )
     print(
         f"TS Studio on http://{args.host}:{studio.port}  (Ctrl-C stops it)", flush=True
     )

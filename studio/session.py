@@ -15,6 +15,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from storage.schema import (
+    Project,
+    StoredDesign,
+    decode_project,
+    encode_project,
+    project_to_spec,
+)
+from storage.store import Autosaver, Store, sanitize_name
 from studio.design import Design, DesignSpec, build_model, synthesize
 from studio.ellipsoid import boundary_samples, level_values
 from studio.errors import SpecError
@@ -23,7 +31,7 @@ from studio.lmi.backends import ClarabelBackend
 from studio.presets import get_preset, preset_names
 from studio.scenario import Scenario
 from studio.simulate import Trace, simulate, simulate_batch, stable_step
-from studio.spec import spec_from_json, spec_to_json
+from studio.spec import design_to_json, scenario_to_json, spec_from_json, spec_to_json
 
 __all__ = ["MCPaths", "PlantInfo", "Session"]
 
@@ -59,9 +67,20 @@ class Session:
     """Project state of one client, behind a lock; long work goes through ``jobs``."""
 
     def __init__(
-        self, preset: str = "pendulum/exp-1", spec: DesignSpec | None = None
+        self,
+        preset: str = "pendulum/exp-1",
+        spec: DesignSpec | None = None,
+        store: Store | None = None,
     ) -> None:
         self.lock = threading.RLock()
+        self.store = store
+        self.name: str | None = None
+        """The project's name in the store (None: not saved yet)."""
+        self.undo_stack: list[DesignSpec] = []
+        self.redo_stack: list[DesignSpec] = []
+        self.stored: list[StoredDesign] = []
+        self._scenario: Scenario | None = None
+        self.autosaver = Autosaver(self._autosave, delay=1.0)
         self.jobs = JobRunner()
         self.backend = ClarabelBackend()
         self.preset = preset
@@ -84,12 +103,12 @@ class Session:
                 f"preset {preset!r}: choose one of {', '.join(preset_names())}"
             )
         with self.lock:
+            self._push()
             self.preset = preset
             self.spec = get_preset(preset).spec
-            self.design = None
-            self.trace = None
-            self.paths = None
-            self._info = None
+            self._scenario = None
+            self._reset_results()
+        self.changed()
 
     def project(self) -> dict[str, Any]:
         """The project JSON of the current settings."""
@@ -103,11 +122,13 @@ class Session:
             obj["design"].update(design_fields)
             spec = spec_from_json(obj)
             build_model(spec)  # the UoD must give a valid T-S model
+            self._push()
             self.spec = spec
             self._info = None
             if self.design is not None:
                 self.stale = True
-            return spec
+        self.changed()
+        return spec
 
     # -- plant -----------------------------------------------------------------
     def plant_info(self) -> PlantInfo:
@@ -262,8 +283,180 @@ class Session:
         return equilibria_of(model, plant.equilibrium_basis if plant else None)
 
     def scenario(self) -> Scenario | None:
-        """The preset's set-point scenario, if any."""
-        return get_preset(self.preset).scenario
+        """The project's set-point scenario (or its preset's), if any."""
+        return (
+            self._scenario
+            if self._scenario is not None
+            else get_preset(self.preset).scenario
+        )
+
+    # -- history and project files ----------------------------------------------------
+    def _reset_results(self) -> None:
+        self.design = None
+        self.trace = None
+        self.paths = None
+        self._info = None
+        self.stale = False
+
+    def _push(self) -> None:
+        self.undo_stack.append(self.spec)
+        del self.undo_stack[:-100]
+        self.redo_stack.clear()
+
+    def undo(self) -> bool:
+        """Back to the settings before the last change (False: nothing to undo)."""
+        with self.lock:
+            if not self.undo_stack:
+                return False
+            self.redo_stack.append(self.spec)
+            self.spec = self.undo_stack.pop()
+            self._info = None
+            self.stale = self.design is not None
+        self.changed()
+        return True
+
+    def redo(self) -> bool:
+        with self.lock:
+            if not self.redo_stack:
+                return False
+            self.undo_stack.append(self.spec)
+            self.spec = self.redo_stack.pop()
+            self._info = None
+            self.stale = self.design is not None
+        self.changed()
+        return True
+
+    def changed(self) -> None:
+        """After each change: a debounced autosave of a named project."""
+        if self.store is not None and self.name is not None:
+            self.autosaver.touch()
+
+    def _autosave(self) -> None:
+        if self.store is not None and self.name is not None:
+            self.store.save(self.name, self.to_project())
+
+    def to_project(self) -> Project:
+        """The project file of this session (settings, scenario, stored designs)."""
+        import msgspec
+
+        with self.lock:
+            obj = spec_to_json(self.spec)
+            obj["schema_version"] = 2
+            obj["name"] = self.name or ""
+            if self.preset:
+                obj["preset"] = self.preset
+            sc = self._scenario
+            if sc is not None:
+                obj["scenario"] = scenario_to_json(
+                    sc, build_model(self.spec).state_names
+                )
+            obj["designs"] = [msgspec.to_builtins(d) for d in self.stored]
+        return msgspec.convert(obj, Project)
+
+    def load_project(self, project: Project, name: str | None = None) -> None:
+        """Open a project (validated as the CLI does); the current one is replaced."""
+        spec, scenario = project_to_spec(project)
+        with self.lock:
+            self._push()
+            if project.preset:
+                self.preset = project.preset
+            self.spec = spec
+            self._scenario = scenario
+            self.stored = list(project.designs)
+            self.name = name
+            self._reset_results()
+
+    def new_project(self, preset: str = "pendulum/exp-1") -> None:
+        self.autosaver.flush()
+        with self.lock:
+            self.name = None
+            self.stored = []
+            self.undo_stack.clear()
+            self.redo_stack.clear()
+        self.choose(preset)
+
+    def _need_store(self) -> Store:
+        if self.store is None:
+            raise SpecError(
+                "project store: none configured (tsstudio serve --store DIR)"
+            )
+        return self.store
+
+    def save(self, name: str | None = None) -> str:
+        """Save (as ``name``, or under the current name)."""
+        st = self._need_store()
+        target = name if name is not None else self.name
+        if target is None:
+            raise SpecError("project name: give a name to save the project")
+        self.autosaver.flush()
+        with self.lock:
+            self.name = sanitize_name(target)
+        st.save(self.name, self.to_project())
+        return self.name
+
+    def open(self, name: str) -> None:
+        st = self._need_store()
+        self.autosaver.flush()
+        self.load_project(st.load(name), name=sanitize_name(name))
+
+    def rename(self, new: str) -> None:
+        st = self._need_store()
+        if self.name is None:
+            raise SpecError("project: save it before renaming")
+        self.autosaver.flush()
+        st.rename(self.name, new)
+        self.name = sanitize_name(new)
+
+    def delete(self) -> None:
+        st = self._need_store()
+        if self.name is None:
+            raise SpecError("project: not saved, nothing to delete")
+        self.autosaver.flush()
+        st.delete(self.name)
+        self.name = None
+
+    def upload(self, filename: str, data: bytes) -> None:
+        """Open an uploaded project file (the store keeps it under its name)."""
+        project = decode_project(data, where=f"upload {filename!r}")
+        stem = filename.rsplit("/", 1)[-1].removesuffix(".json").removesuffix(".tsproj")
+        self.load_project(project, name=None)
+        if self.store is not None:
+            self.save(sanitize_name(stem or "uploaded"))
+
+    def download(self) -> tuple[str, bytes]:
+        """(file name, bytes) of the project file."""
+        return f"{self.name or 'project'}.tsproj.json", encode_project(
+            self.to_project()
+        )
+
+    # -- stored designs ---------------------------------------------------------------
+    def store_design(self, name: str, note: str = "") -> StoredDesign:
+        """Keep the current design in the project under ``name``."""
+        from datetime import UTC, datetime
+
+        with self.lock:
+            d = self.design
+            if d is None:
+                raise SpecError("store design: run the synthesis first (no design yet)")
+            if not name.strip() or len(name) > 64:
+                raise SpecError("design name: 1 to 64 characters")
+            if any(x.name == name for x in self.stored):
+                raise SpecError(f"design name {name!r}: already stored")
+            entry = StoredDesign(
+                name=name,
+                note=note,
+                design=design_to_json(d),
+                created=datetime.now(UTC).isoformat(timespec="seconds"),
+            )
+            self.stored.append(entry)
+        self.changed()
+        return entry
+
+    def stored_design(self, name: str) -> StoredDesign:
+        for d in self.stored:
+            if d.name == name:
+                return d
+        raise SpecError(f"design {name!r}: not stored in this project")
 
     def run_set_point(
         self, z_d: list[float], strategy: str, t_end: float, x0: Array | None = None
@@ -309,4 +502,5 @@ class Session:
         return np.einsum("ki,ij,kj->k", e, d.P, e) / d.eta
 
     def close(self) -> None:
+        self.autosaver.flush()
         self.jobs.shutdown()

@@ -17,6 +17,10 @@ class HeadlessClient:
     scene: viser.SceneApi
     camera: object = None
     notes: list[tuple[str, str, str]] = field(default_factory=list)
+    downloads: list[tuple[str, bytes]] = field(default_factory=list)
+
+    def send_file_download(self, name: str, content: bytes, **_: object) -> None:
+        self.downloads.append((name, content))
 
     def add_notification(
         self, title: str, body: str, color: str = "blue", **_: object
@@ -38,14 +42,21 @@ def server(monkeypatch):
 
 
 @pytest.fixture
-def make_ui(server):
+def store(tmp_path):
+    from storage.store import Store
+
+    return Store(tmp_path / "store")
+
+
+@pytest.fixture
+def make_ui(server, store):
     from studio.app import StudioUI
     from studio.session import Session
 
     made = []
 
     def make(preset: str = "pendulum/exp-1", **spec_changes):
-        s = Session(preset)
+        s = Session(preset, store=store)
         if spec_changes:
             s.spec = s.spec.replace(**spec_changes)
         client = HeadlessClient(server.gui, server.scene, _Camera())

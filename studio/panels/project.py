@@ -1,0 +1,262 @@
+"""Project panel: new / open / save / save as / rename / delete, recent projects,
+upload and download, undo / redo; stored designs compared and overlaid; export."""
+
+from __future__ import annotations
+
+import io
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import viser
+
+from studio.errors import SpecError, TSStudioError
+
+if TYPE_CHECKING:
+    from studio.app import StudioUI
+
+__all__ = ["ProjectHandles", "build", "compare"]
+
+NONE = "(none)"
+
+
+@dataclass
+class ProjectHandles:
+    name: viser.GuiTextHandle
+    new: viser.GuiButtonHandle
+    save: viser.GuiButtonHandle
+    save_as: viser.GuiButtonHandle
+    rename: viser.GuiButtonHandle
+    delete: viser.GuiButtonHandle
+    recent: viser.GuiDropdownHandle
+    open: viser.GuiButtonHandle
+    upload: viser.GuiUploadButtonHandle
+    download: viser.GuiButtonHandle
+    undo: viser.GuiButtonHandle
+    redo: viser.GuiButtonHandle
+    status: viser.GuiMarkdownHandle
+    design_name: viser.GuiTextHandle
+    design_note: viser.GuiTextHandle
+    store_design: viser.GuiButtonHandle
+    a: viser.GuiDropdownHandle
+    b: viser.GuiDropdownHandle
+    overlay: viser.GuiCheckboxHandle
+    table: viser.GuiMarkdownHandle
+    export: viser.GuiButtonHandle
+
+
+def compare(stored: list) -> str:
+    """Markdown table of stored designs side by side: det Q, eta, alpha, gains."""
+    if not stored:
+        return "no stored designs"
+    head = "| | " + " | ".join(d.name for d in stored) + " |"
+    sep = "|---|" + "---|" * len(stored)
+    rows = [head, sep]
+    for label, fn in (
+        ("det Q", lambda j: f"{j['det_Q']:.5g}"),
+        ("η", lambda j: f"{j['eta']:.4g}"),
+        ("α", lambda j: f"{j['alpha']:g}"),
+        ("u_max", lambda j: f"{j['project']['design']['u_max']}"),
+        ("verified", lambda j: "yes" if j.get("verification", {}).get("ok") else "no"),
+        ("F1", lambda j: "[" + ", ".join(f"{v:.3g}" for v in j["gains"][0][0]) + "]"),
+        ("note", None),
+    ):
+        cells = [(d.note or "—") if fn is None else fn(d.design) for d in stored]
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
+    s = ui.session
+    names = tuple(s.store.names()) if s.store is not None else ()
+    stored = tuple(d.name for d in s.stored) or (NONE,)
+    with gui.add_folder("Project", expand_by_default=False):
+        name = gui.add_text("Name", initial_value=s.name or "")
+        with gui.add_folder("File", expand_by_default=True):
+            new = gui.add_button("New")
+            save = gui.add_button("Save")
+            save_as = gui.add_button("Save as (name above)")
+            rename = gui.add_button("Rename to name above")
+            delete = gui.add_button("Delete…", color="red")
+            recent = gui.add_dropdown(
+                "Recent", options=names or (NONE,), initial_value=(names or (NONE,))[0]
+            )
+            open_ = gui.add_button("Open")
+            upload = gui.add_upload_button(
+                "Upload project", mime_type="application/json"
+            )
+            download = gui.add_button("Download project")
+            undo = gui.add_button("Undo", disabled=not s.undo_stack)
+            redo = gui.add_button("Redo", disabled=not s.redo_stack)
+            status = gui.add_markdown(f"project: **{s.name or 'unsaved'}**")
+        with gui.add_folder("Stored designs", expand_by_default=True):
+            design_name = gui.add_text("Design name", initial_value="")
+            design_note = gui.add_text("Note", initial_value="")
+            store_design = gui.add_button("Store current design")
+            a = gui.add_dropdown("A", options=stored, initial_value=stored[0])
+            b = gui.add_dropdown(
+                "B (overlay)", options=stored, initial_value=stored[-1]
+            )
+            overlay = gui.add_checkbox("Overlay B on the scene", initial_value=False)
+            table = gui.add_markdown(compare(s.stored))
+            export = gui.add_button("Export bundle (zip)")
+
+    h = ProjectHandles(
+        name,
+        new,
+        save,
+        save_as,
+        rename,
+        delete,
+        recent,
+        open_,
+        upload,
+        download,
+        undo,
+        redo,
+        status,
+        design_name,
+        design_note,
+        store_design,
+        a,
+        b,
+        overlay,
+        table,
+        export,
+    )
+
+    def guard(what: str, fn, rebuild: bool = False) -> None:  # noqa: ANN001
+        try:
+            msg = fn()
+        except TSStudioError as err:
+            status.content = f"⚠ {err}"
+            ui.notify(f"{what} failed", str(err), "red")
+            return
+        if rebuild:
+            ui.build()
+            ui.project.status.content = msg or ""
+        else:
+            status.content = msg or ""
+
+    new.on_click(
+        lambda _: guard(
+            "New", lambda: (s.new_project(s.preset), "new project")[1], True
+        )
+    )
+    save.on_click(
+        lambda _: guard(
+            "Save", lambda: f"saved as **{s.save(name.value or None)}**", True
+        )
+    )
+    save_as.on_click(
+        lambda _: guard("Save as", lambda: f"saved as **{s.save(name.value)}**", True)
+    )
+    rename.on_click(
+        lambda _: guard(
+            "Rename",
+            lambda: (s.rename(name.value), f"renamed to **{s.name}**")[1],
+            True,
+        )
+    )
+    open_.on_click(
+        lambda _: guard(
+            "Open", lambda: (s.open(recent.value), f"opened **{s.name}**")[1], True
+        )
+    )
+    undo.on_click(
+        lambda _: guard(
+            "Undo", lambda: "undone" if s.undo() else "nothing to undo", True
+        )
+    )
+    redo.on_click(
+        lambda _: guard(
+            "Redo", lambda: "redone" if s.redo() else "nothing to redo", True
+        )
+    )
+
+    @delete.on_click
+    def _(_: viser.GuiEvent) -> None:
+        if s.name is None:
+            status.content = "⚠ project: not saved, nothing to delete"
+            return
+        with ui.client.gui.add_modal(f"Delete project {s.name!r}?") as modal:
+            ui.client.gui.add_markdown("Its last version stays in the store's history.")
+            yes = ui.client.gui.add_button("Delete", color="red")
+            no = ui.client.gui.add_button("Keep")
+        ui.delete_modal = (modal, yes, no)
+
+        @yes.on_click
+        def _(_: viser.GuiEvent) -> None:
+            modal.close()
+            guard("Delete", lambda: (s.delete(), "deleted")[1], True)
+
+        @no.on_click
+        def _(_: viser.GuiEvent) -> None:
+            modal.close()
+
+    @upload.on_upload
+    def _(_: viser.GuiEvent) -> None:
+        f = upload.value
+        guard(
+            "Upload",
+            lambda: (s.upload(f.name, f.content), f"opened upload **{f.name}**")[1],
+            True,
+        )
+
+    @download.on_click
+    def _(_: viser.GuiEvent) -> None:
+        fname, data = s.download()
+        ui.send_file(fname, data)
+        status.content = f"download: {fname}"
+
+    @store_design.on_click
+    def _(_: viser.GuiEvent) -> None:
+        guard(
+            "Store design",
+            lambda: (
+                s.store_design(design_name.value, design_note.value),
+                f"stored **{design_name.value}**",
+            )[1],
+            True,
+        )
+
+    def overlay_changed(_: viser.GuiEvent) -> None:
+        if overlay.value and b.value != NONE:
+            try:
+                d = s.stored_design(b.value).design
+            except SpecError as err:
+                status.content = f"⚠ {err}"
+                return
+            ui.da.overlay(np.array(d["P"]), float(d["eta"]), b.value)
+        else:
+            ui.da.overlay(None, 0.0, "")
+
+    overlay.on_update(overlay_changed)
+    b.on_update(overlay_changed)
+
+    @export.on_click
+    def _(_: viser.GuiEvent) -> None:
+        from storage.bundle import export_bundle
+
+        d = s.design
+        if d is None:
+            status.content = "⚠ export: run the synthesis first (no design yet)"
+            return
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "bundle"
+            try:
+                export_bundle(out, d, s.scenario())
+            except TSStudioError as err:
+                status.content = f"⚠ {err}"
+                return
+            buf = io.BytesIO()
+            with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+                for p in sorted(out.iterdir()):
+                    z.write(p, f"bundle/{p.name}")
+        ui.send_file(f"{s.name or 'design'}-bundle.zip", buf.getvalue())
+        status.content = "bundle exported"
+
+    return h
