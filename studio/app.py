@@ -93,6 +93,7 @@ class StudioUI:
         self.plots: dict[str, viser.GuiUplotHandle] = {}
         self.solved_after: float | None = None
         self.delete_modal: tuple | None = None
+        self.project_open = False
         """Seconds from Run to the DA mesh in the scene (last synthesis)."""
         self.build()
 
@@ -144,7 +145,7 @@ class StudioUI:
         """A download for this client (browser) or, headless, a record."""
         send = getattr(self.client, "send_file_download", None)
         if send is not None:
-            send(name, data)
+            send(name, data, save_immediately=True)
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:
         self.client.add_notification(title, body, color=color, auto_close_seconds=8.0)

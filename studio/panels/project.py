@@ -73,8 +73,8 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
     s = ui.session
     names = tuple(s.store.names()) if s.store is not None else ()
     stored = tuple(d.name for d in s.stored) or (NONE,)
-    with gui.add_folder("Project", expand_by_default=False):
-        name = gui.add_text("Name", initial_value=s.name or "")
+    with gui.add_folder("Project", expand_by_default=ui.project_open):
+        name = gui.add_text("Project name", initial_value=s.name or "")
         with gui.add_folder("File", expand_by_default=True):
             new = gui.add_button("New")
             save = gui.add_button("Save")
@@ -136,6 +136,7 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
             ui.notify(f"{what} failed", str(err), "red")
             return
         if rebuild:
+            ui.project_open = True  # the rebuilt panel stays open where the user is
             ui.build()
             ui.project.status.content = msg or ""
         else:

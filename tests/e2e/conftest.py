@@ -20,14 +20,16 @@ FLAGS = [
 
 
 @pytest.fixture(scope="module")
-def studio():
+def studio(tmp_path_factory):
+    from storage.store import Store
     from studio.app import Studio
     from studio.presets import get_preset
 
     mp = pytest.MonkeyPatch()
     mp.setattr(viser._client_autobuild, "ensure_client_is_built", lambda: None)
     spec = get_preset("pendulum/exp-1").spec.replace(mc_runs=300, samples=20_000)
-    st = Studio(host="127.0.0.1", port=0, spec=spec)
+    store = Store(tmp_path_factory.mktemp("store"))
+    st = Studio(host="127.0.0.1", port=0, spec=spec, store=store)
     yield st
     st.stop()
     mp.undo()

@@ -18,7 +18,9 @@ def test_save_open_rename_delete(make_ui, store):
     assert "project name" in ui.project.status.content and store.names() == []
     ui.project.name.value = "demo"
     ui.project.save_as.value = True
-    assert store.names() == ["demo"] and "saved as **demo**" in ui.project.status.content
+    assert (
+        store.names() == ["demo"] and "saved as **demo**" in ui.project.status.content
+    )
     other = make_ui()
     assert other.project.recent.value == "demo"
     other.project.open.value = True
@@ -33,7 +35,9 @@ def test_save_open_rename_delete(make_ui, store):
     assert store.names() == ["demo2"]
     other.project.delete.value = True
     other.delete_modal[1].value = True
-    assert store.names() == [] and store.load_version("demo2").preset == "pendulum/exp-1"
+    assert (
+        store.names() == [] and store.load_version("demo2").preset == "pendulum/exp-1"
+    )
 
 
 def test_undo_redo_every_change_and_autosave(make_ui, store):
@@ -63,22 +67,36 @@ def test_upload_and_download(make_ui, store):
     ui.limits.apply.value = True
     ui.project.download.value = True
     name, data = ui.client.downloads[-1]
-    assert name == "project.tsproj.json" and json.loads(data)["design"]["u_max"] == [9.0]
+    assert name == "project.tsproj.json" and json.loads(data)["design"]["u_max"] == [
+        9.0
+    ]
     other = make_ui()
     from viser._gui_handles import UploadedFile
 
     other.project.upload._impl.value = UploadedFile("mine.tsproj.json", data)
     for cb in other.project.upload._impl.update_cb:
-        cb(type("E", (), {"client": None, "client_id": None,
-                          "target": other.project.upload})())
+        cb(
+            type(
+                "E",
+                (),
+                {"client": None, "client_id": None, "target": other.project.upload},
+            )()
+        )
     assert other.session.spec.u_max[0] == 9.0 and other.session.name == "mine"
     assert "mine" in store.names()
     # a malformed upload shows its message and changes nothing
     before = other.session.spec
-    other.project.upload._impl.value = UploadedFile("bad.json", b'{"schema_version": 9}')
+    other.project.upload._impl.value = UploadedFile(
+        "bad.json", b'{"schema_version": 9}'
+    )
     for cb in other.project.upload._impl.update_cb:
-        cb(type("E", (), {"client": None, "client_id": None,
-                          "target": other.project.upload})())
+        cb(
+            type(
+                "E",
+                (),
+                {"client": None, "client_id": None, "target": other.project.upload},
+            )()
+        )
     assert other.session.spec is before
     assert "schema_version = 9" in other.client.notes[-1][1]
 
