@@ -80,6 +80,8 @@ class Session:
         self.redo_stack: list[DesignSpec] = []
         self.stored: list[StoredDesign] = []
         self._scenario: Scenario | None = None
+        self.layout: dict[str, Any] = {}
+        """GUI layout kept with the project: DA view axes (state names), layers."""
         self.autosaver = Autosaver(self._autosave, delay=1.0)
         self.jobs = JobRunner()
         self.backend = ClarabelBackend()
@@ -351,10 +353,14 @@ class Session:
                     sc, build_model(self.spec).state_names
                 )
             obj["designs"] = [msgspec.to_builtins(d) for d in self.stored]
+            if self.layout:
+                obj["gui"] = dict(self.layout)
         return msgspec.convert(obj, Project)
 
     def load_project(self, project: Project, name: str | None = None) -> None:
         """Open a project (validated as the CLI does); the current one is replaced."""
+        import msgspec
+
         spec, scenario = project_to_spec(project)
         with self.lock:
             self._push()
@@ -363,6 +369,7 @@ class Session:
             self.spec = spec
             self._scenario = scenario
             self.stored = list(project.designs)
+            self.layout = msgspec.to_builtins(project.gui) if project.gui else {}
             self.name = name
             self._reset_results()
 

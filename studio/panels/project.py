@@ -225,18 +225,19 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
         )
 
     def overlay_changed(_: viser.GuiEvent) -> None:
-        if overlay.value and b.value != NONE:
-            try:
-                d = s.stored_design(b.value).design
-            except SpecError as err:
-                status.content = f"⚠ {err}"
-                return
-            ui.da.overlay(np.array(d["P"]), float(d["eta"]), b.value)
-        else:
-            ui.da.overlay(None, 0.0, "")
+        for slot, pick in (("A", a), ("B", b)):
+            if overlay.value and pick.value != NONE:
+                try:
+                    d = s.stored_design(pick.value).design
+                except SpecError as err:
+                    status.content = f"⚠ {err}"
+                    return
+                ui.da.overlay(slot, np.array(d["P"]), float(d["eta"]), pick.value)
+            else:
+                ui.da.overlay(slot, None, 0.0, "")
 
-    overlay.on_update(overlay_changed)
-    b.on_update(overlay_changed)
+    for w in (overlay, a, b):
+        w.on_update(overlay_changed)
 
     @export.on_click
     def _(_: viser.GuiEvent) -> None:

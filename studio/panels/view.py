@@ -23,12 +23,22 @@ class ViewHandles:
 def build(gui: viser.GuiApi, ui: StudioUI) -> ViewHandles:
     names = ui.session.plant_info().state_names
     opt = ui.da.options
+    saved = ui.session.layout
+    if (
+        saved.get("axes")
+        and all(a in names for a in saved["axes"])
+        and len(set(saved["axes"])) == 3
+    ):
+        opt.axes = tuple(names.index(a) for a in saved["axes"])  # type: ignore[assignment]
+    for key, on in (saved.get("layers") or {}).items():
+        if hasattr(opt, key):
+            setattr(opt, key, bool(on))
     with gui.add_folder("View"):
         axes = tuple(
             gui.add_dropdown(
                 f"{label} axis",
                 options=names,
-                initial_value=names[min(k, len(names) - 1)],
+                initial_value=names[opt.axes[k]],
             )
             for k, label in enumerate(("X", "Y", "Z"))
         )
@@ -52,6 +62,11 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ViewHandles:
         opt.axes = picked  # type: ignore[assignment]
         for key, box in layers.items():
             setattr(opt, key, box.value)
+        ui.session.layout = {
+            "axes": [names[i] for i in picked],
+            "layers": {k: b.value for k, b in layers.items()},
+        }
+        ui.session.changed()
         ui.refresh_scene()
 
     for w in (*axes, *layers.values()):

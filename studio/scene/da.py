@@ -210,26 +210,28 @@ class DAScene:
             thickness_units="screen",
         )
 
-    def overlay(self, P: Array | None, eta: float, label: str) -> None:
-        """A second (stored) design's projection on the same axes and scale."""
-        self._drop("overlay")
-        self._drop("overlay-label")
+    def overlay(self, slot: str, P: Array | None, eta: float, label: str) -> None:
+        """A stored design's projection (slot "A" or "B") on the same axes and scale."""
+        key = f"overlay{slot}"
+        self._drop(key)
+        self._drop(f"{key}-label")
         if P is None or self.scale is None or P.shape[0] != len(self.scale):
             return
         idx = np.asarray(self.options.axes)
         D = np.diag(1.0 / self.scale[idx])
         m = ellipsoid_mesh(D @ projection_shape(P, eta, self.options.axes) @ D)
-        self.handles["overlay"] = self.scene.add_mesh_simple(
-            f"{ROOT}/overlay",
+        color = (150, 60, 220) if slot == "A" else (255, 140, 0)
+        self.handles[key] = self.scene.add_mesh_simple(
+            f"{ROOT}/{key}",
             m.vertices,
             m.faces,
-            color=(255, 140, 0),
+            color=color,
             opacity=0.3,
             side="double",
         )
         top = float(np.max(m.vertices[:, 2]))
-        self.handles["overlay-label"] = self.scene.add_label(
-            f"{ROOT}/overlay-label", label, position=(0.0, 0.0, top)
+        self.handles[f"{key}-label"] = self.scene.add_label(
+            f"{ROOT}/{key}-label", f"{slot}: {label}", position=(0.0, 0.0, top)
         )
 
     def _scaled(self, x: Array) -> tuple[float, float, float]:

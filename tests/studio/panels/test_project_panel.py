@@ -4,6 +4,7 @@ import io
 import json
 import zipfile
 
+import numpy as np
 import pytest
 
 from tests.helpers import wait_for
@@ -114,11 +115,16 @@ def test_stored_designs_compare_overlay_and_export(make_ui):
         ui.project.store_design.value = True
     table = ui.project.table.content
     assert "| | 16 V | 12 V |" in table and "det Q" in table and "3.107" in table
+    ui.project.a.value = "16 V"
     ui.project.b.value = "12 V"
     ui.project.overlay.value = True
-    assert "overlay" in ui.da.handles
+    assert {"overlayA", "overlayB"} <= set(ui.da.handles)
+    # the faster (lower u_max) design's DA is smaller: its mesh lies inside
+    va = ui.da.handles["overlayA"].vertices
+    vb = ui.da.handles["overlayB"].vertices
+    assert np.abs(vb).max() < np.abs(va).max()
     ui.project.overlay.value = False
-    assert "overlay" not in ui.da.handles
+    assert "overlayA" not in ui.da.handles and "overlayB" not in ui.da.handles
     ui.project.export.value = True
     name, data = ui.client.downloads[-1]
     assert name.endswith("-bundle.zip")
@@ -135,3 +141,17 @@ def test_design_names_are_checked(make_ui, bad):
     ui.project.design_name.value = bad
     ui.project.store_design.value = True
     assert "design name" in ui.project.status.content
+
+
+def test_gui_layout_is_kept_with_the_project(make_ui, store):
+    ui = make_ui()
+    ui.view.axes[0].value = "u"
+    ui.view.layers["slabs"].value = False
+    ui.project.name.value = "layout"
+    ui.project.save_as.value = True
+    assert store.load("layout").gui.axes == ["u", "x", "x_dot"]
+    other = make_ui()
+    other.session.open("layout")
+    other.build()
+    assert other.da.options.axes == (4, 1, 2) and other.da.options.slabs is False
+    assert other.view.axes[0].value == "u"
