@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from storage.schema import (
     Project,
     StoredDesign,
+    StoredTrace,
     decode_project,
     encode_project,
     project_to_spec,
@@ -79,6 +80,7 @@ class Session:
         self.undo_stack: list[DesignSpec] = []
         self.redo_stack: list[DesignSpec] = []
         self.stored: list[StoredDesign] = []
+        self.traces: list[StoredTrace] = []
         self._scenario: Scenario | None = None
         self.layout: dict[str, Any] = {}
         """GUI layout kept with the project: DA view axes (state names), layers."""
@@ -353,6 +355,7 @@ class Session:
                     sc, build_model(self.spec).state_names
                 )
             obj["designs"] = [msgspec.to_builtins(d) for d in self.stored]
+            obj["traces"] = [msgspec.to_builtins(t) for t in self.traces]
             if self.layout:
                 obj["gui"] = dict(self.layout)
         return msgspec.convert(obj, Project)
@@ -369,6 +372,7 @@ class Session:
             self.spec = spec
             self._scenario = scenario
             self.stored = list(project.designs)
+            self.traces = list(project.traces)
             self.layout = msgspec.to_builtins(project.gui) if project.gui else {}
             self.name = name
             self._reset_results()
@@ -378,6 +382,7 @@ class Session:
         with self.lock:
             self.name = None
             self.stored = []
+            self.traces = []
             self.undo_stack.clear()
             self.redo_stack.clear()
         self.choose(preset)
@@ -456,6 +461,19 @@ class Session:
                 created=datetime.now(UTC).isoformat(timespec="seconds"),
             )
             self.stored.append(entry)
+            tr = self.trace
+            if tr is not None:  # the run shown with it is kept too
+                self.traces.append(
+                    StoredTrace(
+                        name=name,
+                        t=tr.t.tolist(),
+                        x=tr.x.tolist(),
+                        state_names=list(tr.state_names),
+                        u=tr.u.tolist(),
+                        x_t=None if tr.x_t is None else tr.x_t.tolist(),
+                        c=None if tr.c is None else tr.c.tolist(),
+                    )
+                )
         self.changed()
         return entry
 

@@ -155,3 +155,18 @@ def test_gui_layout_is_kept_with_the_project(make_ui, store):
     other.build()
     assert other.da.options.axes == (4, 1, 2) and other.da.options.slabs is False
     assert other.view.axes[0].value == "u"
+
+
+def test_stored_design_keeps_its_trace(make_ui, store):
+    ui = make_ui(mc_runs=20, samples=1_000)
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    ui.sim.run.value = True
+    ui.project.design_name.value = "with run"
+    ui.project.store_design.value = True
+    ui.project.name.value = "traces"
+    ui.project.save_as.value = True
+    p = store.load("traces")
+    assert [t.name for t in p.traces] == ["with run"]
+    assert len(p.traces[0].t) == len(ui.session.trace.t)
+    assert p.designs[0].design["det_Q"] == pytest.approx(ui.session.design.det_Q)
