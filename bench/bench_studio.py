@@ -13,20 +13,10 @@ from __future__ import annotations
 
 import argparse
 import re
-import shutil
 import time
 
 import viser._client_autobuild
 
-FLAGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 GOAL_S = 1.0
 
 
@@ -38,13 +28,13 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     from studio.app import Studio
+    from studio.browser import CHROMIUM_FLAGS, chromium_path
 
     st = Studio(host="127.0.0.1", port=0)
     try:
         with sync_playwright() as p:
             br = p.chromium.launch(
-                executable_path=shutil.which("chromium") or "/usr/bin/chromium",
-                args=FLAGS,
+                executable_path=chromium_path(), args=list(CHROMIUM_FLAGS)
             )
             pg = br.new_page(viewport={"width": 1440, "height": 900})
             pg.set_default_timeout(120_000)

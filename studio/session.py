@@ -309,22 +309,18 @@ class Session:
 
     def undo(self) -> bool:
         """Back to the settings before the last change (False: nothing to undo)."""
-        with self.lock:
-            if not self.undo_stack:
-                return False
-            self.redo_stack.append(self.spec)
-            self.spec = self.undo_stack.pop()
-            self._info = None
-            self.stale = self.design is not None
-        self.changed()
-        return True
+        return self._travel(self.undo_stack, self.redo_stack)
 
     def redo(self) -> bool:
+        """Forward again after an undo (False: nothing to redo)."""
+        return self._travel(self.redo_stack, self.undo_stack)
+
+    def _travel(self, source: list[DesignSpec], target: list[DesignSpec]) -> bool:
         with self.lock:
-            if not self.redo_stack:
+            if not source:
                 return False
-            self.undo_stack.append(self.spec)
-            self.spec = self.redo_stack.pop()
+            target.append(self.spec)
+            self.spec = source.pop()
             self._info = None
             self.stale = self.design is not None
         self.changed()
