@@ -4,7 +4,8 @@ Prints the wall time of each integration path and its ratio to the goal
 (issue 2: <= 2 s on 2 cores for 1e4 x 10 s):
 
 * sampled, dt = 10 ms: command held per step, actuator (3.10) integrated
-  exactly, plant by RK4 (``simulate_batch(method="sampled")``);
+  exactly, plant by RK4 (``simulate_batch(method="sampled")``), on the two
+  cores (forked workers) and on one;
 * the same with the plain per-vertex weights (no multilinear blending), the
   baseline the blending replaces;
 * continuous RK4 at the stability step (1 ms, tau = 1000 1/s), the path the
@@ -45,9 +46,9 @@ def main() -> None:
     dt_c = stable_step(loop, syn.model.A, syn.model.B)
     plain = dataclasses.replace(loop, controller_blend=None)
 
-    def run(label: str, lp, x0, dt: float, method: str) -> float:
+    def run(label: str, lp, x0, dt: float, method: str, workers: int = 1) -> float:
         t0 = time.perf_counter()
-        xf = simulate_batch(lp, x0, 10.0, dt, method=method)
+        xf = simulate_batch(lp, x0, 10.0, dt, method=method, workers=workers)
         s = time.perf_counter() - t0
         vmax = float(np.max(level_values(P, xf)))
         print(
@@ -57,7 +58,8 @@ def main() -> None:
         return s
 
     print(f"goal: 1e4 trajectories x 10 s in <= {GOAL_S} s")
-    run("sampled, multilinear blending", loop, x0, 0.01, "sampled")
+    run("sampled, multilinear blending, 2 processes", loop, x0, 0.01, "sampled", 2)
+    run("sampled, multilinear blending, 1 process", loop, x0, 0.01, "sampled")
     run("sampled, per-vertex weights (baseline)", plain, x0, 0.01, "sampled")
     t1 = run("continuous RK4 (verification path)", loop, x0[:1000], dt_c, "rk4")
     if not args.quick:

@@ -91,25 +91,24 @@ def make_plant(p: PendulumParams | None = None) -> Plant:
         B[:, 3, 0] = t1 * t3 * 3 * c_m / a
         return B
 
+    k_xs, k_xv, k_xw, k_xu = 3 * m_p * g, 4 * d_x, 4 * m_p * a, 4 * c_m
+    k_ps, k_pv, k_pw, k_pu = 3 * m_g * g / a, 3 * d_x / a, 3 * m_p, 3 * c_m / a
+
     def f(x: Array, u: Array) -> Array:
         """Explicit scalar form of (7.1) (methods-tracking.md §2.1)."""
         phi, xd, phid = x[:, 0], x[:, 2], x[:, 3]
         s, c = np.sin(phi), np.cos(phi)
-        D = 4 * m_g - 3 * m_p * c**2
+        inv_d = 1.0 / (4 * m_g - 3 * m_p * c * c)
+        w2 = phid * phid
         uu = u[:, 0]
-        xdd = (
-            3 * m_p * g * s * c
-            - 4 * d_x * xd
-            - 4 * m_p * a * phid**2 * s
-            + 4 * c_m * uu
-        ) / D
-        phidd = (
-            3 * m_g * g * s / a
-            - 3 * d_x * c * xd / a
-            - 3 * m_p * s * c * phid**2
-            + 3 * c_m * c * uu / a
-        ) / D
-        return np.stack([phid, xd, xdd, phidd], axis=-1)
+        out = np.empty((x.shape[0], 4))
+        out[:, 0] = phid
+        out[:, 1] = xd
+        out[:, 2] = (k_xs * s * c - k_xv * xd - k_xw * w2 * s + k_xu * uu) * inv_d
+        out[:, 3] = (
+            k_ps * s - k_pv * c * xd - k_pw * s * c * w2 + k_pu * c * uu
+        ) * inv_d
+        return out
 
     src = "Table C.1"
     params = {

@@ -301,7 +301,8 @@ def simulate_batch(
 
     ``observe(t, x, xdot)`` is called every ``every`` steps (and at t = 0);
     returning True stops the run early. ``workers > 1`` splits the batch over
-    threads (numpy releases the GIL), only without ``observe``.
+    forked processes (Linux; not from a multi-threaded server), only without
+    ``observe``.
     """
     x = np.array(x0, dtype=float)
     if method not in ("rk4", "sampled"):
@@ -310,13 +311,10 @@ def simulate_batch(
         method = "rk4"  # no actuator state: the continuous loop is not stiff from it
     steps = int(np.ceil(t_end / dt - 1e-9))
     if workers > 1 and observe is None and len(x) >= 2 * workers:
-        from concurrent.futures import ThreadPoolExecutor
-
         parts = np.array_split(np.arange(len(x)), workers)
-        with ThreadPoolExecutor(workers) as pool:
-            futs = [
-                pool.submit(
-                    simulate_batch,
+        return np.concatenate(
+            _forked(
+                lambda p: simulate_batch(
                     loop,
                     x[p],
                     t_end,
@@ -326,13 +324,50 @@ def simulate_batch(
                     1,
                     method,
                     1,
-                )
-                for p in parts
-            ]
-            return np.concatenate([f.result() for f in futs])
+                ),
+                parts,
+            )
+        )
     run = _rk4 if method == "rk4" else _sampled
     with np.errstate(over="ignore", invalid="ignore"):
         return run(loop, x, w, steps, dt, observe, every)
+
+
+def _forked(fn: Callable[[Array], Array], parts: list[Array]) -> list[Array]:
+    """fn over parts, the first in this process and the others in forked children.
+
+    For the batch paths of scripts and workers (CLI, benchmarks, sweeps), not for
+    a multi-threaded server: results come back through pipes as .npy data.
+    """
+    import io
+    import os
+
+    children = []
+    for part in parts[1:]:
+        r, wfd = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # child: compute, write, leave without cleanup handlers
+            os.close(r)
+            code = 0
+            try:
+                buf = io.BytesIO()
+                np.save(buf, fn(part))
+                with os.fdopen(wfd, "wb") as fh:
+                    fh.write(buf.getvalue())
+            except BaseException:  # noqa: BLE001 - reported by the parent
+                code = 1
+            os._exit(code)
+        os.close(wfd)
+        children.append((pid, r))
+    results = [fn(parts[0])]
+    for pid, r in children:
+        with os.fdopen(r, "rb") as fh:
+            data = fh.read()
+        _, status = os.waitpid(pid, 0)
+        if status != 0 or not data:
+            raise RuntimeError("a forked simulation worker failed")
+        results.append(np.load(io.BytesIO(data)))
+    return results
 
 
 def _rk4(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202

@@ -114,8 +114,9 @@ class SectorBlending:
         th = self.plant.theta(zc)
         lo = np.array([b.lo for b in self.bounds])
         hi = np.array([b.hi for b in self.bounds])
-        span = np.where(hi > lo, hi - lo, 1.0)
-        mu_max = np.clip(np.where(hi > lo, (th - lo) / span, 1.0), 0.0, 1.0)
+        flat = hi <= lo  # a constant nonlinearity: all weight on the first value
+        inv = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, hi - lo))
+        mu_max = np.clip((th - lo) * inv + flat, 0.0, 1.0)
         return mu_max if self.order == "max-first" else 1.0 - mu_max
 
     def blend(self, z: Array, G: Array) -> Array:

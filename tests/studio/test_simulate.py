@@ -86,3 +86,15 @@ def test_multilinear_blend_equals_weights(exp1, rng):
     G = rng.normal(size=(500, 16, 3))
     h = syn.model.weights(x)
     assert syn.model.blend_at(x, G) == pytest.approx(np.einsum("nr,nrm->nm", h, G))
+
+
+def test_forked_workers_give_the_same_batch(exp1, rng):
+    syn, loop = exp1
+    P = np.linalg.inv(syn.sol.Q)
+    from studio.ellipsoid import interior_samples
+
+    x0 = interior_samples(P, 0.5, 300, rng)
+    x0[:, 4] = 0.0
+    one = simulate_batch(loop, x0, 0.5, 0.01, method="sampled")
+    two = simulate_batch(loop, x0, 0.5, 0.01, method="sampled", workers=2)
+    assert np.array_equal(one, two)
