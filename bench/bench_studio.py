@@ -85,9 +85,7 @@ def main() -> None:
                 f"{100 * (c1 - c0) / (w1 - w0):.1f} % of one core"
             )
             if args.screenshot:
-                pg.get_by_role("radio", name="Both").click() if pg.get_by_role(
-                    "radio", name="Both"
-                ).count() else pg.get_by_text("Both", exact=True).click()
+                ui.camera("Both")
                 ui.player.playing = False
                 ui.player.seek(0.6)
                 close = pg.locator("button.mantine-Notification-closeButton")
