@@ -139,6 +139,8 @@ class Synthesis:
     notes: tuple[str, ...]
     W: Array
     """The state scaling the final solve used (x = W x')."""
+    families: dict[str, int]
+    """LMI count per family of the solved problem."""
 
     @property
     def det_Q(self) -> float:
@@ -398,7 +400,10 @@ def solve_da(
         rescaled=rescaled,
         lmi_count=len(problem.blocks),
     )
-    return Synthesis(model, data, dsol, info, uod_box, ctrl_box, tuple(notes), W)
+    fams: dict[str, int] = {}
+    for b in problem.blocks:
+        fams[b.family] = fams.get(b.family, 0) + 1
+    return Synthesis(model, data, dsol, info, uod_box, ctrl_box, tuple(notes), W, fams)
 
 
 def diagnose(data: DAData, sol: LMISolution) -> str:
@@ -476,14 +481,6 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
     )
 
 
-def families(data: DAData) -> dict[str, int]:
-    """LMI count per family of a DA problem."""
-    out: dict[str, int] = {}
-    for b in da_problem(data, np.eye(data.n)).blocks:
-        out[b.family] = out.get(b.family, 0) + 1
-    return out
-
-
 def synthesize(
     spec: DesignSpec,
     backend: Backend | None = None,
@@ -549,7 +546,7 @@ def synthesize(
         state_names=syn.model.state_names,
         solver=syn.solver,
         level=lvl,
-        families=families(syn.data),
+        families=syn.families,
         notes=syn.notes,
         loop=loop,
         model=syn.model,
