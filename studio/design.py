@@ -344,8 +344,9 @@ def solve_da(
         notes.append(
             "PDC premise approximate: the controller blends on its own UoD "
             f"{ctrl_box} while the model uses {uod_box}; the i = j pairing of "
-            "Thm 3.2.3 is then approximate (methods-setpoint.md §10.16), and the "
-            "sampled V' check on the nonlinear plant carries the claim."
+            "Thm 3.2.3 is then approximate (methods-setpoint.md §10.16): the "
+            "verification checks all pairs (i, j), and where they fail only the "
+            "sampled V' check and the Monte-Carlo runs support the DA."
         )
     if spec.saturation not in ("over", "avoid"):
         raise SpecError(

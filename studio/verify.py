@@ -68,8 +68,21 @@ def _inv_sqrt(Q: Array) -> tuple[Array, Array]:
 
 
 def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
-    """(a): the smallest margin over every LMI, its label, and the LMI count."""
+    """(a): the smallest margin over every LMI, its label, and the LMI count.
+
+    The pairs are the design's, except when the controller blends on another
+    UoD than the model (approximate PDC): then h_j != h_i and only all pairs
+    (i, j) certify the loop (Thm 3.2.2), so all pairs are checked.
+    """
     data = syn.data
+    r = data.A.shape[0]
+    pdc_exact = syn.controller_uod == syn.uod
+    pairs = (
+        data.pairs
+        if pdc_exact
+        else tuple((i, j) for i in range(r) for j in sorted({j for _, j in data.pairs}))
+    )
+    tag = "" if pdc_exact else " (approximate PDC: all pairs)"
     Q = design.level.eta0 * np.linalg.inv(design.P)
     Si, S = _inv_sqrt(Q)
     m, n = data.m, data.n
@@ -90,7 +103,7 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
         if margin < worst:
             worst, label = margin, what
 
-    for i, j in data.pairs:
+    for i, j in pairs:
         for br in itertools.product(opts, repeat=m):
             D = np.zeros((m, n))
             for l, o in enumerate(br):
@@ -104,7 +117,7 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
             M = X + X.T + design.alpha * np.eye(n)
             take(
                 -float(np.linalg.eigvalsh(M)[-1]),
-                f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}",
+                f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}{tag}",
             )
 
     def box(vec: Array, bound: float, what: str, Qx: Array = Q) -> None:

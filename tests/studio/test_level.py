@@ -40,9 +40,14 @@ def test_part2_level_enlargement_at_thesis_uod():
     det1 = np.linalg.det(d.level.eta0 * np.linalg.inv(d.P))
     assert d.det_Q == pytest.approx(det1 * d.eta**3, rel=1e-9)
     assert d.det_Q == pytest.approx(1754.30, rel=0.05)
-    # the enlarged DA is still verified by sampling and Monte-Carlo
-    assert d.verification.vdot_ok and d.verification.mc_violations == 0
-    assert d.verification.certificate_ok
+    # the enlarged DA passes the sampled V' check and the Monte-Carlo runs, but
+    # the controller blends on its own 1.6 UoD (as the thesis's Table 3.1 needs),
+    # so h_j != h_i and only all pairs (i, j) would certify it: they fail, and
+    # the studio does not call this DA certified.
+    v = d.verification
+    assert v.vdot_ok and v.mc_violations == 0
+    assert not v.certificate_ok and "approximate PDC" in v.binding
+    assert not v.ok and any("PDC premise approximate" in n for n in d.notes)
 
 
 def test_part2_respects_physical_state_limits():
