@@ -286,7 +286,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         host=args.host, port=args.port, preset=preset, spec=spec, store=store
     )
     print(
-        f"TS Studio on http://{args.host}:{studio.port}  (Ctrl-C stops it)", flush=True
+        f"TS Studio on http://{args.host}:{studio.port}  (projects in {store.root}; "
+        "Ctrl-C stops it)",
+        flush=True,
     )
     try:
         while True:

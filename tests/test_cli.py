@@ -329,3 +329,68 @@ def test_simulate_scenario_validation(tmp_path, capsys):
     f.write_text(json.dumps({"preset": "textbook/ex-3.2.2"}))
     assert main(["simulate", str(f)]) == 2
     assert "no scenario" in capsys.readouterr().err
+
+
+def test_serve_starts_the_studio_and_reads_the_port_back(tmp_path):
+    import os
+    import signal
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen(
+        [
+            *TSSTUDIO,
+            "serve",
+            "--port",
+            "0",
+            "--store",
+            str(tmp_path / "store"),
+            "--project",
+            "textbook/ex-3.2.2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    try:
+        deadline = time.monotonic() + 60
+        line = ""
+        while "TS Studio on" not in line and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+        url = line.split()[3]
+        assert url.startswith("http://127.0.0.1:") and not url.endswith(":0")
+        assert str(tmp_path / "store") in line
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+
+
+def test_serve_on_another_host_warns(tmp_path):
+    import signal
+
+    proc = subprocess.Popen(
+        [
+            *TSSTUDIO,
+            "serve",
+            "--host",
+            "0.0.0.0",
+            "--port",
+            "0",
+            "--store",
+            str(tmp_path),
+            "--project",
+            "textbook/ex-3.2.2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        err = proc.stderr.readline()
+        assert "warning: serving on 0.0.0.0" in err and "no authentication" in err
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
