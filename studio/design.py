@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
@@ -26,6 +27,9 @@ from studio.lmi.problem import LMISolution
 from studio.lmi.setpoint import BoxRow, DAData, DASolution, branches, da_problem, decode
 from studio.simulate import ClosedLoop
 from studio.tsmodel import TSModel, augment, sector_model, vertex_model
+
+if TYPE_CHECKING:
+    from studio.verify import Verification
 
 __all__ = [
     "Design",
@@ -165,7 +169,7 @@ class Design:
     level: LevelInfo
     families: dict[str, int]
     notes: tuple[str, ...]
-    verification: object = None  # studio.verify.Verification
+    verification: Verification | None = None
     loop: ClosedLoop | None = None
     """The nonlinear closed loop the design was verified on (not serialised)."""
     model: TSModel | None = None
