@@ -22,6 +22,7 @@ __all__ = [
     "Trace",
     "actuator_flow",
     "random_weights",
+    "run_forked",
     "saturate",
     "simulate",
     "simulate_batch",
@@ -313,7 +314,7 @@ def simulate_batch(
     if workers > 1 and observe is None and len(x) >= 2 * workers:
         parts = np.array_split(np.arange(len(x)), workers)
         return np.concatenate(
-            _forked(
+            run_forked(
                 lambda p: simulate_batch(
                     loop,
                     x[p],
@@ -333,8 +334,16 @@ def simulate_batch(
         return run(loop, x, w, steps, dt, observe, every)
 
 
-def _forked(fn: Callable[[Array], Array], parts: list[Array]) -> list[Array]:
+def run_forked(
+    fn: Callable[[Array], Array],
+    parts: list[Array],
+    first: tuple | None = None,
+    run_first: Callable[..., Array] | None = None,
+) -> list[Array]:
     """fn over parts, the first in this process and the others in forked children.
+
+    With ``first`` (args) and ``run_first``, the parent runs ``run_first(*first)``
+    and every part of ``parts`` goes to a child (e.g. the parent reports progress).
 
     For the batch paths of scripts and workers (CLI, benchmarks, sweeps), not for
     a multi-threaded server: results come back through pipes as .npy data.
@@ -343,7 +352,7 @@ def _forked(fn: Callable[[Array], Array], parts: list[Array]) -> list[Array]:
     import os
 
     children = []
-    for part in parts[1:]:
+    for part in parts if run_first is not None else parts[1:]:
         r, wfd = os.pipe()
         pid = os.fork()
         if pid == 0:  # child: compute, write, leave without cleanup handlers
@@ -359,7 +368,7 @@ def _forked(fn: Callable[[Array], Array], parts: list[Array]) -> list[Array]:
             os._exit(code)
         os.close(wfd)
         children.append((pid, r))
-    results = [fn(parts[0])]
+    results = [run_first(*first) if run_first is not None else fn(parts[0])]
     for pid, r in children:
         with os.fdopen(r, "rb") as fh:
             data = fh.read()

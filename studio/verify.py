@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import itertools
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -22,7 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from studio.ellipsoid import boundary_samples, interior_samples, level_values
-from studio.simulate import ClosedLoop, random_weights, simulate_batch, stable_step
+from studio.simulate import (
+    ClosedLoop,
+    random_weights,
+    run_forked,
+    simulate_batch,
+    stable_step,
+)
 
 if TYPE_CHECKING:
     from studio.design import Design, Progress, Synthesis
@@ -176,6 +183,7 @@ def monte_carlo(
     converge: float = 1e-2,
     tol: float = 1e-6,
     report: Callable[[float], None] | None = None,
+    workers: int = 2,
 ) -> dict[str, int]:
     """(c): counts of runs that left the DA, broke a limit or did not converge."""
     n = loop.n
@@ -190,33 +198,57 @@ def monte_carlo(
         else random_weights(loop.gains.shape[0], N, rng)
     )
     dt = stable_step(loop, A, B)
-    left = np.zeros(N, bool)
-    limit = np.zeros(N, bool)
-    uod = np.zeros(N, bool)
-    V = level_values(P, x0)
     sl = state_limits or {}
     ul = uod_limits or {}
 
-    def observe(t: float, x: Array, xdot: Array) -> bool:
-        nonlocal V
-        if report is not None:
-            report(t / t_end)
-        V = level_values(P, x)
-        left[:] |= ~(eta * (1 + tol) >= V)  # NaN (divergence) counts
-        for i, b in sl.items():
-            limit[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
-        for i, b in ul.items():
-            uod[:] |= np.abs(x[:, i]) > b * (1 + tol)
-        if loop.tau is not None:
-            limit[:] |= np.any(np.abs(x[:, n:]) > loop.u_max * (1 + tol), axis=1)
-            if loop.udot_max is not None:
-                limit[:] |= np.any(
-                    np.abs(xdot[:, n:]) > loop.udot_max * (1 + tol), axis=1
-                )
-        return bool(np.all(1e-2 * converge * eta > V))
+    def flags(idx: Array, rep: Callable[[float], None] | None = None) -> Array:
+        """[left DA, limit, UoD exit, not converged] of the runs idx: (4, len(idx))."""
+        xs = x0[idx]
+        k = len(xs)
+        left = np.zeros(k, bool)
+        limit = np.zeros(k, bool)
+        uod = np.zeros(k, bool)
+        V = level_values(P, xs)
 
-    simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=5)
-    not_conv = ~(converge * eta >= V)
+        def observe(t: float, x: Array, xdot: Array) -> bool:
+            nonlocal V
+            if rep is not None:
+                rep(t / t_end)
+            V = level_values(P, x)
+            left[:] |= ~(eta * (1 + tol) >= V)  # NaN (divergence) counts
+            for i, b in sl.items():
+                limit[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
+            for i, b in ul.items():
+                uod[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
+            if loop.tau is not None:
+                limit[:] |= np.any(np.abs(x[:, n:]) > loop.u_max * (1 + tol), axis=1)
+                if loop.udot_max is not None:
+                    limit[:] |= np.any(
+                        np.abs(xdot[:, n:]) > loop.udot_max * (1 + tol), axis=1
+                    )
+            return bool(np.all(1e-2 * converge * eta > V))
+
+        simulate_batch(
+            loop,
+            xs,
+            t_end,
+            dt,
+            w=None if w is None else w[idx],
+            observe=observe,
+            every=5,
+        )
+        return np.stack([left, limit, uod, ~(converge * eta >= V)])
+
+    # both cores through forked workers, but only from a single-threaded process
+    # (the CLI); the studio's server threads make fork unsafe
+    parts = np.array_split(np.arange(N), workers)
+    if workers > 1 and 2 * workers <= N and threading.active_count() == 1:
+        out = run_forked(
+            lambda idx: flags(idx), parts[1:], first=(parts[0], report), run_first=flags
+        )
+    else:
+        out = [flags(np.arange(N), report)]
+    left, limit, uod, not_conv = np.concatenate(out, axis=1)
     bad = left | limit | uod | not_conv
     return {
         "runs": int(N),

@@ -80,3 +80,32 @@ def test_vertex_plant_design_is_verified():
     d = synthesize(spec)
     assert d.verification.ok, d.verification.summary()
     assert d.eta >= 1.0
+
+
+def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
+    # forked workers (single-threaded callers only) must not change the verdict
+    import studio.verify as verify_mod
+    from studio.verify import monte_carlo
+
+    monkeypatch.setattr(verify_mod.threading, "active_count", lambda: 1)  # force fork
+
+    spec = get_preset("textbook/ex-2.2.3-p2").spec
+    syn = solve_da(spec)
+    d = synthesize(spec, verify=False)
+    loop = build_loop(syn, spec)
+    counts = [
+        monte_carlo(
+            loop,
+            d.P,
+            d.eta,
+            300,
+            10.0,
+            syn.model.A,
+            syn.model.B,
+            np.random.default_rng(3),
+            workers=k,
+        )
+        for k in (1, 2)
+    ]
+    assert counts[0] == counts[1]
+    assert counts[0]["violations"] > 0 and counts[0]["runs"] == 300
