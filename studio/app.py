@@ -74,7 +74,10 @@ class Player:
             t = self.t + self.speed * period
             if t > self.trace.t[-1]:
                 t = 0.0  # loop (teacher's demo)
-            self.seek(t)
+            try:
+                self.seek(t)
+            except Exception:  # a frame lost (e.g. a closing client) must not stop it
+                log.debug("player frame skipped", exc_info=True)
 
     def stop(self) -> None:
         self._stop.set()
@@ -88,6 +91,7 @@ class StudioUI:
     def __init__(self, client: viser.ClientHandle, session: Session) -> None:
         self.client = client
         self.session = session
+        self.gui_lock = threading.RLock()
         self.da = DAScene(client.scene)
         self.pendulum: PendulumView | None = None
         self.player = Player(self)
@@ -101,6 +105,10 @@ class StudioUI:
 
     # -- building ----------------------------------------------------------------
     def build(self) -> None:
+        with self.gui_lock:  # the player must not touch handles being replaced
+            self._build()
+
+    def _build(self) -> None:
         gui = self.client.gui
         if self.root is not None:
             self.root.remove()
@@ -261,6 +269,10 @@ class StudioUI:
         self.player.playing = True
 
     def show_frame(self, k: int) -> None:
+        with self.gui_lock:
+            self._show_frame(k)
+
+    def _show_frame(self, k: int) -> None:
         tr = self.player.trace
         if tr is None:
             return
