@@ -24,11 +24,15 @@ v = u_t* + sum_j h_j F_j (x - x_t*).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from studio.errors import SpecError
+
+if TYPE_CHECKING:
+    from studio.tsmodel import TSModel
 
 __all__ = [
     "STRATEGIES",
@@ -421,14 +425,15 @@ class Governor:
                 break
 
 
-def equilibria_of(model, plant_basis: Array | None = None) -> Equilibria:  # noqa: ANN001
+def equilibria_of(model: TSModel) -> Equilibria:
     """Equilibria shared by every vertex: A_i x* + B_i u* = 0 for all i.
 
     On these the T-S model rests whatever the blending (so the nonlinear plant
-    does inside the UoD). The plant's own basis (Thm 6.4.1's N) is used when
-    given; u* then follows from (6.10a) on the vertices. For the augmented model
-    the actuator state equals u* at rest: x_hat* = [x*; u*].
+    does inside the UoD). The plant's own basis (Thm 6.4.1's N) is used when it
+    has one; u* then follows from (6.10a) on the vertices. For the augmented
+    model the actuator state equals u* at rest: x_hat* = [x*; u*].
     """
+    plant_basis = model.plant.equilibrium_basis if model.plant is not None else None
     act = model.actuator
     n = act.n_plant if act is not None else model.n
     if act is not None:
@@ -465,8 +470,7 @@ def governor_for(design, x_d: Array, strategy: str, **params: object) -> Governo
     u* = 0 (Lemma 6.3.2, e.g. the pendulum), and (6.9) otherwise, which holds
     for a linear controller whose DA avoids saturation (2.49).
     """
-    plant = design.model.plant
-    eq = equilibria_of(design.model, plant.equilibrium_basis if plant else None)
+    eq = equilibria_of(design.model)
     zero_u = bool(np.allclose(eq.U, 0.0))
     if not zero_u and design.spec.saturation != "avoid":
         raise SpecError(

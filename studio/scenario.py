@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from studio.design import Design
 from studio.ellipsoid import level_values
 from studio.errors import SpecError
-from studio.governor import STRATEGIES, governor_for
+from studio.governor import STRATEGIES, equilibria_of, governor_for
 from studio.simulate import Trace, simulate_governed, stable_step
 
 __all__ = ["Scenario", "run_scenario", "summarize"]
@@ -76,10 +76,7 @@ def run_scenario(design: Design, scenario: Scenario) -> Trace:
     every = max(1, int(round(scenario.sample_time / dt)))
     if scenario.governor == "none":
         gov = None
-        from studio.governor import equilibria_of
-
-        plant = design.model.plant
-        eq = equilibria_of(design.model, plant.equilibrium_basis if plant else None)
+        eq = equilibria_of(design.model)
         u_d = eq.at(eq.coordinate(x_d))[1]
     else:
         gov = governor_for(

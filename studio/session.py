@@ -282,9 +282,8 @@ class Session:
         from studio.governor import equilibria_of
 
         with self.lock:
-            model = build_model(self.spec)
-        plant = model.plant
-        return equilibria_of(model, plant.equilibrium_basis if plant else None)
+            spec = self.spec
+        return equilibria_of(build_model(spec))
 
     def scenario(self) -> Scenario | None:
         """The project's set-point scenario (or its preset's), if any."""
