@@ -145,6 +145,8 @@ class Synthesis:
     """The state scaling the final solve used (x = W x')."""
     families: dict[str, int]
     """LMI count per family of the solved problem."""
+    controller: TSModel
+    """The model whose blending the controller uses (the model itself under PDC)."""
 
     @property
     def det_Q(self) -> float:
@@ -320,10 +322,6 @@ def _pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
     return diag if model.common_B else every
 
 
-def _status_ok(sol: LMISolution) -> bool:
-    return sol.status == "optimal"
-
-
 def solve_da(
     spec: DesignSpec,
     uod: dict | None = None,
@@ -378,7 +376,7 @@ def solve_da(
     # Diagonal scaling is not always enough (architecture.md §5): re-scale by
     # sqrtm(Q') of a first solution and solve again.
     for _ in range(2):
-        if _status_ok(sol) or not np.all(np.isfinite(sol.values["Q"])):
+        if sol.status == "optimal" or not np.all(np.isfinite(sol.values["Q"])):
             break
         Qs = 0.5 * (sol.values["Q"] + sol.values["Q"].T)
         if np.linalg.eigvalsh(Qs)[0] <= 0:
@@ -408,7 +406,9 @@ def solve_da(
     fams: dict[str, int] = {}
     for b in problem.blocks:
         fams[b.family] = fams.get(b.family, 0) + 1
-    return Synthesis(model, data, dsol, info, uod_box, ctrl_box, tuple(notes), W, fams)
+    return Synthesis(
+        model, data, dsol, info, uod_box, ctrl_box, tuple(notes), W, fams, ctrl
+    )
 
 
 def diagnose(data: DAData, sol: LMISolution) -> str:
@@ -470,11 +470,7 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
             tau,
             udot,
         )
-    ctrl = (
-        model
-        if syn.controller_uod == syn.uod
-        else build_model(spec, syn.controller_uod)
-    )
+    ctrl = syn.controller
     return ClosedLoop.for_plant(
         model.plant,
         syn.sol.F,
