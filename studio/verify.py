@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from studio.ellipsoid import boundary_samples, interior_samples, level_values
+from studio.level import vdot
 from studio.simulate import (
     ClosedLoop,
     random_weights,
@@ -164,7 +165,7 @@ def _vdot_check(
         if loop.controller_weights is not None
         else random_weights(loop.gains.shape[0], len(x), rng)
     )
-    vd = 2.0 * np.einsum("ni,ij,nj->n", x, P, loop.rhs(x, w))
+    vd = vdot(loop, P, x, w)
     ratio = vd / level_values(P, x)
     return bool(np.all(vd < 0)), len(x), float(np.max(ratio))
 
