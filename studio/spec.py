@@ -491,10 +491,8 @@ def spec_to_json(spec: DesignSpec) -> dict[str, Any]:
 
 
 def load_spec(arg: str) -> DesignSpec:
-    """SPEC of the CLI: a preset name or a project JSON file."""
-    if arg in preset_names():
-        return get_preset(arg).spec
-    return _spec_of(arg, _read_json(arg))
+    """SPEC of the CLI: a preset name or a project JSON file (scenario checked too)."""
+    return load_project(arg)[0]
 
 
 def _spec_of(arg: str, obj: Any) -> DesignSpec:
