@@ -337,13 +337,11 @@ def simulate_batch(
 def run_forked(
     fn: Callable[[Array], Array],
     parts: list[Array],
-    first: tuple | None = None,
-    run_first: Callable[..., Array] | None = None,
+    parent: Callable[[Array], Array] | None = None,
 ) -> list[Array]:
     """fn over parts, the first in this process and the others in forked children.
 
-    With ``first`` (args) and ``run_first``, the parent runs ``run_first(*first)``
-    and every part of ``parts`` goes to a child (e.g. the parent reports progress).
+    ``parent`` (default ``fn``) runs the first part, e.g. with progress reports.
 
     For the batch paths of scripts and workers (CLI, benchmarks, sweeps), not for
     a multi-threaded server: results come back through pipes as .npy data.
@@ -352,7 +350,7 @@ def run_forked(
     import os
 
     children = []
-    for part in parts if run_first is not None else parts[1:]:
+    for part in parts[1:]:
         r, wfd = os.pipe()
         pid = os.fork()
         if pid == 0:  # child: compute, write, leave without cleanup handlers
@@ -368,7 +366,7 @@ def run_forked(
             os._exit(code)
         os.close(wfd)
         children.append((pid, r))
-    results = [run_first(*first) if run_first is not None else fn(parts[0])]
+    results = [(parent or fn)(parts[0])]
     for pid, r in children:
         with os.fdopen(r, "rb") as fh:
             data = fh.read()

@@ -244,9 +244,7 @@ def monte_carlo(
     # (the CLI); the studio's server threads make fork unsafe
     parts = np.array_split(np.arange(N), workers)
     if workers > 1 and 2 * workers <= N and threading.active_count() == 1:
-        out = run_forked(
-            lambda idx: flags(idx), parts[1:], first=(parts[0], report), run_first=flags
-        )
+        out = run_forked(flags, parts, parent=lambda idx: flags(idx, report))
     else:
         out = [flags(np.arange(N), report)]
     left, limit, uod, not_conv = np.concatenate(out, axis=1)
