@@ -15,10 +15,11 @@ import warnings
 
 import numpy as np
 
-from studio.design import synthesize
-from studio.governor import STRATEGIES, governor_for
-from studio.presets import get_preset
-from studio.simulate import simulate_governed, stable_step
+from tsstudio.presets import get_preset
+from tsstudio.setpoint.gina import STRATEGIES, governor_for
+from tsstudio.sim.governed import simulate_governed
+from tsstudio.sim.integrate import stable_step
+from tsstudio.synthesis.pipeline import synthesize
 
 warnings.filterwarnings("ignore")
 GOAL_US = 20.0

@@ -19,10 +19,11 @@ import warnings
 
 import numpy as np
 
-from studio.design import DesignSpec, solve_da
-from studio.errors import InfeasibleError
-from studio.lmi import ClarabelBackend, CvxpyBackend
-from studio.presets import get_preset
+from tsstudio.errors import InfeasibleError
+from tsstudio.lmi import ClarabelBackend, CvxpyBackend
+from tsstudio.presets import get_preset
+from tsstudio.synthesis.design import DesignSpec
+from tsstudio.synthesis.solve import solve_da
 
 warnings.filterwarnings("ignore")
 

@@ -23,10 +23,10 @@ import warnings
 
 import numpy as np
 
-from studio.design import build_loop, solve_da
-from studio.ellipsoid import interior_samples, level_values
-from studio.presets import get_preset
-from studio.simulate import simulate_batch, stable_step
+from tsstudio.ellipsoid import interior_samples, level_values
+from tsstudio.presets import get_preset
+from tsstudio.sim.integrate import simulate_batch, stable_step
+from tsstudio.synthesis.solve import build_loop, solve_da
 
 warnings.filterwarnings("ignore")
 GOAL_S = 2.0

@@ -27,8 +27,8 @@ def main() -> None:
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
 
-    from studio.app import Studio
-    from studio.browser import CHROMIUM_FLAGS, chromium_path
+    from tests.browser import CHROMIUM_FLAGS, chromium_path
+    from tsstudio.app import Studio
 
     st = Studio(host="127.0.0.1", port=0)
     try:

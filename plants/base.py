@@ -6,11 +6,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+
+from tsstudio.arrays import Array
 
 __all__ = ["Nonlinearity", "Param", "Plant"]
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,13 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from plants.base import Nonlinearity, Param, Plant
+from tsstudio.arrays import Array
+from tsstudio.plants.base import Nonlinearity, Param, Plant
 
 __all__ = ["PendulumParams", "linearised", "make_plant"]
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from plants import pendulum, textbook
-from plants.base import Plant
+from tsstudio.plants import pendulum, textbook
+from tsstudio.plants.base import Plant
 
 __all__ = ["get_plant", "plant_names"]
 

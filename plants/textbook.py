@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-from plants.base import Nonlinearity, Plant
+from tsstudio.arrays import Array
+from tsstudio.plants.base import Nonlinearity, Plant
 
 __all__ = ["PDC_GAINS_2_47", "ex_2_1_2", "ex_2_2_3", "ex_9_2_1"]
 
-Array = NDArray[np.float64]
 
 PDC_GAINS_2_47 = np.array([[[-2.46, -4.36]], [[-1.07, -5.06]]])
 """PDC gains (2.47) of Ex. 2.2.3, F_j as (r, m, n) = (2, 1, 2), vertex 1 = theta_min."""

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from studio.errors import SpecError
+from tsstudio.errors import SpecError
 
 __all__ = ["TOLERANCES", "export_bundle", "verify_bundle"]
 
@@ -32,7 +32,7 @@ REPRODUCE = '''"""Reproduce this bundle's design with TS Studio: python reproduc
 import sys
 from pathlib import Path
 
-from storage.bundle import verify_bundle
+from tsstudio.storage.bundle import verify_bundle
 
 differences = verify_bundle(Path(__file__).resolve().parent)
 if differences:
@@ -194,8 +194,8 @@ def export_bundle(
     summary: dict | None = None,
 ) -> Path:
     """Write a bundle folder for ``design`` (and its scenario run)."""
-    from storage.schema import Project, encode_project
-    from studio.spec import design_to_json, scenario_to_json, spec_to_json
+    from tsstudio.storage.schema import Project, encode_project
+    from tsstudio.storage.validate import design_to_json, scenario_to_json, spec_to_json
 
     out = Path(out)
     if out.exists() and any(out.iterdir()):
@@ -264,8 +264,9 @@ def export_bundle(
 
 def verify_bundle(folder: str | Path, mc_runs: int | None = None) -> list[str]:
     """Differences between a bundle and a fresh run of its project ([] = reproduced)."""
-    from storage.schema import decode_project, project_to_spec
-    from studio.design import synthesize
+    from tsstudio.storage.schema import decode_project
+    from tsstudio.storage.validate import project_to_spec
+    from tsstudio.synthesis.pipeline import synthesize
 
     folder = Path(folder)
     man_path = folder / "manifest.json"

@@ -18,7 +18,7 @@ from typing import Any
 
 import msgspec
 
-from studio.errors import SpecError
+from tsstudio.errors import SpecError
 
 __all__ = [
     "MAX_PROJECT_BYTES",
@@ -34,7 +34,6 @@ __all__ = [
     "decode_project",
     "encode_project",
     "migrate",
-    "project_to_spec",
 ]
 
 SCHEMA_VERSION = 2
@@ -219,12 +218,3 @@ def encode_project(project: Project) -> bytes:
     """Canonical JSON bytes of a project (sorted keys, indented)."""
     raw = msgspec.json.encode(project)
     return msgspec.json.format(raw, indent=1)
-
-
-def project_to_spec(project: Project) -> tuple[Any, Any]:
-    """(DesignSpec, Scenario or None) of a project, validated field by field."""
-    from studio.spec import scenario_from_json, spec_from_json
-
-    obj = msgspec.to_builtins(project)
-    spec = spec_from_json(obj)
-    return spec, scenario_from_json(obj, spec)

@@ -15,14 +15,14 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from storage.schema import (
+from tsstudio.errors import SpecError
+from tsstudio.storage.schema import (
     MAX_PROJECT_BYTES,
     Project,
     decode_project,
     encode_project,
-    project_to_spec,
 )
-from studio.errors import SpecError
+from tsstudio.storage.validate import project_to_spec
 
 __all__ = ["Autosaver", "Store", "default_store_dir", "sanitize_name"]
 

@@ -14,23 +14,21 @@ import time
 
 import numpy as np
 import viser
-from numpy.typing import NDArray
 
-from storage.store import Store
-from studio.design import Design, DesignSpec
-from studio.errors import InfeasibleError, TSStudioError
-from studio.jobs import Cancelled
-from studio.panels import governor, limits, plant, project, simulate, synthesis, view
-from studio.panels.units import display_unit, to_display
-from studio.scene.da import DAScene
-from studio.scene.plant import OFFSET, PendulumView
-from studio.session import Session
-from studio.simulate import Trace
+from tsstudio.errors import InfeasibleError, TSStudioError
+from tsstudio.jobs import Cancelled
+from tsstudio.panels import governor, limits, plant, project, simulate, synthesis, view
+from tsstudio.panels.units import display_unit, to_display
+from tsstudio.scene.da import DAScene
+from tsstudio.scene.plant import OFFSET, PendulumView
+from tsstudio.session import Session
+from tsstudio.sim.trace import Trace
+from tsstudio.storage.store import Store
+from tsstudio.synthesis.design import Design, DesignSpec
 
 __all__ = ["Player", "Studio", "StudioUI"]
 
 log = logging.getLogger(__name__)
-Array = NDArray[np.float64]
 
 
 class Player:

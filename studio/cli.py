@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studio.errors import InfeasibleError, SpecError
+from tsstudio.errors import InfeasibleError, SpecError
 
 __all__ = ["main"]
 
@@ -86,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _summary(design: object) -> str:
-    from studio.design import Design
+    from tsstudio.synthesis.design import Design
 
     assert isinstance(design, Design)
     s = design.solver
@@ -112,8 +112,8 @@ def _summary(design: object) -> str:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from studio.design import synthesize
-    from studio.spec import design_to_json, load_spec
+    from tsstudio.storage.validate import design_to_json, load_spec
+    from tsstudio.synthesis.pipeline import synthesize
 
     spec = load_spec(args.spec)
     changes = {}
@@ -156,9 +156,9 @@ def _write_json(path: str, obj: object) -> Path:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from studio.design import synthesize
-    from studio.scenario import run_scenario, summarize
-    from studio.spec import load_project
+    from tsstudio.setpoint.scenario import run_scenario, summarize
+    from tsstudio.storage.validate import load_project
+    from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
     if scenario is None:
@@ -224,10 +224,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from storage.bundle import export_bundle
-    from studio.design import synthesize
-    from studio.scenario import run_scenario, summarize
-    from studio.spec import load_project
+    from tsstudio.setpoint.scenario import run_scenario, summarize
+    from tsstudio.storage.bundle import export_bundle
+    from tsstudio.storage.validate import load_project
+    from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
     if args.mc is not None:
@@ -247,7 +247,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify_bundle(args: argparse.Namespace) -> int:
-    from storage.bundle import verify_bundle
+    from tsstudio.storage.bundle import verify_bundle
 
     diffs = verify_bundle(args.dir)
     if diffs:
@@ -260,9 +260,9 @@ def _cmd_verify_bundle(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from studio.app import Studio
-    from studio.presets import preset_names
-    from studio.spec import load_spec
+    from tsstudio.app import Studio
+    from tsstudio.presets import preset_names
+    from tsstudio.storage.validate import load_spec
 
     preset, spec = "pendulum/exp-1", None
     if args.project:
@@ -276,7 +276,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             "other machines and has no authentication",
             file=sys.stderr,
         )
-    from storage.store import Store
+    from tsstudio.storage.store import Store
 
     try:
         store = Store(args.store)
@@ -304,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.cmd == "presets":
-            from studio.presets import preset_names
+            from tsstudio.presets import preset_names
 
             print("\n".join(preset_names()))
             return EXIT_OK

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+
+from tsstudio.arrays import Array
 
 __all__ = [
     "boundary_samples",
@@ -14,7 +15,6 @@ __all__ = [
     "unit_sphere",
 ]
 
-Array = NDArray[np.float64]
 
 
 def unit_sphere(n: int, count: int, rng: np.random.Generator) -> Array:

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plants.textbook import PDC_GAINS_2_47
-from studio.design import DesignSpec
-from studio.scenario import Scenario
+from tsstudio.plants.textbook import PDC_GAINS_2_47
+from tsstudio.setpoint.scenario import Scenario
+from tsstudio.synthesis.design import DesignSpec
 
 __all__ = ["PENDULUM_LQR_Q", "PENDULUM_UOD", "Preset", "get_preset", "preset_names"]
 

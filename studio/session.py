@@ -13,30 +13,37 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from storage.schema import (
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import boundary_samples, level_values
+from tsstudio.errors import SpecError
+from tsstudio.jobs import JobRunner, Progress
+from tsstudio.lmi.backends import ClarabelBackend
+from tsstudio.presets import get_preset, preset_names
+from tsstudio.setpoint.scenario import Scenario
+from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
+from tsstudio.sim.trace import Trace
+from tsstudio.storage.schema import (
     Project,
     StoredDesign,
     StoredTrace,
     decode_project,
     encode_project,
-    project_to_spec,
 )
-from storage.store import Autosaver, Store, sanitize_name
-from studio.design import Design, DesignSpec, build_model, synthesize
-from studio.ellipsoid import boundary_samples, level_values
-from studio.errors import SpecError
-from studio.jobs import JobRunner, Progress
-from studio.lmi.backends import ClarabelBackend
-from studio.presets import get_preset, preset_names
-from studio.scenario import Scenario
-from studio.simulate import Trace, simulate, simulate_batch, stable_step
-from studio.spec import design_to_json, scenario_to_json, spec_from_json, spec_to_json
+from tsstudio.storage.store import Autosaver, Store, sanitize_name
+from tsstudio.storage.validate import (
+    design_to_json,
+    project_to_spec,
+    scenario_to_json,
+    spec_from_json,
+    spec_to_json,
+)
+from tsstudio.synthesis.design import Design, DesignSpec
+from tsstudio.synthesis.pipeline import synthesize
+from tsstudio.synthesis.solve import build_model
 
 __all__ = ["MCPaths", "PlantInfo", "Session"]
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,7 +231,7 @@ class Session:
 
         w = None
         if loop.controller_weights is None:
-            from studio.simulate import random_weights
+            from tsstudio.sim.loop import random_weights
 
             w = random_weights(loop.gains.shape[0], len(x0), rng)
         simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
@@ -279,7 +286,7 @@ class Session:
 
     def equilibria(self):  # noqa: ANN201
         """The design's equilibrium subspace (Assumption 6.1.1) and its coordinates."""
-        from studio.governor import equilibria_of
+        from tsstudio.setpoint.gina import equilibria_of
 
         with self.lock:
             spec = self.spec
@@ -485,7 +492,7 @@ class Session:
 
         Starts from ``x0``, else the preset scenario's start, else the origin.
         """
-        from studio.scenario import Scenario, run_scenario, summarize
+        from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
 
         eq = self.equilibria()
         with self.lock:

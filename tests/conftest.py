@@ -7,9 +7,9 @@ import warnings
 import numpy as np
 import pytest
 
-from plants.pendulum import make_plant
-from plants.textbook import ex_2_1_2, ex_2_2_3
-from studio.presets import get_preset
+from tsstudio.plants.pendulum import make_plant
+from tsstudio.plants.textbook import ex_2_1_2, ex_2_2_3
+from tsstudio.presets import get_preset
 
 warnings.filterwarnings("ignore", module="cvxpy")
 

@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from studio.cli import main
+from tsstudio.cli import main
 
-TSSTUDIO = [sys.executable, "-m", "studio.cli"]
+TSSTUDIO = [sys.executable, "-m", "tsstudio.cli"]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

@@ -1,13 +1,13 @@
 """LMI problems: a small builder with a cvxpy path and a direct Clarabel path."""
 
-from studio.lmi.backends import ClarabelBackend as ClarabelBackend
-from studio.lmi.backends import CvxpyBackend as CvxpyBackend
-from studio.lmi.backends import get_backend as get_backend
-from studio.lmi.problem import LMIBlock as LMIBlock
-from studio.lmi.problem import LMIProblem as LMIProblem
-from studio.lmi.problem import LMISolution as LMISolution
-from studio.lmi.problem import MatrixVar as MatrixVar
-from studio.lmi.problem import Term as Term
+from tsstudio.lmi.backends import ClarabelBackend as ClarabelBackend
+from tsstudio.lmi.backends import CvxpyBackend as CvxpyBackend
+from tsstudio.lmi.backends import get_backend as get_backend
+from tsstudio.lmi.problem import LMIBlock as LMIBlock
+from tsstudio.lmi.problem import LMIProblem as LMIProblem
+from tsstudio.lmi.problem import LMISolution as LMISolution
+from tsstudio.lmi.problem import MatrixVar as MatrixVar
+from tsstudio.lmi.problem import Term as Term
 
 __all__ = [
     "ClarabelBackend",

@@ -16,13 +16,12 @@ import clarabel
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import NDArray
 
-from studio.lmi.problem import LMIBlock, LMIProblem, LMISolution, MatrixVar
+from tsstudio.arrays import Array
+from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, MatrixVar
 
 __all__ = ["ClarabelBackend", "CvxpyBackend", "get_backend"]
 
-Array = NDArray[np.float64]
 _SQRT2 = np.sqrt(2.0)
 
 # Clarabel's native status -> TS Studio status (cvxpy's clarabel_conif does the same).

@@ -11,11 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+
+from tsstudio.arrays import Array
 
 __all__ = ["LMIBlock", "LMIProblem", "LMISolution", "MatrixVar", "Term"]
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)

@@ -17,13 +17,12 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from studio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
+from tsstudio.arrays import Array
+from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
 
 __all__ = ["BoxRow", "DAData", "DASolution", "branches", "da_problem", "decode"]
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,10 +7,10 @@ from typing import TYPE_CHECKING
 
 import viser
 
-from studio.errors import SpecError
+from tsstudio.errors import SpecError
 
 if TYPE_CHECKING:
-    from studio.app import StudioUI
+    from tsstudio.app import StudioUI
 
 __all__ = ["GOVERNORS", "GovernorHandles", "build", "describe"]
 

@@ -7,11 +7,11 @@ from typing import TYPE_CHECKING
 
 import viser
 
-from studio.errors import SpecError
-from studio.panels.units import display_unit
+from tsstudio.errors import SpecError
+from tsstudio.panels.units import display_unit
 
 if TYPE_CHECKING:
-    from studio.app import StudioUI
+    from tsstudio.app import StudioUI
 
 __all__ = ["PlantHandles", "build", "describe"]
 

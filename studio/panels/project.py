@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from studio.errors import SpecError, TSStudioError
+from tsstudio.errors import SpecError, TSStudioError
 
 if TYPE_CHECKING:
-    from studio.app import StudioUI
+    from tsstudio.app import StudioUI
 
 __all__ = ["ProjectHandles", "build", "compare"]
 
@@ -241,7 +241,7 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
 
     @export.on_click
     def _(_: viser.GuiEvent) -> None:
-        from storage.bundle import export_bundle
+        from tsstudio.storage.bundle import export_bundle
 
         d = s.design
         if d is None:

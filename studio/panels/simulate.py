@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING
 
 import viser
 
-from studio.errors import SpecError
-from studio.panels.units import from_display
+from tsstudio.errors import SpecError
+from tsstudio.panels.units import from_display
 
 if TYPE_CHECKING:
-    from studio.app import StudioUI
+    from tsstudio.app import StudioUI
 
 __all__ = ["STARTS", "SimulateHandles", "build"]
 

@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from studio.errors import SpecError
+from tsstudio.errors import SpecError
 
 if TYPE_CHECKING:
-    from studio.app import StudioUI
-    from studio.design import Design
+    from tsstudio.app import StudioUI
+    from tsstudio.synthesis.design import Design
 
 __all__ = ["GAINS", "RELAXATIONS", "SynthesisHandles", "build", "describe"]
 

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import viser
 
 if TYPE_CHECKING:
-    from studio.app import StudioUI
+    from tsstudio.app import StudioUI
 
 __all__ = ["ViewHandles", "build"]
 

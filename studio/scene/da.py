@@ -11,15 +11,14 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 import viser
-from numpy.typing import NDArray
 
-from studio.design import Design
-from studio.ellipsoid import projection_shape, section_shape
-from studio.session import MCPaths
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import projection_shape, section_shape
+from tsstudio.session import MCPaths
+from tsstudio.synthesis.design import Design
 
 __all__ = ["DAScene"]
 
-Array = NDArray[np.float64]
 ROOT = "/da"
 
 

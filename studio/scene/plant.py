@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 import viser
-from numpy.typing import NDArray
+
+from tsstudio.arrays import Array
 
 __all__ = ["PendulumView", "pendulum_meshes", "pendulum_pose"]
 
-Array = NDArray[np.float64]
 ROOT = "/plant"
 OFFSET = (0.0, 3.2, -0.8)
 SCALE = 2.5

@@ -5,14 +5,14 @@ from __future__ import annotations
 import pytest
 import viser._client_autobuild
 
-from studio.browser import CHROMIUM_FLAGS, chromium_path
+from tests.browser import CHROMIUM_FLAGS, chromium_path
 
 
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
-    from storage.store import Store
-    from studio.app import Studio
-    from studio.presets import get_preset
+    from tsstudio.app import Studio
+    from tsstudio.presets import get_preset
+    from tsstudio.storage.store import Store
 
     mp = pytest.MonkeyPatch()
     mp.setattr(viser._client_autobuild, "ensure_client_is_built", lambda: None)

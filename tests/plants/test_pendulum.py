@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plants.pendulum import linearised
-from studio.presets import PENDULUM_UOD
-from studio.tsmodel import sector_model
+from tsstudio.model.sector import sector_model
+from tsstudio.plants.pendulum import linearised
+from tsstudio.presets import PENDULUM_UOD
 
 
 def test_premise_bounds_on_uod_7_3(pendulum):
@@ -45,7 +45,7 @@ def test_linearisation_12_1():
     st.floats(-40, 40),
 )
 def test_explicit_field_equals_quasi_lpv_form(phi, x, xd, phid, u):
-    from plants.pendulum import make_plant
+    from tsstudio.plants.pendulum import make_plant
 
     plant = make_plant()
     X = np.array([[phi, x, xd, phid]])

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from storage.bundle import verify_bundle
-from studio.cli import main
-from studio.errors import SpecError
+from tsstudio.cli import main
+from tsstudio.errors import SpecError
+from tsstudio.storage.bundle import verify_bundle
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ import random
 
 import pytest
 
-from storage.store import Store
-from studio.cli import main
-from studio.errors import SpecError
-from studio.presets import get_preset
-from studio.spec import scenario_to_json, spec_to_json
+from tsstudio.cli import main
+from tsstudio.errors import SpecError
+from tsstudio.presets import get_preset
+from tsstudio.storage.store import Store
+from tsstudio.storage.validate import scenario_to_json, spec_to_json
 
 POSITIVE = ("u_max", "udot_max", "tau", "samples", "mc_runs", "mc_t_end", "level_step")
 

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from storage.schema import (
+from tsstudio.errors import SpecError
+from tsstudio.storage.schema import (
     SCHEMA_VERSION,
     DesignSettings,
     GuiLayout,
@@ -20,8 +21,7 @@ from storage.schema import (
     decode_project,
     encode_project,
 )
-from studio.errors import SpecError
-from studio.spec import load_project
+from tsstudio.storage.validate import load_project
 
 FIXTURE = Path(__file__).parent.parent / "fixtures" / "project-v1.json"
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from storage.schema import Project, decode_project, encode_project
-from storage.store import KEEP, Autosaver, Store, sanitize_name
-from studio.errors import SpecError
+from tsstudio.errors import SpecError
+from tsstudio.storage.schema import Project, decode_project, encode_project
+from tsstudio.storage.store import KEEP, Autosaver, Store, sanitize_name
 
 
 def _project(k: int, pad: int = 0) -> Project:
@@ -128,8 +128,8 @@ def test_autosave_is_debounced(tmp_path):
 CHILD = textwrap.dedent(
     """
     import sys
-    from storage.schema import Project
-    from storage.store import Store
+    from tsstudio.storage.schema import Project
+    from tsstudio.storage.store import Store
     st = Store(sys.argv[1])
     k = int(sys.argv[2])
     print("ready", flush=True)

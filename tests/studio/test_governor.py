@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from studio.design import synthesize
-from studio.errors import SpecError
-from studio.governor import (
+from tsstudio.errors import SpecError
+from tsstudio.presets import get_preset
+from tsstudio.setpoint.gina import (
     STRATEGIES,
     binding_input,
     governor_for,
@@ -16,8 +16,8 @@ from studio.governor import (
     largest_feasible_c,
     reference_equilibrium,
 )
-from studio.presets import get_preset
-from studio.scenario import run_scenario, summarize
+from tsstudio.setpoint.scenario import run_scenario, summarize
+from tsstudio.synthesis.pipeline import synthesize
 
 
 def _spd(rng, n):

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from studio.design import solve_da, synthesize
-from studio.lmi import CvxpyBackend
-from studio.presets import get_preset
+from tsstudio.lmi import CvxpyBackend
+from tsstudio.presets import get_preset
+from tsstudio.synthesis.pipeline import synthesize
+from tsstudio.synthesis.solve import solve_da
 
 
 def test_part1_uod_optimisation():
@@ -13,7 +14,7 @@ def test_part1_uod_optimisation():
     spec = get_preset("textbook/alg-3.2.1").spec
     at_127 = solve_da(spec, uod={"x1": 1.27}).det_Q
     assert at_127 == pytest.approx(836.50, rel=5e-3)
-    from studio.level import optimize_uod
+    from tsstudio.synthesis.level import optimize_uod
 
     syn, trace = optimize_uod(spec, CvxpyBackend())
     best = syn.uod["x1"][1]

@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from plants.textbook import PDC_GAINS_2_47
-from studio.design import DesignSpec, solve_da
-from studio.errors import InfeasibleError
-from studio.lmi import ClarabelBackend, CvxpyBackend
-from studio.lmi.setpoint import DAData, da_problem, decode
-from studio.presets import get_preset
+from tsstudio.errors import InfeasibleError
+from tsstudio.lmi import ClarabelBackend, CvxpyBackend
+from tsstudio.lmi.setpoint import DAData, da_problem, decode
+from tsstudio.plants.textbook import PDC_GAINS_2_47
+from tsstudio.presets import get_preset
+from tsstudio.synthesis.design import DesignSpec
+from tsstudio.synthesis.solve import solve_da
 
 BACKENDS = [ClarabelBackend, CvxpyBackend]
 

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from studio.design import build_loop, solve_da
-from studio.presets import get_preset
-from studio.simulate import random_weights, simulate, simulate_batch, stable_step
+from tsstudio.presets import get_preset
+from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
+from tsstudio.sim.loop import random_weights
+from tsstudio.synthesis.solve import build_loop, solve_da
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +59,7 @@ def test_sampled_integrator_converges_to_the_continuous_loop(exp1):
 
 
 def test_actuator_flow_is_exact():
-    from studio.simulate import actuator_flow
+    from tsstudio.sim.integrate import actuator_flow
 
     tau, rate = np.array([1000.0]), np.array([1000.0])
     u0, w = np.array([0.0]), np.array([5.0])
@@ -91,7 +92,7 @@ def test_multilinear_blend_equals_weights(exp1, rng):
 def test_forked_workers_give_the_same_batch(exp1, rng):
     syn, loop = exp1
     P = np.linalg.inv(syn.sol.Q)
-    from studio.ellipsoid import interior_samples
+    from tsstudio.ellipsoid import interior_samples
 
     x0 = interior_samples(P, 0.5, 300, rng)
     x0[:, 4] = 0.0

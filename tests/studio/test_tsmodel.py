@@ -5,10 +5,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plants.textbook import ex_9_2_1
-from studio.errors import SpecError
-from studio.presets import PENDULUM_UOD
-from studio.tsmodel import augment, blend, local_model, sector_model
+from tsstudio.errors import SpecError
+from tsstudio.model.actuator import augment
+from tsstudio.model.local import local_model
+from tsstudio.model.sector import sector_model
+from tsstudio.model.tsmodel import blend
+from tsstudio.plants.textbook import ex_9_2_1
+from tsstudio.presets import PENDULUM_UOD
 
 
 def test_ex_2_1_2_bounds_and_vertices(textbook_212):
@@ -56,7 +59,7 @@ def test_ex_9_2_1_exogenous_premises():
 )
 def test_pendulum_ts_model_is_exact_in_uod(phi, x, xd, phid, u):
     # Def. 2.1.1: sum_i h_i (A_i x + B_i u) = f(x, u) inside the UoD
-    from plants.pendulum import make_plant
+    from tsstudio.plants.pendulum import make_plant
 
     plant = make_plant()
     model = sector_model(plant, PENDULUM_UOD)

@@ -4,9 +4,10 @@ import dataclasses
 
 import numpy as np
 
-from studio.design import build_loop, solve_da, synthesize
-from studio.presets import get_preset
-from studio.verify import check_lmis, verify
+from tsstudio.presets import get_preset
+from tsstudio.synthesis.pipeline import synthesize
+from tsstudio.synthesis.solve import build_loop, solve_da
+from tsstudio.synthesis.verify import check_lmis, verify
 
 
 def test_pendulum_exp1_is_verified():
@@ -62,7 +63,7 @@ def test_vertex_plant_design_is_verified():
     A0 = np.array([[0.0, 1.0], [1.0, -0.5]])
     A = np.stack([A0, A0 + 0.2 * rng.normal(size=(2, 2))])
     B = np.repeat(np.array([[[0.0], [1.0]]]), 2, axis=0)
-    from studio.design import DesignSpec
+    from tsstudio.synthesis.design import DesignSpec
 
     spec = DesignSpec(
         plant="ts-vertices",
@@ -84,8 +85,8 @@ def test_vertex_plant_design_is_verified():
 
 def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
     # forked workers (single-threaded callers only) must not change the verdict
-    import studio.verify as verify_mod
-    from studio.verify import monte_carlo
+    import tsstudio.synthesis.verify as verify_mod
+    from tsstudio.synthesis.verify import monte_carlo
 
     monkeypatch.setattr(verify_mod.threading, "active_count", lambda: 1)  # force fork
 

@@ -43,15 +43,15 @@ def server(monkeypatch):
 
 @pytest.fixture
 def store(tmp_path):
-    from storage.store import Store
+    from tsstudio.storage.store import Store
 
     return Store(tmp_path / "store")
 
 
 @pytest.fixture
 def make_ui(server, store):
-    from studio.app import StudioUI
-    from studio.session import Session
+    from tsstudio.app import StudioUI
+    from tsstudio.session import Session
 
     made = []
 

@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
-from studio.errors import SpecError
+from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
 
 if TYPE_CHECKING:
-    from studio.tsmodel import TSModel
+    from tsstudio.model.tsmodel import TSModel
 
 __all__ = [
     "STRATEGIES",
@@ -47,7 +47,6 @@ __all__ = [
     "reference_equilibrium",
 ]
 
-Array = NDArray[np.float64]
 STRATEGIES = ("optimal", "single-level", "fuzzy", "curve")
 
 

@@ -11,29 +11,29 @@ import math
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
-from numpy.typing import NDArray
 
-from plants.registry import get_plant, plant_names
-from studio.design import DesignSpec
-from studio.errors import SpecError
-from studio.governor import STRATEGIES
-from studio.presets import get_preset, preset_names
-from studio.scenario import Scenario
+from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
+from tsstudio.plants.registry import get_plant, plant_names
+from tsstudio.presets import get_preset, preset_names
+from tsstudio.setpoint.gina import STRATEGIES
+from tsstudio.setpoint.scenario import Scenario
+from tsstudio.storage.schema import MAX_PROJECT_BYTES, Project
+from tsstudio.synthesis.design import DesignSpec
 
 __all__ = [
-    "MAX_PROJECT_BYTES",
     "design_to_json",
     "load_project",
     "load_spec",
+    "project_to_spec",
     "scenario_from_json",
     "scenario_to_json",
     "spec_from_json",
     "spec_to_json",
 ]
 
-Array = NDArray[np.float64]
-MAX_PROJECT_BYTES = 10 * 1024 * 1024
 MAX_STATES = 64
 MAX_VERTICES = 4096
 
@@ -506,7 +506,7 @@ def _read_json(arg: str) -> Any:
     """A project file: decoded strictly (storage.schema), migrated, as plain JSON."""
     import msgspec
 
-    from storage.schema import decode_project
+    from tsstudio.storage.schema import decode_project
 
     path = Path(arg)
     if not path.is_file():
@@ -597,7 +597,7 @@ def scenario_from_json(obj: Any, spec: DesignSpec) -> Scenario | None:
     x0 and x_d are objects state name -> value (missing states are 0) or full
     lists in the loop's state order (with the actuator state u last).
     """
-    from studio.design import build_model
+    from tsstudio.synthesis.solve import build_model
 
     top = _dict(obj, "project")
     base = None
@@ -676,3 +676,10 @@ def scenario_to_json(scenario: Scenario | None, names: tuple[str, ...]) -> Any:
         "sample_time": scenario.sample_time,
         "iterations": scenario.iterations,
     }
+
+
+def project_to_spec(project: Project) -> tuple[Any, Any]:
+    """(DesignSpec, Scenario or None) of a project, validated field by field."""
+    obj = msgspec.to_builtins(project)
+    spec = spec_from_json(obj)
+    return spec, scenario_from_json(obj, spec)

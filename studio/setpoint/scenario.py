@@ -13,17 +13,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from studio.design import Design
-from studio.ellipsoid import level_values
-from studio.errors import SpecError
-from studio.governor import STRATEGIES, equilibria_of, governor_for
-from studio.simulate import Trace, simulate_governed, stable_step
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import level_values
+from tsstudio.errors import SpecError
+from tsstudio.setpoint.gina import STRATEGIES, equilibria_of, governor_for
+from tsstudio.sim.governed import simulate_governed
+from tsstudio.sim.integrate import stable_step
+from tsstudio.sim.trace import Trace
+from tsstudio.synthesis.design import Design
 
 __all__ = ["Scenario", "run_scenario", "summarize"]
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,20 +12,20 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import optimize
 
-from studio.ellipsoid import boundary_samples, level_values
-from studio.errors import InfeasibleError, SpecError
-from studio.simulate import ClosedLoop, random_weights
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import boundary_samples, level_values
+from tsstudio.errors import InfeasibleError, SpecError
+from tsstudio.sim.loop import ClosedLoop, random_weights
 
 if TYPE_CHECKING:
-    from studio.design import Backend, DesignSpec, Synthesis
-    from studio.tsmodel import TSModel
+    from tsstudio.model.tsmodel import TSModel
+    from tsstudio.synthesis.design import DesignSpec, Synthesis
+    from tsstudio.synthesis.solve import Backend
 
 __all__ = ["enlarge", "optimize_uod", "vdot"]
 
-Array = NDArray[np.float64]
 
 
 def vdot(loop: ClosedLoop, P: Array, x: Array, w: Array | None = None) -> Array:
@@ -45,7 +45,7 @@ def optimize_uod(
 
     Returns the best synthesis and the trace of (bound, det Q) evaluations.
     """
-    from studio.design import solve_da
+    from tsstudio.synthesis.solve import solve_da
 
     uod = dict(spec.uod)
     trace: list[tuple[float, float]] = []

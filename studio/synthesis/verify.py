@@ -16,58 +16,19 @@ from __future__ import annotations
 import itertools
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
-from studio.ellipsoid import boundary_samples, interior_samples, level_values
-from studio.level import vdot
-from studio.simulate import (
-    ClosedLoop,
-    random_weights,
-    run_forked,
-    simulate_batch,
-    stable_step,
-)
-
-if TYPE_CHECKING:
-    from studio.design import Design, Progress, Synthesis
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
+from tsstudio.sim.integrate import simulate_batch, stable_step
+from tsstudio.sim.loop import ClosedLoop, random_weights
+from tsstudio.sim.parallel import run_forked
+from tsstudio.synthesis.design import Design, Progress, Synthesis, Verification
+from tsstudio.synthesis.level import vdot
 
 __all__ = ["Verification", "check_lmis", "monte_carlo", "verify"]
 
-Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True, slots=True)
-class Verification:
-    """The verdict on a Design."""
-
-    certificate_ok: bool
-    min_margin: float
-    binding: str
-    lmi_checked: int
-    vdot_ok: bool
-    vdot_samples: int
-    vdot_max_ratio: float
-    mc_runs: int
-    mc_violations: int
-    mc_details: dict[str, int] = field(default_factory=dict)
-    mc_t_end: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        return self.certificate_ok and self.vdot_ok and self.mc_violations == 0
-
-    def summary(self) -> str:
-        word = "verified" if self.ok else "NOT verified"
-        return (
-            f"{word}: certificate margin {self.min_margin:.2g} ({self.binding}), "
-            f"V' < 0 on {self.vdot_samples} samples: {'yes' if self.vdot_ok else 'NO'} "
-            f"(max V'/V = {self.vdot_max_ratio:.3g}), "
-            f"{self.mc_violations} of {self.mc_runs} Monte-Carlo runs violated"
-        )
 
 
 def _inv_sqrt(Q: Array) -> tuple[Array, Array]:

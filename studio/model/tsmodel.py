@@ -1,0 +1,242 @@
+"""Takagi-Sugeno models and their blending functions, Sec. 2.1.
+
+``TSModel`` x' = sum_i h_i(z) (A_i x + B_i u + a_i), (2.5)/(2.15); SE-NL blending
+(2.11)-(2.12) and LO memberships (2.15); PDC blending of controllers (2.16)-(2.20).
+Builders: ``sector.py`` (SE-NL), ``local.py`` (LO), ``actuator.py`` (3.10)-(3.12).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tsstudio.arrays import Array
+from tsstudio.plants.base import Plant
+
+__all__ = [
+    "Actuator",
+    "GridBlending",
+    "SectorBlending",
+    "SectorBound",
+    "TSModel",
+    "blend",
+    "vertex_model",
+]
+
+
+
+
+@dataclass(frozen=True, slots=True)
+class SectorBound:
+    """Extreme values of one nonlinearity on the UoD box, (2.10)."""
+
+    name: str
+    lo: float
+    hi: float
+    argmin: tuple[float, ...]
+    argmax: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class SectorBlending:
+    """Blending functions (2.11)-(2.12) of an SE-NL model.
+
+    Vertex i uses, for nonlinearity k, bit k of i (first nonlinearity fastest):
+    bit 0 -> theta_max (mu_k1) for ``order="max-first"`` or theta_min for
+    ``"min-first"``. Premises are clipped to ``box`` so h_i stays in [0, 1]
+    outside the UoD (methods-setpoint.md §2.6).
+    """
+
+    plant: Plant
+    bounds: tuple[SectorBound, ...]
+    box: Array
+    order: str = "max-first"
+
+    @property
+    def r(self) -> int:
+        return 2 ** len(self.bounds)
+
+    def memberships(self, z: Array) -> Array:
+        """mu_{k,1} (weight of the first vertex value), (2.11): (N, p)."""
+        zc = np.clip(np.atleast_2d(z), self.box[:, 0], self.box[:, 1])
+        th = self.plant.theta(zc)
+        lo = np.array([b.lo for b in self.bounds])
+        hi = np.array([b.hi for b in self.bounds])
+        flat = hi <= lo  # a constant nonlinearity: all weight on the first value
+        inv = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, hi - lo))
+        mu_max = np.clip((th - lo) * inv + flat, 0.0, 1.0)
+        return mu_max if self.order == "max-first" else 1.0 - mu_max
+
+    def blend(self, z: Array, G: Array) -> Array:
+        """sum_i h_i(z) G_i without forming h: (N, r, ...) -> (N, ...).
+
+        h is multilinear in the memberships (2.12), so the sum contracts one
+        nonlinearity at a time (r + r/2 + ... terms instead of r p products).
+        """
+        mu1 = self.memberships(z)
+        N = G.shape[0]
+        tail = G.shape[2:]
+        extra = (1,) * len(tail)
+        for k in range(mu1.shape[1]):
+            G = G.reshape(N, -1, 2, *tail)
+            a = mu1[:, k].reshape(N, 1, *extra)
+            G = G[:, :, 1] + a * (G[:, :, 0] - G[:, :, 1])
+        return G.reshape(N, *tail)
+
+    def weights(self, z: Array) -> Array:
+        """h_i(z), (2.12): (N, r), rows on the unit simplex."""
+        mu1 = self.memberships(z)
+        p = mu1.shape[1]
+        bits = (np.arange(self.r)[:, None] >> np.arange(p)[None, :]) & 1  # (r, p)
+        fac = np.where(bits[None, :, :] == 0, mu1[:, None, :], 1.0 - mu1[:, None, :])
+        return np.prod(fac, axis=-1)
+
+
+@dataclass(frozen=True, slots=True)
+class GridBlending:
+    """Memberships of an LO model on one premise axis (2.15).
+
+    Triangular functions with cores at ``cores`` (sorted), or trapezoids whose
+    flat top covers ``plateau`` (fraction in [0, 1)) of each inter-core gap.
+    Outside the outer cores the first or last function is 1.
+    """
+
+    premise: int
+    cores: Array
+    shape: str = "triangular"
+    plateau: float = 0.0
+
+    @property
+    def r(self) -> int:
+        return len(self.cores)
+
+    def weights(self, z: Array) -> Array:
+        zz = np.clip(np.atleast_2d(z)[:, self.premise], self.cores[0], self.cores[-1])
+        c = self.cores
+        k = np.clip(np.searchsorted(c, zz, side="right") - 1, 0, len(c) - 2)
+        t = (zz - c[k]) / (c[k + 1] - c[k])
+        if self.shape == "trapezoid" and self.plateau > 0:
+            h = self.plateau / 2
+            t = np.clip((t - h) / (1 - 2 * h), 0.0, 1.0)
+        w = np.zeros((zz.shape[0], len(c)))
+        rows = np.arange(zz.shape[0])
+        w[rows, k] = 1.0 - t
+        w[rows, k + 1] += t
+        return w
+
+
+@dataclass(frozen=True, slots=True)
+class Actuator:
+    """Actuator (3.10) u' = sat_rate(T (sat_amp(v) - u)); augmentation (3.11)-(3.12)."""
+
+    tau: Array
+    """Inverse time constants (m,) [1/s]."""
+    n_plant: int
+    """States of the plant before augmentation."""
+
+    @property
+    def K(self) -> Array:
+        """K = [0, -T] (m, n + m), (3.12)."""
+        m = len(self.tau)
+        return np.hstack([np.zeros((m, self.n_plant)), -np.diag(self.tau)])
+
+
+@dataclass(frozen=True, slots=True)
+class TSModel:
+    """A T-S model x' = sum_i h_i(z) (A_i x + B_i u + a_i), (2.5)/(2.15).
+
+    Attributes
+    ----------
+    A : (r, n, n) float
+    B : (r, n, m) float
+    a : (r, n) float
+        Affine terms (zero for SE-NL and for LO at equilibria).
+    blending : SectorBlending or GridBlending
+    uod : dict premise name -> (lo, hi)
+    actuator : Actuator or None
+        Set for the augmented model (3.11): states [x; u], input v.
+    """
+
+    A: Array
+    B: Array
+    a: Array
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    plant: Plant | None
+    blending: SectorBlending | GridBlending | None
+    uod: dict[str, tuple[float, float]]
+    kind: str = "se-nl"
+    actuator: Actuator | None = None
+    bounds: tuple[SectorBound, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        r, n, n2 = self.A.shape
+        if n != n2 or self.B.shape[:2] != (r, n) or self.a.shape != (r, n):
+            raise ValueError(
+                f"TSModel shapes: A {self.A.shape}, B {self.B.shape}, a {self.a.shape}"
+            )
+
+    @property
+    def r(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[1]
+
+    @property
+    def m(self) -> int:
+        return self.B.shape[2]
+
+    @property
+    def common_B(self) -> bool:
+        return bool(np.allclose(self.B, self.B[:1], rtol=0, atol=1e-14))
+
+    def weights(self, x: Array) -> Array:
+        """Blending h_i at states x (N, n) of this model -> (N, r)."""
+        if self.plant is None or self.blending is None:
+            raise ValueError("a vertex model has no membership functions")
+        x = np.atleast_2d(x)
+        return self.blending.weights(self.plant.premises_of(x[:, : self.plant.n]))
+
+    def blend_at(self, x: Array, G: Array) -> Array:
+        """sum_i h_i(z(x)) G_i for states x (N, n), G (N, r, ...) -> (N, ...)."""
+        if self.plant is None or self.blending is None:
+            raise ValueError("a vertex model has no membership functions")
+        z = self.plant.premises_of(np.atleast_2d(x)[:, : self.plant.n])
+        if isinstance(self.blending, SectorBlending):
+            return self.blending.blend(z, G)
+        return np.einsum("nr,nr...->n...", self.blending.weights(z), G)
+
+    def premise_state_bounds(self) -> dict[int, float]:
+        """Symmetric UoD bound per premise state index, x_i,max of (3.2)."""
+        out: dict[int, float] = {}
+        for name, (lo, hi) in self.uod.items():
+            if name in self.state_names:
+                out[self.state_names.index(name)] = min(-lo, hi)
+        return out
+
+
+def vertex_model(
+    A: Array, B: Array, state_names: tuple[str, ...], input_names: tuple[str, ...]
+) -> TSModel:
+    """A T-S model given directly by its vertices (no membership functions)."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    return TSModel(
+        A=A,
+        B=B,
+        a=np.zeros(A.shape[:2]),
+        state_names=state_names,
+        input_names=input_names,
+        plant=None,
+        blending=None,
+        uod={},
+        kind="vertices",
+    )
+
+
+def blend(h: Array, mats: Array) -> Array:
+    """sum_i h_i M_i for a batch: h (N, r), mats (r, ...) -> (N, ...), (2.16)."""
+    return np.tensordot(h, mats, axes=(1, 0))

@@ -1,0 +1,178 @@
+"""The nonlinear closed loop: plant, actuator (3.10), saturations (2.21), controller.
+
+The controller is the T-S state feedback v = sum_j h_j(z_c) F_j x (2.16), (3.13),
+optionally about a set point: v = u_t + sum_j h_j F_j (x - x_t) (Sec. 6.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsstudio.arrays import Array
+from tsstudio.plants.base import Plant
+
+__all__ = ["ClosedLoop", "random_weights", "saturate"]
+
+
+WeightsFn = Callable[[Array], Array]
+
+
+def saturate(v: Array, limit: Array) -> Array:
+    """sigma(v)_i = sign(v_i) min(|v_i|, limit_i), (2.21)."""
+    return np.clip(v, -limit, limit)
+
+
+@dataclass(frozen=True, slots=True)
+class ClosedLoop:
+    """The nonlinear closed loop of a design.
+
+    Attributes
+    ----------
+    n : int
+        Plant states; the loop state is [x; u] (n + m) when ``tau`` is set.
+    m : int
+    gains : (r, m, n_hat) float
+        F_j of the controller.
+    controller_weights : callable (N, n_hat) -> (N, r), or None
+        Controller blending h_j(z_c); None means the per-sample weights ``w``
+        passed to ``rhs`` (a vertex plant without membership functions).
+    controller_blend : callable (x_hat (N, n_hat), G (N, r, m)) -> (N, m), optional
+        The same blending applied directly, sum_j h_j G_j (faster for SE-NL).
+    plant_field : callable (x (N, n), u (N, m), w) -> (N, n)
+        The plant's own vector field (the original nonlinear system).
+    u_max, tau, udot_max : (m,) float
+        Amplitude limit, actuator inverse time constants and rate limit;
+        ``tau`` None means no actuator model (amplitude saturation only).
+    """
+
+    n: int
+    m: int
+    gains: Array
+    controller_weights: WeightsFn | None
+    plant_field: Callable[[Array, Array, Array | None], Array]
+    u_max: Array
+    tau: Array | None = None
+    udot_max: Array | None = None
+    controller_blend: Callable[[Array, Array], Array] | None = None
+
+    @property
+    def n_hat(self) -> int:
+        return self.n + (self.m if self.tau is not None else 0)
+
+    @classmethod
+    def for_plant(
+        cls,
+        plant: Plant,
+        gains: Array,
+        controller_weights: WeightsFn,
+        u_max: Array,
+        tau: Array | None = None,
+        udot_max: Array | None = None,
+        controller_blend: Callable[[Array, Array], Array] | None = None,
+    ) -> ClosedLoop:
+        """Closed loop of a Plant's own nonlinear vector field."""
+        return cls(
+            controller_blend=controller_blend,
+            n=plant.n,
+            m=plant.m,
+            gains=np.asarray(gains, dtype=float),
+            controller_weights=controller_weights,
+            plant_field=lambda x, u, w: plant.vector_field(x, u),
+            u_max=np.asarray(u_max, dtype=float),
+            tau=None if tau is None else np.asarray(tau, dtype=float),
+            udot_max=None if udot_max is None else np.asarray(udot_max, dtype=float),
+        )
+
+    @classmethod
+    def for_vertices(
+        cls,
+        A: Array,
+        B: Array,
+        gains: Array,
+        u_max: Array,
+        tau: Array | None = None,
+        udot_max: Array | None = None,
+    ) -> ClosedLoop:
+        """Loop of a vertex plant x' = sum_i w_i (A_i x + B_i u), w per sample."""
+        A = np.asarray(A, dtype=float)
+        B = np.asarray(B, dtype=float)
+
+        def field(x: Array, u: Array, w: Array | None) -> Array:
+            if w is None and A.shape[0] == 1:
+                w = np.ones((x.shape[0], 1))  # a linear plant
+            if w is None:
+                raise ValueError("a vertex plant needs per-sample weights w")
+            return np.einsum("nr,rij,nj->ni", w, A, x) + np.einsum(
+                "nr,rij,nj->ni", w, B, u
+            )
+
+        return cls(
+            n=A.shape[1],
+            m=B.shape[2],
+            gains=np.asarray(gains, dtype=float),
+            controller_weights=None,
+            plant_field=field,
+            u_max=np.asarray(u_max, dtype=float),
+            tau=None if tau is None else np.asarray(tau, dtype=float),
+            udot_max=None if udot_max is None else np.asarray(udot_max, dtype=float),
+        )
+
+    def weights(self, xh: Array, w: Array | None = None) -> Array:
+        if self.controller_weights is None:
+            if w is None and self.gains.shape[0] == 1:
+                return np.ones((xh.shape[0], 1))  # linear feedback
+            if w is None:
+                raise ValueError("controller weights w are required for this loop")
+            return w
+        return self.controller_weights(xh)
+
+    def command(
+        self,
+        xh: Array,
+        w: Array | None = None,
+        x_t: Array | None = None,
+        u_t: Array | None = None,
+    ) -> Array:
+        """Controller output v = u_t + sum_j h_j F_j (x_hat - x_t), (2.16)/(3.13)."""
+        e = xh if x_t is None else xh - x_t
+        r, m, nh = self.gains.shape
+        g = (e @ self.gains.reshape(r * m, nh).T).reshape(-1, r, m)
+        if self.controller_blend is not None and w is None:
+            v = self.controller_blend(xh, g)
+        else:
+            v = np.einsum("nr,nrm->nm", self.weights(xh, w), g)
+        return v if u_t is None else v + u_t
+
+    def rhs(
+        self,
+        xh: Array,
+        w: Array | None = None,
+        x_t: Array | None = None,
+        u_t: Array | None = None,
+    ) -> Array:
+        """Time derivative of the loop state, batched: (N, n_hat) -> (N, n_hat)."""
+        v = self.command(xh, w, x_t, u_t)
+        if self.tau is None:
+            return self.plant_field(xh, saturate(v, self.u_max), w)
+        x, u = xh[:, : self.n], xh[:, self.n :]
+        udot = self.tau * (saturate(v, self.u_max) - u)
+        if self.udot_max is not None:
+            udot = saturate(udot, self.udot_max)
+        return np.concatenate([self.plant_field(x, u, w), udot], axis=1)
+
+    def input_of(self, xh: Array, w: Array | None = None) -> Array:
+        """The plant input: the actuator state, or the saturated command."""
+        if self.tau is not None:
+            return xh[:, self.n :]
+        return saturate(self.command(xh, w), self.u_max)
+
+
+def random_weights(r: int, count: int, rng: np.random.Generator) -> Array:
+    """Convex weights for a vertex plant: half at vertices, half Dirichlet(1)."""
+    w = rng.dirichlet(np.ones(r), size=count)
+    corners = rng.integers(0, r, size=count // 2)
+    w[: count // 2] = np.eye(r)[corners]
+    return w

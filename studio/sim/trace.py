@@ -1,0 +1,30 @@
+"""A simulated run (times, states, inputs, set points) as plain arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tsstudio.arrays import Array
+
+__all__ = ["Trace"]
+
+
+@dataclass(frozen=True, slots=True)
+class Trace:
+    """A simulated run: t (K,), x (K, n_hat), u (K, m) plant input, v (K, m) command.
+
+    With a governor also x_t (K, n_hat) the temporary set point, c (K,) its
+    interpolation parameter and the governor's events (time, text).
+    """
+
+    t: Array
+    x: Array
+    u: Array
+    v: Array
+    state_names: tuple[str, ...]
+    x_t: Array | None = None
+    c: Array | None = None
+    events: tuple[tuple[float, str], ...] = ()
+    peaks: dict[str, Array] | None = None
+    """Running maxima over every integration step: |x| (n_hat,), |u_dot| (m,)."""

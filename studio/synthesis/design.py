@@ -1,0 +1,200 @@
+"""What to synthesise and what comes out: DesignSpec, Design and their parts (Ch. 2-3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tsstudio.arrays import Array
+from tsstudio.lmi.setpoint import (
+    DAData,
+    DASolution,
+)
+from tsstudio.model.tsmodel import TSModel
+from tsstudio.sim.loop import ClosedLoop
+
+__all__ = [
+    "Design",
+    "DesignSpec",
+    "LevelInfo",
+    "Progress",
+    "SolverInfo",
+    "Synthesis",
+    "Verification",
+]
+
+
+Progress = Callable[[str, float], None]
+
+
+@dataclass(frozen=True, slots=True)
+class DesignSpec:
+    """What to synthesise. Units SI; angles in rad.
+
+    Attributes
+    ----------
+    plant : str
+        Registry name, or "ts-vertices" with ``vertices_A``/``vertices_B``.
+    uod : dict premise -> bound
+        Symmetric UoD bound per premise (or (lo, hi)).
+    u_max : (m,) amplitude limits; udot_max : (m,) rate limits or None.
+    tau : (m,) actuator inverse time constants, used with ``udot_max``
+        (default 1000 1/s, architecture.md §4).
+    x_max : dict state -> bound, physical limits (3.5a), Rmk 3.2.1.
+    alpha : decay rate, V' <= -alpha V.
+    gains : "co-design", "lqr" or an array (r, m, n) / (r, m, n + m) of F_j.
+    saturation : "over" (over-saturating DA) or "avoid" (Prop. 3.2.1 / (2.46)).
+    pairs : "auto", "diagonal" (i = j, Thm 2.2.3/3.2.3) or "all" (Thm 2.2.2/3.2.2).
+    uod_in_lmi : add the UoD boxes (3.5a) (Thm 3.2.1); off only to replay Ch. 2.
+    controller_uod : UoD of the controller's premise when it differs
+        (fixed PDC gains designed on another UoD, Alg. 3.2.1).
+    uod_search : premise -> (lo, hi) range for Alg. 3.2.1 part 1, or empty.
+    enlarge : run Alg. 3.2.1 part 2 (level enlargement on the nonlinear plant).
+    """
+
+    plant: str
+    uod: dict[str, float | tuple[float, float]]
+    u_max: Array
+    alpha: float = 0.0
+    udot_max: Array | None = None
+    tau: Array | None = None
+    x_max: dict[str, float] = field(default_factory=dict)
+    gains: str | Array = "co-design"
+    lqr_Q: Array | None = None
+    lqr_R: Array | None = None
+    saturation: str = "over"
+    pairs: str = "auto"
+    uod_in_lmi: bool = True
+    controller_uod: dict[str, float | tuple[float, float]] | None = None
+    uod_search: dict[str, tuple[float, float]] = field(default_factory=dict)
+    enlarge: bool = False
+    level_step: float = 0.01
+    samples: int = 100_000
+    mc_runs: int = 1000
+    mc_t_end: float = 10.0
+    seed: int = 0
+    backend: str = "clarabel"
+    vertices_A: Array | None = None
+    vertices_B: Array | None = None
+    state_names: tuple[str, ...] = ()
+    title: str = ""
+    note: str = ""
+
+    def replace(self, **changes: object) -> DesignSpec:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True, slots=True)
+class SolverInfo:
+    name: str
+    status: str
+    native_status: str
+    build_s: float
+    solve_s: float
+    iterations: int
+    rescaled: bool
+    lmi_count: int
+
+
+@dataclass(frozen=True, slots=True)
+class LevelInfo:
+    """Algorithm 3.2.1 bookkeeping."""
+
+    eta0: float
+    eta: float
+    samples: int
+    step: float
+    stop: str
+    uod_trace: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Synthesis:
+    """One solved DA problem (before enlargement and verification)."""
+
+    model: TSModel
+    data: DAData
+    sol: DASolution
+    solver: SolverInfo
+    uod: dict[str, tuple[float, float]]
+    controller_uod: dict[str, tuple[float, float]]
+    notes: tuple[str, ...]
+    W: Array
+    """The state scaling the final solve used (x = W x')."""
+    families: dict[str, int]
+    """LMI count per family of the solved problem."""
+    controller: TSModel
+    """The model whose blending the controller uses (the model itself under PDC)."""
+
+    @property
+    def det_Q(self) -> float:
+        return float(np.linalg.det(self.sol.Q))
+
+
+@dataclass(frozen=True, slots=True)
+class Verification:
+    """The verdict on a Design."""
+
+    certificate_ok: bool
+    min_margin: float
+    binding: str
+    lmi_checked: int
+    vdot_ok: bool
+    vdot_samples: int
+    vdot_max_ratio: float
+    mc_runs: int
+    mc_violations: int
+    mc_details: dict[str, int] = field(default_factory=dict)
+    mc_t_end: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.certificate_ok and self.vdot_ok and self.mc_violations == 0
+
+    def summary(self) -> str:
+        word = "verified" if self.ok else "NOT verified"
+        return (
+            f"{word}: certificate margin {self.min_margin:.2g} ({self.binding}), "
+            f"V' < 0 on {self.vdot_samples} samples: {'yes' if self.vdot_ok else 'NO'} "
+            f"(max V'/V = {self.vdot_max_ratio:.3g}), "
+            f"{self.mc_violations} of {self.mc_runs} Monte-Carlo runs violated"
+        )
+
+
+
+@dataclass(frozen=True, slots=True)
+class Design:
+    """A synthesised, verified set-point design; DA = {x : x^T P x <= eta}."""
+
+    spec: DesignSpec
+    P: Array
+    eta: float
+    gains: Array
+    H: Array | None
+    J: Array | None
+    alpha: float
+    uod: dict[str, tuple[float, float]]
+    controller_uod: dict[str, tuple[float, float]]
+    state_names: tuple[str, ...]
+    solver: SolverInfo
+    level: LevelInfo
+    families: dict[str, int]
+    notes: tuple[str, ...]
+    verification: Verification | None = None
+    loop: ClosedLoop | None = None
+    """The nonlinear closed loop the design was verified on (not serialised)."""
+    model: TSModel | None = None
+    """The T-S model of the LMIs (not serialised)."""
+
+    @property
+    def Q(self) -> Array:
+        """Q = eta P^-1 in plant coordinates."""
+        return self.eta * np.linalg.inv(self.P)
+
+    @property
+    def det_Q(self) -> float:
+        return float(np.linalg.det(self.Q))

@@ -1,0 +1,105 @@
+"""The set-point synthesis pipeline (Ch. 2-3): DesignSpec -> Design.
+
+``synthesize(spec)`` builds the T-S model on the UoD, the gains (fixed, LQR per
+vertex (7.4), or co-designed, Rmk 3.2.2), solves the DA LMIs (Thm 3.2.2/3.2.3,
+Prop. 3.2.1, Lemma 2.2.2) with UoD and state boxes (3.5a), optionally runs
+Algorithm 3.2.1 (UoD optimisation, level enlargement), and verifies the result
+independently (verify.py). The Design records everything.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend
+from tsstudio.synthesis.design import Design, DesignSpec, LevelInfo, Progress
+from tsstudio.synthesis.solve import Backend, build_loop, solve_da
+
+if TYPE_CHECKING:
+    pass
+
+__all__ = ["synthesize"]
+
+
+def synthesize(
+    spec: DesignSpec,
+    backend: Backend | None = None,
+    progress: Progress | None = None,
+    verify: bool = True,
+    on_solved: Callable[[Design], None] | None = None,
+) -> Design:
+    """Full pipeline: (UoD search) -> DA LMIs -> (level enlargement) -> verification.
+
+    ``on_solved`` receives the design before its verification (to show it early).
+    """
+    from tsstudio.synthesis import level as level_mod
+    from tsstudio.synthesis import verify as verify_mod
+
+    def say(phase: str, frac: float) -> None:
+        if progress is not None:
+            progress(phase, frac)
+
+    backend = backend or (
+        CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend()
+    )
+    trace: tuple[tuple[float, float], ...] = ()
+    say("LMI synthesis", 0.05)
+    if spec.uod_search:
+        syn, trace = level_mod.optimize_uod(spec, backend)
+    else:
+        syn = solve_da(spec, backend=backend)
+    eta0 = 1.0
+    P = eta0 * np.linalg.inv(syn.sol.Q)
+    P = 0.5 * (P + P.T)
+    loop = build_loop(syn, spec)
+    lvl = LevelInfo(
+        eta0=eta0,
+        eta=eta0,
+        samples=0,
+        step=spec.level_step,
+        stop="not run",
+        uod_trace=trace,
+    )
+    if spec.enlarge:
+        say("level enlargement (Alg. 3.2.1 part 2)", 0.3)
+        eta, stop = level_mod.enlarge(
+            loop,
+            P,
+            eta0,
+            syn.model,
+            spec.x_max,
+            spec.samples,
+            spec.level_step,
+            np.random.default_rng(spec.seed),
+        )
+        lvl = dataclasses.replace(lvl, eta=eta, samples=spec.samples, stop=stop)
+    design = Design(
+        spec=spec,
+        P=P,
+        eta=lvl.eta,
+        gains=syn.sol.F,
+        H=syn.sol.H,
+        J=syn.sol.J,
+        alpha=float(spec.alpha),
+        uod=syn.uod,
+        controller_uod=syn.controller_uod,
+        state_names=syn.model.state_names,
+        solver=syn.solver,
+        level=lvl,
+        families=syn.families,
+        notes=syn.notes,
+        loop=loop,
+        model=syn.model,
+    )
+    if on_solved is not None:
+        on_solved(design)
+    if verify:
+        say("verification", 0.5)
+        ver = verify_mod.verify(design, syn, loop, progress=progress)
+        design = dataclasses.replace(design, verification=ver)
+    say("done", 1.0)
+    return design
