@@ -18,7 +18,6 @@ from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.errors import SpecError
 from tsstudio.jobs import JobRunner, Progress
-from tsstudio.lmi.backends import ClarabelBackend
 from tsstudio.presets import get_preset, preset_names
 from tsstudio.setpoint.scenario import Scenario
 from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
@@ -93,7 +92,6 @@ class Session:
         """GUI layout kept with the project: DA view axes (state names), layers."""
         self.autosaver = Autosaver(self._autosave, delay=1.0)
         self.jobs = JobRunner()
-        self.backend = ClarabelBackend()
         self.preset = preset
         self.spec: DesignSpec = spec if spec is not None else get_preset(preset).spec
         self.design: Design | None = None
@@ -196,7 +194,7 @@ class Session:
         with self.lock:
             spec = self.spec
         design = synthesize(
-            spec, backend=self.backend, progress=progress, on_solved=on_solved
+            spec, progress=progress, on_solved=on_solved
         )
         paths = self._paths(design, progress)
         with self.lock:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend
+from tsstudio.lmi.backends import get_backend
 from tsstudio.synthesis.design import Design, DesignSpec, LevelInfo, Progress
 from tsstudio.synthesis.solve import Backend, build_loop, solve_da
 
@@ -43,9 +43,7 @@ def synthesize(
         if progress is not None:
             progress(phase, frac)
 
-    backend = backend or (
-        CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend()
-    )
+    backend = backend or get_backend(spec.backend)
     trace: tuple[tuple[float, float], ...] = ()
     say("LMI synthesis", 0.05)
     if spec.uod_search:

@@ -13,7 +13,7 @@ import scipy.linalg
 
 from tsstudio.arrays import Array
 from tsstudio.errors import InfeasibleError, SpecError
-from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend
+from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend, get_backend
 from tsstudio.lmi.problem import LMISolution
 from tsstudio.lmi.setpoint import (
     BoxRow,
@@ -132,9 +132,7 @@ def solve_da(
 
     Raises InfeasibleError naming the LMI family when no certificate exists.
     """
-    backend = backend or (
-        CvxpyBackend() if spec.backend == "cvxpy" else ClarabelBackend()
-    )
+    backend = backend or get_backend(spec.backend)
     uod_box = _as_box(uod if uod is not None else spec.uod)
     model = build_model(spec, uod_box)
     ctrl_box = _as_box(spec.controller_uod) if spec.controller_uod else uod_box
