@@ -21,7 +21,15 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
 
-__all__ = ["BoxRow", "DAData", "DASolution", "branches", "da_problem", "decode"]
+__all__ = [
+    "BoxRow",
+    "DAData",
+    "DASolution",
+    "branch_feedback",
+    "branches",
+    "da_problem",
+    "decode",
+]
 
 
 
@@ -108,6 +116,34 @@ def branches(data: DAData) -> list[tuple[str, ...]]:
     else:
         opts = ("F", "H", "J") if data.augmented else ("F", "H")
     return list(itertools.product(opts, repeat=data.m))
+
+
+def branch_feedback(
+    data: DAData,
+    branch: tuple[str, ...],
+    j: int,
+    F: Array,
+    H: Array | None = None,
+    J: Array | None = None,
+) -> Array:
+    """Input map D of one saturation branch for controller j, (m, n).
+
+    Row l is K_l + T_l F_j (unsaturated), K_l + T_l H_j (amplitude saturated) or
+    J_j,l (rate saturated): the closed loop of the branch is A_i + B_i D, Lemma
+    2.2.1 (2.26) without and Lemma 3.2.1 (3.14)-(3.18) with the actuator
+    (K = [0, -T], T = diag(tau), (3.12)); without an actuator K = 0, T = I.
+    """
+    m, n = data.m, data.n
+    K = data.K if data.augmented else np.zeros((m, n))
+    T = data.tau if data.augmented else np.ones(m)
+    D = np.zeros((m, n))
+    for l, kind in enumerate(branch):
+        if kind == "J":
+            D[l] = J[j][l]
+        else:
+            G = F if kind == "F" else H
+            D[l] = K[l] + T[l] * G[j][l]
+    return D
 
 
 def _families(data: DAData) -> dict[str, str]:

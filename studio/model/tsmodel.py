@@ -20,6 +20,7 @@ __all__ = [
     "SectorBlending",
     "SectorBound",
     "TSModel",
+    "actuator_gain",
     "blend",
     "vertex_model",
 ]
@@ -29,13 +30,45 @@ __all__ = [
 
 @dataclass(frozen=True, slots=True)
 class SectorBound:
-    """Extreme values of one nonlinearity on the UoD box, (2.10)."""
+    """Extreme values of one nonlinearity on the UoD box, (2.10).
+
+    ``lo``/``hi`` are the values the vertices use and enclose theta_k on the box:
+    the proven enclosure when ``proven`` (interval arithmetic,
+    ``tsstudio.model.bounds``), else the sampled extremes (a nonlinearity with
+    numpy code only: no proof, and sampling may miss an extreme).
+    """
 
     name: str
     lo: float
     hi: float
     argmin: tuple[float, ...]
     argmax: tuple[float, ...]
+    sampled_lo: float | None = None
+    """Least value found by sampling (grid and local search); None: ``lo``."""
+    sampled_hi: float | None = None
+    """Greatest value found by sampling; None: ``hi``."""
+    proven: bool = False
+    """theta_k provably lies in [lo, hi] on the box (interval arithmetic)."""
+    tight: bool = False
+    """The proof reached its tolerance: [lo, hi] hugs the sampled extremes."""
+
+    @property
+    def sampled(self) -> tuple[float, float]:
+        """(min, max) found by sampling: values theta_k takes (inner bounds)."""
+        lo = self.lo if self.sampled_lo is None else self.sampled_lo
+        hi = self.hi if self.sampled_hi is None else self.sampled_hi
+        return lo, hi
+
+    @property
+    def enclosure(self) -> tuple[float, float] | None:
+        """The proven (lo, hi), None when the bounds are only sampled."""
+        return (self.lo, self.hi) if self.proven else None
+
+    @property
+    def gap(self) -> float:
+        """Largest distance between the vertex values and the sampled extremes."""
+        s_lo, s_hi = self.sampled
+        return max(s_lo - self.lo, self.hi - s_hi, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,8 +171,25 @@ class Actuator:
     @property
     def K(self) -> Array:
         """K = [0, -T] (m, n + m), (3.12)."""
-        m = len(self.tau)
-        return np.hstack([np.zeros((m, self.n_plant)), -np.diag(self.tau)])
+        return actuator_gain(self.n_plant, self.tau)
+
+
+def actuator_gain(n_plant: int, tau: Array) -> Array:
+    """K = [0, -T] of the augmented loop's input u' = K x_hat + T v, (3.12).
+
+    Parameters
+    ----------
+    n_plant : int
+        States of the plant before augmentation.
+    tau : (m,) float
+        Inverse time constants of the actuator (3.10) [1/s].
+
+    Returns
+    -------
+    K : (m, n_plant + m) float
+    """
+    tau = np.asarray(tau, dtype=float)
+    return np.hstack([np.zeros((tau.size, n_plant)), -np.diag(tau)])
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,6 +13,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from tsstudio.arrays import Array
+from tsstudio.model.tsmodel import actuator_gain
 from tsstudio.sim.loop import ClosedLoop, saturate
 from tsstudio.sim.parallel import run_forked
 from tsstudio.sim.trace import Trace
@@ -34,7 +35,7 @@ def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> f
         if loop.tau is None:
             mats.append(A[i] + B[i] @ F)
         else:
-            K = np.hstack([np.zeros((loop.m, loop.n)), -np.diag(loop.tau)])
+            K = actuator_gain(loop.n, loop.tau)
             mats.append(A[i] + B[i] @ (K + np.diag(loop.tau) @ F))
     rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in mats)
     if loop.tau is not None:

@@ -169,6 +169,28 @@ class ClosedLoop:
             return xh[:, self.n :]
         return saturate(self.command(xh, w), self.u_max)
 
+    def sample_weights(self, count: int, rng: np.random.Generator) -> Array | None:
+        """Plant weights for ``count`` samples of a vertex plant, else None.
+
+        A plant given only by its vertices has no membership functions: its
+        samples and runs blend the vertices with random convex weights
+        (``random_weights``). A plant with memberships needs none.
+        """
+        if self.controller_weights is not None:
+            return None
+        return random_weights(self.gains.shape[0], count, rng)
+
+    def reachable(self, xh: Array) -> Array:
+        """Mask of loop states whose actuator state can be reached, |u| <= u_max.
+
+        The actuator (3.10) integrates a saturated command, so |u| > u_max is
+        never reached from rest; without an actuator state every x is kept.
+        """
+        xh = np.atleast_2d(xh)
+        if self.tau is None:
+            return np.ones(xh.shape[0], dtype=bool)
+        return np.all(np.abs(xh[:, self.n :]) <= self.u_max, axis=1)
+
 
 def random_weights(r: int, count: int, rng: np.random.Generator) -> Array:
     """Convex weights for a vertex plant: half at vertices, half Dirichlet(1)."""

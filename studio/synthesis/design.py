@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
 from tsstudio.lmi.setpoint import (
     DAData,
     DASolution,
@@ -25,6 +26,7 @@ __all__ = [
     "SolverInfo",
     "Synthesis",
     "Verification",
+    "state_limits",
 ]
 
 
@@ -198,3 +200,21 @@ class Design:
     @property
     def det_Q(self) -> float:
         return float(np.linalg.det(self.Q))
+
+
+def state_limits(
+    x_max: dict[str, float], state_names: tuple[str, ...]
+) -> dict[int, float]:
+    """State index -> bound of the physical limits |x_i| <= x_i,max, (3.5a), Rmk 3.2.1.
+
+    Raises SpecError naming the field when a limit names no state.
+    """
+    out: dict[int, float] = {}
+    for name, bound in x_max.items():
+        if name not in state_names:
+            raise SpecError(
+                f"x_max.{name}: not a state of the model; use one of "
+                + ", ".join(state_names)
+            )
+        out[state_names.index(name)] = float(bound)
+    return out

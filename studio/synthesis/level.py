@@ -9,20 +9,16 @@ and the physical state limits (3.5a) still hold with Q = (P/eta)^-1.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from scipy import optimize
 
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.errors import InfeasibleError, SpecError
-from tsstudio.sim.loop import ClosedLoop, random_weights
-
-if TYPE_CHECKING:
-    from tsstudio.model.tsmodel import TSModel
-    from tsstudio.synthesis.design import DesignSpec, Synthesis
-    from tsstudio.synthesis.solve import Backend
+from tsstudio.model.tsmodel import TSModel
+from tsstudio.sim.loop import ClosedLoop
+from tsstudio.synthesis.design import DesignSpec, Synthesis, state_limits
+from tsstudio.synthesis.solve import Backend, solve_da
 
 __all__ = ["enlarge", "optimize_uod", "vdot"]
 
@@ -45,8 +41,6 @@ def optimize_uod(
 
     Returns the best synthesis and the trace of (bound, det Q) evaluations.
     """
-    from tsstudio.synthesis.solve import solve_da
-
     uod = dict(spec.uod)
     trace: list[tuple[float, float]] = []
     cache: dict[tuple, Synthesis | None] = {}
@@ -115,15 +109,10 @@ def enlarge(
         Why the enlargement stopped.
     """
     unit = boundary_samples(P, 1.0, samples, rng)
-    w = (
-        None
-        if loop.controller_weights is not None
-        else random_weights(loop.gains.shape[0], samples, rng)
-    )
+    w = loop.sample_weights(samples, rng)
     Pinv = np.linalg.inv(P)
     eta_phys = np.inf
-    for name, bound in x_max.items():
-        i = model.state_names.index(name)
+    for i, bound in state_limits(x_max, model.state_names).items():
         eta_phys = min(eta_phys, bound**2 / Pinv[i, i])
     eta = eta0
     k = 0

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tsstudio.lmi.backends import get_backend
+from tsstudio.synthesis import level as level_mod
+from tsstudio.synthesis import verify as verify_mod
 from tsstudio.synthesis.design import Design, DesignSpec, LevelInfo, Progress
 from tsstudio.synthesis.solve import Backend, build_loop, solve_da
 
@@ -36,9 +38,6 @@ def synthesize(
 
     ``on_solved`` receives the design before its verification (to show it early).
     """
-    from tsstudio.synthesis import level as level_mod
-    from tsstudio.synthesis import verify as verify_mod
-
     def say(phase: str, frac: float) -> None:
         if progress is not None:
             progress(phase, frac)

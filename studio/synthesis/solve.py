@@ -18,6 +18,7 @@ from tsstudio.lmi.problem import LMISolution
 from tsstudio.lmi.setpoint import (
     BoxRow,
     DAData,
+    branch_feedback,
     branches,
     da_problem,
     decode,
@@ -28,7 +29,7 @@ from tsstudio.model.tsmodel import TSModel, vertex_model
 from tsstudio.plants.base import Plant
 from tsstudio.plants.registry import get_plant
 from tsstudio.sim.loop import ClosedLoop
-from tsstudio.synthesis.design import DesignSpec, SolverInfo, Synthesis
+from tsstudio.synthesis.design import DesignSpec, SolverInfo, Synthesis, state_limits
 from tsstudio.synthesis.gains import fixed_gains
 
 if TYPE_CHECKING:
@@ -87,10 +88,12 @@ def _boxes(spec: DesignSpec, model: TSModel) -> tuple[BoxRow, ...]:
             g = np.zeros(n)
             g[i] = 1.0
             rows.append(BoxRow(g, bound, "UoD (3.5a), Thm 3.2.1", model.state_names[i]))
-    for name, bound in spec.x_max.items():
+    for i, bound in state_limits(spec.x_max, model.state_names).items():
         g = np.zeros(n)
-        g[model.state_names.index(name)] = 1.0
-        rows.append(BoxRow(g, float(bound), "state limit (3.5a), Rmk 3.2.1", name))
+        g[i] = 1.0
+        rows.append(
+            BoxRow(g, bound, "state limit (3.5a), Rmk 3.2.1", model.state_names[i])
+        )
     return tuple(rows)
 
 
@@ -211,7 +214,7 @@ def solve_da(
 
 
 def diagnose(data: DAData, sol: LMISolution) -> str:
-    """Name the LMI family that fails and a next step (style.md, Errors).
+    """Name the LMI family that fails and a next step (a next step in every message).
 
     A Lyapunov block X Q + Q X^T + alpha Q < 0 with fixed gains has a solution
     Q > 0 only if X + alpha/2 I is Hurwitz: that names the vertex and branch.
@@ -222,12 +225,10 @@ def diagnose(data: DAData, sol: LMISolution) -> str:
     }.get(sol.status, f"infeasible or numerically hard ({sol.native_status})")
     lyap = "Lyapunov"
     if data.gains is not None:
-        m, n = data.m, data.n
-        Kc = data.K if data.augmented else np.zeros((m, n))
-        T = data.tau if data.augmented else np.ones(m)
+        unsaturated = ("F",) * data.m
         for i, j in data.pairs:
-            Cb = Kc + np.diag(T) @ data.gains[j]
-            X = data.A[i] + data.B[i] @ Cb
+            D = branch_feedback(data, unsaturated, j, data.gains)
+            X = data.A[i] + data.B[i] @ D
             a_max = -2.0 * float(np.max(np.linalg.eigvals(X).real))
             if a_max <= data.alpha:
                 return (

@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import itertools
 import threading
 from collections.abc import Callable
 
@@ -21,10 +20,17 @@ import numpy as np
 
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
+from tsstudio.lmi.setpoint import branch_feedback, branches
 from tsstudio.sim.integrate import simulate_batch, stable_step
-from tsstudio.sim.loop import ClosedLoop, random_weights
+from tsstudio.sim.loop import ClosedLoop
 from tsstudio.sim.parallel import run_forked
-from tsstudio.synthesis.design import Design, Progress, Synthesis, Verification
+from tsstudio.synthesis.design import (
+    Design,
+    Progress,
+    Synthesis,
+    Verification,
+    state_limits,
+)
 from tsstudio.synthesis.level import vdot
 
 __all__ = ["Verification", "check_lmis", "monte_carlo", "verify"]
@@ -55,15 +61,8 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
     Q = design.level.eta0 * np.linalg.inv(design.P)
     Si, S = _inv_sqrt(Q)
     m, n = data.m, data.n
-    aug = data.K is not None
-    K = data.K if aug else np.zeros((m, n))
-    T = np.diag(data.tau) if aug else np.eye(m)
+    aug = data.augmented
     F, H, J = design.gains, design.H, design.J
-    opts = (
-        ("F",)
-        if data.saturation == "avoid"
-        else (("F", "H", "J") if aug else ("F", "H"))
-    )
     worst, label, count = np.inf, "", 0
 
     def take(margin: float, what: str) -> None:
@@ -73,15 +72,8 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
             worst, label = margin, what
 
     for i, j in pairs:
-        for br in itertools.product(opts, repeat=m):
-            D = np.zeros((m, n))
-            for l, o in enumerate(br):
-                if o == "F":
-                    D[l] = K[l] + T[l] @ F[j]
-                elif o == "H":
-                    D[l] = K[l] + T[l] @ H[j]
-                else:
-                    D[l] = J[j][l]
+        for br in branches(data):
+            D = branch_feedback(data, br, j, F, H, J)
             X = Si @ (data.A[i] + data.B[i] @ D) @ S
             M = X + X.T + design.alpha * np.eye(n)
             take(
@@ -93,6 +85,7 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
         take(1.0 - float(vec @ Qx @ vec) / bound**2, what)
 
     for j in sorted({j for _, j in data.pairs}):
+        unsaturated = branch_feedback(data, ("F",) * m, j, F)
         for l in range(m):
             if data.saturation == "over":
                 box(H[j][l], data.u_max[l], f"amplitude box j={j + 1}")
@@ -101,14 +94,15 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
             else:
                 box(F[j][l], data.u_max[l], f"input box j={j + 1}")
                 if aug:
-                    box(K[l] + T[l] @ F[j], data.udot_max[l], f"rate box j={j + 1}")
+                    box(unsaturated[l], data.udot_max[l], f"rate box j={j + 1}")
     for b in data.boxes:
         box(b.vector, b.bound, f"{b.family} {b.label}")
     # physical limits must also hold at the enlarged level (Alg. 3.2.1 line 10)
     Qe = design.eta * np.linalg.inv(design.P)
-    for name, bound in design.spec.x_max.items():
+    for i, bound in state_limits(design.spec.x_max, design.state_names).items():
         g = np.zeros(n)
-        g[design.state_names.index(name)] = 1.0
+        g[i] = 1.0
+        name = design.state_names[i]
         box(g, bound, f"state limit {name} at eta={design.eta:.4g}", Qe)
     return worst, label, count
 
@@ -121,11 +115,7 @@ def _vdot_check(
     for frac in (0.75, 0.5, 0.25, 0.05):
         pts.append(boundary_samples(P, frac * eta, max(samples // 4, 1), rng))
     x = np.concatenate(pts)
-    w = (
-        None
-        if loop.controller_weights is not None
-        else random_weights(loop.gains.shape[0], len(x), rng)
-    )
+    w = loop.sample_weights(len(x), rng)
     vd = vdot(loop, P, x, w)
     ratio = vd / level_values(P, x)
     return bool(np.all(vd < 0)), len(x), float(np.max(ratio))
@@ -150,15 +140,10 @@ def monte_carlo(
     """(c): counts of runs that left the DA, broke a limit or did not converge."""
     n = loop.n
     cand = interior_samples(P, eta, 8 * runs, rng)
-    if loop.tau is not None:
-        cand = cand[np.all(np.abs(cand[:, n:]) <= loop.u_max, axis=1)]
+    cand = cand[loop.reachable(cand)]
     x0 = cand[:runs]
     N = len(x0)
-    w = (
-        None
-        if loop.controller_weights is not None
-        else random_weights(loop.gains.shape[0], N, rng)
-    )
+    w = loop.sample_weights(N, rng)
     dt = stable_step(loop, A, B)
     sl = state_limits or {}
     ul = uod_limits or {}
@@ -239,8 +224,7 @@ def verify(
     )
     if progress is not None:
         progress("verification: Monte-Carlo", 0.75)
-    names = design.state_names
-    state_limits = {names.index(k): float(b) for k, b in spec.x_max.items()}
+    limits = state_limits(spec.x_max, design.state_names)
     # the un-enlarged DA lies in the UoD (Thm 3.2.1): trajectories must stay there
     uod_limits = (
         {}
@@ -263,7 +247,7 @@ def verify(
             syn.model.A,
             syn.model.B,
             rng,
-            state_limits,
+            limits,
             uod_limits,
             report=report,
         )
