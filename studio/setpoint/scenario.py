@@ -9,6 +9,7 @@ limit or UoD violation.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,8 +63,16 @@ class Scenario:
         return dataclasses.replace(self, **changes)
 
 
-def run_scenario(design: Design, scenario: Scenario) -> Trace:
-    """Simulate the scenario on the design's nonlinear closed loop."""
+def run_scenario(
+    design: Design,
+    scenario: Scenario,
+    progress: Callable[[str, float], None] | None = None,
+) -> Trace:
+    """Simulate the scenario on the design's nonlinear closed loop.
+
+    ``progress(phase, fraction)``, if given, is called when the governor is
+    set up and along the run; an exception it raises (a job's Cancel) stops it.
+    """
     loop = design.loop
     n = design.P.shape[0]
     x0 = np.asarray(scenario.x0, dtype=float)
@@ -73,6 +82,8 @@ def run_scenario(design: Design, scenario: Scenario) -> Trace:
             f"scenario.x0 and scenario.x_d need {n} values "
             f"({', '.join(design.state_names)})"
         )
+    if progress is not None:
+        progress("governor", 0.0)
     dt = stable_step(loop, design.model.A, design.model.B)
     every = max(1, int(round(scenario.sample_time / dt)))
     if scenario.governor == "none":
@@ -94,6 +105,7 @@ def run_scenario(design: Design, scenario: Scenario) -> Trace:
         x_d=x_d,
         u_d=u_d,
         every=every,
+        progress=progress,
     )
 
 

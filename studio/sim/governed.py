@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from tsstudio.arrays import Array
@@ -25,16 +27,20 @@ def simulate_governed(
     u_d: Array | None = None,
     every: int = 1,
     record_dt: float = 1.0 / 30,
+    progress: Callable[[str, float], None] | None = None,
 ) -> Trace:
     """One run with a set point: a governor's temporary point (Sec. 6.1), or x_d.
 
     The governor (anything with ``step(x) -> (x_t, u_t, c, event)``) is sampled
     every ``every`` RK4 steps of ``dt`` and its set point held in between;
     without one the controller acts on x_d directly (the thesis's "without GINA").
+    ``progress(phase, fraction)``, if given, is called about every 1 % of the
+    steps; an exception it raises (a job's Cancel) stops the run.
     """
     x = np.array(x0, dtype=float)[None, :]
     steps = int(np.ceil(t_end / dt - 1e-9))
     rec_every = max(1, int(round(record_dt / dt)))
+    report_every = max(1, steps // 100)
     T, X, XT, C, U, Vc = [], [], [], [], [], []
     events: list[tuple[float, str]] = []
     peak_x = np.abs(x[0]).copy()
@@ -48,6 +54,8 @@ def simulate_governed(
 
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(steps + 1):
+            if progress is not None and k % report_every == 0:
+                progress("simulating", k / max(steps, 1))
             if governor is not None and k % every == 0:
                 st = governor.step(x[0])
                 x_t, u_t, c = st.x_t, st.u_t, st.c

@@ -7,6 +7,7 @@ the command over a step and integrates the actuator (3.10) exactly.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -52,13 +53,30 @@ def simulate(
     n_points: int = 1001,
     rtol: float = 1e-7,
     atol: float = 1e-9,
+    progress: Callable[[str, float], None] | None = None,
 ) -> Trace:
-    """One accurate run with LSODA."""
+    """One accurate run with LSODA.
+
+    ``progress(phase, fraction)``, if given, is called at the start and then at
+    most every 50 ms of wall time with the fraction of ``t_end`` integrated; an
+    exception it raises (a job's Cancel) stops the run.
+    """
     x0 = np.asarray(x0, dtype=float)
     wb = None if w is None else np.atleast_2d(w)
     t_eval = np.linspace(0.0, t_end, n_points)
+
+    last = [time.monotonic()]
+    if progress is not None:
+        progress("integrating", 0.0)
+
+    def rhs(t: float, x: Array) -> Array:
+        if progress is not None and time.monotonic() - last[0] > 0.05:
+            last[0] = time.monotonic()
+            progress("integrating", min(1.0, t / t_end))
+        return loop.rhs(x[None, :], wb)[0]
+
     sol = solve_ivp(
-        lambda t, x: loop.rhs(x[None, :], wb)[0],
+        rhs,
         (0.0, t_end),
         x0,
         method="LSODA",
