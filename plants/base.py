@@ -4,12 +4,52 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from tsstudio.arrays import Array
 
-__all__ = ["Nonlinearity", "Param", "Plant"]
+__all__ = ["NUMPY_OPS", "Form", "Nonlinearity", "NumpyOps", "Param", "Plant"]
+
+
+class NumpyOps:
+    """The numpy side of the ops namespace a ``Nonlinearity.form`` is written against.
+
+    A form is ``form(z, ops)`` with ``z`` a tuple of premise values and ``ops``
+    this namespace (elementwise on arrays) or its interval twin
+    ``tsstudio.model.bounds.IntervalOps`` (enclosures over boxes, (2.10)). A
+    form uses only ``+ - * /``, unary minus, float constants and these
+    functions: no comparisons, no branches, so one expression serves both.
+    """
+
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    tan = staticmethod(np.tan)
+    exp = staticmethod(np.exp)
+    log = staticmethod(np.log)
+    sqrt = staticmethod(np.sqrt)
+    tanh = staticmethod(np.tanh)
+    atan = staticmethod(np.arctan)
+    abs = staticmethod(np.abs)
+    sqr = staticmethod(np.square)
+
+    @staticmethod
+    def pow(x: Any, n: float) -> Any:
+        """x**n (integer n for any x, real n for x > 0)."""
+        return np.power(x, n)
+
+    @staticmethod
+    def sinc(x: Any) -> Any:
+        """sin(x)/x, 1 at x = 0 (unnormalised, unlike ``np.sinc``)."""
+        return np.sinc(np.asarray(x) / np.pi)
+
+
+NUMPY_OPS = NumpyOps()
+"""The ops namespace of the fast numpy path."""
+
+Form = Callable[[tuple[Any, ...], Any], Any]
+"""``form(z, ops) -> theta``: a nonlinearity written once against an ops namespace."""
 
 
 
@@ -27,13 +67,44 @@ class Nonlinearity:
     """A scalar nonlinearity theta_k(z) of the quasi-LPV form (2.6).
 
     ``fn`` takes the premise values it depends on, shape (N, len(premises)),
-    and returns shape (N,).
+    and returns shape (N,): the fast numpy path. ``form``, when given, is the
+    same theta_k written against an ops namespace (``NumpyOps``): evaluated with
+    interval ops it encloses theta_k over a box, which proves the sector bounds
+    (2.10) (``tsstudio.model.bounds``). A nonlinearity without a form (numpy
+    code only) gets sampled bounds, flagged as not proven.
+    Build both from one expression with ``Nonlinearity.from_form``.
     """
 
     name: str
     premises: tuple[str, ...]
     fn: Callable[[Array], Array]
     expression: str = ""
+    form: Form | None = None
+
+    @classmethod
+    def from_form(
+        cls, name: str, premises: tuple[str, ...], form: Form, expression: str = ""
+    ) -> Nonlinearity:
+        """A nonlinearity whose ``fn`` is ``form`` evaluated with ``NUMPY_OPS``.
+
+        Parameters
+        ----------
+        name : str
+        premises : tuple of str
+        form : callable
+            ``form(z, ops)`` with ``z`` the tuple of premise columns, in
+            ``premises`` order (see ``NumpyOps`` for what a form may use).
+        expression : str
+            Human-readable formula.
+        """
+
+        def fn(z: Array) -> Array:
+            z = np.atleast_2d(np.asarray(z, dtype=float))
+            cols = tuple(z[:, k] for k in range(z.shape[1]))
+            out = np.asarray(form(cols, NUMPY_OPS), dtype=float)
+            return np.broadcast_to(out, (z.shape[0],))
+
+        return cls(name, premises, fn, expression, form)
 
 
 @dataclass(frozen=True, slots=True)

@@ -42,28 +42,28 @@ class PendulumParams:
         return self.m_w + self.m_p
 
 
-def _sinc(phi: Array) -> Array:
-    return np.sinc(phi / np.pi)
-
-
 def make_plant(p: PendulumParams | None = None) -> Plant:
     """The pendulum on cart as a Plant, model (7.1)-(7.2), Table C.1."""
     p = p or PendulumParams()
     a, m_p, m_g, d_x, c_m, g = p.a, p.m_p, p.m_g, p.d_x, p.c_m, p.g
 
     nls = (
-        Nonlinearity(
+        Nonlinearity.from_form(
             "theta1",
             ("phi",),
-            lambda z: 1.0 / (4 * m_g - 3 * m_p * np.cos(z[:, 0]) ** 2),
+            lambda z, o: 1.0 / (4 * m_g - 3 * m_p * o.sqr(o.cos(z[0]))),
             "1/(4 m_g - 3 m_p cos^2 phi)",
         ),
-        Nonlinearity("theta2", ("phi",), lambda z: _sinc(z[:, 0]), "sin(phi)/phi"),
-        Nonlinearity("theta3", ("phi",), lambda z: np.cos(z[:, 0]), "cos(phi)"),
-        Nonlinearity(
+        Nonlinearity.from_form(
+            "theta2", ("phi",), lambda z, o: o.sinc(z[0]), "sin(phi)/phi"
+        ),
+        Nonlinearity.from_form(
+            "theta3", ("phi",), lambda z, o: o.cos(z[0]), "cos(phi)"
+        ),
+        Nonlinearity.from_form(
             "theta4",
             ("phi", "phi_dot"),
-            lambda z: z[:, 1] * np.sin(z[:, 0]),
+            lambda z, o: z[1] * o.sin(z[0]),
             "phi_dot sin(phi)",
         ),
     )

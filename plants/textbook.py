@@ -39,13 +39,15 @@ def ex_2_1_2() -> Plant:
         input_units=("-",),
         premise_names=("x1", "x2"),
         nonlinearities=(
-            Nonlinearity(
+            Nonlinearity.from_form(
                 "theta1",
                 ("x1", "x2"),
-                lambda z: z[:, 0] ** 2 + z[:, 1] + 1,
+                lambda z, o: o.sqr(z[0]) + z[1] + 1,
                 "x1^2 + x2 + 1",
             ),
-            Nonlinearity("theta2", ("x1",), lambda z: np.exp(z[:, 0]), "exp(x1)"),
+            Nonlinearity.from_form(
+                "theta2", ("x1",), lambda z, o: o.exp(z[0]), "exp(x1)"
+            ),
         ),
         A_of=A_of,
         B_of=B_of,
@@ -84,7 +86,9 @@ def ex_2_2_3() -> Plant:
         input_units=("-",),
         premise_names=("x1",),
         nonlinearities=(
-            Nonlinearity("theta1", ("x1",), lambda z: z[:, 0] ** 2 + 1, "x1^2 + 1"),
+            Nonlinearity.from_form(
+                "theta1", ("x1",), lambda z, o: o.sqr(z[0]) + 1, "x1^2 + 1"
+            ),
         ),
         A_of=A_of,
         B_of=B_of,
@@ -122,9 +126,11 @@ def ex_9_2_1() -> Plant:
         input_units=("-",),
         premise_names=("x1T", "x2T"),
         nonlinearities=(
-            Nonlinearity("theta1", ("x1T",), lambda z: z[:, 0] ** 2 + 1, "x1T^2 + 1"),
-            Nonlinearity(
-                "theta2", ("x1T", "x2T"), lambda z: z[:, 0] + z[:, 1], "x1T + x2T"
+            Nonlinearity.from_form(
+                "theta1", ("x1T",), lambda z, o: o.sqr(z[0]) + 1, "x1T^2 + 1"
+            ),
+            Nonlinearity.from_form(
+                "theta2", ("x1T", "x2T"), lambda z, o: z[0] + z[1], "x1T + x2T"
             ),
         ),
         A_of=A_of,
