@@ -11,17 +11,30 @@ from scipy import optimize
 
 from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
+from tsstudio.model.bounds import proven_bounds
 from tsstudio.model.tsmodel import SectorBlending, SectorBound, TSModel
 from tsstudio.plants.base import Nonlinearity, Plant
 
 __all__ = ["sector_bounds", "sector_model"]
 
 
-def sector_bounds(nl: Nonlinearity, box: Array, grid: int | None = None) -> SectorBound:
-    """Min and max of theta_k over a box, (2.10).
+def sector_bounds(
+    nl: Nonlinearity,
+    box: Array,
+    grid: int | None = None,
+    tol: float = 1e-10,
+    max_boxes: int = 20_000,
+) -> SectorBound:
+    """Min and max of theta_k over a box, (2.10), proven where possible.
 
-    Dense sampling on a grid, then bounded refinement (L-BFGS-B) from the best
-    grid points. The grid contains the box centre and corners.
+    Sampling first: a dense grid (which contains the box centre and corners),
+    then bounded refinement (L-BFGS-B) from the best grid points; these are
+    values theta_k takes, and sampling alone may miss an extreme. When
+    ``nl.form`` exists, a branch and bound with interval arithmetic
+    (``bounds.proven_bounds``) then encloses theta_k on the box, seeded with the
+    sampled extremes; the bound's ``lo``/``hi`` (the vertex values) are that
+    enclosure and ``proven`` is set. Without a form, or when the enclosure is
+    unbounded, ``lo``/``hi`` are the sampled extremes and ``proven`` is False.
 
     Parameters
     ----------
@@ -30,6 +43,21 @@ def sector_bounds(nl: Nonlinearity, box: Array, grid: int | None = None) -> Sect
         [lo, hi] of each premise ``nl`` depends on, in ``nl.premises`` order.
     grid : int, optional
         Points per premise axis (default 4001 in 1-D, 401 in 2-D, 41 beyond).
+    tol : float
+        Relative tolerance of the proof (``proven_bounds``).
+    max_boxes : int
+        Budget of the proof, in box enclosures.
+
+    Returns
+    -------
+    SectorBound
+        ``sampled_lo``/``sampled_hi`` hold the sampled extremes in every case;
+        ``tight`` says whether the proof came within ``tol`` of them.
+
+    Raises
+    ------
+    SpecError
+        If theta_k is not finite on the grid.
     """
     box = np.asarray(box, dtype=float)
     q = box.shape[0]
@@ -53,11 +81,31 @@ def sector_bounds(nl: Nonlinearity, box: Array, grid: int | None = None) -> Sect
             )
             if res.fun < best_v:
                 best_v, best_z = float(res.fun), res.x
-        return sign * best_v, best_z
+        return float(sign * best_v), best_z
 
     lo, zlo = refine(1.0)
     hi, zhi = refine(-1.0)
-    return SectorBound(nl.name, lo, hi, tuple(map(float, zlo)), tuple(map(float, zhi)))
+    sampled = SectorBound(
+        nl.name, lo, hi, tuple(map(float, zlo)), tuple(map(float, zhi)), lo, hi
+    )
+    if nl.form is None:
+        return sampled
+    pb = proven_bounds(nl, box, tol=tol, max_boxes=max_boxes, points=[zlo, zhi])
+    if not (np.isfinite(pb.lo) and np.isfinite(pb.hi)):
+        return sampled
+    # the proof samples too (box centres): keep the better extremes
+    s_lo, s_hi = min(lo, pb.sampled_lo), max(hi, pb.sampled_hi)
+    return SectorBound(
+        name=nl.name,
+        lo=min(pb.lo, s_lo),
+        hi=max(pb.hi, s_hi),
+        argmin=pb.argmin if pb.sampled_lo < lo else sampled.argmin,
+        argmax=pb.argmax if pb.sampled_hi > hi else sampled.argmax,
+        sampled_lo=lo,
+        sampled_hi=hi,
+        proven=True,
+        tight=pb.converged,
+    )
 
 
 def _uod_box(plant: Plant, uod: dict[str, float | tuple[float, float]]) -> Array:
