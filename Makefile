@@ -33,6 +33,7 @@ test: $(TSTAMP) chromium
 bench: $(TSTAMP) chromium
 	$(BIN)/python bench/bench_lmi.py
 	$(BIN)/python bench/bench_mc.py
+	$(BIN)/python bench/bench_gina.py
 	$(BIN)/python bench/bench_studio.py
 
 screenshot: $(TSTAMP) chromium

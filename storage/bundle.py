@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tsstudio.errors import SpecError
+from tsstudio.storage.store import write_json
 
 __all__ = ["TOLERANCES", "export_bundle", "verify_bundle"]
 
@@ -220,7 +221,7 @@ def export_bundle(
     ]
     project = msgspec.convert(obj, Project)
     (out / "project.json").write_bytes(encode_project(project))
-    (out / "design.json").write_text(json.dumps(djson, indent=1))
+    write_json(out / "design.json", djson)
     names = design.state_names
     with open(out / "gains.csv", "w") as fh:
         fh.write("vertex,channel," + ",".join(names) + "\n")
@@ -258,7 +259,7 @@ def export_bundle(
         "tolerances": TOLERANCES,
         "files": {f: _sha256(out / f) for f in files},
     }
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    write_json(out / "manifest.json", manifest)
     return out
 
 

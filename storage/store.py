@@ -8,6 +8,7 @@ store. ``Autosaver`` debounces saves after each change.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import threading
@@ -24,7 +25,14 @@ from tsstudio.storage.schema import (
 )
 from tsstudio.storage.validate import project_to_spec
 
-__all__ = ["Autosaver", "Store", "default_store_dir", "sanitize_name"]
+__all__ = [
+    "Autosaver",
+    "Store",
+    "atomic_write",
+    "default_store_dir",
+    "sanitize_name",
+    "write_json",
+]
 
 SUFFIX = ".tsproj.json"
 KEEP = 10
@@ -77,6 +85,17 @@ def atomic_write(path: Path, data: bytes) -> None:
         os.fsync(fh.fileno())
     os.replace(tmp, path)
     _fsync_dir(path.parent)
+
+
+def write_json(path: str | Path, obj: object) -> Path:
+    """Write ``obj`` as indented JSON atomically (``atomic_write``), making the folder.
+
+    Raises OSError as the file system reports it (callers name their field).
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out, json.dumps(obj, indent=1).encode())
+    return out
 
 
 class Store:

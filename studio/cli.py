@@ -9,7 +9,6 @@ limit or did not converge (``simulate``); 1 an internal error (one line).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 import time
@@ -129,14 +128,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     design = synthesize(spec)
     elapsed = time.perf_counter() - t0
-    out = Path(args.out)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps(design_to_json(design), indent=1))
-        tmp.replace(out)
-    except OSError as err:
-        raise SpecError(f"--out {str(out)!r}: cannot write: {err.strerror}") from None
+    out = _write_json(args.out, design_to_json(design))
     print(_summary(design))
     print(f"wrote        {out} ({elapsed:.2f} s)")
     ver = design.verification
@@ -144,15 +136,12 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 
 def _write_json(path: str, obj: object) -> Path:
-    out = Path(path)
+    from tsstudio.storage.store import write_json
+
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps(obj, indent=1))
-        tmp.replace(out)
+        return write_json(path, obj)
     except OSError as err:
-        raise SpecError(f"--out {str(out)!r}: cannot write: {err.strerror}") from None
-    return out
+        raise SpecError(f"--out {path!r}: cannot write: {err.strerror}") from None
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
