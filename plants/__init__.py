@@ -1,4 +1,4 @@
-"""Plant models in the thesis's state order, SI units (architecture.md §2)."""
+"""Plant models in the thesis's state order, SI units (docs/decisions.md §1)."""
 
 from tsstudio.plants.base import Nonlinearity as Nonlinearity
 from tsstudio.plants.base import Param as Param

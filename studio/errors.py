@@ -1,4 +1,4 @@
-"""One error hierarchy for TS Studio (style.md, Errors)."""
+"""One error hierarchy for TS Studio: every message names the field, value and range."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 The direct path assembles the conic data with numpy (PSD triangle cones for the
 blocks, the log-det epigraph as cvxpy canonicalises it: one PSD block and n
 exponential cones) and calls clarabel itself; it is the path for large
-problems (architecture.md §5).
+problems (docs/decisions.md §4).
 """
 
 from __future__ import annotations

@@ -45,7 +45,7 @@ class DesignSpec:
         Symmetric UoD bound per premise (or (lo, hi)).
     u_max : (m,) amplitude limits; udot_max : (m,) rate limits or None.
     tau : (m,) actuator inverse time constants, used with ``udot_max``
-        (default 1000 1/s, architecture.md §4).
+        (default 1000 1/s, docs/decisions.md §3.1).
     x_max : dict state -> bound, physical limits (3.5a), Rmk 3.2.1.
     alpha : decay rate, V' <= -alpha V.
     gains : "co-design", "lqr" or an array (r, m, n) / (r, m, n + m) of F_j.

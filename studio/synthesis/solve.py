@@ -148,7 +148,7 @@ def solve_da(
         notes.append(
             "PDC premise approximate: the controller blends on its own UoD "
             f"{ctrl_box} while the model uses {uod_box}; the i = j pairing of "
-            "Thm 3.2.3 is then approximate (methods-setpoint.md §10.16): the "
+            "Thm 3.2.3 is then approximate (docs/decisions.md §5.2): the "
             "verification checks all pairs (i, j), and where they fail only the "
             "sampled V' check and the Monte-Carlo runs support the DA."
         )
@@ -175,7 +175,7 @@ def solve_da(
     problem = da_problem(data, W)
     sol = backend.solve(problem)
     build_s, solve_s, rescaled = sol.build_s, sol.solve_s, False
-    # Diagonal scaling is not always enough (architecture.md §5): re-scale by
+    # Diagonal scaling is not always enough (docs/decisions.md §4.1): re-scale by
     # sqrtm(Q') of a first solution and solve again.
     for _ in range(2):
         if sol.status == "optimal" or not np.all(np.isfinite(sol.values["Q"])):

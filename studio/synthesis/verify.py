@@ -1,4 +1,4 @@
-"""Independent checks of a Design (architecture.md §7; never trust a solver status).
+"""Independent checks of a Design (never trust a solver status).
 
 (a) every LMI of the design re-evaluated with numpy at the returned point, in
     a coordinate-free form: for a Lyapunov block the margin is -lambda_max of

@@ -48,7 +48,7 @@ def test_ex_2_2_3_thesis_f1_is_feasible_at_optimum():
 @pytest.mark.parametrize(
     ("preset", "det"),
     [
-        ("textbook/ex-2.2.3-p2", 12.006),  # P2, repro (methods-setpoint §1.7)
+        ("textbook/ex-2.2.3-p2", 12.006),  # P2, repro (thesis Ex. 2.2.3)
         ("textbook/ex-2.2.3-p3", 24.209),  # P3
         ("textbook/ex-3.2.1", 8.9404),  # P5 = P3 + (3.8)
     ],
@@ -90,7 +90,7 @@ def test_ex_3_2_2_det_q(backend):
 
 
 def test_ex_3_2_2_all_pairs_is_smaller():
-    # methods-setpoint §2.5: with cross terms det drops (583.7 -> 462.3)
+    # Thm 3.2.2 vs 3.2.3: with cross terms det drops (583.7 -> 462.3)
     diag = _syn("textbook/ex-3.2.2", ClarabelBackend())
     allp = _syn("textbook/ex-3.2.2", ClarabelBackend(), pairs="all")
     assert allp.det_Q == pytest.approx(462.3, rel=1e-2)
@@ -98,7 +98,7 @@ def test_ex_3_2_2_all_pairs_is_smaller():
 
 
 def test_pendulum_exp1_reference_figures():
-    # architecture.md §5: det Q ~ 3.11 for the exp-1 design; 48 Lyapunov LMIs
+    # Sec. 7.1 exp-1 reference design: det Q ~ 3.11 for the exp-1 design; 48 Lyapunov LMIs
     syn = _syn("pendulum/exp-1", ClarabelBackend())
     assert syn.det_Q == pytest.approx(3.11, rel=5e-3)
     assert syn.solver.status == "optimal"
@@ -110,7 +110,7 @@ def test_pendulum_exp1_reference_figures():
 
 
 def test_pendulum_feasible_to_alpha_4_and_not_beyond_5():
-    # architecture.md §5: feasible up to alpha ~ 4.2
+    # exp-1 design: feasible up to alpha ~ 4.2
     _syn("pendulum/exp-1", ClarabelBackend(), alpha=4.0)
     with pytest.raises(InfeasibleError, match="Lyapunov"):
         _syn("pendulum/exp-1", ClarabelBackend(), alpha=5.0)
@@ -160,7 +160,7 @@ def test_backends_agree_on_random_systems(seed, rate):
 def test_blocks_hold_at_returned_point(backend):
     # the solver's point satisfies every block (scaled form) up to solver tolerance
     syn = _syn("pendulum/exp-1", ClarabelBackend())
-    W = syn.W  # diagonal, then sqrtm re-scaled (architecture.md §5)
+    W = syn.W  # diagonal, then sqrtm re-scaled (docs/decisions.md §4.1)
     prob = da_problem(syn.data, W)
     sol = backend.solve(prob)
     assert sol.ok
