@@ -98,7 +98,7 @@ def test_ex_3_2_2_all_pairs_is_smaller():
 
 
 def test_pendulum_exp1_reference_figures():
-    # Sec. 7.1 exp-1 reference design: det Q ~ 3.11 for the exp-1 design; 48 Lyapunov LMIs
+    # Sec. 7.1 exp-1 reference design: det Q ~ 3.11; 48 Lyapunov LMIs
     syn = _syn("pendulum/exp-1", ClarabelBackend())
     assert syn.det_Q == pytest.approx(3.11, rel=5e-3)
     assert syn.solver.status == "optimal"
