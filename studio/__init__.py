@@ -7,11 +7,11 @@ Form*, Ch. 2-7). In five lines::
 
     import tsstudio as ts
 
-    project = ts.open_project("pendulum/exp-1")         # or a .tsproj.json file
-    design = ts.synthesize(project, mc_runs=200)        # LMIs + verification
-    print(design.det_Q, design.verification.summary())  # det Q ~ 3.11
-    trace = ts.simulate(design, scenario=project)       # set point with GINA
-    ts.export_bundle("exp-1-bundle", design, project)   # reproducible bundle
+    project = ts.open_project("pendulum/exp-1")          # or a .tsproj.json file
+    design = ts.synthesize(project, mc_runs=200)         # LMIs + independent checks
+    print(design.det_Q, design.verification.summary())   # det Q ~ 3.11
+    trace = ts.simulate(design, scenario=project)        # set-point change, GINA
+    ts.export_bundle("exp-1-bundle", design, project, trace=trace)
 
 The names below load on first use (PEP 562), so ``import tsstudio.model`` stays
 free of the I/O layer and of viser.
