@@ -1,6 +1,9 @@
 """Long work off the GUI thread: progress, cancel, result or error.
 
-Architecture.md §6: the GUI never freezes; Cancel stops the job.
+Architecture.md §6: the GUI never freezes; Cancel stops the job. A job is a
+callable ``fn(progress)``; the engine calls ``progress(phase, fraction)`` at its
+checkpoints, and that call raises :class:`Cancelled` once Cancel was pressed, so
+the job unwinds at its next checkpoint and nothing it computed is kept.
 """
 
 from __future__ import annotations
@@ -12,7 +15,9 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Cancelled", "Job", "JobRunner"]
+from tsstudio.errors import TSStudioError
+
+__all__ = ["Busy", "Cancelled", "Job", "JobRunner", "Progress"]
 
 log = logging.getLogger(__name__)
 
@@ -21,29 +26,39 @@ class Cancelled(Exception):
     """Raised inside a job when its Cancel was pressed."""
 
 
+class Busy(TSStudioError):
+    """Another job of the same session is still running."""
+
+
+Progress = Callable[[str, float], None]
+"""``progress(phase, fraction)``: fraction in [0, 1]; raises Cancelled if cancelled."""
+
+
 @dataclass
 class Job:
-    """A running job: ``cancel()`` asks it to stop at its next progress report."""
+    """A submitted job: ``cancel()`` asks it to stop at its next progress report."""
 
     name: str
     cancel_event: threading.Event = field(default_factory=threading.Event)
     future: Future | None = None
     phase: str = "queued"
     fraction: float = 0.0
+    delivering: bool = False
+    """The work is over and its result or error is being delivered."""
 
     def cancel(self) -> None:
+        """Ask the job to stop (it raises Cancelled at its next checkpoint)."""
         self.cancel_event.set()
 
     @property
     def cancelled(self) -> bool:
+        """Whether Cancel was pressed."""
         return self.cancel_event.is_set()
 
     @property
     def done(self) -> bool:
+        """Whether the job has finished (result, error or cancelled)."""
         return self.future is not None and self.future.done()
-
-
-Progress = Callable[[str, float], None]
 
 
 class JobRunner:
@@ -63,8 +78,27 @@ class JobRunner:
         on_progress: Progress | None = None,
         on_done: Callable[[Any], None] | None = None,
         on_error: Callable[[BaseException], None] | None = None,
+        exclusive: bool = False,
     ) -> Job:
-        """Run ``fn(progress)``; ``progress`` raises Cancelled once cancelled."""
+        """Run ``fn(progress)`` on the worker; ``progress`` raises Cancelled once
+        cancelled.
+
+        Parameters
+        ----------
+        name : str
+            What the job does, for messages ("simulation").
+        fn : callable
+            The work; gets the job's ``progress(phase, fraction)``.
+        on_progress, on_done, on_error : callable, optional
+            Called on the worker thread with each report, the result, or the
+            exception (Cancelled when cancelled).
+        exclusive : bool
+            Refuse (raise Busy) while another job runs instead of queueing.
+
+        Returns
+        -------
+        Job
+        """
         job = Job(name)
 
         def progress(phase: str, frac: float) -> None:
@@ -76,31 +110,41 @@ class JobRunner:
 
         def run() -> Any:
             try:
+                if job.cancelled:  # cancelled while queued
+                    raise Cancelled(name)
                 result = fn(progress)
             except BaseException as err:  # delivered to the GUI, never lost
+                job.delivering = True
                 if on_error is not None:
                     on_error(err)
                 else:
                     log.exception("job %s failed", name)
                 return None
+            job.delivering = True
             if on_done is not None:
                 on_done(result)
             return result
 
         with self._lock:
+            cur = self.current
+            if exclusive and cur is not None and not (cur.done or cur.delivering):
+                raise Busy(f"busy: the {cur.name} is still running; cancel it first")
             self.current = job
             job.future = self._pool.submit(run)
         return job
 
     def busy(self) -> bool:
+        """Whether the last submitted job is still queued or running."""
         job = self.current
         return job is not None and not job.done
 
     def cancel(self) -> None:
+        """Cancel the last submitted job."""
         job = self.current
         if job is not None:
             job.cancel()
 
     def shutdown(self) -> None:
+        """Cancel the running job and stop the worker (without waiting)."""
         self.cancel()
         self._pool.shutdown(wait=False, cancel_futures=True)
