@@ -7,9 +7,10 @@ written as a ``Nonlinearity.form`` against an ops namespace, is evaluated in
 interval arithmetic: ``Interval`` holds [lo, hi] as floats and computes every
 endpoint with python-flint's arb (rigorous error bounds for every operation and
 elementary function), rounded outward. That gives an enclosure of theta_k over
-a box. A branch and bound (bisection of the widest premise, pruning with the
-best sampled values) tightens the enclosure until it is within ``tol`` of the
-sampled extremes, so [lo, hi] provably contains theta_k(box) and is tight.
+a box. A branch and bound (bisection of the premise that moves theta_k most,
+pruning with the best sampled values) tightens the enclosure until it is within
+``tol`` of the sampled extremes: [lo, hi] provably contains theta_k(box), and
+is tight.
 """
 
 from __future__ import annotations
@@ -161,15 +162,19 @@ def _increasing(x: Operand, f: Callable[[arb], arb]) -> Interval:
     return Interval(_down(f(arb(x.lo))), _up(f(arb(x.hi))))
 
 
-def _cos_range(x: Interval, shift: float) -> Interval:
-    """Enclosure of cos(x + shift pi) over x."""
+def _sin_cos_range(x: Interval, shift: float, f: Callable[[arb], arb]) -> Interval:
+    """Enclosure of f = cos(. + shift pi) (cos: shift 0, sin: shift -1/2) over x.
+
+    The endpoint values are f at exact points (arb's sin or cos, accurate also
+    near their zeros); +1 (or -1) is added when x may contain a maximum (or a
+    minimum), i.e. when x / (2 pi) + shift / 2 (or that minus 1/2) may contain an
+    integer, judged on an arb ball that contains the quotient, so a doubtful
+    case counts as inside: sound, at most loose (e.g. for huge |x|).
+    """
     if not x.finite or x.hi - x.lo >= 6.0:
         return Interval(-1.0, 1.0)
-    pi = arb.pi()
-    # cos(x + shift pi) is 1 where t is an integer and -1 where t - 1/2 is one;
-    # the ball t contains the exact quotient, so a doubtful case counts as inside
-    t = arb(x.lo).union(arb(x.hi)) / (2 * pi) + shift / 2
-    ends = [(arb(e) + shift * pi).cos() for e in (x.lo, x.hi)]
+    t = arb(x.lo).union(arb(x.hi)) / (2 * arb.pi()) + shift / 2
+    ends = [f(arb(e)) for e in (x.lo, x.hi)]
     lo, hi = min(map(_down, ends)), max(map(_up, ends))
     if t.contains_integer():
         hi = 1.0
@@ -192,12 +197,13 @@ class IntervalOps:
 
     @staticmethod
     def sin(x: Operand) -> Interval:
-        """sin X = cos(X - pi/2)."""
-        return _cos_range(_iv(x), -0.5)
+        """sin X from its endpoints and the extremes pi/2 + k pi inside X."""
+        return _sin_cos_range(_iv(x), -0.5, arb.sin)
 
     @staticmethod
     def cos(x: Operand) -> Interval:
-        return _cos_range(_iv(x), 0.0)
+        """cos X from its endpoints and the extremes k pi inside X."""
+        return _sin_cos_range(_iv(x), 0.0, arb.cos)
 
     @staticmethod
     def tan(x: Operand) -> Interval:
@@ -365,6 +371,35 @@ def _grid(box: Array, n: int) -> Array:
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(box))
 
 
+def _split_axis(nl: Nonlinearity, lo: Array, hi: Array, width0: Array) -> int:
+    """The premise to bisect: the one that moves theta_k most on the box.
+
+    Each premise's effect is the width of the enclosure with the other premises
+    fixed at the box centre (one enclosure per premise); ties, e.g. an effect
+    that is 0 everywhere, go to the widest premise relative to the root box.
+    Bisecting by width alone would also split a premise theta_k hardly depends
+    on, and the boxes would multiply without tightening anything.
+    """
+    rel = np.divide(hi - lo, width0, out=np.zeros(len(lo)), where=width0 > 0)
+    if len(lo) == 1:
+        return 0
+    mid = 0.5 * (lo + hi)
+    effect = np.zeros(len(lo))
+    for k in range(len(lo)):
+        if rel[k] == 0:
+            continue
+        a, b = mid.copy(), mid.copy()
+        a[k], b[k] = lo[k], hi[k]
+        e_lo, e_hi = _enclose(nl, a, b)
+        effect[k] = e_hi - e_lo if e_hi > e_lo else 0.0
+    top = effect.max()
+    if not np.isfinite(top):
+        effect = np.where(np.isfinite(effect), 0.0, 1.0)
+        top = 1.0
+    cand = effect >= 0.5 * top if top > 0 else rel > 0
+    return int(np.argmax(np.where(cand, rel, -1.0)))
+
+
 def _branch(
     nl: Nonlinearity,
     box: Array,
@@ -384,7 +419,7 @@ def _branch(
     on the whole box whatever the budget.
     """
     width0 = box[:, 1] - box[:, 0]
-    inv_w0 = np.where(width0 > 0, 1.0 / np.where(width0 > 0, width0, 1.0), 0.0)
+    q_split = len(width0) if len(width0) > 1 else 0  # enclosures per split choice
 
     def upper(lo: Array, hi: Array) -> float:
         a, b = _enclose(nl, lo, hi)
@@ -412,7 +447,8 @@ def _branch(
             if -neg_ub <= best_rig + atol:
                 pruned = max(pruned, -neg_ub)
                 continue
-            k = int(np.argmax((hi - lo) * inv_w0))
+            k = _split_axis(nl, lo, hi, width0)
+            n_eval += q_split
             mid = 0.5 * (lo[k] + hi[k])
             if not lo[k] < mid < hi[k]:  # too narrow to split: its bound stays
                 stuck = max(stuck, -neg_ub)
@@ -457,12 +493,14 @@ def proven_bounds(
 ) -> ProvenBounds:
     """Bounds of theta_k on a box that are proven by interval arithmetic, (2.10).
 
-    Branch and bound: the enclosure of theta_k (``nl.form`` with ``INTERVAL_OPS``) on
-    a box bounds it there; the box with the worst bound is bisected on its
-    widest premise (relative to ``box``), ``fn`` is sampled at the centres of
-    the halves, and a box is pruned once its bound is within the tolerance of a
-    value theta_k provably takes. It stops when the proven bound is within
-    ``tol`` of the best sample or after ``max_boxes`` enclosures; the bounds
+    Branch and bound: the enclosure of theta_k (``nl.form`` with ``INTERVAL_OPS``)
+    on a box bounds it there; the box with the worst bound is bisected on the
+    widest (relative to ``box``) of the premises that move theta_k most on it
+    (``_split_axis``), ``fn`` is sampled at the centres of the halves (one numpy
+    call per round of ``batch`` boxes), and a box is pruned once its bound is
+    within the tolerance of a value theta_k provably takes. It stops when the
+    proven bound is within ``tol`` of the best sample or after ``max_boxes``
+    enclosures; the bounds
     returned are proven in either case (``converged`` says whether they are
     also tight).
 
