@@ -1,34 +1,62 @@
 """The studio: a viser server with one Session per browser client.
 
-``Studio(host, port)`` starts it; each client gets its own Session, GUI
-(``client.gui``) and scene (``client.scene``), so two browser tabs never see
-each other's changes. Long work runs in the session's job runner; results
-arrive as notifications and in the panels.
+``Studio(host, port)`` starts it; each client gets its own Session and Compute,
+GUI (``client.gui``) and scene (``client.scene``), so two browser tabs never see
+each other's changes. Long work (synthesis, simulation, set-point run) runs as
+jobs of the client's Compute with a progress bar and Cancel; results arrive in
+the panels, the plot panel and the scene, and as notifications.
+``StudioUI`` is the panels' ``StudioContext`` (``tsstudio.panels.context``).
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-import time
 
 import numpy as np
 import viser
 
-from tsstudio.errors import InfeasibleError, TSStudioError
-from tsstudio.jobs import Cancelled
-from tsstudio.panels import governor, limits, plant, project, simulate, synthesis, view
-from tsstudio.panels.units import display_unit, to_display
+from tsstudio.compute import Compute
+from tsstudio.panels import (
+    governor,
+    limits,
+    plant,
+    plots,
+    project,
+    simulate,
+    synthesis,
+    view,
+)
+from tsstudio.panels.progress import JobView
 from tsstudio.scene.da import DAScene
 from tsstudio.scene.plant import OFFSET, PendulumView
 from tsstudio.session import Session
 from tsstudio.sim.trace import Trace
 from tsstudio.storage.store import Store
-from tsstudio.synthesis.design import Design, DesignSpec
+from tsstudio.synthesis.design import DesignSpec
 
-__all__ = ["Player", "Studio", "StudioUI"]
+__all__ = ["JOBS", "TABS", "Player", "Studio", "StudioUI"]
 
 log = logging.getLogger(__name__)
+
+TABS = (
+    ("Model", viser.Icon.CUBE),
+    ("Design", viser.Icon.MATH_FUNCTION),
+    ("Run", viser.Icon.PLAYER_PLAY),
+    ("View", viser.Icon.EYE),
+    ("Project", viser.Icon.FOLDER),
+)
+"""Tabs of the main control panel, in workflow order."""
+
+JOBS = {
+    "synthesis": "Synthesis",
+    "simulation": "Simulation",
+    "set-point run": "Set-point run",
+}
+"""The jobs a client runs (one at a time), and their titles in notifications."""
+
+CONTROLS_WIDTH = 360
+"""Width of the main control panel, docked left, px."""
 
 
 class Player:
@@ -84,70 +112,81 @@ class Player:
 
 
 class StudioUI:
-    """GUI and scene of one client, bound to its Session."""
+    """GUI and scene of one client, bound to its Session (a StudioContext).
+
+    The main control panel holds one tab per workflow step (Model, Design,
+    Run, View, Project); the time plots have a panel of their own, docked on
+    the right. Rebuilds (after a project change) replace the tabs' contents and
+    keep the tabs, the plots and the state of running jobs.
+    """
 
     def __init__(self, client: viser.ClientHandle, session: Session) -> None:
         self.client = client
         self.session = session
+        self.compute = Compute(session)
         self.gui_lock = threading.RLock()
         self.da = DAScene(client.scene)
         self.pendulum: PendulumView | None = None
         self.player = Player(self)
-        self.root: viser.GuiFolderHandle | None = None
-        self.plots: dict[str, viser.GuiUplotHandle] = {}
         self.solved_after: float | None = None
-        self.delete_modal: tuple | None = None
-        self.project_open = False
         """Seconds from Run to the DA mesh in the scene (last synthesis)."""
+        self.delete_modal: tuple | None = None
+        self.project_message = ""
+        """Shown in the Project panel's status after its rebuild."""
+        self._views = {
+            name: JobView(title, self.gui_lock, self.notify)
+            for name, title in JOBS.items()
+        }
+        gui = client.gui
+        self.tabs = gui.add_tab_group()
+        self.tab = {label: self.tabs.add_tab(label, icon) for label, icon in TABS}
+        self._holders: dict[str, viser.GuiFolderHandle] = {}
+        self.plot_panel = plots.build(gui)
         self.build()
+
+    @property
+    def plots(self) -> dict[str, viser.GuiUplotHandle]:
+        """The time plots shown (keyed "states", "input", "rate", "level", "c")."""
+        return self.plot_panel.plots
 
     # -- building ----------------------------------------------------------------
     def build(self) -> None:
-        with self.gui_lock:  # the player must not touch handles being replaced
+        """(Re)build every panel from the session."""
+        with self.gui_lock:  # the player and jobs must not touch handles meanwhile
             self._build()
 
     def _build(self) -> None:
         gui = self.client.gui
-        if self.root is not None:
-            self.root.remove()
-        self.plots = {}
-        with gui.add_folder("TS Studio") as root:
-            self.root = root
-            self.project = project.build(gui, self)
-            self.plant = plant.build(gui, self)
-            self.limits = limits.build(gui, self)
-            self.synthesis = synthesis.build(gui, self)
-            self.sim = simulate.build(gui, self)
-            self.governor = governor.build(gui, self)
-            self.view = view.build(gui, self)
-            self.plots_folder = gui.add_folder("Plots", expand_by_default=False)
-        scene_plant = self.session.spec.plant
-        if scene_plant == "pendulum" and self.pendulum is None:
+        for holder in self._holders.values():
+            holder.remove()
+        self._holders = {}
+        self.da.units = self.session.plant_info().state_units
+        for label, _ in TABS:
+            with self.tab[label]:
+                holder = gui.add_folder(None)
+            self._holders[label] = holder
+            with holder:
+                if label == "Model":
+                    self.plant = plant.build(gui, self)
+                    self.limits = limits.build(gui, self)
+                elif label == "Design":
+                    self.synthesis = synthesis.build(gui, self)
+                elif label == "Run":
+                    self.sim = simulate.build(gui, self)
+                    self.governor = governor.build(gui, self)
+                elif label == "View":
+                    self.view = view.build(gui, self)
+                else:
+                    self.project = project.build(gui, self)
+        if self.session.spec.plant == "pendulum" and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
         self.refresh_scene()
         if self.client.camera is not None:
             self.camera("Both")
 
-    def equilibrium_labels(self) -> list[tuple[str, float, float, float]]:
-        """(label, lo, hi, initial) of each equilibrium coordinate z (x* = N z)."""
-        eq = self.session.equilibria()
-        info = self.session.plant_info()
-        sc = self.session.scenario()
-        z0 = (
-            eq.coordinate(sc.x_d)
-            if sc is not None and sc.x_d.shape[0] == eq.N.shape[0]
-            else np.zeros(eq.N.shape[1])
-        )
-        out = []
-        for k in range(eq.N.shape[1]):
-            i = int(np.argmax(np.abs(eq.N[:, k])))
-            scale = float(eq.N[i, k])
-            unit = info.state_units[i] if i < len(info.state_units) else ""
-            name = info.state_names[i]
-            val = float(z0[k] * scale)
-            span = max(1.0, 2 * abs(val))
-            out.append((f"{name} [{display_unit(unit)}]", -span, span, round(val, 2)))
-        return out
+    def job_view(self, name: str) -> JobView:
+        """The GUI state of job ``name`` (see ``JOBS``)."""
+        return self._views[name]
 
     def send_file(self, name: str, data: bytes) -> None:
         """A download for this client (browser) or, headless, a record."""
@@ -156,86 +195,37 @@ class StudioUI:
             send(name, data, save_immediately=True)
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:
+        """A notification in this client's browser (closes after 8 s)."""
         self.client.add_notification(title, body, color=color, auto_close_seconds=8.0)
 
     # -- engine calls ------------------------------------------------------------
     def choose(self, preset: str) -> None:
+        """Load a preset: the running job is cancelled, results and plots go."""
+        self.compute.jobs.cancel()
         self.session.choose(preset)
         self.player.playing = False
         self.player.trace = None
         self.da.clear()
+        self.plot_panel.clear()
         self.build()
 
     def settings_changed(self) -> None:
+        """The spec changed: results are marked stale, texts and scene refreshed."""
         s = self.session
         if s.design is not None:
-            self.synthesis.results.content = synthesis.describe(s.design, stale=s.stale)
+            self.job_view("synthesis").set_result(
+                synthesis.describe(s.design, stale=s.stale)
+            )
         self.plant.info.content = plant.describe(self)
         self.refresh_scene()
 
     def run_synthesis(self) -> None:
-        h = self.synthesis
-        h.run.disabled = True
-        h.cancel.disabled = False
-        h.progress.visible = True
-        h.progress.value = 0.0
-        h.phase.content = "starting…"
-        started = time.perf_counter()
-
-        def on_progress(phase: str, frac: float) -> None:
-            h.progress.value = float(np.clip(100 * frac, 0, 100))
-            h.phase.content = f"{phase}…"
-
-        def finish() -> None:
-            h.run.disabled = False
-            h.cancel.disabled = True
-            h.progress.visible = False
-
-        def on_done(design: Design) -> None:
-            finish()
-            wall = time.perf_counter() - started
-            h.phase.content = f"done in {wall:.2f} s"
-            self.refresh_scene()
-            h.results.content = synthesis.describe(design)
-            ver = design.verification
-            ok = ver is not None and ver.ok
-            self.notify(
-                "Synthesis " + ("verified" if ok else "NOT verified"),
-                f"det Q = {design.det_Q:.4g}",
-                "green" if ok else "red",
-            )
-
-        def on_error(err: BaseException) -> None:
-            finish()
-            if isinstance(err, Cancelled):
-                h.phase.content = "cancelled"
-                self.notify("Synthesis cancelled", "nothing changed", "yellow")
-            elif isinstance(err, InfeasibleError):
-                h.phase.content = f"⚠ infeasible: {err}"
-                self.notify("Infeasible", str(err), "red")
-            elif isinstance(err, TSStudioError):
-                h.phase.content = f"⚠ {err}"
-                self.notify("Synthesis failed", str(err), "red")
-            else:
-                log.exception("synthesis failed", exc_info=err)
-                h.phase.content = f"⚠ internal error: {type(err).__name__}: {err}"
-                self.notify("Internal error", f"{type(err).__name__}: {err}", "red")
-
-        def on_solved(design: Design) -> None:
-            self.solved_after = time.perf_counter() - started
-            self.da.draw(design, None, stale=False)
-            h.results.content = "verifying…\n\n" + synthesis.describe(design)
-
-        self.session.jobs.submit(
-            "synthesis",
-            lambda progress: self.session.run_design(progress, on_solved),
-            on_progress=on_progress,
-            on_done=on_done,
-            on_error=on_error,
-        )
+        """Start the synthesis of the session's spec (as the Run button does)."""
+        synthesis.start(self)
 
     # -- scene ---------------------------------------------------------------------
     def refresh_scene(self) -> None:
+        """Redraw the DA view from the session's design (or clear it)."""
         s = self.session
         if s.design is None:
             self.da.clear()
@@ -243,6 +233,7 @@ class StudioUI:
         self.da.draw(s.design, s.paths, stale=s.stale)
 
     def camera(self, which: str) -> None:
+        """Move the camera to a preset view: "DA", "Plant" or "Both"."""
         cam = self.client.camera
         targets = {
             "DA": ((3.0, -3.0, 2.0), (0, 0, 0)),
@@ -254,19 +245,22 @@ class StudioUI:
         cam.look_at = look
 
     def show_trace(self, trace: Trace) -> None:
-        if trace.x_t is not None:
-            self.da.set_points(trace.x_t[0], trace.x_t[-1])
-        else:
-            self.da.move_to(np.zeros(trace.x.shape[1]))
-        sim = self.sim
-        sim.time.max = float(trace.t[-1])
-        sim.time.disabled = False
-        sim.play.disabled = False
-        self._plots(trace)
-        self.player.load(trace)
-        self.player.playing = True
+        """Plot a trace, move the set points, and play it."""
+        with self.gui_lock:
+            if trace.x_t is not None:
+                self.da.set_points(trace.x_t[0], trace.x_t[-1])
+            else:
+                self.da.move_to(np.zeros(trace.x.shape[1]))
+            sim = self.sim
+            sim.time.max = float(trace.t[-1])
+            sim.time.disabled = False
+            sim.play.disabled = False
+            plots.show(self.client.gui, self.plot_panel, self.compute.plot_data(trace))
+            self.player.load(trace)
+            self.player.playing = True
 
     def show_frame(self, k: int) -> None:
+        """Show frame ``k`` of the played trace (plant, state marker, set point)."""
         with self.gui_lock:
             self._show_frame(k)
 
@@ -284,67 +278,10 @@ class StudioUI:
         if self.player.playing:
             self.sim.time.value = float(tr.t[k])
 
-    def _plots(self, trace: Trace) -> None:
-        for hdl in self.plots.values():
-            hdl.remove()
-        s = self.session
-        info = s.plant_info()
-        t = trace.t
-        colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
-        n_plant = len(info.state_names) - (1 if s.spec.udot_max is not None else 0)
-        states = tuple(
-            to_display(1.0, info.state_units[i]) * trace.x[:, i] for i in range(n_plant)
-        )
-        series = ({"label": "t [s]"},) + tuple(
-            {
-                "label": f"{info.state_names[i]} [{display_unit(info.state_units[i])}]",
-                "stroke": colors[i % len(colors)],
-                "width": 1.5,
-            }
-            for i in range(n_plant)
-        )
-        u_max = float(s.spec.u_max[0])
-        u = trace.u[:, 0]
-        udot = np.gradient(u, t) if len(t) > 1 else np.zeros_like(u)
-        lvl = s.level_along(trace)
-        dashed = {"stroke": "#d62728", "dash": [4, 4]}
-        plots = {
-            "states": ("states", states, series[1:]),
-            "input": (
-                "input",
-                (u, trace.v[:, 0], np.full_like(t, u_max), np.full_like(t, -u_max)),
-                (
-                    {"label": "u", "stroke": "#1f77b4", "width": 2},
-                    {"label": "v (command)", "stroke": "#aaaaaa", "width": 1},
-                    {"label": "+u_max", **dashed},
-                    {"label": "-u_max", **dashed},
-                ),
-            ),
-            "rate": (
-                "input rate",
-                (udot,),
-                ({"label": "u_dot", "stroke": "#9467bd", "width": 1.5},),
-            ),
-            "level": (
-                "V(x(t) - x_t*) / eta",
-                (lvl,),
-                ({"label": "V/eta", "stroke": "#2ca02c", "width": 2},),
-            ),
-        }
-        if trace.c is not None:
-            plots["c"] = (
-                "GINA c(t)",
-                (trace.c,),
-                ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
-            )
-        with self.plots_folder:
-            for key, (title, ys, ser) in plots.items():
-                self.plots[key] = self.client.gui.add_uplot(
-                    (t, *ys), ({"label": "t [s]"}, *ser), title=title, aspect=1.6
-                )
-
     def close(self) -> None:
+        """Stop the player and the jobs, write a pending autosave."""
         self.player.stop()
+        self.compute.close()
         self.session.close()
 
 
@@ -366,6 +303,9 @@ class Studio:
         self.server.gui.configure_theme(
             show_share_button=False, control_width="large", dark_mode=False
         )
+        main = self.server.gui.main_panel
+        main.dock_left()
+        main.set_width(CONTROLS_WIDTH)
         self.server.scene.set_up_direction("+z")
         self._lock = threading.Lock()
         self.uis: dict[int, StudioUI] = {}

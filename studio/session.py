@@ -1,26 +1,23 @@
-"""One studio session: a project being designed by one browser client.
+"""One studio session: the project state of one browser client.
 
-Plain Python (no viser): the panels translate widgets into these calls and the
-results into the scene. Every change goes through the project JSON validation
-(studio.spec), so a bad value raises SpecError and changes nothing.
+Plain Python (no viser): the settings (a DesignSpec with its undo / redo
+history), the project's name in the store, its stored designs and traces, the
+GUI layout kept with it, and the latest results (design, trace, Monte-Carlo
+paths) that the compute side (``tsstudio.compute``) delivers. Every change goes
+through the project JSON validation (``tsstudio.storage.validate``), so a bad
+value raises SpecError and changes nothing. Nothing here runs long.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from tsstudio.arrays import Array
-from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.errors import SpecError
-from tsstudio.jobs import JobRunner, Progress
 from tsstudio.presets import get_preset, preset_names
 from tsstudio.setpoint.scenario import Scenario
-from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
 from tsstudio.sim.trace import Trace
 from tsstudio.storage.schema import (
     Project,
@@ -38,11 +35,12 @@ from tsstudio.storage.validate import (
     spec_to_json,
 )
 from tsstudio.synthesis.design import Design, DesignSpec
-from tsstudio.synthesis.pipeline import synthesize
 from tsstudio.synthesis.solve import build_model
 
-__all__ = ["MCPaths", "PlantInfo", "Session"]
+if TYPE_CHECKING:
+    from tsstudio.setpoint import Equilibria
 
+__all__ = ["MCPaths", "PlantInfo", "Session"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,14 +62,17 @@ class PlantInfo:
 
 @dataclass(frozen=True, slots=True)
 class MCPaths:
-    """Sampled closed-loop paths for the scene: x (K, N, n_hat), ok (N,)."""
+    """Sampled closed-loop paths for the scene (``tsstudio.compute`` records them)."""
 
     x: Array
+    """(K, N, n_hat) states at K times of N runs, plant units."""
     ok: Array
+    """(N,) bool: the run stayed in the DA."""
 
 
 class Session:
-    """Project state of one client, behind a lock; long work goes through ``jobs``."""
+    """Project state of one client, behind a lock (no long work, no threads
+    except the autosaver's timer)."""
 
     def __init__(
         self,
@@ -91,7 +92,6 @@ class Session:
         self.layout: dict[str, Any] = {}
         """GUI layout kept with the project: DA view axes (state names), layers."""
         self.autosaver = Autosaver(self._autosave, delay=1.0)
-        self.jobs = JobRunner()
         self.preset = preset
         self.spec: DesignSpec = spec if spec is not None else get_preset(preset).spec
         self.design: Design | None = None
@@ -180,109 +180,35 @@ class Session:
             self._info = info
             return info
 
-    # -- synthesis -------------------------------------------------------------
-    def run_design(
-        self,
-        progress: Progress | None = None,
-        on_solved: Callable[[Design], None] | None = None,
-    ) -> Design:
-        """Synthesise and verify the current spec (call from a job).
+    # -- results -----------------------------------------------------------
+    def accept_design(
+        self, spec: DesignSpec, design: Design, paths: MCPaths | None
+    ) -> bool:
+        """Keep a synthesised design unless the settings changed meanwhile.
 
-        ``on_solved`` gets the design as soon as the LMIs are solved, before
-        its verification (the studio shows the DA at once).
+        Returns
+        -------
+        bool
+            False if ``spec`` is no longer the session's spec (nothing kept).
         """
         with self.lock:
-            spec = self.spec
-        design = synthesize(
-            spec, progress=progress, on_solved=on_solved
-        )
-        paths = self._paths(design, progress)
+            if spec is not self.spec:
+                return False
+            self.design = design
+            self.stale = False
+            self.paths = paths
+            self.trace = None
+        return True
+
+    def accept_trace(self, design: Design, trace: Trace) -> bool:
+        """Keep a run of ``design`` unless another design came meanwhile."""
         with self.lock:
-            if spec is self.spec:  # not changed meanwhile
-                self.design = design
-                self.stale = False
-                self.paths = paths
-                self.trace = None
-        return design
+            if design is not self.design:
+                return False
+            self.trace = trace
+        return True
 
-    def _paths(
-        self,
-        design: Design,
-        progress: Progress | None,
-        count: int = 40,
-        t_end: float = 6.0,
-    ) -> MCPaths:
-        """A few Monte-Carlo paths, recorded, for the scene (green in DA, red not)."""
-        rng = np.random.default_rng(design.spec.seed + 7)
-        loop = design.loop
-        x0 = boundary_samples(design.P, 0.98 * design.eta, 4 * count, rng)
-        if loop.tau is not None:
-            x0 = x0[np.all(np.abs(x0[:, loop.n :]) <= loop.u_max, axis=1)]
-        x0 = x0[:count]
-        dt = stable_step(loop, design.model.A, design.model.B)
-        every = max(1, int(round(0.05 / dt)))
-        rec: list[Array] = []
-
-        def observe(t: float, x: Array, xdot: Array) -> bool:
-            rec.append(x.copy())
-            return False
-
-        w = None
-        if loop.controller_weights is None:
-            from tsstudio.sim.loop import random_weights
-
-            w = random_weights(loop.gains.shape[0], len(x0), rng)
-        simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
-        X = np.array(rec)
-        V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
-        ok = np.all(design.eta * (1 + 1e-6) >= V, axis=0)
-        return MCPaths(X, ok)
-
-    # -- simulation ------------------------------------------------------------
-    def initial_state(
-        self, kind: str, typed: list[float] | None = None, seed: int = 0
-    ) -> Array:
-        """A start point: "inside" (level 0.5), "boundary", "outside" (1.5), "typed"."""
-        with self.lock:
-            d = self.design
-        if d is None:
-            raise SpecError("simulate: run the synthesis first (no design yet)")
-        n = d.P.shape[0]
-        if kind == "typed":
-            if typed is None or len(typed) != n:
-                raise SpecError(
-                    f"simulate.x0: need {n} values ({', '.join(d.state_names)})"
-                )
-            x0 = np.array(typed, dtype=float)
-            if not np.all(np.isfinite(x0)):
-                raise SpecError("simulate.x0: values must be finite numbers")
-            return x0
-        levels = {"inside": 0.5, "boundary": 1.0, "outside": 1.5}
-        if kind not in levels:
-            raise SpecError(
-                f"simulate.start = {kind!r}: use inside, boundary, outside, typed"
-            )
-        rng = np.random.default_rng(seed)
-        cand = boundary_samples(d.P, levels[kind] * d.eta, 200, rng)
-        loop = d.loop
-        if loop.tau is not None:
-            ok = np.all(np.abs(cand[:, loop.n :]) <= loop.u_max, axis=1)
-            cand = cand[ok] if ok.any() else cand
-        return cand[0]
-
-    def simulate(self, x0: Array, t_end: float = 5.0, fps: int = 30) -> Trace:
-        with self.lock:
-            d = self.design
-        if d is None:
-            raise SpecError("simulate: run the synthesis first (no design yet)")
-        if not 0 < t_end <= 120:
-            raise SpecError(f"simulate.t_end = {t_end:g} s: must be in (0, 120] s")
-        tr = simulate(d.loop, x0, t_end, d.state_names, n_points=int(t_end * fps) + 1)
-        with self.lock:
-            self.trace = tr
-        return tr
-
-    def equilibria(self):  # noqa: ANN201
+    def equilibria(self) -> Equilibria:
         """The design's equilibrium subspace (Assumption 6.1.1) and its coordinates."""
         from tsstudio.setpoint.gina import equilibria_of
 
@@ -483,49 +409,6 @@ class Session:
                 return d
         raise SpecError(f"design {name!r}: not stored in this project")
 
-    def run_set_point(
-        self, z_d: list[float], strategy: str, t_end: float, x0: Array | None = None
-    ) -> tuple[Trace, dict]:
-        """A set-point change to x_d* = N z_d with a GINA strategy (or "none").
-
-        Starts from ``x0``, else the preset scenario's start, else the origin.
-        """
-        from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
-
-        eq = self.equilibria()
-        with self.lock:
-            d = self.design
-        if d is None:
-            raise SpecError("governor: run the synthesis first (no design yet)")
-        z = np.asarray(z_d, dtype=float)
-        if z.shape != (eq.N.shape[1],) or not np.all(np.isfinite(z)):
-            raise SpecError(f"governor.x_d: need {eq.N.shape[1]} finite coordinates")
-        x_d = eq.at(z)[0]
-        if x0 is None:
-            sc = self.scenario()
-            x0 = (
-                sc.x0
-                if sc is not None and sc.x0.shape == x_d.shape
-                else np.zeros_like(x_d)
-            )
-        scen = Scenario(
-            x0=np.asarray(x0, dtype=float), x_d=x_d, governor=strategy, t_end=t_end
-        )
-        trace = run_scenario(d, scen)
-        summary = summarize(d, scen, trace)
-        with self.lock:
-            self.trace = trace
-        return trace, summary
-
-    def level_along(self, trace: Trace) -> Array:
-        """V(x(t)) / eta of a trace."""
-        d = self.design
-        center = trace.x_t if trace.x_t is not None else None
-        if center is None:
-            return level_values(d.P, trace.x) / d.eta
-        e = trace.x - center
-        return np.einsum("ki,ij,kj->k", e, d.P, e) / d.eta
-
     def close(self) -> None:
+        """Write a pending autosave."""
         self.autosaver.flush()
-        self.jobs.shutdown()

@@ -1,4 +1,8 @@
-"""Governor panel: GINA strategy and the desired set point on the equilibria (Ch. 6)."""
+"""Governor panel: GINA strategy and the desired set point on the equilibria (Ch. 6).
+
+The set-point run is a job (``Compute.start_set_point``) with a progress bar and
+Cancel; its summary and trace arrive when it is done.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +12,12 @@ from typing import TYPE_CHECKING
 import viser
 
 from tsstudio.errors import SpecError
+from tsstudio.panels.progress import JobControls, add_job_controls
+from tsstudio.panels.units import display_unit, from_display, to_display
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.compute import SetPointRun
+    from tsstudio.panels.context import StudioContext
 
 __all__ = ["GOVERNORS", "GovernorHandles", "build", "describe"]
 
@@ -29,7 +36,17 @@ class GovernorHandles:
     targets: tuple[viser.GuiSliderHandle, ...]
     t_end: viser.GuiNumberHandle
     run: viser.GuiButtonHandle
+    cancel: viser.GuiButtonHandle
+    progress: viser.GuiProgressBarHandle
+    phase: viser.GuiMarkdownHandle
     result: viser.GuiMarkdownHandle
+
+    @property
+    def job(self) -> JobControls:
+        """The job widgets (for the job view)."""
+        return JobControls(
+            self.run, self.cancel, self.progress, self.phase, self.result
+        )
 
 
 def describe(summary: dict) -> str:
@@ -56,10 +73,11 @@ def describe(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> GovernorHandles:
-    s = ui.session
-    sc = s.scenario()
-    with gui.add_folder("Governor (GINA)", expand_by_default=False):
+def build(gui: viser.GuiApi, ctx: StudioContext) -> GovernorHandles:
+    """The Governor panel; Run starts the set-point run as a job."""
+    sc = ctx.session.scenario()
+    axes = ctx.compute.set_point_axes()
+    with gui.add_folder("Governor (GINA)"):
         default = next(
             (k for k, v in GOVERNORS.items() if sc is not None and v == sc.governor),
             next(iter(GOVERNORS)),
@@ -67,34 +85,65 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> GovernorHandles:
         strategy = gui.add_dropdown(
             "Strategy", options=tuple(GOVERNORS), initial_value=default
         )
-        basis = ui.equilibrium_labels()
-        targets = tuple(
-            gui.add_slider(
-                f"x_d: {label}", min=lo, max=hi, step=0.01, initial_value=init
+        targets = []
+        for a in axes:
+            val = to_display(a.value, a.unit)
+            span = max(1.0, 2 * abs(val))
+            targets.append(
+                gui.add_slider(
+                    f"x_d: {a.name} [{display_unit(a.unit)}]",
+                    min=-span,
+                    max=span,
+                    step=0.01,
+                    initial_value=round(val, 2),
+                )
             )
-            for label, lo, hi, init in basis
-        )
         t_end = gui.add_number(
             "t_end [s] ", initial_value=6.0, min=0.5, max=120.0, step=0.5
         )
-        run = gui.add_button("Run set-point change")
-        result = gui.add_markdown("")
+        job = add_job_controls(gui, "Run set-point change", "Cancel set-point run")
 
-    h = GovernorHandles(strategy, targets, t_end, run, result)
+    h = GovernorHandles(
+        strategy,
+        tuple(targets),
+        t_end,
+        job.run,
+        job.cancel,
+        job.progress,
+        job.phase,
+        job.result,
+    )
+    view = ctx.job_view("set-point run")
+    view.bind(job)
 
-    @run.on_click
+    def on_done(run: SetPointRun) -> str:
+        view.set_result(describe(run.summary))
+        ctx.show_trace(run.trace)
+        return "done"
+
+    @job.run.on_click
     def _(_: viser.GuiEvent) -> None:
+        values = [
+            from_display(w.value, a.unit) for w, a in zip(targets, axes, strict=True)
+        ]
         try:
-            trace, summary = s.run_set_point(
-                [t.value for t in targets],
-                GOVERNORS[strategy.value],
-                float(t_end.value),
+            view.run(
+                lambda p, done, err: ctx.compute.start_set_point(
+                    values,
+                    GOVERNORS[strategy.value],
+                    float(t_end.value),
+                    on_progress=p,
+                    on_done=done,
+                    on_error=err,
+                ),
+                on_done,
             )
         except SpecError as err:
-            result.content = f"⚠ {err}"
-            ui.notify("Cannot run the set-point change", str(err), "red")
-            return
-        result.content = describe(summary)
-        ui.show_trace(trace)
+            view.set_result(f"⚠ {err}")
+            ctx.notify("Cannot run the set-point change", str(err), "red")
+
+    @job.cancel.on_click
+    def _(_: viser.GuiEvent) -> None:
+        view.cancel()
 
     return h

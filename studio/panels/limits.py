@@ -11,7 +11,7 @@ from tsstudio.errors import SpecError
 from tsstudio.panels.units import display_unit, from_display, to_display
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.panels.context import StudioContext
 
 __all__ = ["LimitsHandles", "build"]
 
@@ -27,14 +27,14 @@ class LimitsHandles:
     status: viser.GuiMarkdownHandle
 
 
-def _units(ui: StudioUI) -> dict[str, str]:
-    i = ui.session.plant_info()
+def _units(ctx: StudioContext) -> dict[str, str]:
+    i = ctx.session.plant_info()
     return dict(zip(i.state_names, i.state_units, strict=True))
 
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> LimitsHandles:
-    s = ui.session
-    units = _units(ui)
+def build(gui: viser.GuiApi, ctx: StudioContext) -> LimitsHandles:
+    s = ctx.session
+    units = _units(ctx)
     iu = s.plant_info().input_units[0] if s.plant_info().input_units else ""
     with gui.add_folder("Limits"):
         uod = {}
@@ -102,19 +102,19 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> LimitsHandles:
             s.update(**fields)
         except SpecError as err:
             status.content = f"⚠ {err}"
-            ui.notify("Invalid limits", str(err), "red")
-            reset(ui, h)  # nothing changes
+            ctx.notify("Invalid limits", str(err), "red")
+            reset(ctx, h)  # nothing changes
             return
         status.content = "limits applied"
-        ui.settings_changed()
+        ctx.settings_changed()
 
     return h
 
 
-def reset(ui: StudioUI, h: LimitsHandles) -> None:
+def reset(ctx: StudioContext, h: LimitsHandles) -> None:
     """Put the session's values back into the widgets."""
-    s = ui.session
-    units = _units(ui)
+    s = ctx.session
+    units = _units(ctx)
     for z, w in h.uod.items():
         b = s.spec.uod[z]
         w.value = round(

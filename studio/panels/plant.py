@@ -11,7 +11,7 @@ from tsstudio.errors import SpecError
 from tsstudio.panels.units import display_unit
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.panels.context import StudioContext
 
 __all__ = ["PlantHandles", "build", "describe"]
 
@@ -22,9 +22,9 @@ class PlantHandles:
     info: viser.GuiMarkdownHandle
 
 
-def describe(ui: StudioUI) -> str:
+def describe(ctx: StudioContext) -> str:
     """Markdown of the plant and its T-S structure."""
-    i = ui.session.plant_info()
+    i = ctx.session.plant_info()
     states = ", ".join(
         f"{n} [{display_unit(u)}]"
         for n, u in zip(i.state_names, i.state_units, strict=True)
@@ -58,20 +58,20 @@ def describe(ui: StudioUI) -> str:
     return "\n".join(lines)
 
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> PlantHandles:
+def build(gui: viser.GuiApi, ctx: StudioContext) -> PlantHandles:
     with gui.add_folder("Plant"):
         preset = gui.add_dropdown(
             "Preset",
-            options=tuple(ui.session.presets()),
-            initial_value=ui.session.preset,
+            options=tuple(ctx.session.presets()),
+            initial_value=ctx.session.preset,
         )
-        info = gui.add_markdown(describe(ui))
+        info = gui.add_markdown(describe(ctx))
 
     @preset.on_update
     def _(_: viser.GuiEvent) -> None:
         try:
-            ui.choose(preset.value)
+            ctx.choose(preset.value)
         except SpecError as err:
-            ui.notify("Invalid preset", str(err), "red")
+            ctx.notify("Invalid preset", str(err), "red")
 
     return PlantHandles(preset, info)

@@ -6,17 +6,17 @@ from __future__ import annotations
 import io
 import tempfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
 import viser
 
 from tsstudio.errors import SpecError, TSStudioError
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.panels.context import StudioContext
 
 __all__ = ["ProjectHandles", "build", "compare"]
 
@@ -69,40 +69,38 @@ def compare(stored: list) -> str:
     return "\n".join(rows)
 
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
-    s = ui.session
+def build(gui: viser.GuiApi, ctx: StudioContext) -> ProjectHandles:
+    """The Project panel: files, history, stored designs, export."""
+    s = ctx.session
     names = tuple(s.store.names()) if s.store is not None else ()
     stored = tuple(d.name for d in s.stored) or (NONE,)
-    with gui.add_folder("Project", expand_by_default=ui.project_open):
-        name = gui.add_text("Project name", initial_value=s.name or "")
-        with gui.add_folder("File", expand_by_default=True):
-            new = gui.add_button("New")
-            save = gui.add_button("Save")
-            save_as = gui.add_button("Save as (name above)")
-            rename = gui.add_button("Rename to name above")
-            delete = gui.add_button("Delete…", color="red")
-            recent = gui.add_dropdown(
-                "Recent", options=names or (NONE,), initial_value=(names or (NONE,))[0]
-            )
-            open_ = gui.add_button("Open")
-            upload = gui.add_upload_button(
-                "Upload project", mime_type="application/json"
-            )
-            download = gui.add_button("Download project")
-            undo = gui.add_button("Undo", disabled=not s.undo_stack)
-            redo = gui.add_button("Redo", disabled=not s.redo_stack)
-            status = gui.add_markdown(f"project: **{s.name or 'unsaved'}**")
-        with gui.add_folder("Stored designs", expand_by_default=True):
-            design_name = gui.add_text("Design name", initial_value="")
-            design_note = gui.add_text("Note", initial_value="")
-            store_design = gui.add_button("Store current design")
-            a = gui.add_dropdown("A", options=stored, initial_value=stored[0])
-            b = gui.add_dropdown(
-                "B (overlay)", options=stored, initial_value=stored[-1]
-            )
-            overlay = gui.add_checkbox("Overlay B on the scene", initial_value=False)
-            table = gui.add_markdown(compare(s.stored))
-            export = gui.add_button("Export bundle (zip)")
+    name = gui.add_text("Project name", initial_value=s.name or "")
+    with gui.add_folder("File", expand_by_default=True):
+        new = gui.add_button("New")
+        save = gui.add_button("Save")
+        save_as = gui.add_button("Save as (name above)")
+        rename = gui.add_button("Rename to name above")
+        delete = gui.add_button("Delete…", color="red")
+        recent = gui.add_dropdown(
+            "Recent", options=names or (NONE,), initial_value=(names or (NONE,))[0]
+        )
+        open_ = gui.add_button("Open")
+        upload = gui.add_upload_button("Upload project", mime_type="application/json")
+        download = gui.add_button("Download project")
+        undo = gui.add_button("Undo", disabled=not s.undo_stack)
+        redo = gui.add_button("Redo", disabled=not s.redo_stack)
+        status = gui.add_markdown(
+            ctx.project_message or f"project: **{s.name or 'unsaved'}**"
+        )
+    with gui.add_folder("Stored designs", expand_by_default=True):
+        design_name = gui.add_text("Design name", initial_value="")
+        design_note = gui.add_text("Note", initial_value="")
+        store_design = gui.add_button("Store current design")
+        a = gui.add_dropdown("A", options=stored, initial_value=stored[0])
+        b = gui.add_dropdown("B (overlay)", options=stored, initial_value=stored[-1])
+        overlay = gui.add_checkbox("Overlay B on the scene", initial_value=False)
+        table = gui.add_markdown(compare(s.stored))
+        export = gui.add_button("Export bundle (zip)")
 
     h = ProjectHandles(
         name,
@@ -128,17 +126,17 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
         export,
     )
 
-    def guard(what: str, fn, rebuild: bool = False) -> None:  # noqa: ANN001
+    def guard(what: str, fn: Callable[[], str | None], rebuild: bool = False) -> None:
         try:
             msg = fn()
         except TSStudioError as err:
             status.content = f"⚠ {err}"
-            ui.notify(f"{what} failed", str(err), "red")
+            ctx.notify(f"{what} failed", str(err), "red")
             return
         if rebuild:
-            ui.project_open = True  # the rebuilt panel stays open where the user is
-            ui.build()
-            ui.project.status.content = msg or ""
+            ctx.project_message = msg or ""  # shown by the rebuilt panel
+            ctx.build()
+            ctx.project_message = ""
         else:
             status.content = msg or ""
 
@@ -183,11 +181,13 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
         if s.name is None:
             status.content = "⚠ project: not saved, nothing to delete"
             return
-        with ui.client.gui.add_modal(f"Delete project {s.name!r}?") as modal:
-            ui.client.gui.add_markdown("Its last version stays in the store's history.")
-            yes = ui.client.gui.add_button("Delete", color="red")
-            no = ui.client.gui.add_button("Keep")
-        ui.delete_modal = (modal, yes, no)
+        with ctx.client.gui.add_modal(f"Delete project {s.name!r}?") as modal:
+            ctx.client.gui.add_markdown(
+                "Its last version stays in the store's history."
+            )
+            yes = ctx.client.gui.add_button("Delete", color="red")
+            no = ctx.client.gui.add_button("Keep")
+        ctx.delete_modal = (modal, yes, no)
 
         @yes.on_click
         def _(_: viser.GuiEvent) -> None:
@@ -210,7 +210,7 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
     @download.on_click
     def _(_: viser.GuiEvent) -> None:
         fname, data = s.download()
-        ui.send_file(fname, data)
+        ctx.send_file(fname, data)
         status.content = f"download: {fname}"
 
     @store_design.on_click
@@ -232,9 +232,9 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
                 except SpecError as err:
                     status.content = f"⚠ {err}"
                     return
-                ui.da.overlay(slot, np.array(d["P"]), float(d["eta"]), pick.value)
+                ctx.da.overlay(slot, d["P"], float(d["eta"]), pick.value)
             else:
-                ui.da.overlay(slot, None, 0.0, "")
+                ctx.da.overlay(slot, None, 0.0, "")
 
     for w in (overlay, a, b):
         w.on_update(overlay_changed)
@@ -258,7 +258,7 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ProjectHandles:
             with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
                 for p in sorted(out.iterdir()):
                     z.write(p, f"bundle/{p.name}")
-        ui.send_file(f"{s.name or 'design'}-bundle.zip", buf.getvalue())
+        ctx.send_file(f"{s.name or 'design'}-bundle.zip", buf.getvalue())
         status.content = "bundle exported"
 
     return h

@@ -1,5 +1,5 @@
 """Simulate panel: initial state (inside / boundary / outside the DA, or typed),
-run, then play / pause / scrub / speed."""
+run as a job (progress, Cancel), then play / pause / scrub / speed."""
 
 from __future__ import annotations
 
@@ -9,12 +9,14 @@ from typing import TYPE_CHECKING
 import viser
 
 from tsstudio.errors import SpecError
+from tsstudio.panels.progress import JobControls, add_job_controls
 from tsstudio.panels.units import from_display
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.panels.context import StudioContext
+    from tsstudio.sim.trace import Trace
 
-__all__ = ["STARTS", "SimulateHandles", "build"]
+__all__ = ["STARTS", "SimulateHandles", "build", "parse_state"]
 
 STARTS = {
     "inside the DA": "inside",
@@ -30,14 +32,42 @@ class SimulateHandles:
     typed: viser.GuiTextHandle
     t_end: viser.GuiNumberHandle
     run: viser.GuiButtonHandle
+    cancel: viser.GuiButtonHandle
+    progress: viser.GuiProgressBarHandle
+    phase: viser.GuiMarkdownHandle
+    result: viser.GuiMarkdownHandle
     play: viser.GuiButtonHandle
     time: viser.GuiSliderHandle
     speed: viser.GuiDropdownHandle
     clock: viser.GuiMarkdownHandle
 
+    @property
+    def job(self) -> JobControls:
+        """The job widgets (for the job view)."""
+        return JobControls(
+            self.run, self.cancel, self.progress, self.phase, self.result
+        )
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> SimulateHandles:
-    s = ui.session
+
+def parse_state(text: str, units: tuple[str, ...]) -> list[float]:
+    """Comma-separated values in display units (deg) to SI (rad).
+
+    A wrong count is passed on unconverted (the compute side names the count).
+    """
+    try:
+        raw = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise SpecError(
+            f"simulate.x0 = {text!r}: numbers separated by commas"
+        ) from None
+    if len(raw) != len(units):
+        return raw
+    return [from_display(v, u) for v, u in zip(raw, units, strict=True)]
+
+
+def build(gui: viser.GuiApi, ctx: StudioContext) -> SimulateHandles:
+    """The Simulate panel; Simulate starts a job, the player shows its trace."""
+    s = ctx.session
     with gui.add_folder("Simulate"):
         start = gui.add_dropdown(
             "Start", options=tuple(STARTS), initial_value="on the DA boundary"
@@ -50,52 +80,78 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> SimulateHandles:
         t_end = gui.add_number(
             "t_end [s]", initial_value=5.0, min=0.1, max=120.0, step=0.1
         )
-        run = gui.add_button("Simulate")
-        play = gui.add_button("Play / Pause", disabled=True)
+        job = add_job_controls(gui, "Simulate", "Cancel simulation")
+        shown = ctx.player.trace
+        play = gui.add_button("Play / Pause", disabled=shown is None)
         time = gui.add_slider(
-            "t [s]", min=0.0, max=5.0, step=1 / 30, initial_value=0.0, disabled=True
+            "t [s]",
+            min=0.0,
+            max=float(shown.t[-1]) if shown is not None else 5.0,
+            step=1 / 30,
+            initial_value=0.0,
+            disabled=shown is None,
         )
         speed = gui.add_dropdown(
             "Speed", options=("0.25x", "0.5x", "1x", "2x"), initial_value="1x"
         )
         clock = gui.add_markdown("frame 0, t = 0.000 s")
 
-    h = SimulateHandles(start, typed, t_end, run, play, time, speed, clock)
+    h = SimulateHandles(
+        start,
+        typed,
+        t_end,
+        job.run,
+        job.cancel,
+        job.progress,
+        job.phase,
+        job.result,
+        play,
+        time,
+        speed,
+        clock,
+    )
+    view = ctx.job_view("simulation")
+    view.bind(job)
 
-    @run.on_click
+    def on_done(trace: Trace) -> str:
+        ctx.show_trace(trace)
+        view.set_result(f"{trace.t[-1]:g} s simulated ({len(trace.t)} frames)")
+        return "done"
+
+    @job.run.on_click
     def _(_: viser.GuiEvent) -> None:
         kind = STARTS[start.value]
         try:
             vals = None
             if kind == "typed":
-                units = s.plant_info().state_units
-                try:
-                    raw = [float(t) for t in typed.value.split(",") if t.strip()]
-                except ValueError:
-                    raise SpecError(
-                        f"simulate.x0 = {typed.value!r}: numbers separated by commas"
-                    ) from None
-                vals = [from_display(v, u) for v, u in zip(raw, units, strict=False)]
-                if len(raw) != len(units):
-                    vals = raw  # let the session report the count
-            x0 = s.initial_state(kind, vals)
-            trace = s.simulate(x0, float(t_end.value))
+                vals = parse_state(typed.value, s.plant_info().state_units)
+            x0 = ctx.compute.initial_state(kind, vals)
+            t = float(t_end.value)
+            view.run(
+                lambda p, done, err: ctx.compute.start_simulation(
+                    x0, t, on_progress=p, on_done=done, on_error=err
+                ),
+                on_done,
+            )
         except SpecError as err:
-            ui.notify("Cannot simulate", str(err), "red")
-            return
-        ui.show_trace(trace)
+            view.set_phase(f"⚠ {err}")
+            ctx.notify("Cannot simulate", str(err), "red")
+
+    @job.cancel.on_click
+    def _(_: viser.GuiEvent) -> None:
+        view.cancel()
 
     @play.on_click
     def _(_: viser.GuiEvent) -> None:
-        ui.player.toggle()
+        ctx.player.toggle()
 
     @time.on_update
     def _(_: viser.GuiEvent) -> None:
-        if not ui.player.playing:
-            ui.player.seek(time.value)
+        if not ctx.player.playing:
+            ctx.player.seek(time.value)
 
     @speed.on_update
     def _(_: viser.GuiEvent) -> None:
-        ui.player.speed = float(speed.value.rstrip("x"))
+        ctx.player.speed = float(speed.value.rstrip("x"))
 
     return h

@@ -1,20 +1,26 @@
-"""Synthesis panel: decay rate, gains, relaxation, samples; Run / Cancel; results."""
+"""Synthesis panel: decay rate, gains, relaxation, samples; Run / Cancel; results.
+
+The run is a job (``Compute.start_synthesis``): a progress bar with the solver's
+phase, Cancel, the DA in the scene as soon as the LMIs are solved, then the
+verification's verdict.
+"""
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numpy as np
 import viser
 
 from tsstudio.errors import SpecError
+from tsstudio.panels.progress import JobControls, add_job_controls
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.panels.context import StudioContext
     from tsstudio.synthesis.design import Design
 
-__all__ = ["GAINS", "RELAXATIONS", "SynthesisHandles", "build", "describe"]
+__all__ = ["GAINS", "RELAXATIONS", "SynthesisHandles", "build", "describe", "start"]
 
 GAINS = {
     "LQR per vertex (7.4)": "lqr",
@@ -42,6 +48,13 @@ class SynthesisHandles:
     progress: viser.GuiProgressBarHandle
     phase: viser.GuiMarkdownHandle
     results: viser.GuiMarkdownHandle
+
+    @property
+    def job(self) -> JobControls:
+        """The job widgets (for the job view)."""
+        return JobControls(
+            self.run, self.cancel, self.progress, self.phase, self.results
+        )
 
 
 def _numbers(text: str, field: str) -> list[float]:
@@ -75,7 +88,7 @@ def describe(design: Design, stale: bool = False) -> str:
             f"{v.vdot_samples} samples: {'yes' if v.vdot_ok else 'NO'}; "
             f"{v.mc_violations} of {v.mc_runs} Monte-Carlo runs violated",
         ]
-    F = np.asarray(design.gains)
+    F = design.gains
     lines += ["", "gains F_j (u = F x), first vertices:"]
     lines += [
         f"- F{j + 1} = [{', '.join(f'{g:.4g}' for g in F[j, 0])}]"
@@ -87,8 +100,16 @@ def describe(design: Design, stale: bool = False) -> str:
     return "\n".join(lines)
 
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
-    s = ui.session
+def _diag(values: list[float]) -> list[list[float]]:
+    """The diagonal matrix of ``values`` (a JSON list of rows)."""
+    return [
+        [v if i == j else 0.0 for j in range(len(values))] for i, v in enumerate(values)
+    ]
+
+
+def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
+    """The Synthesis panel; Run validates the settings and starts the job."""
+    s = ctx.session
     spec = s.spec
     mode = spec.gains if isinstance(spec.gains, str) else "fixed"
     gain_label = next(k for k, v in GAINS.items() if v == mode)
@@ -96,8 +117,8 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
         (k for k, v in RELAXATIONS.items() if v == (spec.saturation, spec.pairs)),
         next(iter(RELAXATIONS)),
     )
-    q = np.diag(spec.lqr_Q).tolist() if spec.lqr_Q is not None else []
-    r = np.diag(spec.lqr_R).tolist() if spec.lqr_R is not None else []
+    q = spec.lqr_Q.diagonal().tolist() if spec.lqr_Q is not None else []
+    r = spec.lqr_R.diagonal().tolist() if spec.lqr_R is not None else []
     with gui.add_folder("Synthesis"):
         alpha = gui.add_number(
             "alpha [1/s]",
@@ -123,11 +144,14 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
         mc_runs = gui.add_number(
             "Monte-Carlo runs", initial_value=int(spec.mc_runs), step=1, min=0
         )
-        run = gui.add_button("Run synthesis", color="blue")
-        cancel = gui.add_button("Cancel", disabled=True)
-        progress = gui.add_progress_bar(0.0, visible=False)
-        phase = gui.add_markdown("")
-        results = gui.add_markdown("no design yet: press Run")
+        d = s.design
+        job = add_job_controls(
+            gui,
+            "Run synthesis",
+            "Cancel synthesis",
+            describe(d, stale=s.stale) if d is not None else "no design yet: press Run",
+            color="blue",
+        )
 
     h = SynthesisHandles(
         alpha,
@@ -137,17 +161,19 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
         relaxation,
         samples,
         mc_runs,
-        run,
-        cancel,
-        progress,
-        phase,
-        results,
+        job.run,
+        job.cancel,
+        job.progress,
+        job.phase,
+        job.result,
     )
+    view = ctx.job_view("synthesis")
+    view.bind(job)
 
-    @run.on_click
+    @job.run.on_click
     def _(_: viser.GuiEvent) -> None:
-        if s.jobs.busy():
-            ui.notify("Busy", "a synthesis is running; cancel it first", "yellow")
+        if ctx.compute.jobs.busy():
+            ctx.notify("Busy", "a job is running; cancel it first", "yellow")
             return
         fields: dict = {
             "alpha": alpha.value,
@@ -158,7 +184,7 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
         if g != "fixed":
             fields["gains"] = g
         elif isinstance(s.spec.gains, str):
-            ui.notify(
+            ctx.notify(
                 "Invalid gains",
                 "this preset has no fixed gains; choose LQR or co-design",
                 "red",
@@ -170,17 +196,47 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> SynthesisHandles:
             if g == "lqr":
                 qd = _numbers(lqr_q.value, "LQR Q")
                 rd = _numbers(lqr_r.value, "LQR R")
-                fields["lqr"] = {"Q": np.diag(qd).tolist(), "R": np.diag(rd).tolist()}
+                fields["lqr"] = {"Q": _diag(qd), "R": _diag(rd)}
             s.update(**fields)
         except SpecError as err:
-            phase.content = f"⚠ {err}"
-            ui.notify("Invalid synthesis settings", str(err), "red")
+            view.set_phase(f"⚠ {err}")
+            ctx.notify("Invalid synthesis settings", str(err), "red")
             return
-        ui.run_synthesis()
+        start(ctx)
 
-    @cancel.on_click
+    @job.cancel.on_click
     def _(_: viser.GuiEvent) -> None:
-        s.jobs.cancel()
-        phase.content = "cancelling…"
+        view.cancel()
 
     return h
+
+
+def start(ctx: StudioContext) -> None:
+    """Run the synthesis of the session's spec as a job, shown in the panel."""
+    view = ctx.job_view("synthesis")
+    started = time.perf_counter()
+
+    def on_solved(design: Design) -> None:
+        with ctx.gui_lock:
+            ctx.solved_after = time.perf_counter() - started
+            ctx.da.draw(design, None, stale=False)
+            view.set_result("verifying…\n\n" + describe(design))
+
+    def on_done(design: Design) -> str:
+        ctx.refresh_scene()
+        view.set_result(describe(design))
+        ver = design.verification
+        ok = ver is not None and ver.ok
+        ctx.notify(
+            "Synthesis " + ("verified" if ok else "NOT verified"),
+            f"det Q = {design.det_Q:.4g}",
+            "green" if ok else "red",
+        )
+        return f"done in {time.perf_counter() - started:.2f} s"
+
+    view.run(
+        lambda p, done, err: ctx.compute.start_synthesis(
+            on_progress=p, on_solved=on_solved, on_done=done, on_error=err
+        ),
+        on_done,
+    )

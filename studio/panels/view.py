@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import viser
 
 if TYPE_CHECKING:
-    from tsstudio.app import StudioUI
+    from tsstudio.panels.context import StudioContext
 
 __all__ = ["ViewHandles", "build"]
 
@@ -20,10 +20,10 @@ class ViewHandles:
     cameras: viser.GuiButtonGroupHandle
 
 
-def build(gui: viser.GuiApi, ui: StudioUI) -> ViewHandles:
-    names = ui.session.plant_info().state_names
-    opt = ui.da.options
-    saved = ui.session.layout
+def build(gui: viser.GuiApi, ctx: StudioContext) -> ViewHandles:
+    names = ctx.session.plant_info().state_names
+    opt = ctx.da.options
+    saved = ctx.session.layout
     if (
         saved.get("axes")
         and all(a in names for a in saved["axes"])
@@ -57,23 +57,23 @@ def build(gui: viser.GuiApi, ui: StudioUI) -> ViewHandles:
     def changed(_: viser.GuiEvent) -> None:
         picked = tuple(names.index(a.value) for a in axes)
         if len(set(picked)) < 3:
-            ui.notify("Axes", "pick three different coordinates", "yellow")
+            ctx.notify("Axes", "pick three different coordinates", "yellow")
             return
         opt.axes = picked  # type: ignore[assignment]
         for key, box in layers.items():
             setattr(opt, key, box.value)
-        ui.session.layout = {
+        ctx.session.layout = {
             "axes": [names[i] for i in picked],
             "layers": {k: b.value for k, b in layers.items()},
         }
-        ui.session.changed()
-        ui.refresh_scene()
+        ctx.session.changed()
+        ctx.refresh_scene()
 
     for w in (*axes, *layers.values()):
         w.on_update(changed)
 
     @cameras.on_click
     def _(_: viser.GuiEvent) -> None:
-        ui.camera(cameras.value)
+        ctx.camera(cameras.value)
 
     return ViewHandles(axes, layers, cameras)

@@ -1,7 +1,8 @@
 """The DA on three chosen coordinates: projection (shadow) and section (slice),
 the UoD box, the input-saturation slabs |f x| <= u_max, Monte-Carlo paths and
 the current state. Coordinates are shown scaled by the DA's half-extent per
-state (so a DA is about a unit ball whatever the units); labels give units.
+state (so a DA is about a unit ball whatever the units); each axis has ticks at
+±1 and a label with the state, its unit and that half-extent ("φ [deg] ±25.2").
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ import viser
 
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import projection_shape, section_shape
+from tsstudio.panels.units import display_name, display_unit, to_display
 from tsstudio.session import MCPaths
 from tsstudio.synthesis.design import Design
 
-__all__ = ["DAScene"]
+__all__ = ["DAScene", "ViewOptions", "axis_label", "ellipsoid_mesh"]
 
 ROOT = "/da"
 
@@ -43,6 +45,32 @@ def _box_segments(half: Array) -> Array:
     return np.array([[corners[a], corners[b]] for a, b in edges])
 
 
+def axis_label(name: str, unit: str, half_extent: float) -> str:
+    """The label of a DA view axis: state, display unit, the range of the ticks.
+
+    ``half_extent`` is in SI units; e.g. ("phi", "rad", 0.44) -> "φ [deg] ±25.2".
+    """
+    u = display_unit(unit)
+    v = to_display(half_extent, unit)
+    return f"{display_name(name)}{f' [{u}]' if u else ''} ±{v:.3g}"
+
+
+def _axes_segments() -> tuple[Array, Array]:
+    """Three axes through the origin, +-1.5, with ticks at +-1 (x red, y green,
+    z blue): segments (S, 2, 3) and their colours (S, 2, 3) uint8."""
+    segs, cols = [], []
+    palette = ((220, 60, 60), (60, 180, 60), (60, 60, 220))
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = 1.0
+        o = np.zeros(3)
+        o[(k + 1) % 3] = 0.05  # tick direction
+        segs.append([-1.5 * e, 1.5 * e])
+        segs += [[sgn * e - o, sgn * e + o] for sgn in (-1.0, 1.0)]
+        cols += [[palette[k]] * 2] * 3
+    return np.array(segs, dtype=float), np.array(cols, dtype=np.uint8)
+
+
 @dataclass
 class ViewOptions:
     axes: tuple[int, int, int] = (0, 1, 2)
@@ -59,6 +87,8 @@ class DAScene:
     def __init__(self, scene: viser.SceneApi) -> None:
         self.scene = scene
         self.options = ViewOptions()
+        self.units: tuple[str, ...] = ()
+        """SI unit of each state (for the axis labels); "" where unknown."""
         self.scale: Array | None = None
         self.handles: dict[str, object] = {}
         self.marker = None
@@ -124,30 +154,19 @@ class DAScene:
             self._slabs(design, ax, s)
         if opt.paths and paths is not None:
             self._paths(paths, idx, s)
+        units = self.units if len(self.units) == len(names) else ("",) * len(names)
         for k, i in enumerate(ax):
             pos = np.zeros(3)
-            pos[k] = 1.7
+            pos[k] = 1.75
             self._drop(f"label{k}")
             self.handles[f"label{k}"] = self.scene.add_label(
-                f"{ROOT}/axis{k}", f"{names[i]} (x{s[i]:.3g})", position=tuple(pos)
+                f"{ROOT}/axis{k}",
+                axis_label(names[i], units[i], float(s[i])),
+                position=tuple(pos),
             )
         self._drop("axes")
         self.handles["axes"] = self.scene.add_line_segments(
-            f"{ROOT}/axes",
-            np.array(
-                [
-                    [[0, 0, 0], [1.6, 0, 0]],
-                    [[0, 0, 0], [0, 1.6, 0]],
-                    [[0, 0, 0], [0, 0, 1.6]],
-                ],
-                dtype=float,
-            ),
-            colors=np.array(
-                [[[220, 60, 60]] * 2, [[60, 180, 60]] * 2, [[60, 60, 220]] * 2],
-                dtype=np.uint8,
-            ),
-            thickness=3,
-            thickness_units="screen",
+            f"{ROOT}/axes", *_axes_segments(), thickness=3, thickness_units="screen"
         )
         self.meshes_drawn += 1
 
@@ -209,11 +228,18 @@ class DAScene:
             thickness_units="screen",
         )
 
-    def overlay(self, slot: str, P: Array | None, eta: float, label: str) -> None:
-        """A stored design's projection (slot "A" or "B") on the same axes and scale."""
+    def overlay(
+        self, slot: str, P: Array | list | None, eta: float, label: str
+    ) -> None:
+        """A stored design's projection (slot "A" or "B") on the same axes and scale.
+
+        ``P`` as an (n, n) array or nested list (a stored design's JSON); None
+        removes the overlay.
+        """
         key = f"overlay{slot}"
         self._drop(key)
         self._drop(f"{key}-label")
+        P = None if P is None else np.asarray(P, dtype=float)
         if P is None or self.scale is None or P.shape[0] != len(self.scale):
             return
         idx = np.asarray(self.options.axes)

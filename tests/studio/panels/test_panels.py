@@ -45,7 +45,7 @@ def test_limits_apply_converts_degrees(make_ui):
 def test_synthesis_run_verifies_and_draws(make_ui):
     ui = make_ui(mc_runs=200, samples=20_000)
     ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
     wait_for(lambda: "**verified**" in ui.synthesis.results.content)
     assert "det Q = **3.10" in ui.synthesis.results.content
     wait_for(lambda: ui.da.meshes_drawn >= 2)  # once when solved, once when verified
@@ -59,7 +59,7 @@ def test_synthesis_settings_are_validated(make_ui):
     ui.synthesis.lqr_q.value = "1, two, 3"
     ui.synthesis.run.value = True
     assert "LQR Q" in ui.synthesis.phase.content
-    assert ui.session.design is None and not ui.session.jobs.busy()
+    assert ui.session.design is None and not ui.compute.jobs.busy()
     ui.synthesis.lqr_q.value = "51467, 71162, 0, 0"
     ui.synthesis.alpha.value = -1.0
     ui.synthesis.run.value = True
@@ -90,9 +90,10 @@ def test_cancel_stops_the_job(make_ui):
 def test_simulate_and_play(make_ui):
     ui = make_ui(mc_runs=100, samples=5_000)
     ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
     ui.sim.start.value = "inside the DA"
     ui.sim.run.value = True
+    wait_for(lambda: not ui.compute.jobs.busy())  # the simulation is a job
     tr = ui.session.trace
     assert tr is not None and tr.t[-1] == pytest.approx(5.0)
     assert set(ui.plots) == {"states", "input", "rate", "level"}
@@ -107,6 +108,7 @@ def test_simulate_and_play(make_ui):
     ui.sim.start.value = "typed"
     ui.sim.typed.value = "5, 0.1, 0, 0, 0"
     ui.sim.run.value = True
+    wait_for(lambda: not ui.compute.jobs.busy())
     assert ui.session.trace.x[0, 0] == pytest.approx(np.radians(5.0))
     ui.sim.typed.value = "1, 2"
     ui.sim.run.value = True
@@ -116,7 +118,7 @@ def test_simulate_and_play(make_ui):
 def test_view_axes_and_layers(make_ui):
     ui = make_ui(mc_runs=50, samples=2_000)
     ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
     drawn = ui.da.meshes_drawn
     ui.view.axes[0].value = "x"
     assert ui.client.notes[-1][0] == "Axes"  # x twice: refused
@@ -144,9 +146,10 @@ def test_governor_panel_runs_the_set_point_change(make_ui):
     g.run.value = True  # no design yet: refused with a message
     assert "run the synthesis first" in g.result.content
     ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
     g.strategy.value = "optimal (Alg. 6.3.1)"
     g.run.value = True
+    wait_for(lambda: not ui.compute.jobs.busy())  # the set-point run is a job
     assert "**reached x_d***" in g.result.content
     tr = ui.session.trace
     assert tr.c[0] < 1.0 and tr.c[-1] == 1.0
@@ -158,4 +161,5 @@ def test_governor_panel_runs_the_set_point_change(make_ui):
     assert ui.da.handles["projection"].position[1] != 0.0 or tr.x_t[k][1] == 0.0
     g.strategy.value = "none (set point at once)"
     g.run.value = True
+    wait_for(lambda: not ui.compute.jobs.busy())
     assert "FAILED" in g.result.content and "UoD left" in g.result.content

@@ -110,7 +110,7 @@ def test_stored_designs_compare_overlay_and_export(make_ui):
         ui.limits.u_max.value = u
         ui.limits.apply.value = True
         ui.synthesis.run.value = True
-        wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+        wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
         ui.project.design_name.value = name
         ui.project.store_design.value = True
     table = ui.project.table.content
@@ -137,7 +137,7 @@ def test_stored_designs_compare_overlay_and_export(make_ui):
 def test_design_names_are_checked(make_ui, bad):
     ui = make_ui(mc_runs=20, samples=1_000)
     ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
     ui.project.design_name.value = bad
     ui.project.store_design.value = True
     assert "design name" in ui.project.status.content
@@ -160,8 +160,9 @@ def test_gui_layout_is_kept_with_the_project(make_ui, store):
 def test_stored_design_keeps_its_trace(make_ui, store):
     ui = make_ui(mc_runs=20, samples=1_000)
     ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.session.jobs.busy())
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
     ui.sim.run.value = True
+    wait_for(lambda: ui.session.trace is not None and not ui.compute.jobs.busy())
     ui.project.design_name.value = "with run"
     ui.project.store_design.value = True
     ui.project.name.value = "traces"

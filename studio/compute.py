@@ -1,0 +1,416 @@
+"""The compute side of one studio session: every long job and the numbers the GUI
+shows.
+
+``Compute(session)`` runs the synthesis (with the Monte-Carlo paths for the
+scene), a simulation and a set-point run, each as a job of its own
+``JobRunner`` (architecture.md §6): the ``start_*`` methods check their input at
+once (a SpecError names the field and changes nothing), then submit the work;
+the job reports ``progress(phase, fraction)``, can be cancelled at its next
+checkpoint, and its result is kept in the Session and handed to ``on_done``
+(or its error, Cancelled included, to ``on_error``). One job runs at a time per
+session: starting another while one runs raises ``Busy``.
+
+The arithmetic the panels must not do lives here too: initial states on the DA,
+V/η along a trace, the input rate for the plots, the equilibrium coordinates of
+the Governor panel. Plain Python, no viser.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import boundary_samples, level_values
+from tsstudio.errors import SpecError
+from tsstudio.jobs import Job, JobRunner, Progress
+from tsstudio.session import MCPaths, Session
+from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
+from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
+from tsstudio.sim.trace import Trace
+from tsstudio.synthesis.design import Design
+from tsstudio.synthesis.pipeline import synthesize
+
+__all__ = [
+    "STARTS",
+    "Compute",
+    "SetPointAxis",
+    "SetPointRun",
+    "TracePlots",
+]
+
+STARTS = ("inside", "boundary", "outside", "typed")
+"""Kinds of initial state: level 0.5, 1 and 1.5 of the DA, or typed values."""
+
+_LEVELS = {"inside": 0.5, "boundary": 1.0, "outside": 1.5}
+
+Done = Callable[[Any], None]
+Failed = Callable[[BaseException], None]
+
+
+@dataclass(frozen=True, slots=True)
+class SetPointRun:
+    """A finished set-point run: its trace and ``summarize``'s figures."""
+
+    trace: Trace
+    summary: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class SetPointAxis:
+    """One coordinate z_k of the equilibria x* = N z, as the state it moves most."""
+
+    name: str
+    """State name (the largest entry of column k of N)."""
+    unit: str
+    """That state's SI unit."""
+    scale: float
+    """N[i, k]: the state's value per unit of z_k."""
+    value: float
+    """The scenario's desired value of that state (SI), or 0."""
+
+
+@dataclass(frozen=True, slots=True)
+class TracePlots:
+    """What the time plots show of a trace, in SI units (the panel converts)."""
+
+    t: Array
+    """(K,) s."""
+    states: Array
+    """(K, n) the plant states (the actuator state is the input u)."""
+    names: tuple[str, ...]
+    """(n,) their names."""
+    units: tuple[str, ...]
+    """(n,) their SI units."""
+    u: Array
+    """(K,) the plant input u (first channel)."""
+    v: Array
+    """(K,) the controller's command (first channel)."""
+    udot: Array
+    """(K,) du/dt along the recorded trace."""
+    u_upper: Array
+    """(K,) +u_max, the input amplitude limit (a line in the plot)."""
+    u_lower: Array
+    """(K,) -u_max."""
+    input_unit: str
+    level: Array
+    """(K,) V(x - x_t*) / eta."""
+    c: Array | None
+    """(K,) GINA's c(t), with a governor."""
+
+
+class Compute:
+    """The long work of one Session, through its own job runner."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.jobs = JobRunner()
+
+    # -- synthesis -----------------------------------------------------------------
+    def start_synthesis(
+        self,
+        on_progress: Progress | None = None,
+        on_solved: Callable[[Design], None] | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """Synthesise and verify the session's spec as a job.
+
+        ``on_solved`` gets the design as soon as the LMIs are solved (the studio
+        shows the DA at once), ``on_done`` the verified design.
+        """
+        return self.jobs.submit(
+            "synthesis",
+            lambda progress: self.run_design(progress, on_solved),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
+
+    def run_design(
+        self,
+        progress: Progress | None = None,
+        on_solved: Callable[[Design], None] | None = None,
+    ) -> Design:
+        """Synthesise, verify and record paths for the current spec (a job's body).
+
+        The design is kept in the session unless the settings changed meanwhile.
+        """
+        with self.session.lock:
+            spec = self.session.spec
+        design = synthesize(spec, progress=progress, on_solved=on_solved)
+        paths = self.mc_paths(design, progress)
+        self.session.accept_design(spec, design, paths)
+        return design
+
+    def mc_paths(
+        self,
+        design: Design,
+        progress: Progress | None = None,
+        count: int = 40,
+        t_end: float = 6.0,
+    ) -> MCPaths:
+        """A few Monte-Carlo paths from near the DA boundary, recorded for the scene.
+
+        Parameters
+        ----------
+        design : Design
+        progress : callable, optional
+            Reports the phase "paths for the scene"; raising cancels.
+        count : int
+            Number of runs, from level 0.98 eta.
+        t_end : float
+            Length of each run, s.
+
+        Returns
+        -------
+        MCPaths
+            States every 50 ms, and whether each run stayed in the DA.
+        """
+        if progress is not None:
+            progress("paths for the scene", 0.0)
+        rng = np.random.default_rng(design.spec.seed + 7)
+        loop = design.loop
+        x0 = boundary_samples(design.P, 0.98 * design.eta, 4 * count, rng)
+        if loop.tau is not None:
+            x0 = x0[np.all(np.abs(x0[:, loop.n :]) <= loop.u_max, axis=1)]
+        x0 = x0[:count]
+        dt = stable_step(loop, design.model.A, design.model.B)
+        every = max(1, int(round(0.05 / dt)))
+        rec: list[Array] = []
+
+        def observe(t: float, x: Array, xdot: Array) -> bool:
+            rec.append(x.copy())
+            return False
+
+        w = None
+        if loop.controller_weights is None:
+            from tsstudio.sim.loop import random_weights
+
+            w = random_weights(loop.gains.shape[0], len(x0), rng)
+        simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
+        X = np.array(rec)
+        V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
+        ok = np.all(design.eta * (1 + 1e-6) >= V, axis=0)
+        return MCPaths(X, ok)
+
+    # -- simulation ------------------------------------------------------------------
+    def _design(self, what: str) -> Design:
+        with self.session.lock:
+            d = self.session.design
+        if d is None:
+            raise SpecError(f"{what}: run the synthesis first (no design yet)")
+        return d
+
+    def initial_state(
+        self, kind: str, typed: list[float] | None = None, seed: int = 0
+    ) -> Array:
+        """A start point: "inside" (level 0.5), "boundary", "outside" (1.5), "typed".
+
+        Parameters
+        ----------
+        kind : str
+            One of ``STARTS``.
+        typed : list of float, optional
+            The state (SI units, the loop's order) for ``kind="typed"``.
+        seed : int
+            Seed of the sampled point on the level set.
+
+        Returns
+        -------
+        x0 : (n_hat,) float
+        """
+        d = self._design("simulate")
+        n = d.P.shape[0]
+        if kind == "typed":
+            if typed is None or len(typed) != n:
+                raise SpecError(
+                    f"simulate.x0: need {n} values ({', '.join(d.state_names)})"
+                )
+            x0 = np.array(typed, dtype=float)
+            if not np.all(np.isfinite(x0)):
+                raise SpecError("simulate.x0: values must be finite numbers")
+            return x0
+        if kind not in _LEVELS:
+            raise SpecError(
+                f"simulate.start = {kind!r}: use inside, boundary, outside, typed"
+            )
+        rng = np.random.default_rng(seed)
+        cand = boundary_samples(d.P, _LEVELS[kind] * d.eta, 200, rng)
+        loop = d.loop
+        if loop.tau is not None:
+            ok = np.all(np.abs(cand[:, loop.n :]) <= loop.u_max, axis=1)
+            cand = cand[ok] if ok.any() else cand
+        return cand[0]
+
+    def start_simulation(
+        self,
+        x0: Array,
+        t_end: float = 5.0,
+        fps: int = 30,
+        on_progress: Progress | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """Simulate the design's nonlinear loop from ``x0`` as a job.
+
+        Checks at once that there is a design and that t_end is in (0, 120] s;
+        ``on_done`` gets the Trace (also kept in the session).
+        """
+        d = self._design("simulate")
+        if not 0 < t_end <= 120:
+            raise SpecError(f"simulate.t_end = {t_end:g} s: must be in (0, 120] s")
+        x0 = np.asarray(x0, dtype=float)
+        return self.jobs.submit(
+            "simulation",
+            lambda progress: self._simulate(d, x0, t_end, fps, progress),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
+
+    def _simulate(
+        self, d: Design, x0: Array, t_end: float, fps: int, progress: Progress
+    ) -> Trace:
+        tr = simulate(
+            d.loop,
+            x0,
+            t_end,
+            d.state_names,
+            n_points=int(t_end * fps) + 1,
+            progress=progress,
+        )
+        progress("done", 1.0)
+        self.session.accept_trace(d, tr)
+        return tr
+
+    # -- set point -------------------------------------------------------------------
+    def set_point_axes(self) -> list[SetPointAxis]:
+        """The coordinates z of the allowed equilibria x* = N z (Assumption 6.1.1),
+        each named by the state it moves most, with the scenario's desired value."""
+        s = self.session
+        eq = s.equilibria()
+        info = s.plant_info()
+        sc = s.scenario()
+        z0 = (
+            eq.coordinate(sc.x_d)
+            if sc is not None and sc.x_d.shape[0] == eq.N.shape[0]
+            else np.zeros(eq.N.shape[1])
+        )
+        out = []
+        for k in range(eq.N.shape[1]):
+            i = int(np.argmax(np.abs(eq.N[:, k])))
+            scale = float(eq.N[i, k])
+            unit = info.state_units[i] if i < len(info.state_units) else ""
+            out.append(SetPointAxis(info.state_names[i], unit, scale, z0[k] * scale))
+        return out
+
+    def set_point_scenario(
+        self,
+        targets: list[float],
+        strategy: str,
+        t_end: float,
+        x0: Array | None = None,
+    ) -> Scenario:
+        """The scenario of a set-point change to the desired states ``targets``.
+
+        ``targets`` are the values of the states of ``set_point_axes()`` (SI);
+        the start is ``x0``, else the preset scenario's start, else the origin.
+        """
+        eq = self.session.equilibria()
+        self._design("governor")
+        axes = self.set_point_axes()
+        z = np.asarray(targets, dtype=float)
+        if z.shape != (len(axes),) or not np.all(np.isfinite(z)):
+            raise SpecError(f"governor.x_d: need {len(axes)} finite coordinates")
+        z = z / np.array([a.scale for a in axes])
+        x_d = eq.at(z)[0]
+        if x0 is None:
+            sc = self.session.scenario()
+            x0 = (
+                sc.x0
+                if sc is not None and sc.x0.shape == x_d.shape
+                else np.zeros_like(x_d)
+            )
+        if not 0 < t_end <= 120:
+            raise SpecError(f"governor.t_end = {t_end:g} s: must be in (0, 120] s")
+        return Scenario(
+            x0=np.asarray(x0, dtype=float), x_d=x_d, governor=strategy, t_end=t_end
+        )
+
+    def start_set_point(
+        self,
+        targets: list[float],
+        strategy: str,
+        t_end: float,
+        x0: Array | None = None,
+        on_progress: Progress | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """A set-point change with a GINA strategy (or "none") as a job.
+
+        See ``set_point_scenario`` for the arguments (checked at once);
+        ``on_done`` gets a SetPointRun (its trace is kept in the session).
+        """
+        d = self._design("governor")
+        scen = self.set_point_scenario(targets, strategy, t_end, x0)
+        return self.jobs.submit(
+            "set-point run",
+            lambda progress: self._set_point(d, scen, progress),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
+
+    def _set_point(self, d: Design, scen: Scenario, progress: Progress) -> SetPointRun:
+        trace = run_scenario(d, scen, progress=progress)
+        progress("summary", 1.0)
+        run = SetPointRun(trace, summarize(d, scen, trace))
+        self.session.accept_trace(d, trace)
+        return run
+
+    # -- numbers for the plots -------------------------------------------------------
+    def level_along(self, trace: Trace) -> Array:
+        """V(x(t) - x_t*(t)) / eta along a trace (x_t* = 0 without a governor)."""
+        d = self._design("plots")
+        if trace.x_t is None:
+            return level_values(d.P, trace.x) / d.eta
+        e = trace.x - trace.x_t
+        return np.einsum("ki,ij,kj->k", e, d.P, e) / d.eta
+
+    def plot_data(self, trace: Trace) -> TracePlots:
+        """The series of the time plots of ``trace`` (SI units)."""
+        s = self.session
+        info = s.plant_info()
+        with s.lock:
+            spec = s.spec
+        n_plant = len(info.state_names) - (1 if spec.udot_max is not None else 0)
+        n_plant = min(n_plant, trace.x.shape[1])
+        t = trace.t
+        u = trace.u[:, 0]
+        udot = np.gradient(u, t) if len(t) > 1 else np.zeros_like(u)
+        return TracePlots(
+            t=t,
+            states=trace.x[:, :n_plant],
+            names=tuple(info.state_names[:n_plant]),
+            units=tuple(info.state_units[:n_plant]),
+            u=u,
+            v=trace.v[:, 0],
+            udot=udot,
+            u_upper=np.full_like(t, float(spec.u_max[0])),
+            u_lower=np.full_like(t, -float(spec.u_max[0])),
+            input_unit=info.input_units[0] if info.input_units else "",
+            level=self.level_along(trace),
+            c=trace.c,
+        )
+
+    def close(self) -> None:
+        """Cancel the running job and stop the worker."""
+        self.jobs.shutdown()
