@@ -28,6 +28,7 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     from tests.browser import CHROMIUM_FLAGS, chromium_path
+    from tests.e2e.gui import open_tab, wait_ready
     from tsstudio.app import Studio
 
     st = Studio(host="127.0.0.1", port=0)
@@ -39,16 +40,17 @@ def main() -> None:
             pg = br.new_page(viewport={"width": 1440, "height": 900})
             pg.set_default_timeout(120_000)
             pg.goto(f"http://127.0.0.1:{st.port}/")
-            pg.get_by_role("button", name="Run synthesis").wait_for()
+            wait_ready(pg)
+            open_tab(pg, "Design")
             ui = list(st.uis.values())[-1]
             pressed: list[float] = []
-            run = ui.run_synthesis
+            start = ui.compute.start_synthesis
 
-            def timed_run() -> None:
+            def timed_start(*args: object, **kw: object) -> object:
                 pressed.append(time.perf_counter())
-                run()
+                return start(*args, **kw)
 
-            ui.run_synthesis = timed_run  # type: ignore[method-assign]
+            ui.compute.start_synthesis = timed_start  # type: ignore[method-assign]
             t0 = time.perf_counter()
             pg.get_by_role("button", name="Run synthesis").click()
             pg.get_by_text("verifying…").wait_for()
@@ -73,6 +75,7 @@ def main() -> None:
                 "Run -> verified (1000 Monte-Carlo runs, 2e5 V' samples): "
                 f"{total_s:.2f} s"
             )
+            open_tab(pg, "Run")
             pg.get_by_role("button", name="Simulate", exact=True).click()
             pg.get_by_text(re.compile(r"^frame \d+")).wait_for()
             time.sleep(1.0)

@@ -6,6 +6,7 @@ import pytest
 import viser._client_autobuild
 
 from tests.browser import CHROMIUM_FLAGS, chromium_path
+from tests.e2e.gui import wait_ready
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +43,6 @@ def page(browser, studio):
     pg = ctx.new_page()
     pg.set_default_timeout(30_000)
     pg.goto(f"http://127.0.0.1:{studio.port}/")
-    pg.get_by_role("button", name="Run synthesis").wait_for()
+    wait_ready(pg)
     yield pg
     ctx.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tests.e2e.gui import open_tab, wait_ready
 from tests.helpers import wait_for
 
 
@@ -15,6 +16,7 @@ def _set_number(page, label: str, value: str) -> None:
 
 
 def _apply_u_max(page, value: str) -> None:
+    open_tab(page, "Model")
     _set_number(page, "u_max [V]", value)
     page.get_by_role("button", name="Apply limits").click()
     page.get_by_text("limits applied").wait_for()
@@ -30,7 +32,7 @@ def _text_input(page, label: str):
 
 def _open_project_folder(page) -> None:
     if not page.get_by_role("button", name="Save as (name above)").is_visible():
-        page.get_by_text("Project", exact=True).first.click()
+        open_tab(page, "Project")
     page.get_by_role("button", name="Save as (name above)").wait_for()
 
 
@@ -50,7 +52,7 @@ def test_save_reload_reopen_undo_redo_download_upload(page, studio, tmp_path):
 
     # reload the page: a new session; reopen the project from the recent list
     page.reload()
-    page.get_by_role("button", name="Run synthesis").wait_for()
+    wait_ready(page)
     assert _u_max(page) == "16"
     _open_project_folder(page)
     page.get_by_role("combobox", name="Recent").click()

@@ -5,18 +5,13 @@ from __future__ import annotations
 import re
 import time
 
+from tests.e2e.gui import open_tab, set_number, wait_ready
 from tests.helpers import wait_for
 
 
 def _session_of(studio, count_before: int):
     wait_for(lambda: len(studio.uis) > count_before, timeout=30)
     return list(studio.uis.values())[-1].session
-
-
-def _set_number(page, label: str, value: str) -> None:
-    box = page.get_by_label(label, exact=True)
-    box.fill(value)
-    box.press("Tab")
 
 
 def test_pick_plant_change_limits_synthesize_and_simulate(page, studio):
@@ -30,17 +25,19 @@ def test_pick_plant_change_limits_synthesize_and_simulate(page, studio):
     page.get_by_text("16 vertices").wait_for()
     assert session.preset == "pendulum/exp-1"
     # change u_max and apply
-    _set_number(page, "u_max [V]", "14")
+    set_number(page, "u_max [V]", "14")
     page.get_by_role("button", name="Apply limits").click()
     page.get_by_text("limits applied").wait_for()
     assert session.spec.u_max.tolist() == [14.0]
     # run the synthesis: det Q and "verified" appear in the panel
-    _set_number(page, "Monte-Carlo runs", "200")
+    open_tab(page, "Design")
+    set_number(page, "Monte-Carlo runs", "200")
     page.get_by_role("button", name="Run synthesis").click()
     page.get_by_text("verified", exact=True).wait_for(timeout=120_000)
     assert page.get_by_text(re.compile(r"det Q = \d")).count() >= 1
     assert session.design is not None and session.design.verification.ok
     # simulate: the animation frame advances
+    open_tab(page, "Run")
     page.get_by_role("button", name="Simulate", exact=True).click()
     clock = page.get_by_text(re.compile(r"^frame \d+, t = "))
     clock.wait_for()
@@ -55,7 +52,7 @@ def test_pick_plant_change_limits_synthesize_and_simulate(page, studio):
 def test_bad_value_shows_message_and_changes_nothing(page, studio):
     session = list(studio.uis.values())[-1].session
     before = session.spec
-    _set_number(page, "u_max [V]", "-3")
+    set_number(page, "u_max [V]", "-3")
     page.get_by_role("button", name="Apply limits").click()
     page.get_by_text(re.compile(r"u_max\[0\] = -3 V: must be in \(0")).first.wait_for()
     assert session.spec is before
@@ -73,11 +70,11 @@ def test_two_contexts_do_not_see_each_other(browser, studio):
         pg.set_default_timeout(30_000)
         n = len(studio.uis)
         pg.goto(f"http://127.0.0.1:{studio.port}/")
-        pg.get_by_role("button", name="Run synthesis").wait_for()
+        wait_ready(pg)
         pages.append((ctx, pg, _session_of(studio, n)))
     (ca, a, sa), (cb, b, sb) = pages
     assert sa is not sb
-    _set_number(a, "u_max [V]", "10")
+    set_number(a, "u_max [V]", "10")
     a.get_by_role("button", name="Apply limits").click()
     a.get_by_text("limits applied").wait_for()
     assert sa.spec.u_max.tolist() == [10.0]
