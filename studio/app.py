@@ -55,7 +55,7 @@ JOBS = {
 }
 """The jobs a client runs (one at a time), and their titles in notifications."""
 
-CONTROLS_WIDTH = 360
+CONTROLS_WIDTH = 380
 """Width of the main control panel, docked left, px."""
 
 

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 __all__ = ["COLORS", "PlotsPanel", "build"]
 
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
-WIDTH = 420
+WIDTH = 400
 """Width of the docked plot panel, px (room for the 3D view at 1280 px)."""
 
 
@@ -127,4 +127,5 @@ def show(gui: viser.GuiApi, p: PlotsPanel, data: TracePlots) -> None:
                 title=title,
                 scales={"x": {"time": False}},
                 height=HEIGHT,
+                padding=(12, 24, 0, 0),  # room for the top tick label
             )
