@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 
 from tsstudio.presets import get_preset
-from tsstudio.setpoint.gina import STRATEGIES, governor_for
+from tsstudio.setpoint import STRATEGIES, governor_for
 from tsstudio.sim.governed import simulate_governed
 from tsstudio.sim.integrate import stable_step
 from tsstudio.synthesis.pipeline import synthesize

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from tsstudio.errors import SpecError
 from tsstudio.presets import get_preset
-from tsstudio.setpoint.gina import (
+from tsstudio.setpoint import (
     STRATEGIES,
     binding_input,
     governor_for,
