@@ -55,6 +55,8 @@ class StudioContext(Protocol):
     """Seconds from Run to the DA in the scene (last synthesis)."""
     delete_modal: tuple[Any, ...] | None
     """The open "Delete project?" modal and its buttons (for tests)."""
+    project_message: str
+    """Shown in the Project panel's status line when it is rebuilt."""
 
     def job_view(self, name: str) -> JobView:
         """The GUI state of the job ``name`` ("synthesis", "simulation",

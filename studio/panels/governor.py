@@ -117,6 +117,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> GovernorHandles:
     view.bind(job)
 
     def on_done(run: SetPointRun) -> str:
+        if ctx.session.trace is not run.trace:  # another design or project came
+            return "discarded: the design changed meanwhile"
         view.set_result(describe(run.summary))
         ctx.show_trace(run.trace)
         return "done"

@@ -114,6 +114,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SimulateHandles:
     view.bind(job)
 
     def on_done(trace: Trace) -> str:
+        if ctx.session.trace is not trace:  # another design or project came
+            return "discarded: the design changed meanwhile"
         ctx.show_trace(trace)
         view.set_result(f"{trace.t[-1]:g} s simulated ({len(trace.t)} frames)")
         return "done"

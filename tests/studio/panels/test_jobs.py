@@ -133,3 +133,38 @@ def test_panels_import_neither_the_app_nor_numpy():
                 assert n != "tsstudio.app" and n.split(".")[0] != "numpy", (
                     f"{path.name} imports {n}"
                 )
+
+
+def test_studio_ui_is_a_studio_context(make_ui):
+    from tsstudio.panels.context import PlayerControl, StudioContext
+
+    ui = make_ui()
+    for proto, obj in ((StudioContext, ui), (PlayerControl, ui.player)):
+        names = set(proto.__annotations__) | {
+            n for n in vars(proto) if not n.startswith("_")
+        }
+        assert [n for n in sorted(names) if not hasattr(obj, n)] == []
+
+
+def test_a_run_of_a_replaced_design_is_discarded(designed, monkeypatch):
+    import threading
+
+    import tsstudio.compute
+    from tsstudio.sim.integrate import simulate
+
+    entered, release = threading.Event(), threading.Event()
+
+    def gated(*args, **kw):
+        entered.set()
+        release.wait(30)
+        return simulate(*args, **kw)
+
+    monkeypatch.setattr(tsstudio.compute, "simulate", gated)
+    ui = designed
+    ui.sim.run.value = True
+    assert entered.wait(30)
+    ui.session.new_project()  # the design goes (a new project) while it runs
+    release.set()
+    wait_for(lambda: not ui.compute.jobs.busy(), timeout=60)
+    assert ui.session.trace is None and ui.plots == {}
+    assert "discarded" in ui.sim.phase.content
