@@ -78,7 +78,7 @@ class SectorBlending:
     Vertex i uses, for nonlinearity k, bit k of i (first nonlinearity fastest):
     bit 0 -> theta_max (mu_k1) for ``order="max-first"`` or theta_min for
     ``"min-first"``. Premises are clipped to ``box`` so h_i stays in [0, 1]
-    outside the UoD (methods-setpoint.md §2.6).
+    outside the UoD (docs/decisions.md §2.2).
     """
 
     plant: Plant
