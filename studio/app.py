@@ -78,13 +78,16 @@ class Player:
         self._thread.start()
 
     def load(self, trace: Trace) -> None:
+        """Play ``trace`` from its start."""
         self.trace = trace
         self.seek(0.0)
 
     def toggle(self) -> None:
+        """Play or pause (nothing to play without a trace)."""
         self.playing = not self.playing and self.trace is not None
 
     def seek(self, t: float) -> None:
+        """Show the frame at time ``t`` (s), clipped to the trace."""
         if self.trace is None:
             return
         tr = self.trace
@@ -106,6 +109,7 @@ class Player:
                 log.debug("player frame skipped", exc_info=True)
 
     def stop(self) -> None:
+        """Stop the player's thread."""
         self._stop.set()
         if self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
@@ -314,6 +318,7 @@ class Studio:
 
     @property
     def port(self) -> int:
+        """The port the server listens on (viser may move to a free one)."""
         return self.server.get_port()
 
     def _connect(self, client: viser.ClientHandle) -> None:

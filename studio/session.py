@@ -103,6 +103,7 @@ class Session:
     # -- project ---------------------------------------------------------------
     @staticmethod
     def presets() -> list[str]:
+        """The preset names, one per thesis example or experiment."""
         return preset_names()
 
     def choose(self, preset: str) -> None:
@@ -141,6 +142,7 @@ class Session:
 
     # -- plant -----------------------------------------------------------------
     def plant_info(self) -> PlantInfo:
+        """States, inputs, parameters and T-S structure of the current spec."""
         with self.lock:
             if self._info is not None:
                 return self._info
@@ -304,6 +306,7 @@ class Session:
             self._reset_results()
 
     def new_project(self, preset: str = "pendulum/exp-1") -> None:
+        """A new unsaved project from ``preset`` (history and stored designs go)."""
         self.autosaver.flush()
         with self.lock:
             self.name = None
@@ -333,11 +336,13 @@ class Session:
         return self.name
 
     def open(self, name: str) -> None:
+        """Open the stored project ``name``."""
         st = self._need_store()
         self.autosaver.flush()
         self.load_project(st.load(name), name=sanitize_name(name))
 
     def rename(self, new: str) -> None:
+        """Rename the saved project to ``new``."""
         st = self._need_store()
         if self.name is None:
             raise SpecError("project: save it before renaming")
@@ -346,6 +351,7 @@ class Session:
         self.name = sanitize_name(new)
 
     def delete(self) -> None:
+        """Delete the saved project (its last version stays in the history)."""
         st = self._need_store()
         if self.name is None:
             raise SpecError("project: not saved, nothing to delete")
@@ -404,6 +410,7 @@ class Session:
         return entry
 
     def stored_design(self, name: str) -> StoredDesign:
+        """The stored design ``name`` (SpecError if there is none)."""
         for d in self.stored:
             if d.name == name:
                 return d

@@ -32,6 +32,8 @@ GOVERNORS = {
 
 @dataclass
 class GovernorHandles:
+    """The Governor panel's widgets."""
+
     strategy: viser.GuiDropdownHandle
     targets: tuple[viser.GuiSliderHandle, ...]
     t_end: viser.GuiNumberHandle

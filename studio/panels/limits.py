@@ -18,6 +18,8 @@ __all__ = ["LimitsHandles", "build"]
 
 @dataclass
 class LimitsHandles:
+    """The Limits panel's widgets."""
+
     uod: dict[str, viser.GuiNumberHandle]
     u_max: viser.GuiNumberHandle
     udot_max: viser.GuiNumberHandle
@@ -33,6 +35,7 @@ def _units(ctx: StudioContext) -> dict[str, str]:
 
 
 def build(gui: viser.GuiApi, ctx: StudioContext) -> LimitsHandles:
+    """The Limits panel; Apply validates every field and changes all or nothing."""
     s = ctx.session
     units = _units(ctx)
     iu = s.plant_info().input_units[0] if s.plant_info().input_units else ""

@@ -18,6 +18,8 @@ __all__ = ["PlantHandles", "build", "describe"]
 
 @dataclass
 class PlantHandles:
+    """The Plant panel's widgets."""
+
     preset: viser.GuiDropdownHandle
     info: viser.GuiMarkdownHandle
 
@@ -59,6 +61,7 @@ def describe(ctx: StudioContext) -> str:
 
 
 def build(gui: viser.GuiApi, ctx: StudioContext) -> PlantHandles:
+    """The Plant panel: the preset and the plant's description."""
     with gui.add_folder("Plant"):
         preset = gui.add_dropdown(
             "Preset",

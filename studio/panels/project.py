@@ -25,6 +25,8 @@ NONE = "(none)"
 
 @dataclass
 class ProjectHandles:
+    """The Project panel's widgets."""
+
     name: viser.GuiTextHandle
     new: viser.GuiButtonHandle
     save: viser.GuiButtonHandle

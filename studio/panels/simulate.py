@@ -28,6 +28,8 @@ STARTS = {
 
 @dataclass
 class SimulateHandles:
+    """The Simulate panel's widgets."""
+
     start: viser.GuiDropdownHandle
     typed: viser.GuiTextHandle
     t_end: viser.GuiNumberHandle

@@ -36,6 +36,8 @@ RELAXATIONS = {
 
 @dataclass
 class SynthesisHandles:
+    """The Synthesis panel's widgets."""
+
     alpha: viser.GuiNumberHandle
     gains: viser.GuiDropdownHandle
     lqr_q: viser.GuiTextHandle

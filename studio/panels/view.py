@@ -15,12 +15,15 @@ __all__ = ["ViewHandles", "build"]
 
 @dataclass
 class ViewHandles:
+    """The View panel's widgets."""
+
     axes: tuple[viser.GuiDropdownHandle, ...]
     layers: dict[str, viser.GuiCheckboxHandle]
     cameras: viser.GuiButtonGroupHandle
 
 
 def build(gui: viser.GuiApi, ctx: StudioContext) -> ViewHandles:
+    """The View panel; its choices are kept with the project's GUI layout."""
     names = ctx.session.plant_info().state_names
     opt = ctx.da.options
     saved = ctx.session.layout

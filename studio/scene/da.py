@@ -73,6 +73,8 @@ def _axes_segments() -> tuple[Array, Array]:
 
 @dataclass
 class ViewOptions:
+    """What the DA view shows: its three state indices and layers."""
+
     axes: tuple[int, int, int] = (0, 1, 2)
     projection: bool = True
     section: bool = True
@@ -101,6 +103,7 @@ class DAScene:
             old.remove()
 
     def clear(self) -> None:
+        """Remove everything drawn."""
         for h in self.handles.values():
             h.remove()
         self.handles.clear()

@@ -65,6 +65,7 @@ class PendulumView:
         )
 
     def show(self, x: Array) -> None:
+        """Pose the cart and rod from state ``x``."""
         pos, q = pendulum_pose(x)
         self.cart.position = (SCALE * pos[0], 0.0, 0.0)
         self.rod.wxyz = q
