@@ -528,6 +528,10 @@ def _read_json(arg: str) -> Any:
     return msgspec.to_builtins(project)
 
 
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
 def design_to_json(design: Any) -> dict[str, Any]:
     """The Design JSON written by ``tsstudio design`` (README, 'Design JSON')."""
     ver = design.verification
@@ -577,16 +581,24 @@ def design_to_json(design: Any) -> dict[str, Any]:
         out["verification"] = {
             "ok": ver.ok,
             "certificate_ok": ver.certificate_ok,
-            "min_margin": ver.min_margin,
+            "min_margin": _finite_or_none(ver.min_margin),
             "binding": ver.binding,
             "lmi_checked": ver.lmi_checked,
             "vdot_ok": ver.vdot_ok,
             "vdot_samples": ver.vdot_samples,
-            "vdot_max_ratio": ver.vdot_max_ratio,
+            "vdot_max_ratio": _finite_or_none(ver.vdot_max_ratio),
             "mc_runs": ver.mc_runs,
             "mc_violations": ver.mc_violations,
             "mc_details": dict(ver.mc_details),
             "mc_t_end": ver.mc_t_end,
+            "verdict": ver.verdict,
+            "reasons": list(ver.reasons),
+            "certified_level": _finite_or_none(ver.certified_level),
+            "counterexample": None
+            if ver.counterexample is None
+            else list(ver.counterexample),
+            "lmi_ok": ver.lmi_ok,
+            "bounds_proven": ver.bounds_proven,
         }
     return out
 

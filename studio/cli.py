@@ -1,9 +1,10 @@
 """The ``tsstudio`` command line.
 
 Exit codes: 0 success; 2 bad input (one line on stderr naming the field);
-3 infeasible design (naming the LMI family); 4 a design was produced but the
-independent verification rejects it (``design``), or the scenario left a
-limit or did not converge (``simulate``); 1 an internal error (one line).
+3 infeasible design (naming the LMI family); 4 a design was produced but its
+verdict is below ``--require`` (certified > sample-backed > refuted; default
+sample-backed), or the scenario left a limit or did not converge (``simulate``);
+1 an internal error (one line).
 """
 
 from __future__ import annotations
@@ -40,6 +41,20 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _require(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--require",
+        choices=("certified", "sample-backed"),
+        default="sample-backed",
+        help="the weakest verdict that exits 0 (default sample-backed)",
+    )
+
+
+def _meets(design: object, required: str) -> bool:
+    ver = getattr(design, "verification", None)
+    return ver is not None and ver.meets(required)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="tsstudio", description="TS Studio: T-S controller design")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
@@ -52,6 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
     d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
+    _require(d)
     sm = sub.add_parser("simulate", help="design, then run the set-point scenario")
     sm.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
     sm.add_argument(
@@ -64,10 +80,12 @@ def _parser() -> argparse.ArgumentParser:
         "--out", default="trace.json", help="trace JSON (default trace.json)"
     )
     sm.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
+    _require(sm)
     ex = sub.add_parser("export", help="design (and scenario), then write a bundle")
     ex.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
     ex.add_argument("--out", required=True, help="bundle folder (new or empty)")
     ex.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
+    _require(ex)
     vb = sub.add_parser("verify-bundle", help="re-run a bundle and compare")
     vb.add_argument("dir", metavar="DIR", help="the bundle folder")
     sv = sub.add_parser("serve", help="start the studio (a viser web app)")
@@ -105,7 +123,12 @@ def _summary(design: object) -> str:
         + (", re-scaled" if s.rescaled else ""),
     ]
     if design.verification is not None:
-        lines.append(f"verification {design.verification.summary()}")
+        ver = design.verification
+        lines.append(f"verdict      {ver.verdict.upper()}")
+        lines += [f"  because    {r}" for r in ver.reasons]
+        if ver.counterexample is not None:
+            cx = np.round(np.asarray(ver.counterexample), 6).tolist()
+            lines.append(f"  counterexample x = {cx}")
     lines += [f"note         {n}" for n in design.notes]
     return "\n".join(lines)
 
@@ -131,8 +154,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     out = _write_json(args.out, design_to_json(design))
     print(_summary(design))
     print(f"wrote        {out} ({elapsed:.2f} s)")
-    ver = design.verification
-    return EXIT_OK if ver is None or ver.ok else EXIT_UNVERIFIED
+    return EXIT_OK if _meets(design, args.require) else EXIT_UNVERIFIED
 
 
 def _write_json(path: str, obj: object) -> Path:
@@ -165,7 +187,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.mc is not None:
         spec = spec.replace(mc_runs=args.mc)
     design = synthesize(spec)
-    if design.verification is not None and not design.verification.ok:
+    if not _meets(design, args.require):
         print(
             f"tsstudio: warning: the design is {design.verification.summary()}",
             file=sys.stderr,
@@ -209,7 +231,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"violations   {'; '.join(summ['violations']) or 'none'}")
     print(f"final error  {fmt(summ['final_error'])}")
     print(f"wrote        {out}")
-    return EXIT_OK if summ["converged"] and not summ["violations"] else EXIT_UNVERIFIED
+    good = summ["converged"] and not summ["violations"]
+    return EXIT_OK if good and _meets(design, args.require) else EXIT_UNVERIFIED
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -232,7 +255,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         f"{design.verification.summary()}"
     )
     print(f"wrote        {out}/ ({', '.join(sorted(p.name for p in out.iterdir()))})")
-    return EXIT_OK if design.verification.ok else EXIT_UNVERIFIED
+    return EXIT_OK if _meets(design, args.require) else EXIT_UNVERIFIED
 
 
 def _cmd_verify_bundle(args: argparse.Namespace) -> int:

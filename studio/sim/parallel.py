@@ -11,6 +11,8 @@ from tsstudio.arrays import Array
 
 __all__ = ["run_forked"]
 
+_FAILED = b"TSSTUDIO-WORKER-FAILED\n"
+
 
 def run_forked(
     fn: Callable[[Array], Array],
@@ -37,10 +39,12 @@ def run_forked(
             try:
                 buf = io.BytesIO()
                 np.save(buf, fn(part))
-                with os.fdopen(wfd, "wb") as fh:
-                    fh.write(buf.getvalue())
-            except BaseException:  # noqa: BLE001 - reported by the parent
+                payload = buf.getvalue()
+            except BaseException as err:  # noqa: BLE001 - reported by the parent
                 code = 1
+                payload = _FAILED + f"{type(err).__name__}: {err}".encode()
+            with os.fdopen(wfd, "wb") as fh:
+                fh.write(payload)
             os._exit(code)
         os.close(wfd)
         children.append((pid, r))
@@ -49,7 +53,10 @@ def run_forked(
         with os.fdopen(r, "rb") as fh:
             data = fh.read()
         _, status = os.waitpid(pid, 0)
+        if data.startswith(_FAILED):
+            text = data[len(_FAILED) :].decode(errors="replace")
+            raise RuntimeError(f"a forked worker failed: {text}")
         if status != 0 or not data:
-            raise RuntimeError("a forked simulation worker failed")
+            raise RuntimeError(f"a forked worker died (wait status {status})")
         results.append(np.load(io.BytesIO(data)))
     return results

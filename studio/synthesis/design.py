@@ -25,6 +25,7 @@ __all__ = [
     "Progress",
     "SolverInfo",
     "Synthesis",
+    "VERDICTS",
     "Verification",
     "state_limits",
 ]
@@ -137,35 +138,64 @@ class Synthesis:
         return float(np.linalg.det(self.sol.Q))
 
 
+VERDICTS = ("refuted", "sample-backed", "certified")
+"""The three verdicts, weakest first (architecture: what "certified" means)."""
+
+
 @dataclass(frozen=True, slots=True)
 class Verification:
-    """The verdict on a Design."""
+    """The graded verdict on a Design and the evidence behind it.
+
+    ``verdict`` is "certified" (a proof: every needed LMI holds with margin at
+    the returned point, the bounds of the nonlinearities are proven and the DA
+    lies where the T-S model is exact, up to ``certified_level``),
+    "sample-backed" (no proof, but every V' sample and Monte-Carlo run of the
+    nonlinear plant passes) or "refuted" (``counterexample`` is a state where
+    a claim fails). ``reasons`` says in words what holds and what does not.
+    """
 
     certificate_ok: bool
+    """The proof holds: LMIs with margin, proven bounds, DA where the model is exact."""
     min_margin: float
     binding: str
     lmi_checked: int
     vdot_ok: bool
+    """Every V' sample keeps the claim: V' <= -alpha V up to eta0, V' < 0 beyond."""
     vdot_samples: int
     vdot_max_ratio: float
     mc_runs: int
     mc_violations: int
     mc_details: dict[str, int] = field(default_factory=dict)
     mc_t_end: float = 0.0
+    verdict: str = "refuted"
+    reasons: tuple[str, ...] = ()
+    certified_level: float = 0.0
+    """The largest level eta with a proof (0: none)."""
+    counterexample: tuple[float, ...] | None = None
+    """A state where a claim fails (refuted only): a V' sample or a run's start."""
+    lmi_ok: bool = False
+    """Every needed LMI holds with margin at the returned point (the LMIs alone)."""
+    bounds_proven: bool = False
+    """The sector bounds of every nonlinearity are enclosed by interval arithmetic."""
 
     @property
     def ok(self) -> bool:
-        return self.certificate_ok and self.vdot_ok and self.mc_violations == 0
+        """Not refuted: certified or sample-backed."""
+        return self.verdict != "refuted"
+
+    def meets(self, required: str) -> bool:
+        """The verdict is at least ``required`` (a name from VERDICTS)."""
+        return VERDICTS.index(self.verdict) >= VERDICTS.index(required)
 
     def summary(self) -> str:
-        word = "verified" if self.ok else "NOT verified"
+        mc = f"{self.mc_violations} of {self.mc_runs} Monte-Carlo runs violated"
         return (
-            f"{word}: certificate margin {self.min_margin:.2g} ({self.binding}), "
-            f"V' < 0 on {self.vdot_samples} samples: {'yes' if self.vdot_ok else 'NO'} "
-            f"(max V'/V = {self.vdot_max_ratio:.3g}), "
-            f"{self.mc_violations} of {self.mc_runs} Monte-Carlo runs violated"
+            f"{self.verdict}: LMI margin {self.min_margin:.2g} ({self.binding}), "
+            f"certified level {self.certified_level:.4g}, "
+            f"V' claim on {self.vdot_samples} samples: "
+            f"{'holds' if self.vdot_ok else 'FAILS'} "
+            f"(max V'/V = {self.vdot_max_ratio:.3g}), {mc}"
         )
-
 
 
 @dataclass(frozen=True, slots=True)

@@ -124,8 +124,8 @@ def enlarge(
             return eta, f"cap eta={eta_cap * eta0:g}"
         x = np.sqrt(cand) * unit
         vd = vdot(loop, P, x, w)
-        if np.max(vd) >= 0:
-            worst = int(np.argmax(vd / level_values(P, x)))
+        if not np.all(vd < 0):  # NaN fails too
+            worst = int(np.argmax(np.nan_to_num(vd / level_values(P, x), nan=np.inf)))
             return eta, (
                 f"V' >= 0 at eta={cand:.4g} (sample {worst}: "
                 f"x={np.round(x[worst], 4).tolist()})"

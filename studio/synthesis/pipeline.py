@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,10 +20,10 @@ from tsstudio.synthesis import verify as verify_mod
 from tsstudio.synthesis.design import Design, DesignSpec, LevelInfo, Progress
 from tsstudio.synthesis.solve import Backend, build_loop, solve_da
 
-if TYPE_CHECKING:
-    pass
+__all__ = ["REPAIRS", "synthesize"]
 
-__all__ = ["synthesize"]
+REPAIRS = 3
+"""Times an enlarged level is lowered below a counterexample and verified again."""
 
 
 def synthesize(
@@ -97,6 +96,25 @@ def synthesize(
     if verify:
         say("verification", 0.5)
         ver = verify_mod.verify(design, syn, loop, progress=progress)
+        # Alg. 3.2.1 part 2 rests on samples: a counterexample the verification
+        # finds on the enlarged band lowers the level below it, and the lower
+        # level is verified afresh (docs/decisions.md §5.3)
+        for _ in range(REPAIRS):
+            if ver.counterexample is None or design.eta <= eta0:
+                break
+            xc = np.asarray(ver.counterexample)
+            v_c = float(xc @ design.P @ xc)
+            if not eta0 < v_c <= design.eta * (1 + 1e-9):
+                break
+            eta = max(eta0, eta0 + np.floor((v_c - eta0) / lvl.step - 1) * lvl.step)
+            lvl = dataclasses.replace(
+                lvl,
+                eta=eta,
+                stop=f"{lvl.stop}; lowered to {eta:.4g}: the verification found "
+                f"a counterexample at V = {v_c:.4g}",
+            )
+            design = dataclasses.replace(design, eta=eta, level=lvl)
+            ver = verify_mod.verify(design, syn, loop, progress=progress)
         design = dataclasses.replace(design, verification=ver)
     say("done", 1.0)
     return design

@@ -116,6 +116,14 @@ def _pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
     diag = tuple((i, i) for i in range(r))
     every = tuple((i, j) for i in range(r) for j in range(r))
     if spec.pairs == "diagonal":
+        if not model.common_B:
+            spread = float(np.max(np.abs(model.B - model.B[:1])))
+            raise SpecError(
+                "design.pairs = 'diagonal': the i = j form (Thm 2.2.3/3.2.3) is "
+                "exact only with a common input matrix, and this model's B_i differ "
+                f"(max |B_i - B_1| = {spread:.3g}); use 'auto' or 'all' (with a "
+                "rate limit u_dot_max the augmented model's input matrix is common)"
+            )
         return diag
     if spec.pairs == "all":
         return every

@@ -1,14 +1,23 @@
-"""Independent checks of a Design (never trust a solver status).
+"""Independent checks of a Design and its graded verdict (never trust a solver status).
 
-(a) every LMI of the design re-evaluated with numpy at the returned point, in
-    a coordinate-free form: for a Lyapunov block the margin is -lambda_max of
-    Q^-1/2 (X Q + Q X^T + alpha Q) Q^-1/2 (an extra decay rate, 1/s), for a box
-    it is 1 - m^T Q m / bound^2;
-(b) V' = 2 x^T P f(x) sampled on the DA boundary and on interior shells of the
-    original nonlinear closed loop;
-(c) Monte-Carlo: trajectories from random points of the DA (with a physically
-    reachable actuator state |u| <= u_max) must stay in the DA, keep every
-    limit and converge.
+(a) every needed LMI re-evaluated with numpy at the returned point, in a
+    coordinate-free form: for a Lyapunov block the margin is -lambda_max of
+    Q^-1/2 (X Q + Q X^T + alpha Q) Q^-1/2 (a spare decay rate, 1/s), for a box it
+    is 1 - m^T Q m / bound^2; all pairs (i, j) wherever the input matrices differ
+    or the controller blends on other premises than the model (Thm 3.2.2), the
+    diagonal i = j only where Thm 3.2.3 makes it exact;
+(b) the claims sampled on the original nonlinear closed loop: V' <= -alpha V on
+    shells of the LMI level eta0 (Thm 3.2.2/3.2.3) and V' < 0 on the enlarged band
+    (Alg. 3.2.1 line 9);
+(c) Monte-Carlo runs from random points of the DA (with a reachable actuator
+    state |u| <= u_max) must keep what the design claims: V never increases (the
+    run stays in the DA), V(t) <= V(0) e^(-alpha t) from inside eta0, and the state
+    limits hold.
+
+The verdict (docs/decisions.md §4): "certified" when (a) holds with margin, the
+sector bounds are proven and the DA lies where the T-S model is exact, up to the
+design's level; "refuted" when (b) or (c) finds a counterexample; otherwise
+"sample-backed".
 """
 
 from __future__ import annotations
@@ -33,8 +42,41 @@ from tsstudio.synthesis.design import (
 )
 from tsstudio.synthesis.level import vdot
 
-__all__ = ["Verification", "check_lmis", "monte_carlo", "verify"]
+__all__ = [
+    "MIN_BACKING_RUNS",
+    "Verification",
+    "check_lmis",
+    "exact_level",
+    "monte_carlo",
+    "needed_pairs",
+    "verify",
+]
 
+MIN_BACKING_RUNS = 100
+"""Monte-Carlo runs made when there is no proof and none were asked for."""
+VDOT_RTOL = 1e-7
+"""Round-off allowance of a sampled V' claim, relative to |V'| + alpha V."""
+MC_RTOL = 1e-6
+"""Integrator allowance of a run's V claims, relative to V(0)."""
+
+
+def needed_pairs(syn: Synthesis) -> tuple[tuple[tuple[int, int], ...], str]:
+    """The (i, j) pairs a certificate needs, and a note when they widen the design's.
+
+    The diagonal i = j (Thm 2.2.3/3.2.3) is exact only with PDC premises (the
+    controller blends as the model does) and a common input matrix; otherwise
+    every pair (i, j) of Thm 2.2.2/3.2.2 is needed.
+    """
+    data = syn.data
+    r = data.A.shape[0]
+    every = tuple((i, j) for i in range(r) for j in data.controllers)
+    if set(data.pairs) >= set(every):
+        return data.pairs, ""
+    if syn.controller_uod != syn.uod:
+        return every, " (approximate PDC: all pairs)"
+    if not syn.model.common_B:
+        return every, " (input matrices differ: all pairs)"
+    return data.pairs, ""
 
 
 def _inv_sqrt(Q: Array) -> tuple[Array, Array]:
@@ -43,21 +85,13 @@ def _inv_sqrt(Q: Array) -> tuple[Array, Array]:
 
 
 def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
-    """(a): the smallest margin over every LMI, its label, and the LMI count.
+    """(a): the smallest margin over every needed LMI, its label, and the LMI count.
 
-    The pairs are the design's, except when the controller blends on another
-    UoD than the model (approximate PDC): then h_j != h_i and only all pairs
-    (i, j) certify the loop (Thm 3.2.2), so all pairs are checked.
+    The pairs are ``needed_pairs``: the design's, widened to all (i, j) where
+    the diagonal is not exact. A NaN margin fails (it is never skipped).
     """
     data = syn.data
-    r = data.A.shape[0]
-    pdc_exact = syn.controller_uod == syn.uod
-    pairs = (
-        data.pairs
-        if pdc_exact
-        else tuple((i, j) for i in range(r) for j in sorted({j for _, j in data.pairs}))
-    )
-    tag = "" if pdc_exact else " (approximate PDC: all pairs)"
+    pairs, tag = needed_pairs(syn)
     Q = design.level.eta0 * np.linalg.inv(design.P)
     Si, S = _inv_sqrt(Q)
     m, n = data.m, data.n
@@ -68,6 +102,8 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
     def take(margin: float, what: str) -> None:
         nonlocal worst, label, count
         count += 1
+        if not np.isfinite(margin):
+            margin = -np.inf  # NaN or inf: the LMI is not shown to hold
         if margin < worst:
             worst, label = margin, what
 
@@ -107,18 +143,77 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
     return worst, label, count
 
 
+def exact_level(design: Design, syn: Synthesis) -> tuple[float, str]:
+    """The largest level whose DA lies where the T-S model equals the plant.
+
+    An SE-NL model is exact on its UoD (Def. 2.1.1), so X(P, eta) is covered
+    while every premise state keeps its UoD bound on it: eta <= b_i^2 / (P^-1)_ii
+    (the DA's extent along x_i, (3.5a)). A vertex model is the plant itself; a
+    local (LO) model approximates it everywhere.
+    """
+    model = syn.model
+    if model.plant is None:
+        return np.inf, "the T-S model is the plant (given by its vertices)"
+    if model.kind != "se-nl":
+        return 0.0, "a local (LO) T-S model approximates the plant: no proof"
+    Pinv = np.linalg.inv(design.P)
+    level, what = np.inf, ""
+    for name, (lo, hi) in model.uod.items():
+        if name not in model.state_names:
+            return 0.0, f"premise {name} is not a state: the UoD cannot be kept"
+        i = model.state_names.index(name)
+        b = min(-lo, hi)
+        cand = b**2 / Pinv[i, i]
+        if cand < level:
+            level, what = cand, f"|{name}| <= {b:.4g}"
+    return level, f"the DA keeps the UoD {what} up to eta = {level:.4g}"
+
+
+def _bounds_proven(syn: Synthesis) -> tuple[bool, str]:
+    model = syn.model
+    if model.plant is None:
+        return True, "no nonlinearities (vertex model)"
+    if model.kind != "se-nl":
+        return False, "local model: no sector bounds"
+    sampled = [b.name for b in model.bounds if not getattr(b, "proven", False)]
+    if sampled:
+        return False, (
+            "sector bounds of " + ", ".join(sampled) + " are sampled, not proven"
+        )
+    return True, "sector bounds proven by interval arithmetic (2.10)"
+
+
 def _vdot_check(
-    loop: ClosedLoop, P: Array, eta: float, samples: int, rng: np.random.Generator
-) -> tuple[bool, int, float]:
-    """(b): V' < 0 on the boundary (``samples``) and four interior shells."""
+    loop: ClosedLoop,
+    P: Array,
+    eta: float,
+    eta0: float,
+    alpha: float,
+    samples: int,
+    rng: np.random.Generator,
+) -> tuple[bool, int, float, Array | None]:
+    """(b): the V' claims on the DA boundary and four interior shells.
+
+    Inside the LMI level eta0 the claim is V' <= -alpha V (Thm 3.2.2/3.2.3); on
+    the enlarged band eta0 < V <= eta it is V' < 0 (Alg. 3.2.1 line 9). NaN
+    fails. Returns (ok, samples, max V'/V, a counterexample state or None).
+    """
     pts = [boundary_samples(P, eta, samples, rng)]
     for frac in (0.75, 0.5, 0.25, 0.05):
         pts.append(boundary_samples(P, frac * eta, max(samples // 4, 1), rng))
     x = np.concatenate(pts)
     w = loop.sample_weights(len(x), rng)
     vd = vdot(loop, P, x, w)
-    ratio = vd / level_values(P, x)
-    return bool(np.all(vd < 0)), len(x), float(np.max(ratio))
+    V = level_values(P, x)
+    inner = eta0 * (1 + 1e-9) >= V
+    decay = vd + alpha * V <= VDOT_RTOL * (np.abs(vd) + alpha * V)
+    bad = np.where(inner, ~decay, ~(vd < 0))
+    ratio = vd / V
+    max_ratio = float(np.max(ratio)) if np.all(np.isfinite(ratio)) else np.nan
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[np.argmax(np.nan_to_num(ratio[bad], nan=np.inf))])
+        return False, len(x), max_ratio, x[k]
+    return True, len(x), max_ratio, None
 
 
 def monte_carlo(
@@ -131,14 +226,30 @@ def monte_carlo(
     B: Array,
     rng: np.random.Generator,
     state_limits: dict[int, float] | None = None,
-    uod_limits: dict[int, float] | None = None,
-    converge: float = 1e-2,
-    tol: float = 1e-6,
+    eta0: float | None = None,
+    alpha: float = 0.0,
+    tol: float = MC_RTOL,
     report: Callable[[float], None] | None = None,
     workers: int = 2,
-) -> dict[str, int]:
-    """(c): counts of runs that left the DA, broke a limit or did not converge."""
-    n = loop.n
+) -> tuple[dict[str, int], Array]:
+    """(c): runs of the nonlinear loop from random points of X(P, eta).
+
+    A run violates the design's claims when V(x(t)) increases (it would leave
+    its level set, and so the DA), when it starts inside the LMI level ``eta0``
+    and V(t) > V(0) e^(-alpha t) (Thm 3.2.2/3.2.3), or when a state limit
+    |x_i| <= b_i is broken; each within ``tol`` of V(0) for the integrator.
+    Arrival by ``t_end`` is not a claim (a decay rate alpha promises V(0)
+    e^(-alpha t_end), no more). The amplitude and rate of u are not checked:
+    the loop saturates them by construction.
+
+    Returns
+    -------
+    counts : dict
+        ``runs``, ``violations`` and per claim ``left_da``, ``decay``,
+        ``limits``; ``first``, the index of the first violating run (-1: none).
+    x0 : (runs, n_hat) float
+        The start states.
+    """
     cand = interior_samples(P, eta, 8 * runs, rng)
     cand = cand[loop.reachable(cand)]
     x0 = cand[:runs]
@@ -146,34 +257,31 @@ def monte_carlo(
     w = loop.sample_weights(N, rng)
     dt = stable_step(loop, A, B)
     sl = state_limits or {}
-    ul = uod_limits or {}
+    e0 = eta if eta0 is None else eta0
 
     def flags(idx: Array, rep: Callable[[float], None] | None = None) -> Array:
-        """[left DA, limit, UoD exit, not converged] of the runs idx: (4, len(idx))."""
+        """[increase, decay, limit] of the runs idx: (3, len(idx))."""
         xs = x0[idx]
         k = len(xs)
-        left = np.zeros(k, bool)
+        increase = np.zeros(k, bool)
+        decay = np.zeros(k, bool)
         limit = np.zeros(k, bool)
-        uod = np.zeros(k, bool)
-        V = level_values(P, xs)
+        V0 = level_values(P, xs)
+        inner = e0 * (1 + 1e-9) >= V0
+        prev = V0.copy()
 
         def observe(t: float, x: Array, xdot: Array) -> bool:
-            nonlocal V
+            nonlocal prev
             if rep is not None:
                 rep(t / t_end)
             V = level_values(P, x)
-            left[:] |= ~(eta * (1 + tol) >= V)  # NaN (divergence) counts
+            slack = tol * V0 + 1e-12 * eta
+            increase[:] |= ~(prev + slack >= V)  # NaN (divergence) counts
+            decay[:] |= inner & ~(V0 * np.exp(-alpha * t) + slack >= V)
             for i, b in sl.items():
                 limit[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
-            for i, b in ul.items():
-                uod[:] |= ~(np.abs(x[:, i]) <= b * (1 + tol))
-            if loop.tau is not None:
-                limit[:] |= np.any(np.abs(x[:, n:]) > loop.u_max * (1 + tol), axis=1)
-                if loop.udot_max is not None:
-                    limit[:] |= np.any(
-                        np.abs(xdot[:, n:]) > loop.udot_max * (1 + tol), axis=1
-                    )
-            return bool(np.all(1e-2 * converge * eta > V))
+            prev = np.fmin(prev, V)
+            return False
 
         simulate_batch(
             loop,
@@ -184,7 +292,7 @@ def monte_carlo(
             observe=observe,
             every=5,
         )
-        return np.stack([left, limit, uod, ~(converge * eta >= V)])
+        return np.stack([increase, decay, limit])
 
     # both cores through forked workers, but only from a single-threaded process
     # (the CLI); the studio's server threads make fork unsafe
@@ -193,16 +301,17 @@ def monte_carlo(
         out = run_forked(flags, parts, parent=lambda idx: flags(idx, report))
     else:
         out = [flags(np.arange(N), report)]
-    left, limit, uod, not_conv = np.concatenate(out, axis=1)
-    bad = left | limit | uod | not_conv
+    increase, decay, limit = np.concatenate(out, axis=1)
+    bad = increase | decay | limit
+    first = int(np.flatnonzero(bad)[0]) if bad.any() else -1
     return {
         "runs": int(N),
         "violations": int(bad.sum()),
-        "left_da": int(left.sum()),
+        "left_da": int(increase.sum()),
+        "decay": int(decay.sum()),
         "limits": int(limit.sum()),
-        "uod_exits": int(uod.sum()),
-        "not_converged": int(not_conv.sum()),
-    }
+        "first": first,
+    }, x0
 
 
 def verify(
@@ -213,32 +322,58 @@ def verify(
     samples: int | None = None,
     mc_runs: int | None = None,
 ) -> Verification:
-    """All three checks; the verdict goes into the Design."""
+    """All three checks and the graded verdict that goes into the Design."""
     spec = design.spec
     rng = np.random.default_rng(spec.seed + 1)
+    eta0 = design.level.eta0
+    reasons: list[str] = []
     margin, binding, count = check_lmis(design, syn)
+    lmi_ok = bool(margin > 0)
+    reasons.append(
+        f"LMIs: all {count} needed hold, smallest margin {margin:.2g} ({binding})"
+        if lmi_ok
+        else f"LMIs: {binding} fails (margin {margin:.2g})"
+    )
+    proven, why = _bounds_proven(syn)
+    reasons.append(f"bounds: {why}")
+    exact, why = exact_level(design, syn)
+    reasons.append(f"model: {why}")
+    certified_level = float(min(eta0, exact)) if lmi_ok and proven else 0.0
+    certified = certified_level >= design.eta * (1 - 1e-12)
+    if certified:
+        reasons.append(f"level: certified up to the design's eta = {design.eta:.4g}")
+    else:
+        reasons.append(
+            f"level: certified up to eta = {certified_level:.4g}, "
+            f"the design claims eta = {design.eta:.4g}"
+        )
     if progress is not None:
         progress("verification: sampled V'", 0.6)
-    vd_ok, vd_n, vd_ratio = _vdot_check(
-        loop, design.P, design.eta, samples or spec.samples, rng
+    vd_ok, vd_n, vd_ratio, vd_counter = _vdot_check(
+        loop, design.P, design.eta, eta0, design.alpha, samples or spec.samples, rng
+    )
+    reasons.append(
+        f"V': the claim holds on {vd_n} samples (max V'/V = {vd_ratio:.3g})"
+        if vd_ok
+        else f"V': the claim fails at x = {np.round(vd_counter, 6).tolist()}"
     )
     if progress is not None:
         progress("verification: Monte-Carlo", 0.75)
-    limits = state_limits(spec.x_max, design.state_names)
-    # the un-enlarged DA lies in the UoD (Thm 3.2.1): trajectories must stay there
-    uod_limits = (
-        {}
-        if design.eta > design.level.eta0 or not spec.uod_in_lmi
-        else {i: b for i, b in syn.model.premise_state_bounds().items()}
-    )
     runs = spec.mc_runs if mc_runs is None else mc_runs
+    if runs == 0 and not certified:
+        runs = MIN_BACKING_RUNS
+        reasons.append(
+            f"Monte-Carlo: no runs were asked for and there is no proof: {runs} made"
+        )
 
     def report(frac: float) -> None:
         if progress is not None:
             progress("verification: Monte-Carlo", 0.75 + 0.25 * frac)
 
-    mc = (
-        monte_carlo(
+    mc: dict[str, int] = {"runs": 0, "violations": 0, "first": -1}
+    x0 = np.zeros((0, design.P.shape[0]))
+    if runs > 0:
+        mc, x0 = monte_carlo(
             loop,
             design.P,
             design.eta,
@@ -247,15 +382,34 @@ def verify(
             syn.model.A,
             syn.model.B,
             rng,
-            limits,
-            uod_limits,
+            state_limits(spec.x_max, design.state_names),
+            eta0=eta0,
+            alpha=design.alpha,
             report=report,
         )
-        if runs > 0
-        else {"runs": 0, "violations": 0}
-    )
+    mc_counter = None if mc["first"] < 0 else x0[mc["first"]]
+    if mc["runs"]:
+        kinds = ", ".join(
+            f"{mc[k]} {k.replace('_', ' ')}" for k in ("left_da", "decay", "limits")
+        )
+        reasons.append(
+            f"Monte-Carlo: {mc['violations']} of {mc['runs']} runs of "
+            f"{spec.mc_t_end:g} s violate a claim ({kinds})"
+            + (
+                ""
+                if mc_counter is None
+                else f"; first from x0 = {np.round(mc_counter, 6).tolist()}"
+            )
+        )
+    counter = vd_counter if vd_counter is not None else mc_counter
+    if counter is not None:
+        verdict = "refuted"
+    elif certified:
+        verdict = "certified"
+    else:
+        verdict = "sample-backed"
     return Verification(
-        certificate_ok=bool(margin > 0),
+        certificate_ok=bool(certified),
         min_margin=float(margin),
         binding=binding,
         lmi_checked=count,
@@ -264,6 +418,12 @@ def verify(
         vdot_max_ratio=vd_ratio,
         mc_runs=mc["runs"],
         mc_violations=mc["violations"],
-        mc_details=mc,
+        mc_details={k: int(v) for k, v in mc.items() if k != "first"},
         mc_t_end=spec.mc_t_end,
+        verdict=verdict,
+        reasons=tuple(reasons),
+        certified_level=certified_level,
+        counterexample=None if counter is None else tuple(map(float, counter)),
+        lmi_ok=lmi_ok,
+        bounds_proven=proven,
     )

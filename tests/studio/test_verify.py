@@ -105,7 +105,7 @@ def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
             syn.model.B,
             np.random.default_rng(3),
             workers=k,
-        )
+        )[0]
         for k in (1, 2)
     ]
     assert counts[0] == counts[1]
