@@ -27,6 +27,11 @@ __all__ = ["TOLERANCES", "export_bundle", "verify_bundle"]
 
 TOLERANCES = {"det_Q": 1e-4, "P": 1e-4, "eta": 1e-9}
 """Relative tolerances of verify_bundle (same solver and seeds reproduce to ~1e-9)."""
+REQUIRED = frozenset(
+    {"project.json", "design.json", "gains.csv", "gains.npz"}
+    | {"report.html", "reproduce.py"}
+)
+"""Files every bundle has; the manifest cannot drop them from the check."""
 
 REPRODUCE = '''"""Reproduce this bundle's design with TS Studio: python reproduce.py"""
 
@@ -133,7 +138,9 @@ def _report(design: Any, summary: dict | None, figures: list[tuple[str, str]]) -
         []
         if ver is None
         else [
-            row("verdict", "verified" if ver.ok else "NOT verified"),
+            row("verdict", ver.verdict),
+            row("reasons", "; ".join(ver.reasons)),
+            row("certified level", f"{ver.certified_level:.4g}"),
             row("certificate margin", f"{ver.min_margin:.3g} ({ver.binding})"),
             row(
                 "V̇ < 0 on samples",
@@ -281,6 +288,17 @@ def verify_bundle(folder: str | Path, mc_runs: int | None = None) -> list[str]:
             f"bundle {str(folder)!r}: manifest.json is not readable"
         ) from None
     diffs: list[str] = []
+    # the tolerances and the required files are this code's, never the manifest's
+    if manifest.get("tolerances", TOLERANCES) != TOLERANCES:
+        diffs.append(
+            f"manifest.json: tolerances {manifest.get('tolerances')} differ from "
+            f"TS Studio's {TOLERANCES} (the manifest was edited); TS Studio's are used"
+        )
+    for name in sorted(REQUIRED - set(files)):
+        diffs.append(f"{name}: not listed in manifest.json (the manifest was edited)")
+    present = {p.name for p in folder.iterdir() if p.is_file()} - {"manifest.json"}
+    for name in sorted(present - set(files)):
+        diffs.append(f"{name}: in the bundle but not in manifest.json")
     for name, digest in files.items():
         p = (folder / name).resolve()
         if p.parent != folder.resolve():
@@ -297,7 +315,7 @@ def verify_bundle(folder: str | Path, mc_runs: int | None = None) -> list[str]:
         spec = spec.replace(mc_runs=mc_runs)
     saved = json.loads((folder / "design.json").read_text())
     d = synthesize(spec)
-    tol = manifest.get("tolerances", TOLERANCES)
+    tol = TOLERANCES
     rel = abs(d.det_Q / saved["det_Q"] - 1)
     if not rel <= tol["det_Q"]:
         diffs.append(f"det_Q: {d.det_Q:.8g} vs {saved['det_Q']:.8g} (rel {rel:.2g})")
@@ -307,6 +325,10 @@ def verify_bundle(folder: str | Path, mc_runs: int | None = None) -> list[str]:
     relP = np.linalg.norm(d.P - P0) / np.linalg.norm(P0)
     if not relP <= tol["P"]:
         diffs.append(f"P: relative difference {relP:.2g}")
-    if d.verification is not None and not d.verification.ok:
-        diffs.append(f"verification: {d.verification.summary()}")
+    was = (saved.get("verification") or {}).get("verdict")
+    ver = d.verification
+    if ver is not None and not ver.ok:
+        diffs.append(f"verification: {ver.summary()}")
+    elif ver is not None and was is not None and ver.verdict != was:
+        diffs.append(f"verdict: {ver.verdict} now, {was} in design.json")
     return diffs

@@ -24,7 +24,13 @@ __all__ = [
     "MAX_PROJECT_BYTES",
     "SCHEMA_VERSION",
     "DesignSettings",
+    "AuxGains",
+    "DesignRecord",
     "GuiLayout",
+    "LevelRecord",
+    "SolverRecord",
+    "VerificationRecord",
+    "Layers",
     "LqrWeights",
     "PlantRef",
     "Project",
@@ -97,11 +103,87 @@ class ScenarioSettings(_Base):
     iterations: int | None = None
 
 
+class SolverRecord(_Base):
+    name: str
+    status: str
+    native_status: str
+    build_s: float
+    solve_s: float
+    iterations: int
+    rescaled: bool
+    lmi_count: int
+
+
+class LevelRecord(_Base):
+    """Algorithm 3.2.1 bookkeeping of a Design."""
+
+    eta0: float
+    eta: float
+    samples: int
+    step: float
+    stop: str
+    uod_trace: list[list[float]] = []
+
+
+class AuxGains(_Base):
+    H: list[Matrix] | None = None
+    J: list[Matrix] | None = None
+
+
+class VerificationRecord(_Base):
+    """The verdict of a Design and its evidence (non-finite numbers as null).
+
+    Files written before the graded verdict have no ``verdict``: it reads None.
+    """
+
+    ok: bool
+    certificate_ok: bool
+    min_margin: float | None
+    binding: str
+    lmi_checked: int
+    vdot_ok: bool
+    vdot_samples: int
+    vdot_max_ratio: float | None
+    mc_runs: int
+    mc_violations: int
+    mc_details: dict[str, int] = {}
+    mc_t_end: float = 0.0
+    verdict: str | None = None
+    reasons: list[str] = []
+    certified_level: float | None = None
+    counterexample: list[float] | None = None
+    lmi_ok: bool | None = None
+    bounds_proven: bool | None = None
+
+
+class DesignRecord(_Base):
+    """The Design JSON (README, 'Design JSON'), typed: what a project keeps."""
+
+    schema_version: int
+    plant: str
+    state_names: list[str]
+    P: Matrix
+    eta: float
+    eta0: float
+    det_Q: float
+    uod: dict[str, Bound]
+    controller_uod: dict[str, Bound]
+    alpha: float
+    gains: list[Matrix]
+    aux_gains: AuxGains
+    level: LevelRecord
+    lmi_families: dict[str, int]
+    solver: SolverRecord
+    notes: list[str] = []
+    project: Project | None = None
+    verification: VerificationRecord | None = None
+
+
 class StoredDesign(_Base):
-    """A Design kept in the project: its JSON, a name and a note."""
+    """A Design kept in the project: its record, a name and a note."""
 
     name: str
-    design: dict[str, Any]
+    design: DesignRecord
     note: str = ""
     created: str = ""
 
@@ -116,9 +198,19 @@ class StoredTrace(_Base):
     c: list[float] | None = None
 
 
+class Layers(_Base):
+    """The DA view's layers: a closed set of names (no other key is accepted)."""
+
+    projection: bool | None = None
+    section: bool | None = None
+    uod: bool | None = None
+    slabs: bool | None = None
+    paths: bool | None = None
+
+
 class GuiLayout(_Base):
     axes: list[str] | None = None
-    layers: dict[str, bool] | None = None
+    layers: Layers | None = None
     camera: str | None = None
 
 

@@ -195,12 +195,29 @@ class Store:
         if dst.exists():
             raise SpecError(f"project {new!r}: already exists")
         with self._lock:
-            os.replace(src, dst)
             h_old, h_new = self._history(old), self._history(new)
-            if h_old.is_dir():
-                h_new.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(h_old, h_new)
-            _fsync_dir(self.root)
+            try:
+                # the history first: a target name whose history survived a
+                # delete keeps it, merged with this project's (versions are named
+                # by time, so nothing is overwritten); then the file itself
+                if h_old.is_dir():
+                    h_new.mkdir(parents=True, exist_ok=True)
+                    for f in sorted(h_old.iterdir()):
+                        target = h_new / f.name
+                        if target.exists():
+                            target = h_new / f"{f.stem}-{old}{f.suffix}"
+                        os.replace(f, target)
+                    h_old.rmdir()
+                    _fsync_dir(h_new)
+                os.replace(src, dst)
+                _fsync_dir(self.root)
+            except OSError as err:
+                raise SpecError(
+                    f"rename {old!r} -> {new!r}: the store could not move it "
+                    f"({err.strerror}); the project is still under {old!r}"
+                    if src.exists()
+                    else f"rename {old!r} -> {new!r}: {err.strerror}"
+                ) from None
 
     def delete(self, name: str) -> None:
         """Delete a project; its last version stays in the history."""

@@ -20,10 +20,11 @@ from tsstudio.plants.registry import get_plant, plant_names
 from tsstudio.presets import get_preset, preset_names
 from tsstudio.setpoint.gina import STRATEGIES
 from tsstudio.setpoint.scenario import Scenario
-from tsstudio.storage.schema import MAX_PROJECT_BYTES, Project
+from tsstudio.storage.schema import MAX_PROJECT_BYTES, DesignRecord, Project
 from tsstudio.synthesis.design import DesignSpec
 
 __all__ = [
+    "design_record",
     "design_to_json",
     "load_project",
     "load_spec",
@@ -601,6 +602,11 @@ def design_to_json(design: Any) -> dict[str, Any]:
             "bounds_proven": ver.bounds_proven,
         }
     return out
+
+
+def design_record(design: Any) -> DesignRecord:
+    """The typed record of a Design that a project keeps (``design_to_json``, typed)."""
+    return msgspec.convert(design_to_json(design), DesignRecord)
 
 
 def scenario_from_json(obj: Any, spec: DesignSpec) -> Scenario | None:

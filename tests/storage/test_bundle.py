@@ -44,7 +44,7 @@ def test_bundle_contents(bundle):
     for needle in (
         "Lyapunov (3.26), Thm 3.2.3",
         "det Q",
-        "verified",
+        "certified",
         "data:image/png;base64,",
         "Scenario",
     ):
@@ -77,6 +77,38 @@ def test_tampering_is_reported(bundle, tmp_path):
     assert any("design.json: changed" in x for x in diffs)
     assert any(x.startswith("det_Q") for x in diffs)
     assert main(["verify-bundle", str(bad)]) == 4
+
+
+def _sha(path):
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_an_edited_manifest_cannot_pass(bundle, tmp_path):
+    # issue 9: the tolerances and the file list were taken from the manifest itself
+    bad = tmp_path / "loose"
+    shutil.copytree(bundle, bad)
+    d = json.loads((bad / "design.json").read_text())
+    d["det_Q"] *= 1.5
+    (bad / "design.json").write_text(json.dumps(d))
+    man = json.loads((bad / "manifest.json").read_text())
+    man["tolerances"] = {"det_Q": 10.0, "P": 10.0, "eta": 10.0}
+    man["files"]["design.json"] = _sha(bad / "design.json")
+    (bad / "manifest.json").write_text(json.dumps(man))
+    diffs = verify_bundle(bad, mc_runs=50)
+    assert any(x.startswith("manifest.json: tolerances") for x in diffs)
+    assert any(x.startswith("det_Q") for x in diffs)
+    assert main(["verify-bundle", str(bad)]) == 4
+    # dropping a file from the list does not drop it from the check
+    gone = tmp_path / "gone"
+    shutil.copytree(bundle, gone)
+    man = json.loads((gone / "manifest.json").read_text())
+    del man["files"]["design.json"]
+    (gone / "manifest.json").write_text(json.dumps(man))
+    diffs = verify_bundle(gone, mc_runs=50)
+    assert "design.json: not listed in manifest.json (the manifest was edited)" in diffs
+    assert "design.json: in the bundle but not in manifest.json" in diffs
 
 
 def test_export_refuses_a_non_empty_folder(tmp_path, capsys):

@@ -48,7 +48,9 @@ def test_part2_level_enlargement_at_thesis_uod():
     v = d.verification
     assert v.vdot_ok and v.mc_violations == 0
     assert not v.certificate_ok and "approximate PDC" in v.binding
-    assert not v.ok and any("PDC premise approximate" in n for n in d.notes)
+    assert v.verdict == "sample-backed" and v.certified_level == 0.0
+    assert v.counterexample is None and not v.lmi_ok
+    assert any("PDC premise approximate" in n for n in d.notes)
 
 
 def test_part2_respects_physical_state_limits():
