@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tsstudio.cli import main
@@ -44,7 +45,8 @@ def test_design_writes_the_design_json(tmp_path):
         "20000",
     )
     assert p.returncode == 0, p.stderr
-    assert "det Q" in p.stdout and "verified" in p.stdout
+    assert "det Q" in p.stdout
+    assert re.search(r"^verdict +CERTIFIED$", p.stdout, re.M), p.stdout
     d = json.loads(out.read_text())
     for key in ("P", "eta", "det_Q", "uod", "alpha", "gains", "state_names"):
         assert key in d
@@ -54,6 +56,8 @@ def test_design_writes_the_design_json(tmp_path):
     v = d["verification"]
     assert v["certificate_ok"] and v["vdot_ok"] and v["mc_runs"] == 200
     assert v["mc_violations"] == 0 and v["min_margin"] > 0
+    assert v["verdict"] == "certified" and v["certified_level"] == pytest.approx(1.0)
+    assert v["counterexample"] is None and v["lmi_ok"] and v["bounds_proven"]
     assert set(d["solver"]) >= {"name", "status", "build_s", "solve_s"}
     assert len(d["P"]) == 3 and len(d["gains"]) == 2
 
@@ -236,7 +240,27 @@ def test_unverified_design_exits_4(tmp_path):
         )
         == 4
     )
-    assert json.loads(out.read_text())["verification"]["ok"] is False
+    v = json.loads(out.read_text())["verification"]
+    assert v["ok"] is False and v["verdict"] == "refuted"
+    x = np.array(v["counterexample"])  # a state in the claimed DA
+    P = np.array(json.loads(out.read_text())["P"])
+    assert x @ P @ x <= 1.0 + 1e-9
+
+
+def test_require_grades_the_exit_code(tmp_path, capsys):
+    # issue 9: Table 3.1's DA is what the thesis does (a level enlarged on the
+    # nonlinear plant, backed by samples): exit 0 by default, 4 when certified is
+    # required; pendulum exp-1 is certified.
+    out = tmp_path / "o.json"
+    args = ["design", "textbook/alg-3.2.1", "--out", str(out), "--mc", "100"]
+    assert main(args) == 0
+    assert re.search(r"^verdict +SAMPLE-BACKED$", capsys.readouterr().out, re.M)
+    v = json.loads(out.read_text())["verification"]
+    assert v["verdict"] == "sample-backed" and v["certified_level"] == 0.0
+    assert main([*args, "--require", "certified"]) == 4
+    args = ["design", "pendulum/exp-1", "--out", str(out), "--mc", "100"]
+    assert main([*args, "--require", "certified", "--samples", "20000"]) == 0
+    assert json.loads(out.read_text())["verification"]["verdict"] == "certified"
 
 
 def test_large_file_is_refused(tmp_path, capsys):

@@ -14,7 +14,8 @@ def test_pendulum_exp1_is_verified():
     # issue 2: certificate_ok, vdot_ok, 0 violations in >= 1000 Monte-Carlo runs
     d = synthesize(get_preset("pendulum/exp-1").spec)
     v = d.verification
-    assert v.certificate_ok and v.min_margin > 0
+    assert v.verdict == "certified" and v.certified_level == 1.0
+    assert v.certificate_ok and v.min_margin > 0 and v.bounds_proven
     assert v.vdot_ok and v.vdot_samples >= 100_000 and v.vdot_max_ratio < 0
     assert v.mc_runs >= 1000 and v.mc_violations == 0
     assert v.lmi_checked == 48 + 16 + 16 + 2
@@ -26,10 +27,15 @@ def test_uod_crossing_design_is_rejected():
     d = synthesize(
         get_preset("textbook/ex-2.2.3-p2").spec.replace(mc_runs=200, samples=20_000)
     )
-    assert d.verification.certificate_ok  # the LMIs themselves hold
-    assert not d.verification.vdot_ok
-    assert d.verification.mc_violations > 0
-    assert not d.verification.ok
+    v = d.verification
+    assert v.lmi_ok  # the LMIs themselves hold, for the T-S model
+    # but the DA leaves the UoD where the model is exact: no proof (issue 9) ...
+    assert not v.certificate_ok and v.certified_level < 0.5 * d.eta
+    # ... and a counterexample on the nonlinear plant
+    assert not v.vdot_ok and v.mc_violations > 0
+    assert v.verdict == "refuted" and not v.ok
+    x = np.array(v.counterexample)
+    assert x @ d.P @ x <= d.eta * (1 + 1e-9)
 
 
 def test_inflated_level_is_caught():
