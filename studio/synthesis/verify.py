@@ -113,7 +113,7 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
             X = Si @ (data.A[i] + data.B[i] @ D) @ S
             M = X + X.T + design.alpha * np.eye(n)
             take(
-                -float(np.linalg.eigvalsh(M)[-1]),
+                -float(np.linalg.eigvalsh(M)[-1]) if np.all(np.isfinite(M)) else np.nan,
                 f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}{tag}",
             )
 

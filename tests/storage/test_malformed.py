@@ -9,6 +9,7 @@ import pytest
 from tsstudio.cli import main
 from tsstudio.errors import SpecError
 from tsstudio.presets import get_preset
+from tsstudio.session import Session
 from tsstudio.storage.store import Store
 from tsstudio.storage.validate import scenario_to_json, spec_to_json
 
@@ -113,6 +114,8 @@ def test_a_thousand_malformed_projects(tmp_path, capsys):
     store = Store(tmp_path / "store")
     store.save("keep", store.import_bytes("keep", json.dumps(_valid()).encode()))
     before = (store.root / "keep.tsproj.json").read_bytes()
+    session = Session(store=store)  # what the Project panel's Upload calls
+    spec0 = session.spec
     f = tmp_path / "bad.json"
     seen = set()
     for kind, text in _mutants(1000):
@@ -123,10 +126,11 @@ def test_a_thousand_malformed_projects(tmp_path, capsys):
         assert err.count("\n") == 1 and err.startswith("tsstudio: error: ")
         assert "Traceback" not in err
         with pytest.raises(SpecError):  # the GUI's upload path refuses it too
-            store.import_bytes("keep", text.encode())
+            session.upload("keep.tsproj.json", text.encode())
         seen.add(kind)
     assert len(seen) == 8
     assert (store.root / "keep.tsproj.json").read_bytes() == before
+    assert session.spec is spec0 and session.name is None  # nothing was loaded
     assert not (tmp_path / "o.json").exists()
 
 

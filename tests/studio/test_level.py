@@ -61,4 +61,6 @@ def test_part2_respects_physical_state_limits():
     d = synthesize(spec)
     Qe = d.eta * np.linalg.inv(d.P)
     assert Qe[1, 1] <= 2.1**2 * (1 + 1e-9)
-    assert d.level.stop.startswith("state limit") or d.eta == d.level.eta0
+    # the limit stops it, one step early at most, and only after some growth
+    assert d.level.stop.startswith("state limit") and d.eta > d.level.eta0
+    assert (d.eta + d.level.step) * np.linalg.inv(d.P)[1, 1] > 2.1**2

@@ -102,11 +102,9 @@ def test_pendulum_exp1_reference_figures():
     syn = _syn("pendulum/exp-1", ClarabelBackend())
     assert syn.det_Q == pytest.approx(3.11, rel=5e-3)
     assert syn.solver.status == "optimal"
-    assert (
-        sum("Lyapunov" in f for f in [b for b in syn.data.pairs for _ in (0, 1, 2)])
-        == 0
-    )
-    assert len(syn.data.pairs) * 3 == 48
+    lyap = {k: v for k, v in syn.families.items() if k.startswith("Lyapunov")}
+    assert list(lyap.values()) == [48], syn.families  # 16 pairs i = j x 3 branches
+    assert len(syn.data.pairs) == 16 and all(i == j for i, j in syn.data.pairs)
 
 
 def test_pendulum_feasible_to_alpha_4_and_not_beyond_5():

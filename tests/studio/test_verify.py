@@ -85,8 +85,10 @@ def test_vertex_plant_design_is_verified():
         enlarge=True,
     )
     d = synthesize(spec)
-    assert d.verification.ok, d.verification.summary()
-    assert d.eta >= 1.0
+    v = d.verification
+    # enlarged beyond the LMI level: backed by samples, the LMI level proven
+    assert d.eta > 1.0 and v.verdict == "sample-backed", v.summary()
+    assert v.certified_level == 1.0 and v.lmi_ok and v.counterexample is None
 
 
 def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
