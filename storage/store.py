@@ -186,6 +186,11 @@ class Store:
         vs = self.versions(name)
         if not vs:
             raise SpecError(f"project {name!r}: no earlier version")
+        if not -len(vs) <= index < len(vs):
+            raise SpecError(
+                f"project {name!r}: version {index} asked for, "
+                f"{len(vs)} earlier versions kept"
+            )
         return decode_project(vs[index].read_bytes(), where=f"project {name!r}")
 
     def rename(self, old: str, new: str) -> None:

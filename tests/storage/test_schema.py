@@ -10,14 +10,20 @@ from hypothesis import strategies as st
 from tsstudio.errors import SpecError
 from tsstudio.storage.schema import (
     SCHEMA_VERSION,
+    AuxGains,
+    DesignRecord,
     DesignSettings,
     GuiLayout,
+    Layers,
+    LevelRecord,
     LqrWeights,
     PlantRef,
     Project,
     ScenarioSettings,
+    SolverRecord,
     StoredDesign,
     StoredTrace,
+    VerificationRecord,
     decode_project,
     encode_project,
 )
@@ -73,12 +79,68 @@ scenarios = st.builds(
     sample_time=opt(num),
     iterations=opt(st.integers(0, 10**6)),
 )
+records = st.builds(
+    DesignRecord,
+    schema_version=st.just(1),
+    plant=name,
+    state_names=st.lists(name, max_size=3),
+    P=mat,
+    eta=num,
+    eta0=num,
+    det_Q=num,
+    uod=bounds,
+    controller_uod=bounds,
+    alpha=num,
+    gains=st.lists(mat, max_size=2),
+    aux_gains=st.builds(AuxGains, H=opt(st.lists(mat, max_size=2))),
+    level=st.builds(
+        LevelRecord,
+        eta0=num,
+        eta=num,
+        samples=st.integers(0, 10**6),
+        step=num,
+        stop=name,
+        uod_trace=st.lists(vec, max_size=2),
+    ),
+    lmi_families=st.dictionaries(name, st.integers(0, 999), max_size=3),
+    solver=st.builds(
+        SolverRecord,
+        name=name,
+        status=name,
+        native_status=name,
+        build_s=num,
+        solve_s=num,
+        iterations=st.integers(0, 999),
+        rescaled=st.booleans(),
+        lmi_count=st.integers(0, 9999),
+    ),
+    notes=st.lists(name, max_size=2),
+    verification=opt(
+        st.builds(
+            VerificationRecord,
+            ok=st.booleans(),
+            certificate_ok=st.booleans(),
+            min_margin=opt(num),
+            binding=name,
+            lmi_checked=st.integers(0, 999),
+            vdot_ok=st.booleans(),
+            vdot_samples=st.integers(0, 10**6),
+            vdot_max_ratio=opt(num),
+            mc_runs=st.integers(0, 10**6),
+            mc_violations=st.integers(0, 10**6),
+            verdict=opt(st.sampled_from(["certified", "sample-backed", "refuted"])),
+            reasons=st.lists(name, max_size=2),
+            certified_level=opt(num),
+            counterexample=opt(vec),
+        )
+    ),
+)
 stored = st.builds(
     StoredDesign,
     name=name,
     note=name,
     created=name,
-    design=st.dictionaries(name, num | name | vec, max_size=4),
+    design=records,
 )
 traces = st.builds(
     StoredTrace,
@@ -93,7 +155,16 @@ traces = st.builds(
 layouts = st.builds(
     GuiLayout,
     axes=opt(st.lists(name, max_size=3)),
-    layers=opt(st.dictionaries(name, st.booleans(), max_size=3)),
+    layers=opt(
+        st.builds(
+            Layers,
+            projection=opt(st.booleans()),
+            section=opt(st.booleans()),
+            uod=opt(st.booleans()),
+            slabs=opt(st.booleans()),
+            paths=opt(st.booleans()),
+        )
+    ),
     camera=opt(name),
 )
 projects = st.builds(
@@ -159,6 +230,16 @@ def test_version_1_fixture_migrates_and_loads():
             r"designs\[0\]\.name: expected `str`",
         ),
         ("[" * 70 + "]" * 70, r"must be a JSON object|nested"),
+        # issue 9: a stored design is a typed record, not any object ...
+        (
+            '{"schema_version": 2, "designs": [{"name": "a", "design": {}}]}',
+            r"designs\[0\]\.design: object missing required field `schema_version`",
+        ),
+        # ... and the GUI layout's layers are a closed set of names
+        (
+            '{"schema_version": 2, "gui": {"layers": {"__class__": true}}}',
+            r"gui\.layers: object contains unknown field `__class__`",
+        ),
         ('{"a": ' * 80 + "1" + "}" * 80, r"nested deeper than 64"),
     ],
 )

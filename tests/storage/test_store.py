@@ -50,6 +50,22 @@ def test_rename_and_delete_keep_history(tmp_path):
     assert st.load_version("b").title == "gen 2"  # recoverable
 
 
+def test_rename_onto_a_name_whose_history_survived_a_delete(tmp_path):
+    # issue 9: the file moved, the history stayed behind, OSError shown raw
+    st = Store(tmp_path)
+    st.save("old", _project(1))
+    st.delete("old")  # "old"'s last version stays in its history
+    st.save("new", _project(2))
+    st.save("new", _project(3))
+    st.rename("new", "old")
+    assert st.names() == ["old"] and st.load("old").title == "gen 3"
+    titles = sorted(st.load_version("old", k).title for k in range(2))
+    assert titles == ["gen 1", "gen 2"]  # both histories kept
+    with pytest.raises(SpecError, match="2 earlier versions"):
+        st.load_version("old", 2)
+    assert not (st.root / ".history" / "new").exists()
+
+
 @pytest.mark.parametrize(
     "bad",
     [
