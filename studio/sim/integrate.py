@@ -86,12 +86,21 @@ def simulate(
     )
     X = sol.y.T
     wk = None if wb is None else np.repeat(wb, len(sol.t), axis=0)
+    failure = ""
+    if not sol.success or len(sol.t) < n_points:
+        t_stop = float(sol.t[-1]) if len(sol.t) else 0.0
+        failure = (
+            f"LSODA stopped at t = {t_stop:.4g} s of {t_end:g} s: {sol.message} "
+            "(the run may diverge; the trace ends there)"
+        )
     return Trace(
         t=sol.t,
         x=X,
         u=loop.input_of(X, wk),
         v=loop.command(X, wk),
         state_names=state_names,
+        events=((float(sol.t[-1]) if len(sol.t) else 0.0, failure),) if failure else (),
+        failure=failure,
     )
 
 

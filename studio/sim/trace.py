@@ -28,3 +28,5 @@ class Trace:
     events: tuple[tuple[float, str], ...] = ()
     peaks: dict[str, Array] | None = None
     """Running maxima over every integration step: |x| (n_hat,), |u_dot| (m,)."""
+    failure: str = ""
+    """Why the integration stopped before ``t_end`` (empty: it reached it)."""

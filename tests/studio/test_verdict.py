@@ -189,3 +189,18 @@ def test_a_forked_workers_error_text_reaches_the_parent():
         [0, 2, 4, 6, 8],
         [10, 12, 14, 16, 18],
     ]
+
+
+def test_a_failed_lsoda_run_says_so():
+    # issue 9: a failed LSODA run returned a truncated trace without a word
+    from tsstudio.sim.integrate import simulate
+
+    spec = get_preset("textbook/ex-3.2.2").spec
+    syn = solve_da(spec)
+    loop = build_loop(syn, spec)
+    fine = simulate(loop, np.array([0.1, 0.0, 0.0]), 1.0, ("x1", "x2", "u"))
+    assert fine.failure == "" and fine.t[-1] == pytest.approx(1.0)
+    blowup = dataclasses.replace(loop, plant_field=lambda x, u, w: x**3)
+    tr = simulate(blowup, np.array([5.0, 5.0, 0.0]), 10.0, ("x1", "x2", "u"))
+    assert tr.t[-1] < 10.0 and tr.failure.startswith("LSODA stopped at t = ")
+    assert tr.events[-1][1] == tr.failure
