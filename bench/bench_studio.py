@@ -57,7 +57,7 @@ def main() -> None:
             browser_s = time.perf_counter() - pressed[0]
             click_s = pressed[0] - t0
             server_s = ui.solved_after
-            pg.get_by_text("verified", exact=True).wait_for()
+            pg.get_by_text("certified", exact=True).wait_for()
             total_s = time.perf_counter() - t0
             print(
                 f"Run -> DA mesh in the scene (server):  {server_s:.3f} s  "
@@ -72,7 +72,7 @@ def main() -> None:
                 "its actionability checks wait on frames, slow in software WebGL)"
             )
             print(
-                "Run -> verified (1000 Monte-Carlo runs, 2e5 V' samples): "
+                "Run -> verdict (1000 Monte-Carlo runs, 2e5 V' samples): "
                 f"{total_s:.2f} s"
             )
             open_tab(pg, "Run")

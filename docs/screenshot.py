@@ -46,7 +46,7 @@ def main() -> None:
             pg.goto(f"http://127.0.0.1:{st.port}/")
             pg.get_by_role("tab", name="Design").click()
             pg.get_by_role("button", name="Run synthesis").click()
-            pg.get_by_text("verified", exact=True).wait_for()
+            pg.get_by_text("certified", exact=True).wait_for()
             pg.get_by_role("tab", name="Run").click()
             pg.get_by_role("button", name="Simulate", exact=True).click()
             pg.get_by_text(re.compile(r"^frame \d+")).wait_for()

@@ -28,7 +28,7 @@ from tsstudio.storage.schema import (
 )
 from tsstudio.storage.store import Autosaver, Store, sanitize_name
 from tsstudio.storage.validate import (
-    design_to_json,
+    design_record,
     project_to_spec,
     scenario_to_json,
     spec_from_json,
@@ -389,7 +389,7 @@ class Session:
             entry = StoredDesign(
                 name=name,
                 note=note,
-                design=design_to_json(d),
+                design=design_record(d),
                 created=datetime.now(UTC).isoformat(timespec="seconds"),
             )
             self.stored.append(entry)

@@ -59,12 +59,11 @@ def _imports(name: str, path: Path) -> set[str]:
             else:
                 mod = node.module or ""
             targets = [f"{mod}.{a.name}" for a in node.names] + [mod]
-        for t in targets:
+        for t in targets:  # every imported name: a submodule or its package
             while t and t not in MODULES:
                 t = t.rpartition(".")[0]
             if t and t != name:
                 found.add(t)
-                break
     return found
 
 

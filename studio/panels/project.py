@@ -58,12 +58,15 @@ def compare(stored: list) -> str:
     sep = "|---|" + "---|" * len(stored)
     rows = [head, sep]
     for label, fn in (
-        ("det Q", lambda j: f"{j['det_Q']:.5g}"),
-        ("η", lambda j: f"{j['eta']:.4g}"),
-        ("α", lambda j: f"{j['alpha']:g}"),
-        ("u_max", lambda j: f"{j['project']['design']['u_max']}"),
-        ("verified", lambda j: "yes" if j.get("verification", {}).get("ok") else "no"),
-        ("F1", lambda j: "[" + ", ".join(f"{v:.3g}" for v in j["gains"][0][0]) + "]"),
+        ("det Q", lambda r: f"{r.det_Q:.5g}"),
+        ("η", lambda r: f"{r.eta:.4g}"),
+        ("α", lambda r: f"{r.alpha:g}"),
+        ("u_max", lambda r: f"{r.project.design.u_max}" if r.project else "—"),
+        (
+            "verdict",
+            lambda r: (r.verification.verdict or "—") if r.verification else "—",
+        ),
+        ("F1", lambda r: "[" + ", ".join(f"{v:.3g}" for v in r.gains[0][0]) + "]"),
         ("note", None),
     ):
         cells = [(d.note or "—") if fn is None else fn(d.design) for d in stored]

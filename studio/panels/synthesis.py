@@ -69,11 +69,16 @@ def _numbers(text: str, field: str) -> list[float]:
     return vals
 
 
+BADGE = {"certified": "🟢", "sample-backed": "🟡", "refuted": "🔴"}
+"""The verdict's coloured badge (the word follows it)."""
+COLOR = {"certified": "green", "sample-backed": "yellow", "refuted": "red"}
+
+
 def describe(design: Design, stale: bool = False) -> str:
     """Markdown of a design's results."""
     v = design.verification
     s = design.solver
-    verdict = "—" if v is None else ("**verified**" if v.ok else "**NOT verified**")
+    verdict = "—" if v is None else f"{BADGE[v.verdict]} **{v.verdict}**"
     lines = [
         f"{verdict}" + (" (settings changed since: stale)" if stale else ""),
         "",
@@ -84,12 +89,10 @@ def describe(design: Design, stale: bool = False) -> str:
         f"solve {s.solve_s:.3f} s, {s.lmi_count} LMIs",
     ]
     if v is not None:
-        lines += [
-            "",
-            f"certificate margin {v.min_margin:.2g} ({v.binding}); V' < 0 on "
-            f"{v.vdot_samples} samples: {'yes' if v.vdot_ok else 'NO'}; "
-            f"{v.mc_violations} of {v.mc_runs} Monte-Carlo runs violated",
-        ]
+        lines += ["", "because:"] + [f"- {r}" for r in v.reasons]
+        if v.counterexample is not None:
+            x = ", ".join(f"{c:.4g}" for c in v.counterexample)
+            lines.append(f"- counterexample x = [{x}]")
     F = design.gains
     lines += ["", "gains F_j (u = F x), first vertices:"]
     lines += [
@@ -228,11 +231,11 @@ def start(ctx: StudioContext) -> None:
         ctx.refresh_scene()
         view.set_result(describe(design))
         ver = design.verification
-        ok = ver is not None and ver.ok
+        word = "not verified" if ver is None else ver.verdict
         ctx.notify(
-            "Synthesis " + ("verified" if ok else "NOT verified"),
+            f"Synthesis: {word}",
             f"det Q = {design.det_Q:.4g}",
-            "green" if ok else "red",
+            COLOR.get(word, "red"),
         )
         return f"done in {time.perf_counter() - started:.2f} s"
 

@@ -41,7 +41,7 @@ def test_jobs_show_progress_cancel_and_the_gui_answers_meanwhile(
     open_tab(page, "Design")
     set_number(page, "Monte-Carlo runs", "100")
     page.get_by_role("button", name="Run synthesis").click()
-    page.get_by_text("verified", exact=True).wait_for(timeout=120_000)
+    page.get_by_text("certified", exact=True).wait_for(timeout=120_000)
 
     # a long simulation: its progress shows, the GUI answers a bad value meanwhile
     open_tab(page, "Run")

@@ -29,13 +29,14 @@ def test_pick_plant_change_limits_synthesize_and_simulate(page, studio):
     page.get_by_role("button", name="Apply limits").click()
     page.get_by_text("limits applied").wait_for()
     assert session.spec.u_max.tolist() == [14.0]
-    # run the synthesis: det Q and "verified" appear in the panel
+    # run the synthesis: det Q and the verdict "certified" appear in the panel
     open_tab(page, "Design")
     set_number(page, "Monte-Carlo runs", "200")
     page.get_by_role("button", name="Run synthesis").click()
-    page.get_by_text("verified", exact=True).wait_for(timeout=120_000)
+    page.get_by_text("certified", exact=True).wait_for(timeout=120_000)
     assert page.get_by_text(re.compile(r"det Q = \d")).count() >= 1
-    assert session.design is not None and session.design.verification.ok
+    assert session.design is not None
+    assert session.design.verification.verdict == "certified"
     # simulate: the animation frame advances
     open_tab(page, "Run")
     page.get_by_role("button", name="Simulate", exact=True).click()

@@ -46,7 +46,7 @@ def test_synthesis_run_verifies_and_draws(make_ui):
     ui = make_ui(mc_runs=200, samples=20_000)
     ui.synthesis.run.value = True
     wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
-    wait_for(lambda: "**verified**" in ui.synthesis.results.content)
+    wait_for(lambda: "**certified**" in ui.synthesis.results.content)
     assert "det Q = **3.10" in ui.synthesis.results.content
     wait_for(lambda: ui.da.meshes_drawn >= 2)  # once when solved, once when verified
     assert {"projection", "section", "uod", "paths"} <= set(ui.da.handles)

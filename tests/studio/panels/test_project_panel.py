@@ -170,4 +170,4 @@ def test_stored_design_keeps_its_trace(make_ui, store):
     p = store.load("traces")
     assert [t.name for t in p.traces] == ["with run"]
     assert len(p.traces[0].t) == len(ui.session.trace.t)
-    assert p.designs[0].design["det_Q"] == pytest.approx(ui.session.design.det_Q)
+    assert p.designs[0].design.det_Q == pytest.approx(ui.session.design.det_Q)
