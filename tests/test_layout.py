@@ -58,7 +58,11 @@ def _imports(name: str, path: Path) -> set[str]:
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
-            targets = [f"{mod}.{a.name}" for a in node.names] + [mod]
+            # a name is a submodule, or else something the module ``mod`` defines
+            targets = [
+                f"{mod}.{a.name}" if f"{mod}.{a.name}" in MODULES else mod
+                for a in node.names
+            ]
         for t in targets:  # every imported name: a submodule or its package
             while t and t not in MODULES:
                 t = t.rpartition(".")[0]
