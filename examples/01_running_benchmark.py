@@ -41,7 +41,7 @@ def main() -> None:
         inside = "inside" if reach <= 1.6 * (1 + 1e-6) else "CROSSES"
         print(
             f"{label:3} {name:22} {design.det_Q:8.4f} {reach:9.3f}  "
-            f"{'verified' if ver.ok else 'NOT verified'} (UoD 1.6: {inside})"
+            f"{ver.verdict} (UoD 1.6: {inside})"
         )
 
 

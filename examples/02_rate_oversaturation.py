@@ -49,7 +49,7 @@ def main() -> None:
     print(f"verification {design.verification.summary()}")
     again = ts.verify(design, samples=400_000, mc_runs=400)
     print(
-        f"re-verified  {'verified' if again.ok else 'NOT verified'} on "
+        f"re-verified  {again.verdict} on "
         f"{again.vdot_samples} samples and {again.mc_runs} runs"
     )
 

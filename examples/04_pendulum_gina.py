@@ -17,7 +17,7 @@ point x_t* along the equilibria so that the state never leaves the DA.
 * ``ts.summarize``: time until x_t* = x_d*, settling, peaks, violations
 
 Thesis: x_t* = x_d* at t ~ 1.5 s with Alg. 6.4.1; unstable without GINA.
-Reference design: det Q ~ 3.11 (architecture.md §5).
+Reference design: det Q ~ 3.11 (Sec. 7.1, Fig. 7.2).
 """
 
 from __future__ import annotations

@@ -94,7 +94,7 @@ def make_plant(p: PendulumParams | None = None) -> Plant:
     k_ps, k_pv, k_pw, k_pu = 3 * m_g * g / a, 3 * d_x / a, 3 * m_p, 3 * c_m / a
 
     def f(x: Array, u: Array) -> Array:
-        """Explicit scalar form of (7.1) (methods-tracking.md §2.1)."""
+        """Explicit scalar form of (7.1), Sec. 7.1 and App. C.1."""
         phi, xd, phid = x[:, 0], x[:, 2], x[:, 3]
         s, c = np.sin(phi), np.cos(phi)
         inv_d = 1.0 / (4 * m_g - 3 * m_p * c * c)

@@ -179,7 +179,8 @@ def synthesize(
     -------
     Design
         P, eta (DA = {x : x^T P x <= eta}), ``det_Q`` (det of Q = eta P^-1),
-        gains F_j, solver info and ``verification`` (``.ok``, ``.summary()``).
+        gains F_j, solver info and ``verification`` (``.verdict``: certified,
+        sample-backed or refuted; ``.reasons``, ``.summary()``).
 
     Raises
     ------
@@ -192,8 +193,8 @@ def synthesize(
 
     Notes
     -----
-    A design whose verification fails is returned, not raised: check
-    ``design.verification.ok`` (the CLI's exit code 4).
+    A refuted design is returned, not raised: check
+    ``design.verification.verdict`` (the CLI's ``--require`` and exit code 4).
 
     References
     ----------
@@ -206,8 +207,8 @@ def synthesize(
     >>> d = ts.synthesize(ts.open_project("textbook/ex-3.2.2"), mc_runs=50)
     >>> round(d.det_Q, 1)  # Table 3.1: 580.33
     583.1
-    >>> d.verification.ok
-    True
+    >>> d.verification.verdict
+    'certified'
     """
     if isinstance(spec, Project):
         spec = spec.spec
@@ -248,7 +249,8 @@ def verify(
     Returns
     -------
     Verification
-        ``.ok``, ``.certificate_ok``, ``.min_margin`` and ``.binding`` (the
+        ``.verdict`` with its ``.reasons``, ``.certified_level``,
+        ``.counterexample``, ``.min_margin`` and ``.binding`` (the
         tightest LMI), ``.vdot_ok``, ``.mc_violations`` and ``.summary()``.
 
     Raises
@@ -266,10 +268,10 @@ def verify(
     >>> import dataclasses
     >>> import tsstudio as ts
     >>> d = ts.synthesize(ts.open_project("textbook/ex-3.2.2"), mc_runs=50)
-    >>> ts.verify(d, mc_runs=200).ok
-    True
-    >>> ts.verify(dataclasses.replace(d, eta=4.0), mc_runs=50).ok  # a level too high
-    False
+    >>> ts.verify(d, mc_runs=200).verdict
+    'certified'
+    >>> ts.verify(dataclasses.replace(d, eta=4.0), mc_runs=50).verdict  # too high
+    'refuted'
     """
     from tsstudio.synthesis import verify as verify_mod
 

@@ -3,7 +3,7 @@ shows.
 
 ``Compute(session)`` runs the synthesis (with the Monte-Carlo paths for the
 scene), a simulation and a set-point run, each as a job of its own
-``JobRunner`` (architecture.md §6): the ``start_*`` methods check their input at
+``JobRunner`` (the GUI never freezes): the ``start_*`` methods check their input at
 once (a SpecError names the field and changes nothing), then submit the work;
 the job reports ``progress(phase, fraction)``, can be cancelled at its next
 checkpoint, and its result is kept in the Session and handed to ``on_done``

@@ -15,7 +15,7 @@ CHROMIUM_FLAGS = (
     "--no-first-run",
     "--disable-quic",
 )
-"""Flags that work on this project's machines (architecture.md §7)."""
+"""Flags that work on this project's machines (software WebGL, no network)."""
 
 
 def chromium_path() -> str:

@@ -73,14 +73,14 @@ def test_every_example_is_checked_and_has_the_house_shape():
 
 def test_running_benchmark(runs):
     out = runs["01_running_benchmark.py"]
-    # O6, methods-setpoint.md §8: det P1 = 2.92, P2 = 12.006, P3 = 24.209; P5 8.9404
+    # Ex. 2.2.3 (thesis): det P1 = 2.92, P2 = 12.006, P3 = 24.209; P5 8.9404
     for label, det in (("P1", 2.92), ("P2", 12.006), ("P3", 24.209), ("P5", 8.9404)):
         got = _number(out, rf"^{label} +\S+ +([\d.]+)")
         assert got == pytest.approx(det, rel=1e-2), label
-    assert re.search(r"^P1 .* verified \(UoD 1.6: inside\)", out, re.M)
-    assert re.search(r"^P2 .* NOT verified \(UoD 1.6: CROSSES\)", out, re.M)
-    assert re.search(r"^P3 .* NOT verified \(UoD 1.6: CROSSES\)", out, re.M)
-    assert re.search(r"^P5 .* verified \(UoD 1.6: inside\)", out, re.M)
+    assert re.search(r"^P1 .* certified \(UoD 1.6: inside\)", out, re.M)
+    assert re.search(r"^P2 .* refuted \(UoD 1.6: CROSSES\)", out, re.M)
+    assert re.search(r"^P3 .* refuted \(UoD 1.6: CROSSES\)", out, re.M)
+    assert re.search(r"^P5 .* certified \(UoD 1.6: inside\)", out, re.M)
 
 
 def test_rate_oversaturation(runs):
@@ -90,8 +90,8 @@ def test_rate_oversaturation(runs):
     assert _number(out, r"^max \|x1\| +([\d.]+)") <= 1.6 + 1e-3
     # the DA holds over-saturating states: |v| > u_max = 7 at some vertex
     assert _number(out, r"^vertex 2 +max \|v\| = ([\d.]+)") > 7.0
-    assert re.search(r"^verification verified:", out, re.M)
-    assert re.search(r"^re-verified +verified on 800000 samples", out, re.M)
+    assert re.search(r"^verification certified:", out, re.M)
+    assert re.search(r"^re-verified +certified on 800000 samples", out, re.M)
 
 
 def test_algorithm_3_2_1(runs):
@@ -109,9 +109,9 @@ def test_algorithm_3_2_1(runs):
 
 def test_pendulum_experiment_1(runs):
     out = runs["04_pendulum_gina.py"]
-    # architecture.md §5: the exp-1 design has det Q ~ 3.11
+    # Sec. 7.1, exp-1 reference design: det Q ~ 3.11
     assert _number(out, r"^det Q +([\d.]+)") == pytest.approx(3.11, rel=1e-2)
-    assert re.search(r"^verification verified:", out, re.M)
+    assert re.search(r"^verification certified:", out, re.M)
     for strategy in ("fuzzy", "optimal"):
         t_reach = _number(out, rf"^{strategy} +([\d.]+)")
         assert 1.0 < t_reach < 4.5, strategy
@@ -135,7 +135,7 @@ def test_pendulum_experiment_3(runs):
     out = runs["06_pendulum_position.py"]
     det = _number(out, r"^det Q +([\d.]+)")
     assert 0 < det < 3.11  # a tighter input limit than exp-1: a smaller DA
-    assert re.search(r"^verification verified:", out, re.M)
+    assert re.search(r"^verification certified:", out, re.M)
     assert _number(out, r"V/eta = ([\d.]+)") == pytest.approx(0.9, abs=1e-3)
     assert _number(out, r"^max V/eta +([\d.]+)") <= 0.9 + 1e-3
     assert _number(out, r"^final \|x\| +([\d.e+-]+)") < 1e-3
@@ -143,7 +143,7 @@ def test_pendulum_experiment_3(runs):
 
 def test_two_input_gina(runs):
     out = runs["07_two_input_gina.py"]
-    assert re.search(r"^verification verified:", out, re.M)
+    assert re.search(r"^verification certified:", out, re.M)
     for strategy in ("optimal", "single-level", "fuzzy", "curve"):
         m = re.search(
             rf"^{strategy} +([\d.]+) +([\d.]+) +([\d.]+) +([\d.]+) +none$", out, re.M

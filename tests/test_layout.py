@@ -1,4 +1,4 @@
-"""The house rules of architecture.md §2, checked on the source itself.
+"""The house rules of the layout (README, "A short tour"), checked on the source.
 
 - the engine (model, lmi, synthesis, setpoint, sim, tracking, the shared modules
   and plants) imports neither viser nor the I/O layer nor the GUI;

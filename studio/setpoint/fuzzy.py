@@ -20,7 +20,7 @@ class FuzzyGovernor(SegmentGovernor):
     No root solving: the candidate follows (6.16), its step Delta(k) is the
     output of Table 6.1 on the ratios (6.18), aiming at (6.17). Rule base with
     the parameters (7.5) (reconstruction: product inference,
-    Delta = 0.5 (mu_S - mu_L)(mu_R - mu_F), methods-setpoint.md §5.3).
+    Delta = 0.5 (mu_S - mu_L)(mu_R - mu_F), docs/decisions.md §7.2).
 
     Parameters
     ----------

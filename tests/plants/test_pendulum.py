@@ -1,4 +1,4 @@
-"""Pendulum model (7.1)-(7.2), Table C.1; oracles O10, O11 (methods-tracking.md §4)."""
+"""Pendulum model (7.1)-(7.2), Table C.1: its linearisation and bounds."""
 
 import numpy as np
 import pytest
