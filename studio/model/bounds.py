@@ -483,6 +483,13 @@ def _branch(
     return bound, best_v, best_z, bool(bound - best_v <= atol), n_eval
 
 
+def _scale(lo: float, hi: float) -> float:
+    """The magnitude ``tol`` is relative to: max(|lo|, |hi|), at least the smallest
+    normal float (subnormal extremes cannot be resolved relatively), 1 at zero."""
+    s = max(abs(float(lo)), abs(float(hi)))
+    return 1.0 if s == 0 else max(s, float(np.finfo(float).tiny))
+
+
 def proven_bounds(
     nl: Nonlinearity,
     box: Array,
@@ -547,7 +554,7 @@ def proven_bounds(
     vals_lo = np.where(finite, vals, math.inf)
     vals_hi = np.where(finite, vals, -math.inf)
     i_lo, i_hi = int(np.argmin(vals_lo)), int(np.argmin(-vals_hi))
-    scale = max(abs(vals[i_lo]), abs(vals[i_hi])) or 1.0
+    scale = _scale(vals[i_lo], vals[i_hi])
     half = max(max_boxes // 2, 2)
     hi, s_hi, z_hi, ok_hi, n_hi = _branch(
         nl, box, 1.0, float(vals[i_hi]), samples[i_hi], scale, tol, half, batch

@@ -120,6 +120,7 @@ def test_proven_bounds_contain_samples_and_reach_tol(plant, nl, data):
     assert pb.lo <= pb.sampled_lo <= pb.sampled_hi <= pb.hi
     assert pb.converged
     scale = max(abs(pb.sampled_lo), abs(pb.sampled_hi)) or 1.0
+    scale = max(scale, np.finfo(float).tiny)  # subnormal extremes: absolute
     assert pb.gap <= tol * scale
     vals = nl.fn(_dense(box))
     assert _contains(pb.lo, pb.hi, vals)

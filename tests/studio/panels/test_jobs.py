@@ -17,6 +17,8 @@ def designed(make_ui):
     ui = make_ui(mc_runs=20, samples=1_000)
     ui.synthesis.run.value = True
     wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
+    # the job's result reaches the GUI (its notification) before the test goes on
+    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
     return ui
 
 
