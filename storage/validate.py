@@ -36,6 +36,10 @@ __all__ = [
 ]
 
 MAX_STATES = 64
+SAMPLES = (100, 5_000_000)
+"""Allowed boundary samples of the V' check (design.samples)."""
+MC_RUNS = (0, 1_000_000)
+"""Allowed Monte-Carlo runs (design.mc_runs)."""
 MAX_VERTICES = 4096
 
 _TOP = {
@@ -399,9 +403,9 @@ def spec_from_json(obj: Any) -> DesignSpec:
             d["level_step"], "design.level_step", 0.0, 10.0, True
         )
     if "samples" in d:
-        kw["samples"] = _integer(d["samples"], "design.samples", 100, 5_000_000)
+        kw["samples"] = _integer(d["samples"], "design.samples", *SAMPLES)
     if "mc_runs" in d:
-        kw["mc_runs"] = _integer(d["mc_runs"], "design.mc_runs", 0, 1_000_000)
+        kw["mc_runs"] = _integer(d["mc_runs"], "design.mc_runs", *MC_RUNS)
     if "mc_t_end" in d:
         kw["mc_t_end"] = _number(d["mc_t_end"], "design.mc_t_end", 0.0, 1e4, True, "s")
     if "seed" in d:

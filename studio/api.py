@@ -29,6 +29,7 @@ from tsstudio.sim.trace import Trace
 from tsstudio.storage import bundle as _bundle
 from tsstudio.storage.schema import decode_project
 from tsstudio.storage.validate import (
+    MC_RUNS,
     load_project,
     project_to_spec,
     spec_from_json,
@@ -549,8 +550,10 @@ def verify_bundle(
     >>> ts.verify_bundle("ex322-bundle")  # doctest: +SKIP
     []
     """
+    lo, hi = MC_RUNS
     if mc_runs is not None and (
-        isinstance(mc_runs, bool) or not isinstance(mc_runs, int) or mc_runs < 0
+        isinstance(mc_runs, bool) or not isinstance(mc_runs, int)
+        or not lo <= mc_runs <= hi
     ):
-        raise SpecError(f"mc_runs = {mc_runs!r}: must be in [0, 1000000]")
+        raise SpecError(f"mc_runs = {mc_runs!r}: must be in [{lo}, {hi}]")
     return _bundle.verify_bundle(folder, mc_runs=mc_runs)

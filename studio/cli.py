@@ -134,16 +134,21 @@ def _summary(design: object) -> str:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from tsstudio.storage.validate import design_to_json, load_spec
+    from tsstudio.storage.validate import MC_RUNS, SAMPLES, design_to_json, load_spec
     from tsstudio.synthesis.pipeline import synthesize
 
     spec = load_spec(args.spec)
     changes = {}
     if args.samples is not None:
-        if args.samples < 100:
-            raise SpecError(f"--samples = {args.samples}: must be in [100, 10000000]")
+        if not SAMPLES[0] <= args.samples <= SAMPLES[1]:
+            raise SpecError(
+                f"--samples = {args.samples}: must be in [{SAMPLES[0]}, {SAMPLES[1]}]"
+            )
         changes["samples"] = args.samples
     if args.mc is not None:
+        if not MC_RUNS[0] <= args.mc <= MC_RUNS[1]:
+            lo, hi = MC_RUNS
+            raise SpecError(f"--mc = {args.mc}: must be in [{lo}, {hi}]")
         changes["mc_runs"] = args.mc
     if args.backend is not None:
         changes["backend"] = args.backend
