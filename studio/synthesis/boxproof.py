@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import itertools
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -61,7 +62,14 @@ from tsstudio.model.tsmodel import SectorBlending, TSModel
 from tsstudio.plants.base import Nonlinearity, Plant
 from tsstudio.synthesis.design import Design, Synthesis, state_limits
 
-__all__ = ["BoxBudget", "BoxProof", "LevelCheck", "check_level", "prove_level"]
+__all__ = [
+    "VERIFY_BOX_BUDGET",
+    "BoxBudget",
+    "BoxProof",
+    "LevelCheck",
+    "check_level",
+    "prove_level",
+]
 
 EIG_ABS = 1e-6
 """Absolute eigenvalue margin of the Lyapunov checks (spare decay rate, 1/s)."""
@@ -84,6 +92,10 @@ class BoxBudget:
     """Bisection steps on eta after the first try at the design's level."""
     box_sdp: bool = True
     """Re-choose H, J on a box where the level's common choice fails."""
+
+
+VERIFY_BOX_BUDGET = BoxBudget(max_boxes=200, max_depth=10, seconds=8.0, levels=4)
+"""The budget ``verify`` spends on a design the LMIs do not certify (~8 s at most)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -272,15 +284,17 @@ def _plant_vertices(ctx: _Ctx, box: Array) -> tuple[Array, Array] | None:
 
 
 def _controller_corners(ctx: _Ctx, box: Array) -> Array | None:
-    """Weights h_j at the corners of the controller's membership box on B, (2.11)-(2.12).
+    """Weights h_j at the corners of the controller's membership box on B (2.11)-(2.12).
 
     The controller clips its premises to its UoD (docs/decisions.md §2.2), so
     theta_k is enclosed on the clipped box; mu_k1 is monotone in theta_k.
     """
     bl = ctx.ctrl
     cbox = np.stack(
-        [np.clip(box[:, 0], bl.box[:, 0], bl.box[:, 1]),
-         np.clip(box[:, 1], bl.box[:, 0], bl.box[:, 1])],
+        [
+            np.clip(box[:, 0], bl.box[:, 0], bl.box[:, 1]),
+            np.clip(box[:, 1], bl.box[:, 0], bl.box[:, 1]),
+        ],
         axis=1,
     )
     mu = []
@@ -359,7 +373,7 @@ def _cones(ctx: _Ctx, eta: float, box: Array) -> list[Array]:
 
 
 def _passes(Gm: Array, cones: list[Array]) -> Array:
-    """Per matrix (flattened): does G + tau N <= -eps I hold for some tau on the grid?"""
+    """Per matrix (flattened): G + tau N <= -eps I for some tau of the grid?"""
     G = Gm.reshape(-1, *Gm.shape[-2:])
     need = _needed(G)
     ok = np.linalg.eigvalsh(G)[:, -1] <= -need
@@ -377,8 +391,9 @@ def _passes(Gm: Array, cones: list[Array]) -> Array:
     return ok
 
 
-def _branch_D(ctx: _Ctx, Fc: Array, Hc: Array | None, Jc: Array | None,
-              which: str) -> Array:
+def _branch_D(
+    ctx: _Ctx, Fc: Array, Hc: Array | None, Jc: Array | None, which: str
+) -> Array:
     """D_{c,s} of Lemma 2.2.1/3.2.1 (3.17) for all corners c and branches s.
 
     ``which`` = "F" keeps the branches without auxiliary gains, "HJ" the others.
@@ -438,7 +453,9 @@ def _choose_aux(
     cons = []
     R = np.linalg.cholesky(ctx.Pinv)
     for l in range(m):
-        cons.append(cp.norm(R.T @ Hv[l]) <= ctx.u_max[l] * np.sqrt((1 - 10 * BOX_RTOL) / eta))
+        cons.append(
+            cp.norm(R.T @ Hv[l]) <= ctx.u_max[l] * np.sqrt((1 - 10 * BOX_RTOL) / eta)
+        )
         if Jv is not None:
             cons.append(
                 cp.norm(R.T @ Jv[l])
@@ -476,7 +493,9 @@ def _choose_aux(
     cons.append(t <= 1e3)
     prob = cp.Problem(cp.Maximize(t), cons)
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # inaccurate answers are re-checked
+            prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError:
         return None
     if Hv.value is None or not np.all(np.isfinite(Hv.value)):
@@ -486,8 +505,14 @@ def _choose_aux(
     return H, J
 
 
-def _box_ok(ctx: _Ctx, eta: float, box: Array, H: Array | None,
-            J: Array | None, budget: BoxBudget) -> tuple[bool, str, bool]:
+def _box_ok(
+    ctx: _Ctx,
+    eta: float,
+    box: Array,
+    H: Array | None,
+    J: Array | None,
+    budget: BoxBudget,
+) -> tuple[bool, str, bool]:
     """The Lyapunov conditions on one premise box: (ok, why, re-chose the gains)."""
     verts = _plant_vertices(ctx, box)
     W = _controller_corners(ctx, box)
@@ -543,7 +568,9 @@ def check_level(
         return done(False, 0, 0, str(err))
     for i, b in ctx.limits.items():
         if eta * ctx.Pinv[i, i] > b * b * (1 - BOX_RTOL):
-            return done(False, 0, 0, f"state limit {design.state_names[i]} fails at eta")
+            return done(
+                False, 0, 0, f"state limit {design.state_names[i]} fails at eta"
+            )
     idx = list(ctx.premise_idx)
     Qz = eta * ctx.Pinv[np.ix_(idx, idx)]
     Mz = np.linalg.inv(Qz)
@@ -582,8 +609,9 @@ def check_level(
             continue
         if d >= budget.max_depth:
             lo = ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in box)
-            return done(False, boxes, depth, f"{why} fails on the box {lo} at depth {d}",
-                        gains)
+            return done(
+                False, boxes, depth, f"{why} fails on the box {lo} at depth {d}", gains
+            )
         k = int(np.argmax((box[:, 1] - box[:, 0]) / width0))
         mid = 0.5 * (box[k, 0] + box[k, 1])
         left, right = box.copy(), box.copy()
@@ -637,11 +665,23 @@ def prove_level(
     secs = time.perf_counter() - t0
     if best is None:
         why = tried[-1].reason if tried else "no level tried"
-        return BoxProof(0.0, 0, max((c.depth for c in tried), default=0), secs,
-                        f"no level proven ({why})", tuple(tried))
+        return BoxProof(
+            0.0,
+            0,
+            max((c.depth for c in tried), default=0),
+            secs,
+            f"no level proven ({why})",
+            tuple(tried),
+        )
     fail = [c for c in tried if not c.ok and c.eta > best.eta]
-    tail = f"; eta = {min(c.eta for c in fail):.4g} not: {fail[-1].reason}" if fail else ""
+    tail = (
+        f"; eta = {min(c.eta for c in fail):.4g} not: {fail[-1].reason}" if fail else ""
+    )
     return BoxProof(
-        best.eta, best.boxes, best.depth, secs,
-        f"eta = {best.eta:.4g} proven ({best.gains}){tail}", tuple(tried),
+        best.eta,
+        best.boxes,
+        best.depth,
+        secs,
+        f"eta = {best.eta:.4g} proven ({best.gains}){tail}",
+        tuple(tried),
     )

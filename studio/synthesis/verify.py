@@ -33,6 +33,7 @@ from tsstudio.lmi.setpoint import branch_feedback, branches
 from tsstudio.sim.integrate import simulate_batch, stable_step
 from tsstudio.sim.loop import ClosedLoop
 from tsstudio.sim.parallel import run_forked
+from tsstudio.synthesis.boxproof import VERIFY_BOX_BUDGET, BoxBudget, prove_level
 from tsstudio.synthesis.design import (
     Design,
     Progress,
@@ -321,8 +322,14 @@ def verify(
     progress: Progress | None = None,
     samples: int | None = None,
     mc_runs: int | None = None,
+    box_budget: BoxBudget | None = VERIFY_BOX_BUDGET,
 ) -> Verification:
-    """All three checks and the graded verdict that goes into the Design."""
+    """All three checks and the graded verdict that goes into the Design.
+
+    Where the LMIs do not certify the design's level, a box cover
+    (``boxproof.prove_level``, within ``box_budget``; None: not tried) may
+    raise the certified level.
+    """
     spec = design.spec
     rng = np.random.default_rng(spec.seed + 1)
     eta0 = design.level.eta0
@@ -339,6 +346,13 @@ def verify(
     exact, why = exact_level(design, syn)
     reasons.append(f"model: {why}")
     certified_level = float(min(eta0, exact)) if lmi_ok and proven else 0.0
+    if box_budget is not None and certified_level < design.eta * (1 - 1e-12):
+        if progress is not None:
+            progress("verification: box proof", 0.55)
+        bproof = prove_level(design, syn, box_budget, lo=certified_level)
+        if bproof.level > certified_level:
+            certified_level = bproof.level
+        reasons.append(bproof.line())
     certified = certified_level >= design.eta * (1 - 1e-12)
     if certified:
         reasons.append(f"level: certified up to the design's eta = {design.eta:.4g}")
