@@ -94,8 +94,8 @@ class BoxBudget:
     """Re-choose H, J on a box where the level's common choice fails."""
 
 
-VERIFY_BOX_BUDGET = BoxBudget(max_boxes=200, max_depth=10, seconds=8.0, levels=4)
-"""The budget ``verify`` spends on a design the LMIs do not certify (~8 s at most)."""
+VERIFY_BOX_BUDGET = BoxBudget(max_boxes=200, max_depth=10, seconds=4.0, levels=4)
+"""The budget ``verify`` spends on a design the LMIs do not certify (~4 s, per call)."""
 
 
 @dataclass(frozen=True, slots=True)
