@@ -2,7 +2,7 @@
 
 ``governor_for(design, x_d, strategy)`` gives a :class:`Governor` of one of
 ``STRATEGIES``: Alg. 6.3.1 (:class:`OptimalGovernor`), Thm 6.4.2
-(:class:`SingleLevelGovernor`), Alg. 6.4.1 (:class:`FuzzyGovernor`) and
+and Cor. 6.4.2 (:class:`SingleLevelGovernor`), Alg. 6.4.1 (:class:`FuzzyGovernor`) and
 Alg. 6.5.1 (:class:`CurveGovernor`), all on the shared loop
 :class:`SegmentGovernor` and the closed forms of Sec. 6.3-6.4. Set-point
 scenarios are in ``tsstudio.setpoint.scenario`` (not imported here: they pull
@@ -22,6 +22,7 @@ from tsstudio.setpoint.governor import binding_input as binding_input
 from tsstudio.setpoint.governor import input_level as input_level
 from tsstudio.setpoint.governor import largest_feasible_c as largest_feasible_c
 from tsstudio.setpoint.governor import reference_equilibrium as reference_equilibrium
+from tsstudio.setpoint.governor import state_level as state_level
 from tsstudio.setpoint.optimal import OptimalGovernor as OptimalGovernor
 from tsstudio.setpoint.single_level import SingleLevelGovernor as SingleLevelGovernor
 
@@ -41,4 +42,5 @@ __all__ = [
     "input_level",
     "largest_feasible_c",
     "reference_equilibrium",
+    "state_level",
 ]

@@ -41,15 +41,20 @@ class CurveGovernor(SegmentGovernor):
 
     def _build_curve(self) -> None:
         """Sampled equilibria from x_r* to x_d* (6.3), refined until each DA
-        contains its neighbours (Assumption 6.5.1, (6.19) with Q fixed)."""
+        contains its neighbours (Assumption 6.5.1, (6.19) with Q fixed); each
+        DA's level keeps the state limits (3.5a)."""
         cs = np.linspace(0.0, 1.0, max(2, int(np.ceil(1.0 / self.curve_step)) + 1))
         while True:
             pts = [self.point(c) for c in cs]
+            lv = [self.level(u, x) for x, u in pts]
             bad = [
                 k
                 for k in range(len(cs) - 1)
-                if self.V(pts[k + 1][0], pts[k][0]) > self.level(pts[k][1])
-                or self.V(pts[k][0], pts[k + 1][0]) > self.level(pts[k + 1][1])
+                if min(lv[k], lv[k + 1]) > 0  # a point without a DA is never valid
+                and (
+                    self.V(pts[k + 1][0], pts[k][0]) > lv[k]
+                    or self.V(pts[k][0], pts[k + 1][0]) > lv[k + 1]
+                )
             ]
             if not bad or len(cs) > 100_000:
                 break
@@ -67,7 +72,7 @@ class CurveGovernor(SegmentGovernor):
             if k + 1 >= len(cs):
                 break
             x_c, u_c = self.point(float(cs[k + 1]))
-            if self.V(x, x_c) <= self.level(u_c):
+            if self.V(x, x_c) <= self.level(u_c, x_c):
                 k += 1
                 self.c = float(cs[k])
             else:

@@ -55,9 +55,10 @@ class FuzzyGovernor(SegmentGovernor):
         self._shrink = 1.0
 
     def _nu(self, x: Array, c: float) -> float:
-        """nu_t of (6.18) for the candidate at c."""
+        """nu_t of (6.18) for the candidate at c (its level within (3.5a))."""
         x_t, u_t = self.point(c)
-        return self.V(x, x_t) / self.level(u_t)
+        lvl = self.level(u_t, x_t)
+        return self.V(x, x_t) / lvl if lvl > 0 else np.inf
 
     def _advance(self, x: Array) -> None:
         """Alg. 6.4.1, lines 7-16: iterate the candidate c(k) by (6.16) and Table 6.1.
@@ -89,7 +90,7 @@ class FuzzyGovernor(SegmentGovernor):
             )
             cand = float(np.clip(ck + self._shrink * out, 0.0, 1.0))
             x_c, u_c = self.point(cand)
-            if self.V(x, x_c) <= self.level(u_c):
+            if self.V(x, x_c) <= self.level(u_c, x_c):
                 if cand > self.c:  # valid and closer to x_d*: activate (line 13)
                     self.c = cand
                 self._shrink = min(1.0, self._shrink / self.iota)

@@ -3,8 +3,9 @@
 ``run_scenario(design, scenario)`` simulates the original nonlinear loop with
 the GINA temporary set point (or without it, ``governor="none"``), and
 ``summarize`` gives what the thesis reports: the time until x_t* = x_d*, the
-settling time, the input and rate peaks, the largest premise states, and any
-limit or UoD violation.
+settling time, the input and rate peaks, the largest premise states, any
+limit or UoD violation, and the intervals without a certificate (x outside
+every DA the governor can reach, Sec. 6.3).
 """
 
 from __future__ import annotations
@@ -19,12 +20,13 @@ from tsstudio.arrays import Array
 from tsstudio.ellipsoid import level_values
 from tsstudio.errors import SpecError
 from tsstudio.setpoint.gina import STRATEGIES, equilibria_of, governor_for
+from tsstudio.setpoint.governor import CERTIFICATE_RESTORED, NO_REFERENCE
 from tsstudio.sim.governed import simulate_governed
 from tsstudio.sim.integrate import stable_step
 from tsstudio.sim.trace import Trace
 from tsstudio.synthesis.design import Design
 
-__all__ = ["Scenario", "run_scenario", "summarize"]
+__all__ = ["Scenario", "run_scenario", "summarize", "uncertified_intervals"]
 
 
 
@@ -109,8 +111,31 @@ def run_scenario(
     )
 
 
+def uncertified_intervals(trace: Trace) -> list[tuple[float, float | None]]:
+    """[t_start, t_end) of each stretch without a certificate, from the events.
+
+    The governor logs :data:`NO_REFERENCE` when (6.4) fails at every point it
+    can reach (Sec. 6.3: V_{x_r*}(x) <= eta_{u_r*} not met) and
+    :data:`CERTIFICATE_RESTORED` when it holds again; t_end is None while the
+    stretch lasts to the end of the run.
+    """
+    out: list[tuple[float, float | None]] = []
+    start: float | None = None
+    for t, text in trace.events:
+        parts = text.split("; ")
+        if NO_REFERENCE in parts and start is None:
+            start = float(t)
+        if CERTIFICATE_RESTORED in parts and start is not None:
+            out.append((start, float(t)))
+            start = None
+    if start is not None:
+        out.append((start, None))
+    return out
+
+
 def summarize(design: Design, scenario: Scenario, trace: Trace) -> dict[str, Any]:
-    """The scenario's figures of merit (what Sec. 7.1 reports)."""
+    """The scenario's figures of merit (what Sec. 7.1 reports), with the
+    stretches without a certificate (``uncertified``, :func:`uncertified_intervals`)."""
     names = design.state_names
     spec = design.spec
     peaks = trace.peaks or {"x": np.max(np.abs(trace.x), axis=0), "udot": None}
@@ -174,4 +199,5 @@ def summarize(design: Design, scenario: Scenario, trace: Trace) -> dict[str, Any
         "final_error": final,
         "converged": bool(finite and lvl[-1] <= 0.01),
         "events": [list(e) for e in trace.events],
+        "uncertified": [list(iv) for iv in uncertified_intervals(trace)],
     }

@@ -121,7 +121,7 @@ def _check_run(design, scenario, trace, strategy):
     eq = gov.equilibria
     for x, xt in zip(trace.x, trace.x_t, strict=True):
         u_t = eq.at(eq.coordinate(xt))[1]
-        assert (x - xt) @ design.P @ (x - xt) <= gov.level(u_t) * (1 + 1e-6)
+        assert (x - xt) @ design.P @ (x - xt) <= gov.level(u_t, xt) * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
@@ -163,6 +163,9 @@ def test_exp2_reference_opposite_and_converges():
     assert s["converged"] and s["violations"] == []
     assert s["max_abs_u"][0] <= 33.0 * (1 + 1e-6)
     assert s["max_abs_udot"][0] <= 1000.0 * (1 + 1e-3)
+    # x0 lies outside every DA at first: the run says so (no certificate) and the
+    # certificate is back before x_t* = x_d*
+    assert all(t1 is not None and t1 < s["t_reach"] for _, t1 in s["uncertified"])
     # without GINA there is no certificate: x0 lies outside the DA of x_d*, and the
     # swing is larger (the thesis's rig fell; the model recovers, see the issue note)
     e = p.scenario.x0 - p.scenario.x_d
@@ -214,7 +217,7 @@ def test_constant_level_fast_path_matches_the_general_closed_form(exp1):
     fast = governor_for(d, p.scenario.x_d, "optimal")
     tr = run_scenario(d, p.scenario.replace(governor="optimal", t_end=2.5))
     general = governor_for(d, p.scenario.x_d, "optimal")
-    general._optimal_constant_level = lambda x, event: None  # force Alg. 6.3.1's roots
+    general._optimal_constant_level = lambda x: None  # force Alg. 6.3.1's roots
     cf = [fast.step(x).c for x in tr.x]
     cg = [general.step(x).c for x in tr.x]
     assert cf == pytest.approx(cg, abs=1e-9)
