@@ -52,6 +52,7 @@ JOBS = {
     "synthesis": "Synthesis",
     "simulation": "Simulation",
     "set-point run": "Set-point run",
+    "export": "Export",
 }
 """The jobs a client runs (one at a time), and their titles in notifications."""
 
@@ -142,6 +143,7 @@ class StudioUI:
             for name, title in JOBS.items()
         }
         gui = client.gui
+        session.on_autosave_error = self._autosave_failed
         self.tabs = gui.add_tab_group()
         self.tab = {label: self.tabs.add_tab(label, icon) for label, icon in TABS}
         self._holders: dict[str, viser.GuiFolderHandle] = {}
@@ -201,6 +203,18 @@ class StudioUI:
     def notify(self, title: str, body: str, color: str = "blue") -> None:
         """A notification in this client's browser (closes after 8 s)."""
         self.client.add_notification(title, body, color=color, auto_close_seconds=8.0)
+
+    def _autosave_failed(self, err: Exception) -> None:
+        """A failed autosave (on the autosaver's thread): a red notification."""
+        why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        name = self.session.name or "project"
+        self.client.add_notification(
+            "Autosave failed",
+            f"project {name!r} was not saved: {why} ({type(err).__name__}); "
+            "your changes are kept here, save again when the store is writable",
+            color="red",
+            auto_close_seconds=None,
+        )
 
     # -- engine calls ------------------------------------------------------------
     def choose(self, preset: str) -> None:

@@ -10,7 +10,9 @@ value raises SpecError and changes nothing. Nothing here runs long.
 
 from __future__ import annotations
 
+import logging
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -35,12 +37,18 @@ from tsstudio.storage.validate import (
     spec_to_json,
 )
 from tsstudio.synthesis.design import Design, DesignSpec
-from tsstudio.synthesis.solve import build_model
+from tsstudio.synthesis.solve import _pairs, build_model
 
 if TYPE_CHECKING:
     from tsstudio.setpoint import Equilibria
 
 __all__ = ["MCPaths", "PlantInfo", "Session"]
+
+log = logging.getLogger(__name__)
+
+ABSENT_WHEN_NONE = frozenset({"tau", "controller_uod"})
+"""Design fields the project JSON leaves out when unset (``update(tau=None)``
+removes the field; ``udot_max`` is written as null instead)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +100,9 @@ class Session:
         self.layout: dict[str, Any] = {}
         """GUI layout kept with the project: DA view axes (state names), layers."""
         self.autosaver = Autosaver(self._autosave, delay=1.0)
+        self.on_autosave_error: Callable[[Exception], None] | None = None
+        """Called (on the autosaver's thread) with the error of a failed autosave
+        (a full disk, a read-only store); the Autosaver keeps it too."""
         self.preset = preset
         self.spec: DesignSpec = spec if spec is not None else get_preset(preset).spec
         self.design: Design | None = None
@@ -126,12 +137,24 @@ class Session:
             return spec_to_json(self.spec)
 
     def update(self, **design_fields: Any) -> DesignSpec:
-        """Change design fields (JSON names and units); validated, all or nothing."""
+        """Change design fields (JSON names and units); validated, all or nothing.
+
+        A field of ``ABSENT_WHEN_NONE`` given as None is removed. The Lyapunov
+        pairs are checked against the model too: "diagonal" is refused (by the
+        engine's message) where the input matrices differ between vertices.
+        """
         with self.lock:
             obj = spec_to_json(self.spec)
-            obj["design"].update(design_fields)
+            design = obj["design"]
+            for k, v in design_fields.items():
+                if v is None and k in ABSENT_WHEN_NONE:
+                    design.pop(k, None)
+                else:
+                    design[k] = v
             spec = spec_from_json(obj)
-            build_model(spec)  # the UoD must give a valid T-S model
+            model = build_model(spec)  # the UoD must give a valid T-S model
+            if spec.pairs == "diagonal":
+                _pairs(spec, model)  # SpecError where B_i differ (Thm 3.2.3)
             self._push()
             self.spec = spec
             self._info = None
@@ -265,7 +288,18 @@ class Session:
 
     def _autosave(self) -> None:
         if self.store is not None and self.name is not None:
-            self.store.save(self.name, self.to_project())
+            try:
+                self.store.save(self.name, self.to_project())
+            except Exception as err:  # the Autosaver keeps it; the GUI shows it
+                listener = self.on_autosave_error
+                last = self.autosaver.error  # the previous save's (None: it worked)
+                repeated = last is not None and str(last) == str(err)
+                if listener is not None and not repeated:  # once per new failure
+                    try:
+                        listener(err)
+                    except Exception:  # a closing client: the error stays kept
+                        log.debug("autosave error not shown", exc_info=True)
+                raise
 
     def to_project(self) -> Project:
         """The project file of this session (settings, scenario, stored designs)."""

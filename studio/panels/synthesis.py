@@ -20,18 +20,34 @@ if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
     from tsstudio.synthesis.design import Design
 
-__all__ = ["GAINS", "RELAXATIONS", "SynthesisHandles", "build", "describe", "start"]
+__all__ = [
+    "GAINS",
+    "PAIRS",
+    "SATURATIONS",
+    "SynthesisHandles",
+    "build",
+    "describe",
+    "start",
+]
 
 GAINS = {
     "LQR per vertex (7.4)": "lqr",
     "co-design (Rmk 3.2.2)": "co-design",
     "fixed (preset)": "fixed",
 }
-RELAXATIONS = {
-    "over-saturation, i = j (Thm 3.2.3)": ("over", "auto"),
-    "over-saturation, all pairs (Thm 3.2.2)": ("over", "all"),
-    "avoid saturation (Prop. 3.2.1)": ("avoid", "auto"),
+SATURATIONS = {
+    "over-saturation (Thm 3.2.2 / 3.2.3)": "over",
+    "avoid saturation (Prop. 3.2.1)": "avoid",
 }
+"""The treatment of saturation (``design.saturation``)."""
+PAIRS = {
+    "auto (i = j where B is common)": "auto",
+    "i = j (Thm 3.2.3)": "diagonal",
+    "every pair (Thm 3.2.2)": "all",
+}
+"""The Lyapunov pairs (i, j) (``design.pairs``): "diagonal" needs a common input
+matrix (the engine refuses it otherwise, by name); "auto" takes i = j there and
+every pair elsewhere."""
 
 
 @dataclass
@@ -42,7 +58,8 @@ class SynthesisHandles:
     gains: viser.GuiDropdownHandle
     lqr_q: viser.GuiTextHandle
     lqr_r: viser.GuiTextHandle
-    relaxation: viser.GuiDropdownHandle
+    saturation: viser.GuiDropdownHandle
+    pairs: viser.GuiDropdownHandle
     samples: viser.GuiNumberHandle
     mc_runs: viser.GuiNumberHandle
     run: viser.GuiButtonHandle
@@ -118,9 +135,12 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
     spec = s.spec
     mode = spec.gains if isinstance(spec.gains, str) else "fixed"
     gain_label = next(k for k, v in GAINS.items() if v == mode)
-    rel = next(
-        (k for k, v in RELAXATIONS.items() if v == (spec.saturation, spec.pairs)),
-        next(iter(RELAXATIONS)),
+    sat_label = next(
+        (k for k, v in SATURATIONS.items() if v == spec.saturation),
+        next(iter(SATURATIONS)),
+    )
+    pairs_label = next(
+        (k for k, v in PAIRS.items() if v == spec.pairs), next(iter(PAIRS))
     )
     q = spec.lqr_Q.diagonal().tolist() if spec.lqr_Q is not None else []
     r = spec.lqr_R.diagonal().tolist() if spec.lqr_R is not None else []
@@ -140,8 +160,14 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
         lqr_r = gui.add_text(
             "LQR R (diagonal)", initial_value=", ".join(f"{v:g}" for v in r)
         )
-        relaxation = gui.add_dropdown(
-            "LMIs", options=tuple(RELAXATIONS), initial_value=rel
+        saturation = gui.add_dropdown(
+            "LMIs", options=tuple(SATURATIONS), initial_value=sat_label
+        )
+        pairs = gui.add_dropdown(
+            "Pairs (i, j)",
+            options=tuple(PAIRS),
+            initial_value=pairs_label,
+            hint="Lyapunov pairs: i = j needs a common input matrix B",
         )
         samples = gui.add_number(
             "boundary samples", initial_value=int(spec.samples), step=1, min=100
@@ -163,7 +189,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
         gains,
         lqr_q,
         lqr_r,
-        relaxation,
+        saturation,
+        pairs,
         samples,
         mc_runs,
         job.run,
@@ -195,8 +222,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
                 "red",
             )
             return
-        sat, pairs = RELAXATIONS[relaxation.value]
-        fields["saturation"], fields["pairs"] = sat, pairs
+        fields["saturation"] = SATURATIONS[saturation.value]
+        fields["pairs"] = PAIRS[pairs.value]
         try:
             if g == "lqr":
                 qd = _numbers(lqr_q.value, "LQR Q")
