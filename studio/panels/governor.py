@@ -121,9 +121,17 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> GovernorHandles:
     def on_done(run: SetPointRun) -> str:
         if ctx.session.trace is not run.trace:  # another design or project came
             return "discarded: the design changed meanwhile"
-        view.set_result(describe(run.summary))
-        ctx.show_trace(run.trace)
-        return "done"
+        tr = run.trace
+        if tr.failure:  # the integration stopped early: the run is shorter
+            view.set_result(
+                f"⚠ **stopped early**: {tr.failure}\n\n" + describe(run.summary)
+            )
+            ctx.notify("Set-point run stopped early", tr.failure, "red")
+        else:
+            view.set_result(describe(run.summary))
+        if len(tr.t) > 0:
+            ctx.show_trace(tr)
+        return "⚠ the integration stopped before t_end" if tr.failure else "done"
 
     @job.run.on_click
     def _(_: viser.GuiEvent) -> None:

@@ -118,7 +118,14 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SimulateHandles:
     def on_done(trace: Trace) -> str:
         if ctx.session.trace is not trace:  # another design or project came
             return "discarded: the design changed meanwhile"
-        ctx.show_trace(trace)
+        if len(trace.t) > 0:
+            ctx.show_trace(trace)
+        if trace.failure:  # the integrator stopped early: the run is shorter
+            view.set_result(
+                f"⚠ **stopped early**: {trace.failure} ({len(trace.t)} frames)"
+            )
+            ctx.notify("Simulation stopped early", trace.failure, "red")
+            return "⚠ the integration stopped before t_end"
         view.set_result(f"{trace.t[-1]:g} s simulated ({len(trace.t)} frames)")
         return "done"
 
