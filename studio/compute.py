@@ -2,7 +2,7 @@
 shows.
 
 ``Compute(session)`` runs the synthesis (with the Monte-Carlo paths for the
-scene), a simulation and a set-point run, each as a job of its own
+scene), a simulation, a set-point run and a bundle export, each as a job of its own
 ``JobRunner`` (the GUI never freezes): the ``start_*`` methods check their input at
 once (a SpecError names the field and changes nothing), then submit the work;
 the job reports ``progress(phase, fraction)``, can be cancelled at its next
@@ -36,6 +36,7 @@ from tsstudio.synthesis.pipeline import synthesize
 
 __all__ = [
     "STARTS",
+    "Bundle",
     "Compute",
     "SetPointAxis",
     "SetPointRun",
@@ -57,6 +58,16 @@ class SetPointRun:
 
     trace: Trace
     summary: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class Bundle:
+    """An exported bundle, zipped for a download."""
+
+    filename: str
+    """"<project>-bundle.zip"."""
+    data: bytes
+    """The zip file; its entries are under "bundle/"."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -375,6 +386,54 @@ class Compute:
         run = SetPointRun(trace, summarize(d, scen, trace))
         self.session.accept_trace(d, trace)
         return run
+
+    # -- export ----------------------------------------------------------------------
+    def start_export(
+        self,
+        on_progress: Progress | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """Export the session's design as a bundle (a zip) as a job.
+
+        Checks at once that there is a design; ``on_done`` gets a Bundle.
+        """
+        d = self._design("export")
+        with self.session.lock:
+            scenario = self.session.scenario()
+            stem = self.session.name or "design"
+        return self.jobs.submit(
+            "export",
+            lambda progress: self._export(d, scenario, stem, progress),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
+
+    @staticmethod
+    def _export(
+        d: Design, scenario: Scenario | None, stem: str, progress: Progress
+    ) -> Bundle:
+        import io
+        import tempfile
+        import zipfile
+        from pathlib import Path
+
+        from tsstudio.storage.bundle import export_bundle
+
+        progress("writing the bundle", 0.0)
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "bundle"
+            export_bundle(out, d, scenario)
+            files = sorted(out.iterdir())
+            buf = io.BytesIO()
+            with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+                for k, f in enumerate(files):
+                    progress("zipping", k / len(files))
+                    z.write(f, f"bundle/{f.name}")
+        progress("done", 1.0)
+        return Bundle(f"{stem}-bundle.zip", buf.getvalue())
 
     # -- numbers for the plots -------------------------------------------------------
     def level_along(self, trace: Trace) -> Array:

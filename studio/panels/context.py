@@ -60,7 +60,7 @@ class StudioContext(Protocol):
 
     def job_view(self, name: str) -> JobView:
         """The GUI state of the job ``name`` ("synthesis", "simulation",
-        "set-point run"); it survives rebuilds of the panels."""
+        "set-point run", "export"); it survives rebuilds of the panels."""
         ...
 
     def notify(self, title: str, body: str, color: str = "blue") -> None:

@@ -3,19 +3,17 @@ upload and download, undo / redo; stored designs compared and overlaid; export."
 
 from __future__ import annotations
 
-import io
-import tempfile
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import viser
 
 from tsstudio.errors import SpecError, TSStudioError
+from tsstudio.panels.progress import JobControls, add_job_controls
 
 if TYPE_CHECKING:
+    from tsstudio.compute import Bundle
     from tsstudio.panels.context import StudioContext
 
 __all__ = ["ProjectHandles", "build", "compare"]
@@ -48,6 +46,21 @@ class ProjectHandles:
     overlay: viser.GuiCheckboxHandle
     table: viser.GuiMarkdownHandle
     export: viser.GuiButtonHandle
+    export_cancel: viser.GuiButtonHandle
+    export_progress: viser.GuiProgressBarHandle
+    export_phase: viser.GuiMarkdownHandle
+    export_result: viser.GuiMarkdownHandle
+
+    @property
+    def export_job(self) -> JobControls:
+        """The export job's widgets (for the job view)."""
+        return JobControls(
+            self.export,
+            self.export_cancel,
+            self.export_progress,
+            self.export_phase,
+            self.export_result,
+        )
 
 
 def compare(stored: list) -> str:
@@ -105,7 +118,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> ProjectHandles:
         b = gui.add_dropdown("B (overlay)", options=stored, initial_value=stored[-1])
         overlay = gui.add_checkbox("Overlay B on the scene", initial_value=False)
         table = gui.add_markdown(compare(s.stored))
-        export = gui.add_button("Export bundle (zip)")
+        export = add_job_controls(gui, "Export bundle (zip)", "Cancel export")
 
     h = ProjectHandles(
         name,
@@ -128,13 +141,17 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> ProjectHandles:
         b,
         overlay,
         table,
-        export,
+        export.run,
+        export.cancel,
+        export.progress,
+        export.phase,
+        export.result,
     )
 
     def guard(what: str, fn: Callable[[], str | None], rebuild: bool = False) -> None:
         try:
             msg = fn()
-        except TSStudioError as err:
+        except (TSStudioError, OSError) as err:  # OSError: a full or read-only store
             status.content = f"⚠ {err}"
             ctx.notify(f"{what} failed", str(err), "red")
             return
@@ -237,33 +254,35 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> ProjectHandles:
                 except SpecError as err:
                     status.content = f"⚠ {err}"
                     return
-                ctx.da.overlay(slot, d["P"], float(d["eta"]), pick.value)
+                ctx.da.overlay(slot, d.P, float(d.eta), pick.value)
             else:
                 ctx.da.overlay(slot, None, 0.0, "")
 
     for w in (overlay, a, b):
         w.on_update(overlay_changed)
 
-    @export.on_click
-    def _(_: viser.GuiEvent) -> None:
-        from tsstudio.storage.bundle import export_bundle
+    view = ctx.job_view("export")
+    view.bind(export)
 
-        d = s.design
-        if d is None:
-            status.content = "⚠ export: run the synthesis first (no design yet)"
-            return
-        with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp) / "bundle"
-            try:
-                export_bundle(out, d, s.scenario())
-            except TSStudioError as err:
-                status.content = f"⚠ {err}"
-                return
-            buf = io.BytesIO()
-            with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-                for p in sorted(out.iterdir()):
-                    z.write(p, f"bundle/{p.name}")
-        ctx.send_file(f"{s.name or 'design'}-bundle.zip", buf.getvalue())
-        status.content = "bundle exported"
+    def exported(bundle: Bundle) -> str:
+        ctx.send_file(bundle.filename, bundle.data)
+        view.set_result(f"bundle exported: {bundle.filename}")
+        return "done"
+
+    @export.run.on_click
+    def _(_: viser.GuiEvent) -> None:
+        try:
+            view.run(
+                lambda p, done, err: ctx.compute.start_export(
+                    on_progress=p, on_done=done, on_error=err
+                ),
+                exported,
+            )
+        except SpecError as err:
+            view.set_phase(f"⚠ {err}")
+
+    @export.cancel.on_click
+    def _(_: viser.GuiEvent) -> None:
+        view.cancel()
 
     return h
