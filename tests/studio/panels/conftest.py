@@ -8,6 +8,8 @@ import pytest
 import viser
 import viser._client_autobuild
 
+from tests.helpers import wait_for
+
 
 @dataclass
 class HeadlessClient:
@@ -67,3 +69,14 @@ def make_ui(server, store):
     yield make
     for ui in made:
         ui.close()
+
+
+@pytest.fixture
+def designed(make_ui):
+    """A pendulum studio with a (quick) synthesised design."""
+    ui = make_ui(mc_runs=20, samples=1_000)
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
+    # the job's result reaches the GUI (its notification) before the test goes on
+    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
+    return ui

@@ -13,16 +13,6 @@ PANELS = Path(__file__).resolve().parents[3] / "studio" / "panels"
 
 
 @pytest.fixture
-def designed(make_ui):
-    ui = make_ui(mc_runs=20, samples=1_000)
-    ui.synthesis.run.value = True
-    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
-    # the job's result reaches the GUI (its notification) before the test goes on
-    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
-    return ui
-
-
-@pytest.fixture
 def slow_simulate(monkeypatch):
     """The real integrator, each progress checkpoint taking 0.1 s (a slow machine)."""
     import tsstudio.compute

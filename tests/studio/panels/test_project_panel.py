@@ -125,7 +125,8 @@ def test_stored_designs_compare_overlay_and_export(make_ui):
     assert np.abs(vb).max() < np.abs(va).max()
     ui.project.overlay.value = False
     assert "overlayA" not in ui.da.handles and "overlayB" not in ui.da.handles
-    ui.project.export.value = True
+    ui.project.export.value = True  # a job: the download follows
+    wait_for(lambda: ui.client.downloads, timeout=60)
     name, data = ui.client.downloads[-1]
     assert name.endswith("-bundle.zip")
     files = zipfile.ZipFile(io.BytesIO(data)).namelist()
