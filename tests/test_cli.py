@@ -256,7 +256,11 @@ def test_require_grades_the_exit_code(tmp_path, capsys):
     assert main(args) == 0
     assert re.search(r"^verdict +SAMPLE-BACKED$", capsys.readouterr().out, re.M)
     v = json.loads(out.read_text())["verification"]
-    assert v["verdict"] == "sample-backed" and v["certified_level"] == 0.0
+    # the LMIs prove nothing (approximate PDC); the box proof may reach part of
+    # the way (within its time budget), never the sampled level
+    assert v["verdict"] == "sample-backed"
+    d = json.loads(out.read_text())
+    assert 0.0 <= v["certified_level"] < d["eta"]
     assert main([*args, "--require", "certified"]) == 4
     args = ["design", "pendulum/exp-1", "--out", str(out), "--mc", "100"]
     assert main([*args, "--require", "certified", "--samples", "20000"]) == 0
