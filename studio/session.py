@@ -64,7 +64,8 @@ class PlantInfo:
     input_units: tuple[str, ...]
     params: tuple[tuple[str, float, str, str], ...]
     premises: tuple[str, ...]
-    bounds: tuple[tuple[str, str, float, float], ...]
+    bounds: tuple[tuple[str, str, float, float, float, float, bool], ...]
+    """(name, expression, lo, hi, sampled lo, sampled hi, proven) per nonlinearity."""
     vertices: int
 
 
@@ -195,7 +196,7 @@ class Session:
                 ),
                 premises=tuple(model.uod),
                 bounds=tuple(
-                    (b.name, nl.expression, b.lo, b.hi)
+                    (b.name, nl.expression, b.lo, b.hi, *b.sampled, b.proven)
                     for b, nl in zip(model.bounds, plant.nonlinearities, strict=True)
                 )
                 if plant is not None

@@ -55,8 +55,17 @@ def describe(ctx: StudioContext) -> str:
         f"{len(i.bounds)} nonlinearities, **{i.vertices} vertices**"
     )
     if i.bounds:
-        lines += ["", "| θ | expression | min | max |", "|---|---|---|---|"]
-        lines += [f"| {n} | {e} | {lo:.6g} | {hi:.6g} |" for n, e, lo, hi in i.bounds]
+        lines += [
+            "",
+            "| θ | expression | min | max | sampled min | sampled max | bounds |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {n} | {e} | {lo:.10g} | {hi:.10g} | {s_lo:.10g} | {s_hi:.10g} | "
+            + ("proven" if proven else "sampled only")
+            + " |"
+            for n, e, lo, hi, s_lo, s_hi, proven in i.bounds
+        ]
     return "\n".join(lines)
 
 

@@ -13,6 +13,12 @@ def test_plant_panel_describes_the_ts_structure(make_ui):
     text = ui.plant.info.content
     assert "16 vertices" in text and "theta4" in text and "Table C.1" in text
     assert "phi [deg]" in text  # angles shown in degrees
+    # issue 9: the proven bounds, with the sampled values beside them
+    rows = [r for r in text.splitlines() if r.startswith("| theta")]
+    assert len(rows) == 4 and all(r.endswith("| proven |") for r in rows)
+    info = ui.session.plant_info()
+    for _, _, lo, hi, s_lo, s_hi, proven in info.bounds:
+        assert proven and lo <= s_lo <= s_hi <= hi
     ui.plant.preset.value = "textbook/ex-3.2.2"
     assert ui.session.preset == "textbook/ex-3.2.2"
     assert "2 vertices" in ui.plant.info.content
