@@ -37,7 +37,7 @@ from tsstudio.storage.validate import (
     spec_to_json,
 )
 from tsstudio.synthesis.design import Design, DesignSpec
-from tsstudio.synthesis.solve import _pairs, build_model
+from tsstudio.synthesis.solve import build_model, lyapunov_pairs
 
 if TYPE_CHECKING:
     from tsstudio.setpoint import Equilibria
@@ -155,7 +155,7 @@ class Session:
             spec = spec_from_json(obj)
             model = build_model(spec)  # the UoD must give a valid T-S model
             if spec.pairs == "diagonal":
-                _pairs(spec, model)  # SpecError where B_i differ (Thm 3.2.3)
+                lyapunov_pairs(spec, model)  # SpecError where B_i differ (Thm 3.2.3)
             self._push()
             self.spec = spec
             self._info = None

@@ -35,7 +35,7 @@ from tsstudio.synthesis.gains import fixed_gains
 if TYPE_CHECKING:
     pass
 
-__all__ = ["build_loop", "build_model", "diagnose", "solve_da"]
+__all__ = ["build_loop", "build_model", "diagnose", "lyapunov_pairs", "solve_da"]
 
 
 Backend = ClarabelBackend | CvxpyBackend
@@ -110,7 +110,7 @@ def _scaling(model: TSModel, boxes: tuple[BoxRow, ...], u_max: Array) -> Array:
     return np.diag(d)
 
 
-def _pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
+def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
     """Lyapunov pairs: i = j needs PDC and a common input matrix (Thm 2.2.3/3.2.3)."""
     r = model.r
     diag = tuple((i, i) for i in range(r))
@@ -151,7 +151,7 @@ def solve_da(
     notes: list[str] = []
     pdc_exact = ctrl_box == uod_box
     F = fixed_gains(spec, model, ctrl)
-    pairs = _pairs(spec, model)
+    pairs = lyapunov_pairs(spec, model)
     if not pdc_exact and all(i == j for i, j in pairs):
         notes.append(
             "PDC premise approximate: the controller blends on its own UoD "

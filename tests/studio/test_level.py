@@ -48,19 +48,23 @@ def test_part2_level_enlargement_at_thesis_uod():
     v = d.verification
     assert v.vdot_ok and v.mc_violations == 0
     assert not v.certificate_ok and "approximate PDC" in v.binding
-    assert v.verdict == "sample-backed" and v.certified_level == 0.0
+    # the LMIs prove nothing; the box proof (docs/decisions.md §5a) may prove part
+    # of the enlarged level within its budget, never the whole of it
+    assert v.verdict == "sample-backed" and 0.0 <= v.certified_level < d.eta
     assert v.counterexample is None and not v.lmi_ok
     assert any("PDC premise approximate" in n for n in d.notes)
 
 
 def test_part2_respects_physical_state_limits():
-    # Alg. 3.2.1 line 10: the physical limit (3.5a) stops the enlargement
+    # Alg. 3.2.1 line 10: the physical limit (3.5a) stops the enlargement. The
+    # limit |x2| <= 2.39 lies beyond the LMI level's DA (|x2| <= 2.28 there, so
+    # the LMI box does not bind) and inside the sampled level's (eta ~ 1.2).
     spec = get_preset("textbook/alg-3.2.1").spec.replace(
-        uod={"x1": 1.27}, uod_search={}, x_max={"x2": 2.1}, mc_runs=0, samples=20_000
+        uod={"x1": 1.27}, uod_search={}, x_max={"x2": 2.39}, mc_runs=0, samples=20_000
     )
     d = synthesize(spec)
     Qe = d.eta * np.linalg.inv(d.P)
-    assert Qe[1, 1] <= 2.1**2 * (1 + 1e-9)
+    assert Qe[1, 1] <= 2.39**2 * (1 + 1e-9)
     # the limit stops it, one step early at most, and only after some growth
-    assert d.level.stop.startswith("state limit") and d.eta > d.level.eta0
-    assert (d.eta + d.level.step) * np.linalg.inv(d.P)[1, 1] > 2.1**2
+    assert d.level.stop.startswith("state limit") and d.eta > d.level.eta0 + 0.05
+    assert (d.eta + d.level.step) * np.linalg.inv(d.P)[1, 1] > 2.39**2

@@ -44,11 +44,16 @@ def test_diagonal_pairs_are_refused_where_b_differs(monkeypatch):
     import tsstudio.synthesis.solve as solve_mod
 
     monkeypatch.setattr(
-        solve_mod, "_pairs", lambda s, m: tuple((i, i) for i in range(m.r))
+        solve_mod, "lyapunov_pairs", lambda s, m: tuple((i, i) for i in range(m.r))
     )
     v = synthesize(spec).verification
     assert not v.lmi_ok and v.min_margin < -1 and "input matrices differ" in v.binding
-    assert v.lmi_checked > 16 * 16 and v.verdict != "certified"
+    assert v.lmi_checked > 16 * 16
+    # the LMIs prove nothing then; only the box cover, which checks every plant
+    # vertex against every controller corner on each box, may prove the level
+    proof = [r for r in v.reasons if r.startswith("box proof:")]
+    assert proof and (v.verdict != "certified" or "proven" in proof[0])
+    assert v.counterexample is None  # and the plant agrees: no counterexample
     monkeypatch.undo()
     # "auto" takes every pair: a smaller DA, and a real certificate
     d = synthesize(_pendulum_without_actuator(mc_runs=100, samples=5000))
@@ -156,8 +161,11 @@ def test_a_certified_level_beyond_the_uod_is_not_claimed():
     v = d.verification
     assert v.lmi_ok and not v.certificate_ok
     Pinv = np.linalg.inv(d.P)
-    assert v.certified_level == pytest.approx(1.6**2 / Pinv[0, 0], rel=1e-9)
+    exact = 1.6**2 / Pinv[0, 0]  # the level whose DA touches |x1| = 1.6
+    assert v.certified_level >= exact * (1 - 1e-9)  # (a box proof may add to it)
     assert v.certified_level < d.eta and v.verdict != "certified"
+    uod = "model: the DA keeps the UoD |x1| <= 1.6"
+    assert any(r.startswith(uod) for r in v.reasons)
 
 
 def test_verify_sees_a_claimed_level_the_plant_refutes():
