@@ -44,6 +44,10 @@ def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> f
     return min(dt_max, 1.0 / rho) if rho > 0 else dt_max
 
 
+DIVERGED = 1e6
+"""A single run stops once |x| exceeds this times max(1, |x0|) (it diverges)."""
+
+
 def simulate(
     loop: ClosedLoop,
     x0: Array,
@@ -75,6 +79,12 @@ def simulate(
             progress("integrating", min(1.0, t / t_end))
         return loop.rhs(x[None, :], wb)[0]
 
+    bound = DIVERGED * max(1.0, float(np.max(np.abs(x0))))
+
+    def diverged(t: float, x: Array) -> float:  # a run that blows up stops here
+        return bound - float(np.max(np.abs(x))) if np.all(np.isfinite(x)) else -1.0
+
+    diverged.terminal = True  # type: ignore[attr-defined]
     sol = solve_ivp(
         rhs,
         (0.0, t_end),
@@ -83,15 +93,19 @@ def simulate(
         t_eval=t_eval,
         rtol=rtol,
         atol=atol,
+        events=diverged,
     )
     X = sol.y.T
     wk = None if wb is None else np.repeat(wb, len(sol.t), axis=0)
     failure = ""
     if not sol.success or len(sol.t) < n_points:
         t_stop = float(sol.t[-1]) if len(sol.t) else 0.0
+        why = (
+            f"|x| passed {bound:.3g} (diverging)" if sol.status == 1 else sol.message
+        )
         failure = (
-            f"LSODA stopped at t = {t_stop:.4g} s of {t_end:g} s: {sol.message} "
-            "(the run may diverge; the trace ends there)"
+            f"LSODA stopped at t = {t_stop:.4g} s of {t_end:g} s: {why} "
+            "(the trace ends there)"
         )
     return Trace(
         t=sol.t,

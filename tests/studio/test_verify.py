@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from tsstudio.presets import get_preset
 from tsstudio.synthesis.pipeline import synthesize
@@ -86,9 +87,19 @@ def test_vertex_plant_design_is_verified():
     )
     d = synthesize(spec)
     v = d.verification
-    # enlarged beyond the LMI level: backed by samples, the LMI level proven
-    assert d.eta > 1.0 and v.verdict == "sample-backed", v.summary()
-    assert v.certified_level == 1.0 and v.lmi_ok and v.counterexample is None
+    # the LMIs put the DA's edge on the limit |p| <= 2 (3.5a): no room to grow,
+    # and the level they certify is the design's
+    assert d.level.stop.startswith("state limit") and d.eta == 1.0
+    assert np.sqrt(d.Q[0, 0]) == pytest.approx(2.0, rel=1e-5)
+    assert v.verdict == "certified", v.summary()
+    # without the limit Alg. 3.2.1 part 2 enlarges it: backed by samples only
+    # (here the solver's point even misses an amplitude box by ~1.6e-6, so not
+    # even the LMI level is proven)
+    d = synthesize(spec.replace(x_max={}))
+    v = d.verification
+    assert d.eta > 1.2 and d.level.stop.startswith("V' >= 0"), d.level.stop
+    assert v.verdict == "sample-backed", v.summary()
+    assert v.certified_level < d.eta and v.counterexample is None
 
 
 def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
