@@ -278,7 +278,10 @@ def test_unary_op_encloses_its_range(op, data):
 def test_arithmetic_encloses_exact_results(a, b, c, d):
     x, y = Interval(*sorted((a, b))), Interval(*sorted((c, d)))
     old = flint.ctx.prec
-    flint.ctx.prec = 200
+    # enough bits that sums and products of two floats are exact balls (a float
+    # spans 2^-1074..2^1024): at 200 bits 1 + 3.5e-113 was a ball around 1 and the
+    # comparison with the enclosure's endpoint 1.0 was undecided
+    flint.ctx.prec = 2400
     try:
         for u in (x.lo, x.hi, 0.5 * (x.lo + x.hi)):
             for w in (y.lo, y.hi, 0.5 * (y.lo + y.hi)):
