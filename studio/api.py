@@ -261,8 +261,9 @@ def verify(
 
     Notes
     -----
-    The LMI data (vertices, pairs, boxes) are rebuilt by solving the design's
-    problem once more on its UoD; only the design's own numbers are checked.
+    The LMI data (vertices, pairs, boxes) come from the design's own solved
+    problem (``design.synthesis``), solved again only for a design that lacks it;
+    only the design's own numbers (P, eta, gains) are checked.
 
     Examples
     --------
@@ -285,7 +286,7 @@ def verify(
     }
     spec = _checked(design.spec, changes)
     design = dataclasses.replace(design, spec=spec)
-    syn = solve_da(spec, uod=design.uod)
+    syn = design.synthesis or solve_da(spec, uod=design.uod)
     Q = design.level.eta0 * np.linalg.inv(design.P)
     own = DASolution(Q=Q, F=design.gains, H=design.H, J=design.J)
     syn = dataclasses.replace(syn, sol=own)

@@ -221,6 +221,9 @@ class Design:
     """The nonlinear closed loop the design was verified on (not serialised)."""
     model: TSModel | None = None
     """The T-S model of the LMIs (not serialised)."""
+    synthesis: Synthesis | None = None
+    """The solved LMI problem behind the design (not serialised): what ``verify``
+    re-checks, so a verification never solves the problem again."""
 
     @property
     def Q(self) -> Array:

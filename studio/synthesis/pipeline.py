@@ -90,6 +90,7 @@ def synthesize(
         notes=syn.notes,
         loop=loop,
         model=syn.model,
+        synthesis=syn,
     )
     if on_solved is not None:
         on_solved(design)
