@@ -290,7 +290,7 @@ def verify(
     Q = design.level.eta0 * np.linalg.inv(design.P)
     own = DASolution(Q=Q, F=design.gains, H=design.H, J=design.J)
     syn = dataclasses.replace(syn, sol=own)
-    return verify_mod.verify(design, syn, build_loop(syn, spec))
+    return verify_mod.verify(design, syn, design.loop or build_loop(syn, spec))
 
 
 def _state(
