@@ -6,7 +6,7 @@ Prints (issue 3 goals):
   added) and in the browser (click to the panel showing the solved design);
 * the server's CPU load while animating at 30 frames per second.
 
-    python bench/bench_studio.py [--screenshot docs/studio.png]
+    python bench/bench_studio.py   (screenshots: make screenshot, docs/screenshot.py)
 """
 
 from __future__ import annotations
@@ -22,8 +22,7 @@ GOAL_S = 1.0
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--screenshot", help="also write a screenshot of the studio here")
-    args = ap.parse_args()
+    ap.parse_args()  # --help only
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
 
@@ -87,16 +86,6 @@ def main() -> None:
                 f"animating: {frames / (w1 - w0):.1f} frames/s shown, server CPU "
                 f"{100 * (c1 - c0) / (w1 - w0):.1f} % of one core"
             )
-            if args.screenshot:
-                ui.camera("Both")
-                ui.player.playing = False
-                ui.player.seek(0.6)
-                close = pg.locator("button.mantine-Notification-closeButton")
-                for _ in range(close.count()):
-                    close.nth(0).click()
-                time.sleep(2.0)
-                pg.screenshot(path=args.screenshot)
-                print(f"wrote {args.screenshot}")
             br.close()
     finally:
         st.stop()
