@@ -154,8 +154,7 @@ class Session:
                     design[k] = v
             spec = spec_from_json(obj)
             model = build_model(spec)  # the UoD must give a valid T-S model
-            if spec.pairs == "diagonal":
-                lyapunov_pairs(spec, model)  # SpecError where B_i differ (Thm 3.2.3)
+            lyapunov_pairs(spec, model)  # "diagonal" where B_i differ: SpecError
             self._push()
             self.spec = spec
             self._info = None
