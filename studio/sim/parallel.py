@@ -1,17 +1,160 @@
-"""Batch work on both cores by forked worker processes (scripts and workers only).
+"""The one dispatch of batch work: a dask cluster, forked workers, or this process.
+
+``map_parts(fn, parts)`` is what Monte-Carlo batches, sampling and sweeps call:
+
+1. a dask client is current (``tsstudio.cluster.use`` / ``set_client``), or this
+   code runs inside a dask worker's task (a sweep point that fans out): the
+   parts go to the cluster as tasks (cloudpickle carries closures) and come
+   back in order;
+2. else, from a single-threaded process (the CLI without a cluster, scripts):
+   forked children, ``run_forked``;
+3. else (a multi-threaded server, where fork is unsafe): serially here.
+
+``parent`` (default ``fn``) runs the first part in the calling process on paths
+1 and 2 (it reports progress; the caller's core works instead of waiting), and
+every part it is given on path 3's first part. A worker's exception reaches the
+caller as a RuntimeError with its type and text.
 """
 
 from __future__ import annotations
 
+import sys
+import threading
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from tsstudio.arrays import Array
 
-__all__ = ["run_forked"]
+__all__ = ["map_parts", "run_forked", "width"]
 
 _FAILED = b"TSSTUDIO-WORKER-FAILED\n"
+
+
+def _dask_client() -> tuple[Any, bool]:
+    """(client, inside_a_worker_task): the cluster batch work goes to, or None.
+
+    ``distributed`` is consulted only once something imported it (a cluster
+    exists then), so plain runs stay free of it.
+    """
+    if "distributed" not in sys.modules:
+        return None, False
+    from tsstudio import cluster
+
+    client = cluster.current()
+    if client is not None:
+        return client, False
+    from distributed import get_client, get_worker
+
+    try:
+        get_worker()
+    except ValueError:
+        return None, False
+    return get_client(), True
+
+
+def width(default: int = 2) -> int:
+    """How many parts a batch should be split into on the current dispatch path.
+
+    The cluster's worker threads (at least ``default``) when a dask client is
+    current; ``default`` in a single-threaded process (forked workers); 1 in a
+    multi-threaded process without a cluster (serial: one part keeps the
+    caller's progress over the whole batch).
+    """
+    client, _ = _dask_client()
+    if client is not None:
+        from tsstudio import cluster
+
+        return max(int(default), cluster.worker_count(client))
+    if threading.active_count() == 1:
+        return max(int(default), 1)
+    return 1
+
+
+def map_parts(
+    fn: Callable[[Array], Array],
+    parts: list[Array],
+    parent: Callable[[Array], Array] | None = None,
+) -> list[Array]:
+    """[fn(p) for p in parts], on a dask cluster, forked workers or here.
+
+    Parameters
+    ----------
+    fn : callable
+        One part -> its result; must pickle (cloudpickle) for the cluster path.
+    parts : list of arrays
+        The work, e.g. index ranges of a batch (``np.array_split``).
+    parent : callable, optional
+        Runs ``parts[0]`` in this process instead of ``fn`` (e.g. with progress
+        reports that cannot travel to another process).
+
+    Returns
+    -------
+    list of arrays
+        The results, in the order of ``parts``.
+
+    Raises
+    ------
+    RuntimeError
+        "a dask worker failed: <Type>: <text>" / "a forked worker failed: ..."
+        when ``fn`` raises in another process; ``parent``'s own errors propagate
+        unchanged.
+    """
+    parts = list(parts)
+    if not parts:
+        return []
+    first = parent or fn
+    if len(parts) == 1:
+        return [first(parts[0])]
+    client, in_worker = _dask_client()
+    if client is not None:
+        return _on_cluster(client, in_worker, fn, first, parts)
+    if threading.active_count() == 1:
+        return run_forked(fn, parts, parent=parent)
+    return [first(parts[0])] + [fn(p) for p in parts[1:]]
+
+
+def _on_cluster(
+    client: Any,
+    in_worker: bool,
+    fn: Callable[[Array], Array],
+    first: Callable[[Array], Array],
+    parts: list[Array],
+) -> list[Array]:
+    """parts[1:] as tasks on the cluster, parts[0] here, gathered in order."""
+    futures = [client.submit(fn, p, pure=False) for p in parts[1:]]
+    try:
+        head = first(parts[0])
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    if in_worker:  # free this task's slot while the others run (no deadlock)
+        from distributed import rejoin, secede
+
+        secede()
+        try:
+            rest = _gather(futures)
+        finally:
+            rejoin()
+    else:
+        rest = _gather(futures)
+    return [head, *rest]
+
+
+def _gather(futures: list[Any]) -> list[Array]:
+    out = []
+    for f in futures:
+        try:
+            out.append(f.result())
+        except Exception as err:
+            for g in futures:
+                g.cancel()
+            raise RuntimeError(
+                f"a dask worker failed: {type(err).__name__}: {err}"
+            ) from err
+    return out
 
 
 def run_forked(

@@ -1,0 +1,161 @@
+"""The dask.distributed cluster that runs the engine's batch work (issue 10).
+
+Monte-Carlo batches, V' sampling and sweeps go through one dispatch,
+``tsstudio.sim.parallel.map_parts``; it submits to the client made current here
+(``use`` / ``set_client``), else works in this process. ``connect`` starts a
+LocalCluster on 127.0.0.1 or joins a running scheduler (``--scheduler``).
+
+``distributed`` is imported inside the functions only: ``import tsstudio.sim``
+stays light and needs no cluster. A LocalCluster's workers are spawned
+processes of this interpreter, so they import tsstudio from the same venv; a
+script that calls ``connect()`` at import time needs the usual
+``if __name__ == "__main__":`` guard (multiprocessing spawn re-imports it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+from collections.abc import Iterator
+from typing import Any
+
+__all__ = [
+    "CONNECT_TIMEOUT_S",
+    "ClusterError",
+    "close",
+    "connect",
+    "current",
+    "set_client",
+    "use",
+    "worker_count",
+]
+
+CONNECT_TIMEOUT_S = 10.0
+"""Seconds to reach a running scheduler before giving up."""
+
+Client = Any
+"""A ``distributed.Client`` (not imported here: the module stays light)."""
+
+_UNSET = object()
+_default: Client | None = None
+"""The process-wide client (``set_client``): seen by every thread."""
+_scoped: contextvars.ContextVar[object] = contextvars.ContextVar(
+    "tsstudio_cluster_client", default=_UNSET
+)
+"""A ``use`` block's client: overrides the default in its own context."""
+
+
+class ClusterError(RuntimeError):
+    """The cluster could not be started or reached (one line for the user)."""
+
+
+def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
+    """A dask client: a new LocalCluster (``scheduler=None``) or a running one.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        None starts a LocalCluster of ``n_workers`` processes with one thread
+        each on 127.0.0.1, no dashboards, quiet logs. An address
+        ("tcp://host:8786", "host:8786") joins that scheduler within
+        ``CONNECT_TIMEOUT_S``.
+    n_workers : int
+        Worker processes of a new LocalCluster (>= 1).
+
+    Raises
+    ------
+    ClusterError
+        One line naming ``--scheduler`` when the scheduler cannot be reached,
+        or the LocalCluster does not start.
+    """
+    import logging
+
+    from distributed import Client as _Client
+    from distributed import LocalCluster
+
+    if scheduler is None:
+        if int(n_workers) < 1:
+            raise ValueError(f"n_workers = {n_workers}: must be >= 1")
+        try:
+            cluster = LocalCluster(
+                n_workers=int(n_workers),
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                worker_dashboard_address=None,
+                silence_logs=logging.CRITICAL,
+            )
+        except Exception as err:  # noqa: BLE001 - reported in one line
+            raise ClusterError(
+                f"could not start a local dask cluster ({type(err).__name__}: {err})"
+            ) from err
+        return _Client(cluster, set_as_default=False)
+    address = str(scheduler).strip()
+    if not address:
+        raise ClusterError("--scheduler: empty address; use e.g. tcp://host:8786")
+    try:
+        return _Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+    except Exception as err:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
+        raise ClusterError(
+            f"--scheduler {address}: no dask scheduler reachable within "
+            f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__})"
+        ) from err
+
+
+def close(client: Client | None) -> None:
+    """Close ``client`` and the LocalCluster it started (a running scheduler stays).
+
+    Forgets it as the current client if it was one.
+    """
+    global _default
+    if client is None:
+        return
+    if _default is client:
+        _default = None
+    cluster = getattr(client, "cluster", None)
+    with contextlib.suppress(Exception):
+        client.close()
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            cluster.close()
+
+
+def set_client(client: Client | None) -> None:
+    """Make ``client`` the executor of this process's batch work (None: none).
+
+    Process-wide: every thread (e.g. the studio's job threads) sees it, unless a
+    ``use`` block in its context says otherwise.
+    """
+    global _default
+    _default = client
+
+
+@contextlib.contextmanager
+def use(client: Client | None) -> Iterator[Client | None]:
+    """Within the block, ``client`` (None: no cluster) runs the batch work.
+
+    Scoped to the current context (thread / task); nests.
+    """
+    token = _scoped.set(client)
+    try:
+        yield client
+    finally:
+        _scoped.reset(token)
+
+
+def current() -> Client | None:
+    """The client batch work goes to: the ``use`` block's, else ``set_client``'s."""
+    scoped = _scoped.get()
+    if scoped is not _UNSET:
+        return scoped  # type: ignore[return-value]
+    return _default
+
+
+def worker_count(client: Client) -> int:
+    """Threads over all workers of the client's cluster (>= 1)."""
+    try:
+        n = sum(int(k) for k in client.nthreads().values())
+    except Exception:  # noqa: BLE001 - a closing client: count one
+        return 1
+    return max(n, 1)
