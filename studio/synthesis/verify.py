@@ -22,7 +22,6 @@ design's level; "refuted" when (b) or (c) finds a counterexample; otherwise
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -32,7 +31,7 @@ from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
 from tsstudio.lmi.setpoint import branch_feedback, branches
 from tsstudio.sim.integrate import simulate_batch, stable_step
 from tsstudio.sim.loop import ClosedLoop
-from tsstudio.sim.parallel import run_forked
+from tsstudio.sim.parallel import map_parts, width
 from tsstudio.synthesis.boxproof import VERIFY_BOX_BUDGET, BoxBudget, prove_level
 from tsstudio.synthesis.design import (
     Design,
@@ -295,13 +294,12 @@ def monte_carlo(
         )
         return np.stack([increase, decay, limit])
 
-    # both cores through forked workers, but only from a single-threaded process
-    # (the CLI); the studio's server threads make fork unsafe
-    parts = np.array_split(np.arange(N), workers)
-    if workers > 1 and 2 * workers <= N and threading.active_count() == 1:
-        out = run_forked(flags, parts, parent=lambda idx: flags(idx, report))
-    else:
-        out = [flags(np.arange(N), report)]
+    # the one dispatch (sim/parallel.py): the current dask cluster, else forked
+    # workers from a single-threaded process (the CLI), else here (the studio's
+    # server threads make fork unsafe); the first part reports progress
+    k = max(1, min(width(workers) if workers > 1 else 1, N // 2))
+    parts = np.array_split(np.arange(N), k)
+    out = map_parts(flags, parts, parent=lambda idx: flags(idx, report))
     increase, decay, limit = np.concatenate(out, axis=1)
     bad = increase | decay | limit
     first = int(np.flatnonzero(bad)[0]) if bad.any() else -1
