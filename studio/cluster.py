@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import sys
 from collections.abc import Iterator
 from typing import Any
 
@@ -25,6 +26,7 @@ __all__ = [
     "close",
     "connect",
     "current",
+    "in_worker",
     "set_client",
     "use",
     "worker_count",
@@ -145,11 +147,35 @@ def use(client: Client | None) -> Iterator[Client | None]:
 
 
 def current() -> Client | None:
-    """The client batch work goes to: the ``use`` block's, else ``set_client``'s."""
+    """The client batch work goes to, or None (work in this process).
+
+    The ``use`` block's (``use(None)`` keeps the work here), else
+    ``set_client``'s, else, inside a dask worker's task, a client of that
+    worker's cluster (so a task may fan out), else None.
+    """
     scoped = _scoped.get()
     if scoped is not _UNSET:
         return scoped  # type: ignore[return-value]
-    return _default
+    if _default is not None:
+        return _default
+    if in_worker():
+        from distributed import get_client
+
+        return get_client()
+    return None
+
+
+def in_worker() -> bool:
+    """This code runs inside a dask worker's task."""
+    if "distributed" not in sys.modules:  # no cluster was ever touched here
+        return False
+    from distributed import get_worker
+
+    try:
+        get_worker()
+    except ValueError:
+        return False
+    return True
 
 
 def worker_count(client: Client) -> int:

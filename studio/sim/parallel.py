@@ -2,10 +2,10 @@
 
 ``map_parts(fn, parts)`` is what Monte-Carlo batches, sampling and sweeps call:
 
-1. a dask client is current (``tsstudio.cluster.use`` / ``set_client``), or this
-   code runs inside a dask worker's task (a sweep point that fans out): the
-   parts go to the cluster as tasks (cloudpickle carries closures) and come
-   back in order;
+1. a dask client is current (``tsstudio.cluster.current``: ``use`` /
+   ``set_client``, or this code runs inside a dask worker's task, e.g. a sweep
+   point that fans out): the parts go to the cluster as tasks (cloudpickle
+   carries closures) and come back in order;
 2. else, from a single-threaded process (the CLI without a cluster, scripts):
    forked children, ``run_forked``;
 3. else (a multi-threaded server, where fork is unsafe): serially here.
@@ -43,15 +43,7 @@ def _dask_client() -> tuple[Any, bool]:
     from tsstudio import cluster
 
     client = cluster.current()
-    if client is not None:
-        return client, False
-    from distributed import get_client, get_worker
-
-    try:
-        get_worker()
-    except ValueError:
-        return None, False
-    return get_client(), True
+    return client, client is not None and cluster.in_worker()
 
 
 def width(default: int = 2) -> int:
