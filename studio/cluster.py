@@ -58,7 +58,8 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
     ----------
     scheduler : str or None
         None starts a LocalCluster of ``n_workers`` processes with one thread
-        each on 127.0.0.1, no dashboards, quiet logs. An address
+        each on 127.0.0.1 (the scheduler's http server on a free port, no
+        worker dashboards), quiet logs. An address
         ("tcp://host:8786", "host:8786") joins that scheduler within
         ``CONNECT_TIMEOUT_S``.
     n_workers : int
@@ -84,7 +85,7 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",
-                dashboard_address=None,
+                dashboard_address=":0",  # a free port (the scheduler's http server)
                 worker_dashboard_address=None,
                 silence_logs=logging.CRITICAL,
             )
