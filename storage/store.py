@@ -13,7 +13,7 @@ import os
 import re
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 from tsstudio.errors import SpecError
@@ -31,6 +31,7 @@ __all__ = [
     "atomic_write",
     "default_store_dir",
     "sanitize_name",
+    "write_csv",
     "write_json",
 ]
 
@@ -95,6 +96,34 @@ def write_json(path: str | Path, obj: object) -> Path:
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out, json.dumps(obj, indent=1).encode())
+    return out
+
+
+def write_csv(
+    path: str | Path, columns: Sequence[str], rows: Iterable[Mapping[str, object]]
+) -> Path:
+    """Write ``rows`` (dicts keyed by ``columns``) as CSV with a header, atomically.
+
+    None and NaN are written as empty cells; floats with full precision (repr).
+    Raises OSError as the file system reports it (callers name their field).
+    """
+    import csv
+    import io
+    import math
+
+    def cell(v: object) -> object:
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            return ""
+        return repr(v) if isinstance(v, float) else v
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(columns))
+    for r in rows:
+        w.writerow([cell(r.get(c)) for c in columns])
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out, buf.getvalue().encode())
     return out
 
 

@@ -10,14 +10,17 @@ sample-backed), or the scenario left a limit or did not converge (``simulate``);
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import time
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
+from tsstudio.cluster import ClusterError
 from tsstudio.errors import InfeasibleError, SpecError
 
 __all__ = ["main"]
@@ -55,6 +58,29 @@ def _meets(design: object, required: str) -> bool:
     return ver is not None and ver.meets(required)
 
 
+SCHEDULER_DEFAULT = "none"
+"""design/simulate/export work in this process unless told (docs/decisions.md,
+"dask": a LocalCluster costs ~2 s of start-up and gains nothing over the forked
+workers on one machine); ``sweep`` starts a LocalCluster by default."""
+
+
+def _scheduler(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local|none",
+        default=default,
+        help="where the batch work runs: a running dask scheduler's address "
+        "(tcp://host:8786), 'local' (a LocalCluster of --workers processes, "
+        f"started and closed), 'none' (this process) (default {default})",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=2,
+        help="worker processes of a local cluster (default 2)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="tsstudio", description="TS Studio: T-S controller design")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
@@ -68,6 +94,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
     d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
     _require(d)
+    _scheduler(d, SCHEDULER_DEFAULT)
     sm = sub.add_parser("simulate", help="design, then run the set-point scenario")
     sm.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
     sm.add_argument(
@@ -81,11 +108,33 @@ def _parser() -> argparse.ArgumentParser:
     )
     sm.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
     _require(sm)
+    _scheduler(sm, SCHEDULER_DEFAULT)
     ex = sub.add_parser("export", help="design (and scenario), then write a bundle")
     ex.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
     ex.add_argument("--out", required=True, help="bundle folder (new or empty)")
     ex.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
     _require(ex)
+    _scheduler(ex, SCHEDULER_DEFAULT)
+    sw = sub.add_parser(
+        "sweep", help="one verified design per value of a parameter, as a table"
+    )
+    sw.add_argument("spec", metavar="SPEC", help="a preset name or a project JSON file")
+    sw.add_argument(
+        "--param",
+        required=True,
+        metavar="NAME=START:STOP:COUNT",
+        help="the swept field: alpha, u_max, u_max[i], x_max.<state>, "
+        "uod.<premise>, uod.<premise>.lo/.hi; COUNT values from START to STOP",
+    )
+    sw.add_argument(
+        "--out",
+        metavar="FILE",
+        help="write the table as FILE.csv and FILE.json (a .csv/.json suffix "
+        "of FILE is dropped first)",
+    )
+    sw.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
+    sw.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs per point")
+    _scheduler(sw, "local")
     vb = sub.add_parser("verify-bundle", help="re-run a bundle and compare")
     vb.add_argument("dir", metavar="DIR", help="the bundle folder")
     sv = sub.add_parser("serve", help="start the studio (a viser web app)")
@@ -133,33 +182,137 @@ def _summary(design: object) -> str:
     return "\n".join(lines)
 
 
-def _cmd_design(args: argparse.Namespace) -> int:
-    from tsstudio.storage.validate import MC_RUNS, SAMPLES, design_to_json, load_spec
-    from tsstudio.synthesis.pipeline import synthesize
+def _overrides(spec: object, args: argparse.Namespace) -> object:
+    """SPEC with --samples / --mc / --backend applied (each range-checked)."""
+    from tsstudio.storage.validate import MC_RUNS, SAMPLES
 
-    spec = load_spec(args.spec)
-    changes = {}
-    if args.samples is not None:
+    changes: dict[str, object] = {}
+    if getattr(args, "samples", None) is not None:
         if not SAMPLES[0] <= args.samples <= SAMPLES[1]:
             raise SpecError(
                 f"--samples = {args.samples}: must be in [{SAMPLES[0]}, {SAMPLES[1]}]"
             )
         changes["samples"] = args.samples
-    if args.mc is not None:
+    if getattr(args, "mc", None) is not None:
         if not MC_RUNS[0] <= args.mc <= MC_RUNS[1]:
             lo, hi = MC_RUNS
             raise SpecError(f"--mc = {args.mc}: must be in [{lo}, {hi}]")
         changes["mc_runs"] = args.mc
-    if args.backend is not None:
+    if getattr(args, "backend", None) is not None:
         changes["backend"] = args.backend
-    spec = spec.replace(**changes) if changes else spec
-    t0 = time.perf_counter()
-    design = synthesize(spec)
-    elapsed = time.perf_counter() - t0
+    return spec.replace(**changes) if changes else spec  # type: ignore[attr-defined]
+
+
+@contextlib.contextmanager
+def _cluster(args: argparse.Namespace) -> Iterator[object]:
+    """--scheduler: the dask client the command's batch work goes to, or None."""
+    choice = str(getattr(args, "scheduler", "none") or "none").strip()
+    if choice.lower() == "none":
+        yield None
+        return
+    from tsstudio import cluster
+
+    if not 1 <= args.workers <= 64:
+        raise SpecError(f"--workers = {args.workers}: must be in [1, 64]")
+    address = None if choice.lower() == "local" else choice
+    client = cluster.connect(address, n_workers=args.workers)
+    try:
+        with cluster.use(client):
+            yield client
+    finally:
+        cluster.close(client)
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from tsstudio.storage.validate import design_to_json, load_spec
+    from tsstudio.synthesis.pipeline import synthesize
+
+    spec = _overrides(load_spec(args.spec), args)
+    with _cluster(args):
+        t0 = time.perf_counter()
+        design = synthesize(spec)
+        elapsed = time.perf_counter() - t0
     out = _write_json(args.out, design_to_json(design))
     print(_summary(design))
     print(f"wrote        {out} ({elapsed:.2f} s)")
     return EXIT_OK if _meets(design, args.require) else EXIT_UNVERIFIED
+
+
+def _sweep_paths(out: str) -> tuple[Path, Path]:
+    base = Path(out)
+    if base.suffix.lower() in (".csv", ".json"):
+        base = base.with_suffix("")
+    if not base.name:
+        raise SpecError(f"--out {out!r}: needs a file name")
+    return base.with_name(base.name + ".csv"), base.with_name(base.name + ".json")
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from tsstudio.storage.store import write_csv
+    from tsstudio.storage.validate import design_to_json, load_spec, spec_to_json
+    from tsstudio.synthesis.sweep import Sweep, parse_param, run_sweep
+
+    spec = _overrides(load_spec(args.spec), args)
+    name, values = parse_param(args.param, spec)
+    paths = _sweep_paths(args.out) if args.out else None
+    with _cluster(args) as client:
+        where = (
+            "in this process"
+            if client is None
+            else f"on dask ({len(client.nthreads())} workers)"
+        )
+        sweep = run_sweep(spec, name, values)
+
+    def num(v: float) -> float | None:
+        return float(v) if np.isfinite(v) else None
+
+    if paths is not None:
+        csv_path, json_path = paths
+        rows = sweep.rows()
+        try:
+            write_csv(csv_path, Sweep.COLUMNS, rows)
+        except OSError as err:
+            raise SpecError(
+                f"--out {str(csv_path)!r}: cannot write: {err.strerror}"
+            ) from None
+        _write_json(
+            str(json_path),
+            {
+                "schema_version": 1,
+                "param": name,
+                "values": [float(v) for v in values],
+                "columns": list(Sweep.COLUMNS),
+                "wall_s": sweep.wall_s,
+                "project": spec_to_json(spec),
+                "points": [
+                    {
+                        **r,
+                        "det_Q": num(r["det_Q"]),
+                        "eta": num(r["eta"]),
+                        "solve_s": num(r["solve_s"]),
+                        "design": None
+                        if p.design is None
+                        else design_to_json(p.design),
+                    }
+                    for r, p in zip(rows, sweep.points, strict=True)
+                ],
+            },
+        )
+
+    def fmt(v: float) -> str:
+        return f"{v:.6g}" if np.isfinite(v) else "-"
+
+    print(f"{name:<12} {'det Q':>14} {'eta':>10}  {'verdict':<14} {'time s':>8}  error")
+    for p in sweep.points:
+        print(
+            f"{p.value:<12.6g} {fmt(p.det_Q):>14} {fmt(p.eta):>10}  "
+            f"{p.verdict:<14} {fmt(p.solve_s):>8}  {p.error or ''}"
+        )
+    print(f"{len(sweep.points)} points in {sweep.wall_s:.2f} s {where}")
+    if paths is not None:
+        print(f"wrote        {paths[0]}, {paths[1]}")
+    failed = sum(p.error is not None for p in sweep.points)
+    return EXIT_INFEASIBLE if failed == len(sweep.points) else EXIT_OK
 
 
 def _write_json(path: str, obj: object) -> Path:
@@ -189,9 +342,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
         changes["t_end"] = args.t_end
     scenario = scenario.replace(**changes) if changes else scenario
-    if args.mc is not None:
-        spec = spec.replace(mc_runs=args.mc)
-    design = synthesize(spec)
+    spec = _overrides(spec, args)
+    with _cluster(args):
+        design = synthesize(spec)
     if not _meets(design, args.require):
         print(
             f"tsstudio: warning: the design is {design.verification.summary()}",
@@ -247,9 +400,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
-    if args.mc is not None:
-        spec = spec.replace(mc_runs=args.mc)
-    design = synthesize(spec)
+    spec = _overrides(spec, args)
+    with _cluster(args):
+        design = synthesize(spec)
     trace = summary = None
     if scenario is not None:
         trace = run_scenario(design, scenario)
@@ -335,12 +488,17 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_export(args)
         if args.cmd == "verify-bundle":
             return _cmd_verify_bundle(args)
+        if args.cmd == "sweep":
+            return _cmd_sweep(args)
     except SpecError as err:
         print(f"tsstudio: error: {err}", file=sys.stderr)
         return EXIT_SPEC
     except InfeasibleError as err:
         print(f"tsstudio: infeasible: {err}", file=sys.stderr)
         return EXIT_INFEASIBLE
+    except ClusterError as err:
+        print(f"tsstudio: error: {err}", file=sys.stderr)
+        return EXIT_SPEC
     except KeyboardInterrupt:
         print("tsstudio: interrupted", file=sys.stderr)
         return 130

@@ -76,6 +76,9 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
     from distributed import Client as _Client
     from distributed import LocalCluster
 
+    # the scheduler of a LocalCluster runs in this process: its start/stop chatter
+    # would reach the CLI's log handler; failures come back as exceptions
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
     if scheduler is None:
         if int(n_workers) < 1:
             raise ValueError(f"n_workers = {n_workers}: must be >= 1")
@@ -93,7 +96,12 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
             raise ClusterError(
                 f"could not start a local dask cluster ({type(err).__name__}: {err})"
             ) from err
-        return _Client(cluster, set_as_default=False)
+        client = _Client(cluster, set_as_default=False)
+        # the workers import the engine (cvxpy, clarabel: seconds) now, in the
+        # background, instead of on the first task
+        with contextlib.suppress(Exception):
+            client.run(_import_engine, wait=False)
+        return client
     address = str(scheduler).strip()
     if not address:
         raise ClusterError("--scheduler: empty address; use e.g. tcp://host:8786")
@@ -104,6 +112,10 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
             f"--scheduler {address}: no dask scheduler reachable within "
             f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__})"
         ) from err
+
+
+def _import_engine() -> None:
+    import tsstudio.synthesis.pipeline  # noqa: F401
 
 
 def close(client: Client | None) -> None:
