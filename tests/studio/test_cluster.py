@@ -1,0 +1,121 @@
+"""tsstudio.cluster and the one dispatch of batch work (sim/parallel.map_parts).
+
+One LocalCluster of 2 worker processes for the module: map_parts on it gives the
+serial result, a worker's exception text reaches the caller, a task may fan out
+from inside a worker, and the Monte-Carlo verification is the same on the
+cluster as in this process.
+"""
+
+import numpy as np
+import pytest
+
+from tsstudio import cluster
+from tsstudio.presets import get_preset
+from tsstudio.sim.parallel import map_parts, width
+from tsstudio.synthesis.pipeline import synthesize
+
+
+@pytest.fixture(scope="module")
+def client():
+    c = cluster.connect(n_workers=2)
+    yield c
+    cluster.close(c)
+
+
+def _parts() -> list[np.ndarray]:
+    return np.array_split(np.arange(23, dtype=float), 4)
+
+
+def test_map_parts_on_the_cluster_is_the_serial_result(client):
+    scale = np.array([2.0, -1.0])  # a closure: travels by cloudpickle
+
+    def fn(p: np.ndarray) -> np.ndarray:
+        return np.outer(scale, np.sin(p))
+
+    serial = [fn(p) for p in _parts()]
+    seen: list[int] = []
+
+    def parent(p: np.ndarray) -> np.ndarray:
+        seen.append(len(p))  # runs here: it may report progress
+        return fn(p)
+
+    with cluster.use(client):
+        assert cluster.current() is client and width(2) == 2
+        out = map_parts(fn, _parts(), parent=parent)
+    assert seen == [6]
+    assert len(out) == 4
+    for a, b in zip(out, serial, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert cluster.current() is None
+
+
+def test_a_dask_workers_error_text_reaches_the_caller(client):
+    def boom(part: np.ndarray) -> np.ndarray:
+        if part[0] >= 5:
+            raise ValueError(f"part starting at {part[0]} is cursed")
+        return part
+
+    with (
+        cluster.use(client),
+        pytest.raises(
+            RuntimeError,
+            match="a dask worker failed: ValueError: part starting at 5 is cursed",
+        ),
+    ):
+        map_parts(boom, [np.arange(0, 5), np.arange(5, 10)])
+
+
+def test_a_task_fans_out_from_inside_a_worker(client):
+    def inner(q: np.ndarray) -> np.ndarray:
+        return q**2
+
+    def outer(p: np.ndarray) -> np.ndarray:
+        assert cluster.in_worker() and cluster.current() is not None
+        return np.concatenate(map_parts(inner, np.array_split(p, 3)))
+
+    futs = [
+        client.submit(outer, np.arange(4 * k, 4 * k + 6), pure=False) for k in (0, 1)
+    ]
+    got = [f.result() for f in futs]
+    assert [g.tolist() for g in got] == [
+        (np.arange(0, 6) ** 2).tolist(),
+        (np.arange(4, 10) ** 2).tolist(),
+    ]
+
+
+def test_monte_carlo_on_the_cluster_equals_in_process(client):
+    spec = get_preset("textbook/ex-3.2.2").spec.replace(mc_runs=120, samples=2000)
+    with cluster.use(None):
+        here = synthesize(spec)
+    with cluster.use(client):
+        there = synthesize(spec)
+    a, b = here.verification, there.verification
+    assert a.mc_runs == b.mc_runs == 120
+    assert a.mc_details == b.mc_details
+    assert a.verdict == b.verdict == "certified"
+    assert a.mc_violations == b.mc_violations == 0
+
+
+def test_use_nests_and_set_client_is_the_default(client):
+    assert cluster.current() is None
+    cluster.set_client(client)
+    try:
+        assert cluster.current() is client
+        with cluster.use(None):
+            assert cluster.current() is None  # keeps the work in this process
+            with cluster.use(client):
+                assert cluster.current() is client
+            assert cluster.current() is None
+        assert cluster.current() is client
+    finally:
+        cluster.set_client(None)
+    assert cluster.current() is None
+    assert cluster.worker_count(client) == 2
+
+
+def test_an_unreachable_scheduler_is_one_line_naming_the_option(monkeypatch):
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(cluster.ClusterError, match=r"^--scheduler tcp://127\.0\.0\.1:9"):
+        cluster.connect("tcp://127.0.0.1:9")
+    with pytest.raises(cluster.ClusterError, match="--scheduler"):
+        cluster.connect("  ")
