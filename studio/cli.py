@@ -494,7 +494,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tsstudio: error: {err}", file=sys.stderr)
         return EXIT_SPEC
     except InfeasibleError as err:
-        print(f"tsstudio: infeasible: {err}", file=sys.stderr)
+        print(f"tsstudio: {err.label}: {err}", file=sys.stderr)
         return EXIT_INFEASIBLE
     except ClusterError as err:
         print(f"tsstudio: error: {err}", file=sys.stderr)

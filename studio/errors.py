@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["CertificateError", "InfeasibleError", "SpecError", "TSStudioError"]
+__all__ = [
+    "CertificateError",
+    "InfeasibleError",
+    "NumericallyHardError",
+    "SpecError",
+    "TSStudioError",
+]
 
 
 class TSStudioError(Exception):
@@ -14,7 +20,26 @@ class SpecError(TSStudioError, ValueError):
 
 
 class InfeasibleError(TSStudioError):
-    """An LMI problem is infeasible or numerically hard; names the family."""
+    """An LMI problem is infeasible; names the family and the proof.
+
+    Raised only with a proof: a Farkas ray that numpy confirmed
+    (tsstudio.lmi.certificate) or an analytic argument (a fixed gain that
+    cannot reach the decay rate). ``label`` is the word the CLI prints.
+    """
+
+    label = "infeasible"
+
+
+class NumericallyHardError(InfeasibleError):
+    """Every solver path stalled and none proved infeasibility.
+
+    The message says "numerically hard, not shown infeasible" and lists what
+    was tried (each path with its native status and time). A subclass of
+    InfeasibleError so callers that skip infeasible candidates (the UoD
+    search) and the CLI's exit code 3 treat it alike.
+    """
+
+    label = "numerically hard"
 
 
 class CertificateError(TSStudioError):

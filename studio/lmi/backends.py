@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from dataclasses import dataclass
 from typing import Any
 
 import clarabel
@@ -18,18 +19,26 @@ import numpy as np
 import scipy.sparse as sp
 
 from tsstudio.arrays import Array
+from tsstudio.lmi.certificate import (
+    RayCheck,
+    check_infeasibility,
+    clip_ray,
+    polish_ray,
+)
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, MatrixVar
 
-__all__ = ["ClarabelBackend", "CvxpyBackend", "get_backend"]
+__all__ = ["ClarabelBackend", "ConicData", "CvxpyBackend", "get_backend"]
 
 _SQRT2 = np.sqrt(2.0)
 
-# Clarabel's native status -> TS Studio status (cvxpy's clarabel_conif does the same).
+# Clarabel's native status -> TS Studio status. PrimalInfeasible becomes
+# "infeasible" only when numpy confirms the ray (studio/lmi/certificate.py);
+# an unconfirmed or "almost" ray is numerically hard (docs/decisions.md §4.y).
 _CLARABEL_STATUS = {
     "Solved": "optimal",
     "AlmostSolved": "optimal_inaccurate",
-    "PrimalInfeasible": "infeasible",
-    "AlmostPrimalInfeasible": "infeasible",
+    "PrimalInfeasible": "numerically_hard",
+    "AlmostPrimalInfeasible": "numerically_hard",
     "DualInfeasible": "unbounded",
     "AlmostDualInfeasible": "unbounded",
     "InsufficientProgress": "numerically_hard",
@@ -38,11 +47,13 @@ _CLARABEL_STATUS = {
     "MaxTime": "numerically_hard",
 }
 
+# cvxpy returns no ray for an infeasible problem, so its "infeasible" is not a
+# proof: numerically hard until the direct path confirms a certificate.
 _CVXPY_STATUS = {
     cp.OPTIMAL: "optimal",
     cp.OPTIMAL_INACCURATE: "optimal_inaccurate",
-    cp.INFEASIBLE: "infeasible",
-    cp.INFEASIBLE_INACCURATE: "infeasible",
+    cp.INFEASIBLE: "numerically_hard",
+    cp.INFEASIBLE_INACCURATE: "numerically_hard",
     cp.UNBOUNDED: "unbounded",
     cp.UNBOUNDED_INACCURATE: "unbounded",
 }
@@ -73,6 +84,19 @@ def _term_coefficients(var: MatrixVar, L: Array, R: Array) -> Array:
     return M + M.transpose(0, 2, 1)
 
 
+@dataclass(frozen=True, slots=True)
+class ConicData:
+    """The conic problem the direct path hands Clarabel: s = b - A x in K.
+
+    ``cones`` lists (kind, size) in row order, kind "psd" (size = matrix
+    side) or "exp" (size 3): the input of ``check_infeasibility``.
+    """
+
+    A: sp.csc_matrix
+    b: Array
+    cones: tuple[tuple[str, int], ...]
+
+
 class ClarabelBackend:
     """Direct Clarabel path: conic data assembled with numpy.
 
@@ -89,8 +113,21 @@ class ClarabelBackend:
         self.max_iter = max_iter
         self.tol = tol
 
-    def solve(self, problem: LMIProblem) -> LMISolution:
-        t0 = time.perf_counter()
+    def _settings(self) -> Any:
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.max_iter = self.max_iter
+        settings.tol_gap_abs = settings.tol_gap_rel = self.tol
+        settings.tol_feas = self.tol
+        return settings
+
+    def assemble(self, problem: LMIProblem) -> tuple[ConicData, list[Any], dict]:
+        """The conic data of ``problem`` (max log det), Clarabel's cones, layout.
+
+        The layout holds ``offsets`` (first column of each variable), ``t_off``
+        (the log-det epigraph's t columns), ``block_rows`` (rows of the LMI
+        blocks, which come first) and ``var_cols`` (columns of the variables).
+        """
         offsets: dict[str, int] = {}
         nz = 0
         for v in problem.variables:
@@ -108,10 +145,12 @@ class ClarabelBackend:
         vals: list[Array] = []
         bvec: list[Array] = []
         cones: list[Any] = []
+        kinds: list[tuple[str, int]] = []
         row0 = 0
         for blk in problem.blocks:
             row0 = self._add_block(blk, problem, offsets, row0, rows, cols, vals, bvec)
             cones.append(clarabel.PSDTriangleConeT(blk.size))
+            kinds.append(("psd", blk.size))
 
         # log det epigraph: [[diag(Z), Z^T], [Z, Q]] >= 0, Z lower triangular,
         # t_i <= log Z_ii (exponential cones).
@@ -138,6 +177,7 @@ class ClarabelBackend:
         vals.append(np.array(vi))
         bvec.append(np.zeros(len(sr)))
         cones.append(clarabel.PSDTriangleConeT(S))
+        kinds.append(("psd", S))
         row0 += len(sr)
         diag_k = np.flatnonzero(za == zb)
         for i in range(nq):
@@ -146,6 +186,7 @@ class ClarabelBackend:
             vals.append(np.array([-1.0, -1.0]))
             bvec.append(np.array([0.0, 1.0, 0.0]))
             cones.append(clarabel.ExponentialConeT())
+            kinds.append(("exp", 3))
             row0 += 3
 
         A = sp.csc_matrix(
@@ -153,20 +194,37 @@ class ClarabelBackend:
             shape=(row0, nz),
         )
         b = np.concatenate(bvec)
+        layout = {
+            "offsets": offsets,
+            "t_off": t_off,
+            "block_rows": sum(bk.size * (bk.size + 1) // 2 for bk in problem.blocks),
+            "var_cols": z_off,
+        }
+        return ConicData(A, b, tuple(kinds)), cones, layout
+
+    def solve(self, problem: LMIProblem) -> LMISolution:
+        t0 = time.perf_counter()
+        conic, cones, layout = self.assemble(problem)
+        A, b = conic.A, conic.b
+        offsets, t_off = layout["offsets"], layout["t_off"]
+        row0, nz = A.shape
         q = np.zeros(nz)
         q[t_off:] = -1.0
         P = sp.csc_matrix((nz, nz))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.max_iter = self.max_iter
-        settings.tol_gap_abs = settings.tol_gap_rel = self.tol
-        settings.tol_feas = self.tol
         build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+        sol = clarabel.DefaultSolver(P, q, A, b, cones, self._settings()).solve()
         solve_s = time.perf_counter() - t1
         native = str(sol.status)
         status = _CLARABEL_STATUS.get(native, "numerically_hard")
+        info: dict[str, Any] = {"rows": row0, "unknowns": nz, "nnz": A.nnz}
+        info["conic"] = conic
+        if native in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
+            ray, check = _checked_ray(conic, np.asarray(sol.z, dtype=float))
+            info["ray"] = ray
+            info["certificate"] = check
+            if native == "PrimalInfeasible" and check.ok:
+                status = "infeasible"
         x = np.asarray(sol.x)
         values = {}
         for v in problem.variables:
@@ -182,7 +240,80 @@ class ClarabelBackend:
             if status.startswith("optimal")
             else np.nan,
             iterations=int(sol.iterations),
-            info={"rows": row0, "unknowns": nz, "nnz": A.nnz},
+            info=info,
+        )
+
+    def feasibility(self, problem: LMIProblem) -> LMISolution:
+        """Phase 1: maximise t s.t. every block >= t I, t <= 1 (no log det).
+
+        A formulation to retry when the log-det problem stalls. ``objective``
+        is t*. With t* > 0 the values are a strictly feasible point (its Q
+        re-scales the log-det problem); with t* < 0 the blocks' dual z is a
+        Farkas ray of the blocks alone, and padded with zeros on the log-det
+        rows it is one of the full direct-path data (``assemble``): the
+        status is "infeasible" only when ``check_infeasibility`` confirms it
+        there (``info["certificate"]``).
+        """
+        t0 = time.perf_counter()
+        conic, _, layout = self.assemble(problem)
+        nb, nv = layout["block_rows"], layout["var_cols"]
+        Ab = conic.A[:nb, :nv]
+        eye = np.zeros(nb)
+        row = 0
+        for blk in problem.blocks:
+            r, c = _tril(blk.size)
+            eye[row + np.flatnonzero(r == c)] = 1.0
+            row += r.size
+        A1 = sp.vstack(
+            [
+                sp.hstack([Ab, sp.csc_matrix(eye[:, None])]),
+                sp.csc_matrix(([1.0], ([0], [nv])), shape=(1, nv + 1)),
+            ]
+        ).tocsc()
+        b1 = np.concatenate([conic.b[:nb], [1.0]])
+        cones1 = [clarabel.PSDTriangleConeT(bk.size) for bk in problem.blocks]
+        cones1.append(clarabel.NonnegativeConeT(1))
+        q1 = np.zeros(nv + 1)
+        q1[nv] = -1.0
+        build_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        sol = clarabel.DefaultSolver(
+            sp.csc_matrix((nv + 1, nv + 1)), q1, A1, b1, cones1, self._settings()
+        ).solve()
+        solve_s = time.perf_counter() - t1
+        native = str(sol.status)
+        x = np.asarray(sol.x)
+        t_star = float(x[nv]) if x.size else float("nan")
+        info: dict[str, Any] = {"conic": conic, "phase1": True}
+        status = "numerically_hard"
+        if native in ("Solved", "AlmostSolved") and t_star > 0:
+            status = "optimal" if native == "Solved" else "optimal_inaccurate"
+        elif np.isfinite(t_star) and t_star < 0 and len(sol.z) == b1.size:
+            # whatever Clarabel's status, the ray is a proof only if numpy says so
+            ray = np.zeros(conic.b.size)
+            ray[:nb] = np.asarray(sol.z)[:nb]
+            ray, check = _checked_ray(conic, ray)
+            info["ray"] = ray
+            info["certificate"] = check
+            if check.ok:
+                status = "infeasible"
+        if x.size == 0:
+            x = np.full(nv + 1, np.nan)
+        off = layout["offsets"]
+        values = {
+            v.name: _unpack(v, x[off[v.name] : off[v.name] + v.size])
+            for v in problem.variables
+        }
+        return LMISolution(
+            values=values,
+            status=status,
+            solver=self.name + " phase-1",
+            native_status=native,
+            build_s=build_s,
+            solve_s=solve_s,
+            objective=t_star,
+            iterations=int(sol.iterations),
+            info=info,
         )
 
     @staticmethod
@@ -206,6 +337,25 @@ class ClarabelBackend:
             cols.append(offsets[v.name] + k_idx)
             vals.append(-C[k_idx, s_idx])
         return row0 + len(sr)
+
+
+def _checked_ray(conic: ConicData, ray: Array) -> tuple[Array, RayCheck]:
+    """The ray as given if numpy confirms it, else the first confirmed of its
+    cleaned forms (alternately polished onto A^T z = 0 and clipped into the
+    dual cone, three rounds); the returned check is always numpy's verdict on
+    the returned ray, and the raw ray's check if none passes."""
+    cones = list(conic.cones)
+    check = check_infeasibility(conic.A, conic.b, cones, ray)
+    if check.ok or not np.all(np.isfinite(ray)):
+        return ray, check
+    cand = ray
+    for _ in range(3):
+        for step in (polish_ray, clip_ray):
+            cand = step(conic.A, cand) if step is polish_ray else step(cand, cones)
+            c2 = check_infeasibility(conic.A, conic.b, cones, cand)
+            if c2.ok:
+                return cand, c2
+    return ray, check
 
 
 def _unpack(v: MatrixVar, x: Array) -> Array:
@@ -279,7 +429,7 @@ class CvxpyBackend:
             native = str(prob.status)
             status = _CVXPY_STATUS.get(prob.status, "numerically_hard")
         except cp.SolverError as err:
-            native = f"SolverError: {err}"
+            native = f"SolverError: {str(err).split('.')[0]}"
             status = "numerically_hard"
         solve_s = time.perf_counter() - t1
         values = {

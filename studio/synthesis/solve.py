@@ -2,19 +2,28 @@
 
 The DA LMIs (Thm 3.2.2/3.2.3, Prop. 3.2.1, Lemma 2.2.2) with UoD and state boxes
 (3.5a), a diagonal then sqrtm re-scaling, and a diagnosis naming the failing family.
+
+"Infeasible" only with a proof (docs/decisions.md §4.y): a stalled path is
+re-scaled, retried in other formulations (phase 1: max t with every block
+>= t I; the homogeneous family with Q >= I) and on the other path; a Farkas
+ray counts only when numpy confirms it (tsstudio.lmi.certificate), and when
+everything stalls the error says "numerically hard, not shown infeasible"
+with what was tried.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 
 from tsstudio.arrays import Array
-from tsstudio.errors import InfeasibleError, SpecError
+from tsstudio.errors import InfeasibleError, NumericallyHardError, SpecError
 from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend, get_backend
-from tsstudio.lmi.problem import LMISolution
+from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, Term
 from tsstudio.lmi.setpoint import (
     BoxRow,
     DAData,
@@ -39,6 +48,82 @@ __all__ = ["build_loop", "build_model", "diagnose", "lyapunov_pairs", "solve_da"
 
 
 Backend = ClarabelBackend | CvxpyBackend
+
+POINT_TOL = 1e-7
+"""An optimal_inaccurate point is accepted when every block's smallest
+eigenvalue is >= -POINT_TOL (scaled form, data O(1)); the verification
+grades it independently afterwards."""
+
+
+def _accepted(problem: LMIProblem, sol: LMISolution) -> bool:
+    """A solution the cascade keeps: optimal, or inaccurate with a checked point."""
+    if not sol.ok:
+        return False
+    Q = sol.values.get(problem.logdet)
+    if Q is None or not np.all(np.isfinite(Q)):
+        return False
+    if np.linalg.eigvalsh(0.5 * (Q + Q.T))[0] <= 0:
+        return False
+    if sol.status == "optimal":
+        return True
+    return bool(problem.min_eigenvalues(sol.values).min() >= -POINT_TOL)
+
+
+def _sqrtm_scaling(W: Array, Q: Array | None) -> Array | None:
+    """W sqrtm(Q') from a solution's Q' (a second scaling), or None if Q' is not PD."""
+    if Q is None or not np.all(np.isfinite(Q)):
+        return None
+    Qs = 0.5 * (Q + Q.T)
+    if np.linalg.eigvalsh(Qs)[0] <= 0:
+        return None
+    return W @ np.real(scipy.linalg.sqrtm(Qs))
+
+
+def homogeneous_problem(problem: LMIProblem) -> LMIProblem | None:
+    """The blocks without a constant term plus Q >= I (None if there are none).
+
+    The constant-free blocks (the Lyapunov family) are homogeneous: if some
+    Q > 0 satisfies them, a multiple has Q >= I. So a certificate that this
+    problem is infeasible proves that no Q > 0 satisfies the DA problem, even
+    when the log-det problem itself is only weakly infeasible (Q -> 0), where
+    no Farkas ray of it exists.
+    """
+    hom = tuple(b for b in problem.blocks if not np.any(b.const))
+    if not hom:
+        return None
+    n = problem.var(problem.logdet).rows
+    eye = np.eye(n)
+    norm = LMIBlock(
+        "normalisation", "Q >= I", -eye, (Term(problem.logdet, eye, 0.5 * eye),)
+    )
+    return LMIProblem(problem.variables, (*hom, norm), problem.logdet)
+
+
+def _other_path(backend: Backend) -> Backend:
+    if isinstance(backend, CvxpyBackend):
+        return ClarabelBackend()
+    return CvxpyBackend()
+
+
+class _Cascade:
+    """What the cascade tried: one line per solve, native status and time."""
+
+    def __init__(self) -> None:
+        self.tried: list[str] = []
+        self.build_s = 0.0
+        self.solve_s = 0.0
+
+    def run(self, label: str, fn: object, problem: LMIProblem) -> LMISolution:
+        t0 = time.perf_counter()
+        sol = fn(problem)  # type: ignore[operator]
+        wall = time.perf_counter() - t0
+        self.build_s += sol.build_s
+        self.solve_s += sol.solve_s
+        extra = ""
+        if sol.info.get("phase1"):
+            extra = f", t* = {sol.objective:.3g}"
+        self.tried.append(f"{label}: {sol.native_status}{extra} ({wall:.1f} s)")
+        return sol
 
 
 def _resolve_plant(spec: DesignSpec) -> Plant | None:
@@ -141,7 +226,10 @@ def solve_da(
 ) -> Synthesis:
     """Solve the DA LMIs once for a UoD (Alg. 3.2.1 lines 3-5).
 
-    Raises InfeasibleError naming the LMI family when no certificate exists.
+    Raises InfeasibleError naming the LMI family only with a proof (a Farkas
+    ray confirmed in numpy, or a fixed gain that cannot reach alpha), and
+    NumericallyHardError ("numerically hard, not shown infeasible", with what
+    was tried) when every path and formulation stalls.
     """
     backend = backend or get_backend(spec.backend)
     uod_box = _as_box(uod if uod is not None else spec.uod)
@@ -179,30 +267,13 @@ def solve_da(
         tau=None if act is None else act.tau,
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
     )
-    W = _scaling(model, boxes, data.u_max)
-    problem = da_problem(data, W)
-    sol = backend.solve(problem)
-    build_s, solve_s, rescaled = sol.build_s, sol.solve_s, False
-    # Diagonal scaling is not always enough (docs/decisions.md §4.1): re-scale by
-    # sqrtm(Q') of a first solution and solve again.
-    for _ in range(2):
-        if sol.status == "optimal" or not np.all(np.isfinite(sol.values["Q"])):
-            break
-        Qs = 0.5 * (sol.values["Q"] + sol.values["Q"].T)
-        if np.linalg.eigvalsh(Qs)[0] <= 0:
-            break
-        W = W @ np.real(scipy.linalg.sqrtm(Qs))
-        problem = da_problem(data, W)
-        sol2 = backend.solve(problem)
-        build_s += sol2.build_s
-        solve_s += sol2.solve_s
-        rescaled = True
-        sol = sol2
-    if not sol.ok:
-        raise InfeasibleError(diagnose(data, sol))
+    W0 = _scaling(model, boxes, data.u_max)
+    sol, W, problem, log = _cascade(data, W0, backend)
     dsol = decode(data, W, sol.values)
-    if np.linalg.eigvalsh(dsol.Q)[0] <= 0:
-        raise InfeasibleError(diagnose(data, sol))
+    if len(log.tried) > 1:
+        notes.append("LMI solve: " + "; ".join(log.tried))
+    build_s, solve_s = log.build_s, log.solve_s
+    rescaled = not np.array_equal(W, W0)
     info = SolverInfo(
         name=sol.solver,
         status=sol.status,
@@ -221,16 +292,95 @@ def solve_da(
     )
 
 
-def diagnose(data: DAData, sol: LMISolution) -> str:
+def _cascade(
+    data: DAData, W0: Array, backend: Backend
+) -> tuple[LMISolution, Array, LMIProblem, _Cascade]:
+    """Solve the DA problem or prove it infeasible (docs/decisions.md §4.y).
+
+    1. the chosen path at the diagonal scaling W0, re-scaled twice by sqrtm(Q')
+       of its last point while it is not "optimal" (docs/decisions.md §4.1);
+    2. on a stall: phase 1 (max t, blocks >= t I) on the direct path, whose
+       point gives a new scaling and whose ray may prove infeasibility;
+    3. the homogeneous family with Q >= I (a proof when the log-det problem is
+       only weakly infeasible);
+    4. the other path (cvxpy <-> direct) at the best scaling, re-scaled too.
+    A confirmed ray raises InfeasibleError; if nothing is accepted,
+    NumericallyHardError lists every attempt.
+    """
+    log = _Cascade()
+    direct = backend if isinstance(backend, ClarabelBackend) else ClarabelBackend()
+    best: tuple[LMISolution, Array, LMIProblem] | None = None
+    last = None
+
+    def proven(sol: LMISolution, where: str) -> None:
+        if sol.status == "infeasible":
+            check = sol.info["certificate"]
+            raise InfeasibleError(
+                diagnose(
+                    data, sol, proof=f"{where}: {check.summary()}", tried=log.tried
+                )
+            )
+
+    def path(be: Backend, W: Array, name: str) -> None:
+        nonlocal best, last
+        for k in range(3):
+            problem = da_problem(data, W)
+            sol = log.run(name + (" re-scaled" if k else ""), be.solve, problem)
+            last = sol
+            proven(sol, "Farkas ray of the DA problem")
+            if _accepted(problem, sol):
+                best = (sol, W, problem)
+            if sol.status == "optimal" and best is not None and best[0] is sol:
+                return
+            W2 = _sqrtm_scaling(W, sol.values.get("Q"))
+            if W2 is None:
+                return
+            W = W2
+
+    path(backend, W0, backend.name)
+    if best is None:
+        p1 = log.run(
+            "phase 1 (max t, blocks >= t I)", direct.feasibility, da_problem(data, W0)
+        )
+        proven(p1, "phase-1 ray of the DA problem")
+        hom = homogeneous_problem(da_problem(data, W0))
+        if hom is not None and p1.status not in ("optimal", "optimal_inaccurate"):
+            h = log.run("homogeneous family with Q >= I", direct.feasibility, hom)
+            proven(h, "ray of the constant-free family with Q >= I (so no Q > 0)")
+        W1 = _sqrtm_scaling(W0, p1.values.get("Q")) if p1.objective > 0 else None
+        other = _other_path(backend)
+        path(other, W1 if W1 is not None else W0, other.name)
+        if best is None and W1 is not None:
+            path(backend, W1, backend.name + " (phase-1 scaling)")
+    if best is None:
+        assert last is not None
+        msg = diagnose(data, last, tried=log.tried)
+        if msg.startswith("Lyapunov LMIs: infeasible at alpha"):
+            raise InfeasibleError(msg)  # the fixed-gain eigenvalue argument is a proof
+        raise NumericallyHardError(msg)
+    sol, W, problem = best
+    sol = dataclasses.replace(sol, info={**sol.info, "tried": tuple(log.tried)})
+    return sol, W, problem, log
+
+
+def diagnose(
+    data: DAData,
+    sol: LMISolution,
+    proof: str | None = None,
+    tried: list[str] | tuple[str, ...] = (),
+) -> str:
     """Name the LMI family that fails and a next step (a next step in every message).
 
     A Lyapunov block X Q + Q X^T + alpha Q < 0 with fixed gains has a solution
     Q > 0 only if X + alpha/2 I is Hurwitz: that names the vertex and branch.
     """
-    what = {
-        "infeasible": "infeasible",
-        "unbounded": "unbounded (the DA is not bounded: add UoD or state limits)",
-    }.get(sol.status, f"infeasible or numerically hard ({sol.native_status})")
+    if sol.status == "infeasible" and proof:
+        what = f"infeasible (certificate checked: {proof})"
+    elif sol.status == "unbounded":
+        what = "unbounded (the DA is not bounded: add UoD or state limits)"
+    else:
+        what = "numerically hard, not shown infeasible"
+    attempts = f"; tried: {'; '.join(tried)}" if tried else ""
     lyap = "Lyapunov"
     if data.gains is not None:
         unsaturated = ("F",) * data.m
@@ -240,8 +390,9 @@ def diagnose(data: DAData, sol: LMISolution) -> str:
             a_max = -2.0 * float(np.max(np.linalg.eigvals(X).real))
             if a_max <= data.alpha:
                 return (
-                    f"{lyap} LMIs: {what} at alpha={data.alpha:g}: "
-                    f"the fixed gain F_{j + 1} "
+                    f"{lyap} LMIs: infeasible at alpha={data.alpha:g}"
+                    + (f" ({what})" if proof else "")
+                    + f": the fixed gain F_{j + 1} "
                     f"does not stabilise vertex {i + 1} (unsaturated branch) "
                     "at that decay "
                     f"rate (largest feasible alpha for it: {max(a_max, 0):.3g}); "
@@ -254,7 +405,7 @@ def diagnose(data: DAData, sol: LMISolution) -> str:
     return (
         f"{lyap} LMIs ({len(data.pairs)} pairs x {n_branch} saturation "
         f"branches): {what} "
-        f"at alpha={data.alpha:g}; Clarabel status {sol.native_status}. Lower alpha, "
+        f"at alpha={data.alpha:g}{attempts}. Lower alpha, "
         "shrink the UoD, raise u_max or u_dot_max, or use co-designed gains"
     )
 
