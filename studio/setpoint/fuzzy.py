@@ -1,16 +1,74 @@
-"""Alg. 6.4.1: implicit recurrent fuzzy interpolation of x_t* (Sec. 6.4.3)."""
+"""Alg. 6.4.1: implicit recurrent fuzzy interpolation of x_t* (Sec. 6.4.3).
+
+Real time (issue 10: <= 20 us per governor step): every inner iteration of
+Alg. 6.4.1 evaluates nu_t (6.18) at four candidates c; on the segment (6.14)
+V_{x_t*(c)}(x) is one quadratic in c (App. A.2, (A.9)) and every level row
+(6.9), (3.5a) is w (b - |a + c g|)_+^2 (A.10), so a sample costs one small
+matrix-vector product and the iterations run on plain floats. The numbers are
+those of the direct evaluation point(c) -> V, level up to rounding
+(tests/studio/test_fuzzy_fast.py keeps a transcription of the algorithm and
+compares the governed set points to 1e-12).
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
 from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
 from tsstudio.setpoint.governor import SegmentGovernor
 
 __all__ = ["FuzzyGovernor"]
+
+_INF = math.inf
+
+
+def _nan_min(values: list[float]) -> float:
+    """min of the values that propagates NaN, as ``np.min`` does."""
+    m = values[0]
+    for v in values[1:]:
+        if v < m or v != v:
+            m = v
+            if v != v:
+                break
+    return m
+
+
+@dataclass(frozen=True, slots=True)
+class _Segment:
+    """Per-reference constants of the segment (6.14) from x_r* to the goal x_g*.
+
+    With the Cholesky factor P = L L^T, g = L^T d (d = x_g* - x_r*) and the
+    projector Q = I - g g^T / (g^T g), the rows K = [g^T L^T; Q L^T] give for
+    z = K (x - x_r*): b = d^T P e = z_0 and the residual r = z_1: of L^T e off
+    g, so V(c) = a2 (c - b / a2)^2 + r^T r with a2 = g^T g = d^T P d ((A.9),
+    without the cancellation of e^T P e - 2 c b + c^2 a2).
+    """
+
+    x_r: Array
+    """x_r* the constants belong to (compared by identity)."""
+    x_g: Array
+    """x_g* the constants belong to (identity)."""
+    u_r: Array
+    """u_r* (identity)."""
+    u_g: Array
+    """u_g* (identity)."""
+    dx: Array
+    """(n,) float: x_g* - x_r*."""
+    du: Array
+    """(m,) float: u_g* - u_r*."""
+    K: Array
+    """(n + 1, n) float: [g^T L^T; Q L^T]."""
+    a2: float
+    """g^T g = d^T P d."""
+    level: Callable[[float], float] | None
+    """eta(c) of the levels (6.9) and (3.5a) at x_t*(c), or None when it is
+    the constant eta0 > 0."""
 
 
 @dataclass
@@ -25,16 +83,16 @@ class FuzzyGovernor(SegmentGovernor):
     Parameters
     ----------
     s_cores : (float, float)
-        [s1, s2] of the "small"/"large" trapezoids on nu_t, (7.5).
+        [s1, s2] of the "small"/"large" trapezoids on nu_t, (7.5); s1 < s2.
     delta_out : (float, float)
         The singletons [reduce, enlarge], (7.5).
     iota : float
-        Step factor after a rejected candidate, iota < 1, iota ~ 1 (7.5).
+        Step factor after a rejected candidate, 0 < iota <= 1, iota ~ 1 (7.5).
     probe : float
-        delta << 1 of the neighbours x_t*^-(k), x_t*^+(k) in (6.18).
+        delta << 1 of the neighbours x_t*^-(k), x_t*^+(k) in (6.18), > 0.
     rising_width : float
         The "rising"/"falling" memberships on nu_t^+- rise within +-this around 1
-        (the thesis gives no cores).
+        (the thesis gives no cores), > 0.
 
     The other parameters as :class:`SegmentGovernor`.
     """
@@ -48,18 +106,133 @@ class FuzzyGovernor(SegmentGovernor):
     rising_width: float = 0.05
     _shrink: float = field(init=False, default=1.0)
     _cand: float = field(init=False, default=0.0)
+    _chol_t: Array = field(init=False, repr=False)
+    _seg: _Segment | None = field(init=False, default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        s1, s2 = (float(s) for s in self.s_cores)
+        if not s1 < s2:
+            raise SpecError(
+                f"governor 'fuzzy': s_cores = {self.s_cores}: need s1 < s2 (7.5)"
+            )
+        if not 0.0 < self.iota <= 1.0:
+            raise SpecError(f"governor 'fuzzy': iota = {self.iota:g}: must be in (0, 1]")
+        if not self.probe > 0.0:
+            raise SpecError(f"governor 'fuzzy': probe = {self.probe:g}: must be > 0")
+        if not self.rising_width > 0.0:
+            raise SpecError(
+                f"governor 'fuzzy': rising_width = {self.rising_width:g}: must be > 0"
+            )
+        self._chol_t = np.linalg.cholesky(np.asarray(self.P, dtype=float)).T
 
     def _restart(self) -> None:
         """Alg. 6.4.1, lines 4-5 and 20-21: candidate c(k) := c, full step."""
         self._cand = 0.0
         self._shrink = 1.0
 
-    def _nu(self, x: Array, c: float) -> float:
-        """nu_t of (6.18) for the candidate at c (its level within (3.5a))."""
-        x_t, u_t = self.point(c)
-        lvl = self.level(u_t, x_t)
-        return self.V(x, x_t) / lvl if lvl > 0 else np.inf
+    # -- the segment in closed form ------------------------------------------------
+    def _segment(self) -> _Segment:
+        """The constants of the current segment (6.14), rebuilt when x_r* or the
+        goal changed (a new reference, Alg. 6.4.1 line 20, or Cor. 6.4.2)."""
+        seg = self._seg
+        if (
+            seg is not None
+            and seg.x_r is self.x_r
+            and seg.x_g is self.x_g
+            and seg.u_r is self.u_r
+            and seg.u_g is self.u_g
+        ):
+            return seg
+        Lt = self._chol_t
+        dx = self.x_g - self.x_r
+        g = Lt @ dx
+        a2 = float(g @ g)
+        Q = np.eye(len(g)) - (np.outer(g, g) / a2 if a2 > 0 else 0.0)
+        seg = _Segment(
+            x_r=self.x_r,
+            x_g=self.x_g,
+            u_r=self.u_r,
+            u_g=self.u_g,
+            dx=dx,
+            du=self.u_g - self.u_r,
+            K=np.vstack([g @ Lt, Q @ Lt]),
+            a2=a2,
+            level=self._level_function(dx),
+        )
+        self._seg = seg
+        return seg
 
+    def point(self, c: float) -> tuple[Array, Array]:
+        """(6.14): x_t = x_r + c (x_g - x_r), u_t = u_r + c (u_g - u_r), with the
+        differences kept per segment (the same numbers as
+        :meth:`SegmentGovernor.point`)."""
+        seg = self._segment()
+        return self.x_r + c * seg.dx, self.u_r + c * seg.du
+
+    def V(self, x: Array, x_t: Array) -> float:
+        """V_{x_t*}(x) = (x - x_t*)^T P (x - x_t*), (6.4), as
+        :meth:`SegmentGovernor.V` (the same BLAS products, a lighter call)."""
+        e = x - x_t
+        return float(e.dot(self.P).dot(e))
+
+    def _level_function(self, dx: Array) -> Callable[[float], float] | None:
+        """eta(c) = :meth:`level` at (x_t*(c), u_t*(c)) on plain floats, or None
+        when it is the constant eta0 > 0 (Lemma 6.3.2, no state limit).
+
+        (6.9): eta0 min_i ((u_max,i - |u_r,i + c du_i|)_+ / u_max,i)^2, then
+        the min with (3.5a): min_i (x_max,i - |x_r,i + c dx_i|)_+^2 / (P^-1)_ii,
+        the same operations as :func:`input_level` and :func:`state_level`
+        (NaN propagated as there).
+        """
+        eta0 = float(self.eta0)
+        u_rows: list[tuple[float, float, float]] = []
+        x_rows: list[tuple[float, float, float, float]] = []
+        if self.u_max is not None:
+            du = self.u_g - self.u_r
+            u_rows = [
+                (float(m), float(a), float(g))
+                for m, a, g in zip(self.u_max, self.u_r, du, strict=True)
+            ]
+        if self.x_max is not None:
+            lim = np.flatnonzero(np.isfinite(self.x_max))
+            x_rows = [
+                (
+                    float(self.x_max[i]),
+                    float(self.x_r[i]),
+                    float(dx[i]),
+                    float(self._p_inv_diag[i]),
+                )
+                for i in lim
+            ]
+        if not u_rows and not x_rows and eta0 > 0:
+            return None
+
+        def level(c: float) -> float:
+            if u_rows:
+                vals = []
+                for m, a, g in u_rows:
+                    room = m - abs(a + c * g)
+                    if room < 0.0:
+                        room = 0.0
+                    q = room / m
+                    vals.append(q * q)
+                lvl = eta0 * _nan_min(vals)
+            else:
+                lvl = eta0
+            if x_rows:
+                vals = []
+                for m, a, g, p in x_rows:
+                    room = m - abs(a + c * g)
+                    if room < 0.0:
+                        room = 0.0
+                    vals.append(room * room / p)
+                lvl = min(lvl, _nan_min(vals))
+            return lvl
+
+        return level
+
+    # -- Alg. 6.4.1 ----------------------------------------------------------------
     def _advance(self, x: Array) -> None:
         """Alg. 6.4.1, lines 7-16: iterate the candidate c(k) by (6.16) and Table 6.1.
 
@@ -68,32 +241,91 @@ class FuzzyGovernor(SegmentGovernor):
         factor iota shrinks after every rejected candidate ("to reduce the
         iteration step", Sec. 6.4.3) and 1/iota regrows after an acceptance.
         The nu^+- memberships rise within +-``rising_width`` around 1.
+
+        nu_t(c) = V(c) / eta(c) (6.18), inf where eta(c) <= 0; V(c) in the
+        closed form of :class:`_Segment`, so each iteration is float math.
         """
+        seg = self._segment()
+        z = (seg.K @ (x - self.x_r)).tolist()
+        vmin = 0.0
+        for r in z[1:]:
+            vmin += r * r
+        a2 = seg.a2
+        c0 = z[0] / a2 if a2 > 0.0 else 0.0
+        level = seg.level
+        eta = float(self.eta0)
         s1, s2 = self.s_cores
+        den_s = s2 - s1
         lo, hi = self.delta_out
         w = self.rising_width
+        r_lo, den_r = 1 - w, 2 * w
+        probe, iota = self.probe, self.iota
+        c_act, ck, shrink = self.c, self._cand, self._shrink
+        # nu_t at ck (6.18); afterwards carried from the acceptance test
+        t = ck - c0
+        if level is None:
+            nu = (a2 * t * t + vmin) / eta
+        else:
+            lv = level(ck)
+            nu = (a2 * t * t + vmin) / lv if lv > 0 else _INF
         for _ in range(self.iterations):
-            ck = self._cand
-            nu = self._nu(x, ck)
-            nu_p = self._nu(x, min(ck + self.probe, 1.0))
-            nu_m = self._nu(x, max(ck - self.probe, 0.0))
-            ratio = nu_p / nu_m if nu_m > 0 else (np.inf if nu_p > 0 else 1.0)
-            mu_s = float(np.clip((s2 - nu) / (s2 - s1), 0.0, 1.0))
-            mu_r = float(np.clip((ratio - (1 - w)) / (2 * w), 0.0, 1.0))
-            mu_l, mu_f = 1.0 - mu_s, 1.0 - mu_r
-            # Table 6.1: [S,R] enlarge, [L,R] reduce, [S,F] reduce, [L,F] enlarge
-            out = (
-                mu_s * mu_r * hi
-                + mu_l * mu_r * lo
-                + mu_s * mu_f * lo
-                + mu_l * mu_f * hi
-            )
-            cand = float(np.clip(ck + self._shrink * out, 0.0, 1.0))
-            x_c, u_c = self.point(cand)
-            if self.V(x, x_c) <= self.level(u_c, x_c):
-                if cand > self.c:  # valid and closer to x_d*: activate (line 13)
-                    self.c = cand
-                self._shrink = min(1.0, self._shrink / self.iota)
+            cp = ck + probe
+            if cp > 1.0:
+                cp = 1.0
+            cm = ck - probe
+            if cm < 0.0:
+                cm = 0.0
+            tp = cp - c0
+            tm = cm - c0
+            if level is None:
+                nu_p = (a2 * tp * tp + vmin) / eta
+                nu_m = (a2 * tm * tm + vmin) / eta
             else:
-                self._shrink *= self.iota
-            self._cand = max(cand, self.c)
+                lv = level(cp)
+                nu_p = (a2 * tp * tp + vmin) / lv if lv > 0 else _INF
+                lv = level(cm)
+                nu_m = (a2 * tm * tm + vmin) / lv if lv > 0 else _INF
+            if nu_m > 0:
+                ratio = nu_p / nu_m
+            else:
+                ratio = _INF if nu_p > 0 else 1.0
+            mu_s = (s2 - nu) / den_s
+            if mu_s < 0.0:
+                mu_s = 0.0
+            elif mu_s > 1.0:
+                mu_s = 1.0
+            mu_r = (ratio - r_lo) / den_r
+            if mu_r < 0.0:
+                mu_r = 0.0
+            elif mu_r > 1.0:
+                mu_r = 1.0
+            mu_l = 1.0 - mu_s
+            mu_f = 1.0 - mu_r
+            # Table 6.1: [S,R] enlarge, [L,R] reduce, [S,F] reduce, [L,F] enlarge
+            out = mu_s * mu_r * hi + mu_l * mu_r * lo + mu_s * mu_f * lo + mu_l * mu_f * hi
+            cand = ck + shrink * out
+            if cand < 0.0:
+                cand = 0.0
+            elif cand > 1.0:
+                cand = 1.0
+            t = cand - c0
+            v = a2 * t * t + vmin
+            lv = eta if level is None else level(cand)
+            if v <= lv:
+                if cand > c_act:  # valid and closer to x_d*: activate (line 13)
+                    c_act = cand
+                shrink = min(1.0, shrink / iota)
+            else:
+                shrink *= iota
+            if c_act > cand:
+                ck = c_act
+                t = ck - c0
+                if level is None:
+                    nu = (a2 * t * t + vmin) / eta
+                else:
+                    lv = level(ck)
+                    nu = (a2 * t * t + vmin) / lv if lv > 0 else _INF
+            else:  # ck = cand: nu_t from the test above
+                ck = cand
+                nu = v / lv if lv > 0 else _INF
+        self.c, self._cand, self._shrink = c_act, ck, shrink
