@@ -5,6 +5,13 @@ GUI (``client.gui``) and scene (``client.scene``), so two browser tabs never see
 each other's changes. Long work (synthesis, simulation, set-point run) runs as
 jobs of the client's Compute with a progress bar and Cancel; results arrive in
 the panels, the plot panel and the scene, and as notifications.
+
+The studio starts a dask LocalCluster of worker processes (``workers``, 2 by
+default) or joins a running scheduler (``scheduler``, ``tsstudio serve
+--scheduler ADDRESS``); every client's synthesis jobs and sweeps run there, one
+job per worker process, first come first served (``FairGate``), so several
+clients share both cores and the server's threads stay free for the GUI.
+``workers=0`` (or a cluster that does not start) keeps the jobs in threads.
 ``StudioUI`` is the panels' ``StudioContext`` (``tsstudio.panels.context``).
 """
 
@@ -16,7 +23,8 @@ import threading
 import numpy as np
 import viser
 
-from tsstudio.compute import Compute
+from tsstudio.compute import Compute, warm_worker
+from tsstudio.jobs import FairGate
 from tsstudio.panels import (
     governor,
     limits,
@@ -24,6 +32,7 @@ from tsstudio.panels import (
     plots,
     project,
     simulate,
+    sweep,
     synthesis,
     view,
 )
@@ -53,6 +62,7 @@ JOBS = {
     "simulation": "Simulation",
     "set-point run": "Set-point run",
     "export": "Export",
+    "sweep": "Sweep",
 }
 """The jobs a client runs (one at a time), and their titles in notifications."""
 
@@ -125,10 +135,16 @@ class StudioUI:
     keep the tabs, the plots and the state of running jobs.
     """
 
-    def __init__(self, client: viser.ClientHandle, session: Session) -> None:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        session: Session,
+        cluster: object | None = None,
+        gate: FairGate | None = None,
+    ) -> None:
         self.client = client
         self.session = session
-        self.compute = Compute(session)
+        self.compute = Compute(session, cluster=cluster, gate=gate)
         self.gui_lock = threading.RLock()
         self.da = DAScene(client.scene)
         self.pendulum: PendulumView | None = None
@@ -177,6 +193,7 @@ class StudioUI:
                     self.limits = limits.build(gui, self)
                 elif label == "Design":
                     self.synthesis = synthesis.build(gui, self)
+                    self.sweep = sweep.build(gui, self)
                 elif label == "Run":
                     self.sim = simulate.build(gui, self)
                     self.governor = governor.build(gui, self)
@@ -313,10 +330,13 @@ class Studio:
         preset: str = "pendulum/exp-1",
         spec: DesignSpec | None = None,
         store: Store | None = None,
+        scheduler: str | None = None,
+        workers: int = 2,
     ) -> None:
         self.preset = preset
         self.spec = spec
         self.store = store
+        self.cluster, self.gate = self._start_cluster(scheduler, workers)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.configure_theme(
             show_share_button=False, control_width="large", dark_mode=False
@@ -330,13 +350,43 @@ class Studio:
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
 
+    def _start_cluster(
+        self, scheduler: str | None, workers: int
+    ) -> tuple[object | None, FairGate | None]:
+        """The dask client of the jobs and its gate, or (None, None): threads.
+
+        A ``scheduler`` that cannot be reached is an error (the user asked for
+        it); a LocalCluster that does not start leaves the jobs in threads.
+        """
+        from tsstudio import cluster
+
+        if scheduler is None and workers <= 0:
+            return None, None
+        try:
+            client = cluster.connect(scheduler, n_workers=max(1, int(workers)))
+        except cluster.ClusterError:
+            if scheduler is not None:
+                raise
+            log.warning("no local dask cluster: the jobs run in threads", exc_info=True)
+            return None, None
+        cluster.set_client(client)
+        threading.Thread(
+            target=_warm_workers, args=(client,), daemon=True, name="tsstudio-warm"
+        ).start()
+        return client, FairGate(cluster.worker_count(client))
+
     @property
     def port(self) -> int:
         """The port the server listens on (viser may move to a free one)."""
         return self.server.get_port()
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        ui = StudioUI(client, Session(self.preset, self.spec, self.store))
+        ui = StudioUI(
+            client,
+            Session(self.preset, self.spec, self.store),
+            cluster=self.cluster,
+            gate=self.gate,
+        )
         with self._lock:
             self.uis[client.client_id] = ui
 
@@ -353,3 +403,16 @@ class Studio:
         for ui in uis:
             ui.close()
         self.server.stop()
+        if self.cluster is not None:
+            from tsstudio import cluster
+
+            cluster.close(self.cluster)
+            self.cluster = None
+
+
+def _warm_workers(client: object, preset: str = "pendulum/exp-1") -> None:
+    """Warm every worker of ``client`` (in the background; failures only logged)."""
+    try:
+        client.run(warm_worker, preset)  # type: ignore[attr-defined]
+    except Exception:  # noqa: BLE001 - a closing cluster, a missing preset
+        log.debug("warming the workers failed", exc_info=True)

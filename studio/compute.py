@@ -10,6 +10,16 @@ checkpoint, and its result is kept in the Session and handed to ``on_done``
 (or its error, Cancelled included, to ``on_error``). One job runs at a time per
 session: starting another while one runs raises ``Busy``.
 
+With a dask client (``Compute(session, cluster=client, gate=gate)``, the
+studio's LocalCluster or ``--scheduler``), the whole synthesis job (design,
+verification, the scene's paths) runs as one task in a worker process, never in
+the server's threads: ``gate`` (a ``FairGate`` shared by every session) admits
+one job per worker process, first come first served; the worker's progress and
+its solved design (for the DA mesh before the verification) come back through a
+``distributed.Queue``, Cancel sets a ``distributed.Event`` that the worker's
+progress checks (it stops at its next checkpoint) and the result is discarded.
+Without a client the jobs run in the session's thread, as before.
+
 The arithmetic the panels must not do lives here too: initial states on the DA,
 V/η along a trace, the input rate for the plots, the equilibrium coordinates of
 the Governor panel. Plain Python, no viser.
@@ -17,6 +27,10 @@ the Governor panel. Plain Python, no viser.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -26,21 +40,26 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.errors import SpecError
-from tsstudio.jobs import Job, JobRunner, Progress
+from tsstudio.jobs import Cancelled, FairGate, Job, JobRunner, Progress
+from tsstudio.presets import get_preset
 from tsstudio.session import MCPaths, Session
 from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
 from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
 from tsstudio.sim.trace import Trace
-from tsstudio.synthesis.design import Design
+from tsstudio.synthesis.design import Design, DesignSpec
 from tsstudio.synthesis.pipeline import synthesize
 
 __all__ = [
     "STARTS",
     "Bundle",
     "Compute",
+    "DesignRun",
     "SetPointAxis",
     "SetPointRun",
     "TracePlots",
+    "design_job",
+    "scene_paths",
+    "warm_worker",
 ]
 
 STARTS = ("inside", "boundary", "outside", "typed")
@@ -50,6 +69,119 @@ _LEVELS = {"inside": 0.5, "boundary": 1.0, "outside": 1.5}
 
 Done = Callable[[Any], None]
 Failed = Callable[[BaseException], None]
+
+_nothing = contextlib.nullcontext
+
+PROGRESS_HZ = 10.0
+"""Most progress messages per second a worker sends for one job."""
+CANCEL_POLL_S = 0.2
+"""Seconds between a worker's looks at its job's Cancel."""
+
+
+@dataclass(frozen=True, slots=True)
+class DesignRun:
+    """What a synthesis job computed, and where."""
+
+    design: Design
+    paths: MCPaths
+    pid: int
+    """The process that computed it (a worker's, or the server's)."""
+    worker: str
+    """The dask worker's address, or "" (the server's own thread)."""
+
+
+def scene_paths(
+    design: Design,
+    progress: Progress | None = None,
+    count: int = 40,
+    t_end: float = 6.0,
+) -> MCPaths:
+    """A few Monte-Carlo paths from near the DA boundary, recorded for the scene.
+
+    Parameters
+    ----------
+    design : Design
+    progress : callable, optional
+        Reports the phase "paths for the scene"; raising cancels.
+    count : int
+        Number of runs, from level 0.98 eta.
+    t_end : float
+        Length of each run, s.
+
+    Returns
+    -------
+    MCPaths
+        States every 50 ms, and whether each run stayed in the DA.
+    """
+    if progress is not None:
+        progress("paths for the scene", 0.0)
+    rng = np.random.default_rng(design.spec.seed + 7)
+    loop = design.loop
+    x0 = boundary_samples(design.P, 0.98 * design.eta, 4 * count, rng)
+    if loop.tau is not None:
+        x0 = x0[np.all(np.abs(x0[:, loop.n :]) <= loop.u_max, axis=1)]
+    x0 = x0[:count]
+    dt = stable_step(loop, design.model.A, design.model.B)
+    every = max(1, int(round(0.05 / dt)))
+    rec: list[Array] = []
+
+    def observe(t: float, x: Array, xdot: Array) -> bool:
+        rec.append(x.copy())
+        return False
+
+    w = None
+    if loop.controller_weights is None:
+        from tsstudio.sim.loop import random_weights
+
+        w = random_weights(loop.gains.shape[0], len(x0), rng)
+    simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
+    X = np.array(rec)
+    V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
+    ok = np.all(design.eta * (1 + 1e-6) >= V, axis=0)
+    return MCPaths(X, ok)
+
+
+def design_job(spec: DesignSpec, channel: str, stop: str) -> bytes:
+    """The whole synthesis job in a dask worker (a task's body).
+
+    Synthesises and verifies ``spec`` and records the scene's paths; sends
+    ("progress", phase, fraction) at most ``PROGRESS_HZ`` a second and
+    ("solved", design) before the verification to the ``distributed.Queue``
+    ``channel``; raises Cancelled at a checkpoint once the ``distributed.Event``
+    ``stop`` is set.
+
+    Returns
+    -------
+    bytes
+        A cloudpickled DesignRun (a Design holds closures of its model that the
+        plain pickle refuses).
+    """
+    import cloudpickle
+    from distributed import Event, Queue, get_client, get_worker
+
+    client = get_client()
+    queue = Queue(channel, client=client)
+    halt = Event(stop, client=client)
+    state = {"sent": 0.0, "phase": "", "checked": time.monotonic()}
+
+    def progress(phase: str, frac: float) -> None:
+        now = time.monotonic()
+        if now - state["checked"] >= CANCEL_POLL_S:
+            state["checked"] = now
+            if halt.is_set():
+                raise Cancelled("synthesis")
+        if phase != state["phase"] or now - state["sent"] >= 1.0 / PROGRESS_HZ:
+            state["sent"], state["phase"] = now, phase
+            queue.put(("progress", phase, float(frac)))
+
+    def solved(design: Design) -> None:
+        queue.put(("solved", cloudpickle.dumps(design)))
+
+    design = synthesize(spec, progress=progress, on_solved=solved)
+    paths = scene_paths(design, progress)
+    return cloudpickle.dumps(
+        DesignRun(design, paths, os.getpid(), str(get_worker().address))
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,12 +245,37 @@ class TracePlots:
     """(K,) GINA's c(t), with a governor."""
 
 
+def warm_worker(preset: str = "pendulum/exp-1") -> int:
+    """On a worker: solve a preset's LMIs once (no verification), so that a
+    client's first synthesis does not pay for the imports and first calls.
+
+    Returns the worker's pid.
+    """
+    synthesize(get_preset(preset).spec, verify=False)
+    return os.getpid()
+
+
 class Compute:
     """The long work of one Session, through its own job runner."""
 
-    def __init__(self, session: Session) -> None:
+    def __init__(
+        self,
+        session: Session,
+        cluster: Any | None = None,
+        gate: FairGate | None = None,
+    ) -> None:
         self.session = session
         self.jobs = JobRunner()
+        self.cluster = cluster
+        """A ``distributed.Client`` that runs the synthesis jobs, or None (threads)."""
+        self.gate = gate
+        """Shared by the studio's sessions: one job per worker process, FIFO."""
+        self.last_run: DesignRun | None = None
+        """Where the last synthesis of this session was computed."""
+        self.last_sweep: Any | None = None
+        """The last finished sweep (a ``tsstudio.synthesis.sweep.Sweep``)."""
+        self.sweep_param: str | None = None
+        """Its parameter text ("alpha=0.5:4:8")."""
 
     # -- synthesis -----------------------------------------------------------------
     def start_synthesis(
@@ -153,10 +310,85 @@ class Compute:
         """
         with self.session.lock:
             spec = self.session.spec
-        design = synthesize(spec, progress=progress, on_solved=on_solved)
-        paths = self.mc_paths(design, progress)
-        self.session.accept_design(spec, design, paths)
-        return design
+        if self.cluster is None:
+            design = synthesize(spec, progress=progress, on_solved=on_solved)
+            paths = scene_paths(design, progress)
+            run = DesignRun(design, paths, os.getpid(), "")
+        else:
+            run = self._on_worker(spec, progress, on_solved)
+        self.last_run = run
+        self.session.accept_design(spec, run.design, run.paths)
+        return run.design
+
+    def _on_worker(
+        self,
+        spec: DesignSpec,
+        progress: Progress | None,
+        on_solved: Callable[[Design], None] | None,
+    ) -> DesignRun:
+        """``design_job`` on the cluster, its progress and solved design relayed."""
+        import pickle
+
+        from distributed import Event, Queue
+
+        say = progress if progress is not None else (lambda phase, frac: None)
+        client = self.cluster
+        tag = uuid.uuid4().hex
+        queue = Queue(f"tsstudio-progress-{tag}", client=client)
+        halt = Event(f"tsstudio-cancel-{tag}", client=client)
+        last = ["waiting for a worker", 0.0]
+
+        def queued(ahead: int) -> None:
+            text = (
+                f"waiting for a worker ({ahead} job(s) ahead)"
+                if ahead
+                else "waiting for a free worker"
+            )
+            say(text, 0.0)
+
+        def relay(msg: tuple) -> None:
+            if msg[0] == "progress":
+                last[0], last[1] = msg[1], msg[2]
+                say(msg[1], msg[2])
+            elif msg[0] == "solved" and on_solved is not None:
+                on_solved(pickle.loads(msg[1]))
+
+        def drain(wait_s: float) -> bool:
+            try:
+                msgs = [queue.get(timeout=wait_s)]
+            except TimeoutError:
+                return False
+            msgs += queue.get(batch=True)
+            for m in msgs:
+                relay(m)
+            return True
+
+        gate = self.gate
+        with gate.slot(queued) if gate is not None else _nothing():
+            say("sent to a worker", 0.0)
+            fut = client.submit(
+                design_job,
+                spec,
+                queue.name,
+                halt.name,
+                pure=False,
+                key=f"tsstudio-synthesis-{tag}",
+            )
+            try:
+                while not fut.done():
+                    drain(0.1)
+                    say(last[0], last[1])  # raises Cancelled once cancelled
+                while drain(0.0):
+                    pass
+                data = fut.result()
+            except BaseException:
+                halt.set()  # the worker stops at its next checkpoint
+                fut.cancel()
+                raise
+            finally:
+                with contextlib.suppress(Exception):  # a closing client
+                    queue.close()
+        return pickle.loads(data)
 
     def mc_paths(
         self,
@@ -165,49 +397,106 @@ class Compute:
         count: int = 40,
         t_end: float = 6.0,
     ) -> MCPaths:
-        """A few Monte-Carlo paths from near the DA boundary, recorded for the scene.
+        """The scene's Monte-Carlo paths of ``design`` (see ``scene_paths``)."""
+        return scene_paths(design, progress, count, t_end)
 
-        Parameters
-        ----------
-        design : Design
-        progress : callable, optional
-            Reports the phase "paths for the scene"; raising cancels.
-        count : int
-            Number of runs, from level 0.98 eta.
-        t_end : float
-            Length of each run, s.
+    # -- sweep -----------------------------------------------------------------------
+    def start_sweep(
+        self,
+        param: str,
+        on_progress: Progress | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """A sweep of the session's spec over ``param`` ("alpha=0.5:4:8") as a job.
 
-        Returns
-        -------
-        MCPaths
-            States every 50 ms, and whether each run stayed in the DA.
+        The text is checked at once (SpecError naming it); each point is a design
+        with its verification, on the cluster's workers when there is one.
+        ``on_done`` gets the Sweep (also kept as ``last_sweep``).
         """
-        if progress is not None:
-            progress("paths for the scene", 0.0)
-        rng = np.random.default_rng(design.spec.seed + 7)
-        loop = design.loop
-        x0 = boundary_samples(design.P, 0.98 * design.eta, 4 * count, rng)
-        if loop.tau is not None:
-            x0 = x0[np.all(np.abs(x0[:, loop.n :]) <= loop.u_max, axis=1)]
-        x0 = x0[:count]
-        dt = stable_step(loop, design.model.A, design.model.B)
-        every = max(1, int(round(0.05 / dt)))
-        rec: list[Array] = []
+        from tsstudio.synthesis.sweep import parse_param
 
-        def observe(t: float, x: Array, xdot: Array) -> bool:
-            rec.append(x.copy())
-            return False
+        with self.session.lock:
+            spec = self.session.spec
+        name, values = parse_param(param, spec)  # SpecError naming the field
+        return self.jobs.submit(
+            "sweep",
+            lambda progress: self._sweep(spec, param, name, values, progress),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
 
-        w = None
-        if loop.controller_weights is None:
-            from tsstudio.sim.loop import random_weights
+    def _sweep(
+        self,
+        spec: DesignSpec,
+        text: str,
+        name: str,
+        values: Any,
+        progress: Progress,
+    ) -> Any:
+        from tsstudio.synthesis.sweep import run_sweep
 
-            w = random_weights(loop.gains.shape[0], len(x0), rng)
-        simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
-        X = np.array(rec)
-        V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
-        ok = np.all(design.eta * (1 + 1e-6) >= V, axis=0)
-        return MCPaths(X, ok)
+        gate = self.gate
+        with (
+            gate.slot(lambda ahead: progress("waiting for a worker", 0.0))
+            if (gate is not None)
+            else _nothing()
+        ):
+            progress("designs", 0.0)
+            sw = run_sweep(
+                spec,
+                name,
+                values,
+                client=self.cluster,
+                progress=lambda frac: progress("designs", frac),
+            )
+        self.last_sweep, self.sweep_param = sw, text
+        return sw
+
+    def start_load(
+        self,
+        design: Design,
+        on_progress: Progress | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """Make a sweep point's design the session's, as a job.
+
+        A sweep's designs come back without their closed loop and model (they do
+        not serialise cheaply); the job solves the point's LMIs again (no
+        verification: the point's verdict, level and det Q are kept) to rebuild
+        them, records the scene's paths, and hands the design to ``on_done``.
+        """
+        if design.spec.plant != self.session.spec.plant:
+            raise SpecError(
+                f"load design: it is of plant {design.spec.plant!r}, "
+                f"the project's is {self.session.spec.plant!r}"
+            )
+        return self.jobs.submit(
+            "synthesis",
+            lambda progress: self._load(design, progress),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
+
+    def _load(self, light: Design, progress: Progress) -> Design:
+        import dataclasses
+
+        d = light
+        if light.loop is None or light.model is None:
+            progress("rebuilding the closed loop", 0.2)
+            full = synthesize(light.spec, verify=False)
+            d = dataclasses.replace(
+                light, loop=full.loop, model=full.model, synthesis=full.synthesis
+            )
+        paths = scene_paths(d, progress)
+        progress("done", 1.0)
+        self.session.load_design(d, paths)
+        return d
 
     # -- simulation ------------------------------------------------------------------
     def _design(self, what: str) -> Design:

@@ -8,16 +8,18 @@ the job unwinds at its next checkpoint and nothing it computed is kept.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
 from tsstudio.errors import TSStudioError
 
-__all__ = ["Busy", "Cancelled", "Job", "JobRunner", "Progress"]
+__all__ = ["Busy", "Cancelled", "FairGate", "Job", "JobRunner", "Progress"]
 
 log = logging.getLogger(__name__)
 
@@ -148,3 +150,69 @@ class JobRunner:
         """Cancel the running job and stop the worker (without waiting)."""
         self.cancel()
         self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+class FairGate:
+    """At most ``slots`` jobs at once over all sessions, admitted first come,
+    first served (the studio's share of the cluster: one job per worker process).
+
+    Parameters
+    ----------
+    slots : int
+        Jobs that may hold a slot at the same time (>= 1).
+    """
+
+    def __init__(self, slots: int) -> None:
+        if int(slots) < 1:
+            raise ValueError(f"slots = {slots}: must be >= 1")
+        self.slots = int(slots)
+        self._cond = threading.Condition()
+        self._queue: deque[object] = deque()
+        self._running = 0
+
+    @property
+    def running(self) -> int:
+        """Jobs holding a slot now."""
+        return self._running
+
+    @property
+    def waiting(self) -> int:
+        """Jobs queued for a slot now."""
+        return len(self._queue)
+
+    @contextlib.contextmanager
+    def slot(
+        self, waiting: Callable[[int], None] | None = None, poll_s: float = 0.1
+    ) -> Iterator[None]:
+        """Hold a slot for the block, after every job that asked before.
+
+        ``waiting(ahead)`` is called about every ``poll_s`` while queued, with the
+        number of jobs queued ahead; an exception it raises (Cancelled) leaves
+        the queue and propagates.
+        """
+        ticket = object()
+        with self._cond:
+            self._queue.append(ticket)
+        try:
+            while True:
+                with self._cond:
+                    ahead = self._queue.index(ticket)
+                    if ahead == 0 and self._running < self.slots:
+                        self._queue.popleft()
+                        self._running += 1
+                        break
+                    self._cond.wait(poll_s)
+                if waiting is not None:
+                    waiting(ahead)
+        except BaseException:
+            with self._cond:
+                if ticket in self._queue:
+                    self._queue.remove(ticket)
+                self._cond.notify_all()
+            raise
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._running -= 1
+                self._cond.notify_all()

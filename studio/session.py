@@ -225,6 +225,31 @@ class Session:
             self.trace = None
         return True
 
+    def load_design(self, design: Design, paths: MCPaths | None = None) -> DesignSpec:
+        """Make a computed design (a sweep's point) the session's: its spec
+        becomes the settings (undoable), the design the current result.
+
+        Raises
+        ------
+        SpecError
+            If the design is of another plant than the session's.
+        """
+        with self.lock:
+            if design.spec.plant != self.spec.plant:
+                raise SpecError(
+                    f"load design: it is of plant {design.spec.plant!r}, "
+                    f"the project's is {self.spec.plant!r}"
+                )
+            self._push()
+            self.spec = design.spec
+            self._info = None
+            self.design = design
+            self.stale = False
+            self.paths = paths
+            self.trace = None
+        self.changed()
+        return design.spec
+
     def accept_trace(self, design: Design, trace: Trace) -> bool:
         """Keep a run of ``design`` unless another design came meanwhile."""
         with self.lock:
