@@ -117,7 +117,9 @@ class FuzzyGovernor(SegmentGovernor):
                 f"governor 'fuzzy': s_cores = {self.s_cores}: need s1 < s2 (7.5)"
             )
         if not 0.0 < self.iota <= 1.0:
-            raise SpecError(f"governor 'fuzzy': iota = {self.iota:g}: must be in (0, 1]")
+            raise SpecError(
+                f"governor 'fuzzy': iota = {self.iota:g}: must be in (0, 1]"
+            )
         if not self.probe > 0.0:
             raise SpecError(f"governor 'fuzzy': probe = {self.probe:g}: must be > 0")
         if not self.rising_width > 0.0:
@@ -285,10 +287,7 @@ class FuzzyGovernor(SegmentGovernor):
                 nu_p = (a2 * tp * tp + vmin) / lv if lv > 0 else _INF
                 lv = level(cm)
                 nu_m = (a2 * tm * tm + vmin) / lv if lv > 0 else _INF
-            if nu_m > 0:
-                ratio = nu_p / nu_m
-            else:
-                ratio = _INF if nu_p > 0 else 1.0
+            ratio = nu_p / nu_m if nu_m > 0 else (_INF if nu_p > 0 else 1.0)
             mu_s = (s2 - nu) / den_s
             if mu_s < 0.0:
                 mu_s = 0.0
@@ -302,7 +301,12 @@ class FuzzyGovernor(SegmentGovernor):
             mu_l = 1.0 - mu_s
             mu_f = 1.0 - mu_r
             # Table 6.1: [S,R] enlarge, [L,R] reduce, [S,F] reduce, [L,F] enlarge
-            out = mu_s * mu_r * hi + mu_l * mu_r * lo + mu_s * mu_f * lo + mu_l * mu_f * hi
+            out = (
+                mu_s * mu_r * hi
+                + mu_l * mu_r * lo
+                + mu_s * mu_f * lo
+                + mu_l * mu_f * hi
+            )
             cand = ck + shrink * out
             if cand < 0.0:
                 cand = 0.0

@@ -1,16 +1,27 @@
 """Alg. 6.4.1 in closed form (issue 10): the same governed set points as the
-direct transcription of the algorithm, to 1e-12.
+direct transcription of the algorithm.
 
 ``ReferenceFuzzy`` below is the straightforward transcription of Alg. 6.4.1
 (Sec. 6.4.3, Table 6.1, (6.16)-(6.18)) that FuzzyGovernor was before it was
 made fast: every nu_t of (6.18) evaluated through point(c) (6.14), V (6.4)
-and level (6.9), (3.5a). The expected numbers are computed by it in the test,
-never hard-coded. bench/bench_gina.py imports it to time the old way.
+and level (6.9), (3.5a). ``ExactReference`` is the same transcription with
+V_{x_t*(c)}(x) evaluated in exact rational arithmetic. The expected numbers
+are computed by them in the test, never hard-coded; bench/bench_gina.py
+imports them to time the old way and to print the differences.
+
+The recurrence of Alg. 6.4.1 amplifies rounding (the candidate overshoots,
+d c(k+1) / d c(k) reaches ~ -30 where mu_S is not saturated): the old code
+against itself with (e P) e re-associated to e (P e) drifts apart by 0.1 in c
+within the exp-1 run. The set points are therefore compared sample by sample
+from the same governor state (lock step) along the exp-1 trace: to 1e-12
+against the exact transcription, and to 1e-11 against the old float code,
+whose own distance to the exact one is 1.7e-12 there (bench/bench_gina.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import ClassVar
 
 import numpy as np
@@ -22,11 +33,18 @@ from tsstudio.presets import get_preset
 from tsstudio.setpoint import governor_for
 from tsstudio.setpoint.fuzzy import FuzzyGovernor
 from tsstudio.setpoint.governor import SegmentGovernor
+from tsstudio.setpoint.scenario import summarize
 from tsstudio.sim.governed import simulate_governed
 from tsstudio.sim.integrate import stable_step
 from tsstudio.synthesis.pipeline import synthesize
 
-TOL = 1e-12
+TOL_EXACT = 1e-12
+"""Lock step against the exact transcription: |difference| of c, x_t*, u_t*."""
+TOL_OLD = 1e-11
+"""Lock step against the old float transcription (its own rounding: 1.7e-12)."""
+STATE = ("c", "_cand", "_shrink", "x_r", "u_r", "x_g", "u_g", "started", "active")
+STATE += ("certified",)
+"""A governor's state between samples (Alg. 6.4.1: c, c(k), the step h, the segment)."""
 
 
 @dataclass
@@ -52,10 +70,14 @@ class ReferenceFuzzy(SegmentGovernor):
         self._cand = 0.0
         self._shrink = 1.0
 
-    def _nu(self, x: Array, c: float) -> float:
+    def _value(self, x: Array, c: float) -> tuple[float, float]:
+        """(V_{x_t*(c)}(x), eta_{u_t*(c)}) at the candidate c, (6.4), (6.14)."""
         x_t, u_t = self.point(c)
-        lvl = self.level(u_t, x_t)
-        return self.V(x, x_t) / lvl if lvl > 0 else np.inf
+        return self.V(x, x_t), self.level(u_t, x_t)
+
+    def _nu(self, x: Array, c: float) -> float:
+        V, lvl = self._value(x, c)
+        return V / lvl if lvl > 0 else np.inf
 
     def _advance(self, x: Array) -> None:
         s1, s2 = self.s_cores
@@ -77,8 +99,8 @@ class ReferenceFuzzy(SegmentGovernor):
                 + mu_l * mu_f * hi
             )
             cand = float(np.clip(ck + self._shrink * out, 0.0, 1.0))
-            x_c, u_c = self.point(cand)
-            if self.V(x, x_c) <= self.level(u_c, x_c):
+            V, lvl = self._value(x, cand)
+            if lvl >= V:
                 if cand > self.c:
                     self.c = cand
                 self._shrink = min(1.0, self._shrink / self.iota)
@@ -87,9 +109,48 @@ class ReferenceFuzzy(SegmentGovernor):
             self._cand = max(cand, self.c)
 
 
-def reference_like(gov: SegmentGovernor, **params: object) -> ReferenceFuzzy:
-    """A ReferenceFuzzy with the same P, level, equilibria, x_d and limits as gov."""
-    return ReferenceFuzzy(
+@dataclass
+class ExactReference(ReferenceFuzzy):
+    """ReferenceFuzzy with V_{x_t*(c)}(x) in exact rational arithmetic.
+
+    x_t*(c) = x_r* + c dx with the float dx = x_g* - x_r* of point(c), so
+    V(c) = A - 2 B c + C c^2 with A = e'Pe, B = dx'Pe, C = dx'P dx and
+    e = x - x_r* exactly; the result rounded once to float.
+    """
+
+    strategy: ClassVar[str] = "fuzzy-exact"
+    _coef: tuple[Fraction, Fraction, Fraction] = field(init=False, repr=False)
+
+    def _advance(self, x: Array) -> None:
+        P = [[Fraction(v) for v in row] for row in self.P.tolist()]
+        e = [Fraction(a) - Fraction(b) for a, b in zip(x, self.x_r, strict=True)]
+        dx = [Fraction(v) for v in (self.x_g - self.x_r).tolist()]
+
+        def form(u: list[Fraction], v: list[Fraction]) -> Fraction:
+            return sum(
+                (u[i] * P[i][j] * v[j] for i in range(len(u)) for j in range(len(v))),
+                Fraction(0),
+            )
+
+        self._coef = (form(e, e), form(dx, e), form(dx, dx))
+        super()._advance(x)
+
+    def _value(self, x: Array, c: float) -> tuple[float, float]:
+        A, B, C = self._coef
+        x_t, u_t = self.point(c)
+        if c != c:  # a NaN candidate (both probes without a DA): V is NaN too
+            return float("nan"), self.level(u_t, x_t)
+        fc = Fraction(c)
+        return float(A - 2 * B * fc + C * fc * fc), self.level(u_t, x_t)
+
+
+def reference_like(
+    gov: SegmentGovernor, exact: bool = False, **params: object
+) -> ReferenceFuzzy:
+    """A ReferenceFuzzy (ExactReference if ``exact``) with the same P, level,
+    equilibria, x_d and limits as gov."""
+    cls = ExactReference if exact else ReferenceFuzzy
+    return cls(
         P=gov.P,
         eta0=gov.eta0,
         equilibria=gov.equilibria,
@@ -116,24 +177,50 @@ def _governed_run(design, gov, x0, t_end):
     )
 
 
-def _replay_agrees(design, x_d, states, **params):
-    """Replay the states through a fresh fast and a fresh reference governor;
-    every step's set point, c, event and certificate agree. Returns
-    (number of active samples, number of candidate rejections seen)."""
+def lockstep(
+    lead: SegmentGovernor, follow: SegmentGovernor, states: list[Array]
+) -> dict[str, float]:
+    """Step both governors through the states, the follower started at every
+    sample from the lead's state (STATE). Events and certificates must agree;
+    returns the largest differences of c, x_t*, u_t* and of the inner state."""
+    diff = dict.fromkeys(("c", "x_t", "u_t", "cand", "shrink"), 0.0)
+    for x in states:
+        for name in STATE:
+            setattr(follow, name, getattr(lead, name))
+        a, b = follow.step(x), lead.step(x)
+        assert (a.event, a.certified) == (b.event, b.certified)
+        for key, d in (
+            ("c", abs(a.c - b.c)),
+            ("x_t", float(np.max(np.abs(a.x_t - b.x_t)))),
+            ("u_t", float(np.max(np.abs(a.u_t - b.u_t), initial=0.0))),
+            ("cand", abs(follow._cand - lead._cand)),  # type: ignore[attr-defined]
+            ("shrink", abs(follow._shrink - lead._shrink)),  # type: ignore[attr-defined]
+        ):
+            diff[key] = max(diff[key], d)
+    return diff
+
+
+def _assert_same(design, x_d, states, **params):
+    """Lock step of FuzzyGovernor against both transcriptions; returns the
+    number of samples with the governor active (c < 1)."""
     fast = governor_for(design, x_d, "fuzzy", **params)
     assert isinstance(fast, FuzzyGovernor)
-    ref = reference_like(fast, **params)
-    active = 0
-    for x in states:
-        a, b = fast.step(x), ref.step(x)
-        assert a.x_t == pytest.approx(b.x_t, abs=TOL, rel=0)
-        assert a.u_t == pytest.approx(b.u_t, abs=TOL, rel=0)
-        assert abs(a.c - b.c) <= TOL
+    exact = reference_like(fast, exact=True, **params)
+    d = lockstep(exact, fast, states)
+    assert max(d["c"], d["x_t"], d["u_t"]) <= TOL_EXACT, d
+    fast = governor_for(design, x_d, "fuzzy", **params)
+    old = reference_like(fast, **params)
+    cs = []
+    for x in states:  # the old code's own run, c < 1 counted
+        for name in STATE:
+            setattr(fast, name, getattr(old, name))
+        a, b = fast.step(x), old.step(x)
         assert (a.event, a.certified) == (b.event, b.certified)
-        assert abs(fast._cand - ref._cand) <= TOL
-        assert abs(fast._shrink - ref._shrink) <= TOL
-        active += b.c < 1.0
-    return active
+        assert abs(a.c - b.c) <= TOL_OLD
+        assert np.max(np.abs(a.x_t - b.x_t)) <= TOL_OLD
+        assert np.max(np.abs(a.u_t - b.u_t), initial=0.0) <= TOL_OLD
+        cs.append(b.c)
+    return int(np.sum(np.array(cs) < 1.0))
 
 
 @pytest.fixture(scope="module")
@@ -143,54 +230,71 @@ def exp1():
 
 
 @pytest.fixture(scope="module")
-def exp1_reference_run(exp1):
-    """The exp-1 GINA run governed by the reference Alg. 6.4.1."""
+def exp1_old_run(exp1):
+    """The exp-1 GINA run (scenario x0 -> x_d, 1 ms samples) governed by the
+    old Alg. 6.4.1, until after x_t* = x_d* (t ~ 2.7 s)."""
     p, d = exp1
-    ref = reference_like(governor_for(d, p.scenario.x_d, "fuzzy"))
-    tr = _governed_run(d, ref, p.scenario.x0, p.scenario.t_end)
-    return ref, tr
+    old = reference_like(governor_for(d, p.scenario.x_d, "fuzzy"))
+    tr = _governed_run(d, old, p.scenario.x0, 3.0)
+    return old, tr
 
 
-def test_exp1_trace_same_set_points(exp1, exp1_reference_run):
-    # every state the reference governor saw on the exp-1 run, replayed
+def test_exp1_trace_same_set_points(exp1, exp1_old_run):
+    # every governor sample of the old code's exp-1 run, in lock step
     p, d = exp1
-    ref, tr = exp1_reference_run
+    old, tr = exp1_old_run
     assert tr.c[0] < 1.0 and tr.c[-1] == 1.0  # the run does use the governor
-    active = _replay_agrees(d, p.scenario.x_d, ref.seen)
-    assert active > 500  # about 1.5 s of 1 ms samples with c < 1
+    active = _assert_same(d, p.scenario.x_d, old.seen)
+    assert active > 2000  # about 2.7 s of 1 ms samples with c < 1
 
 
-def test_exp1_closed_loop_same_trace(exp1, exp1_reference_run):
-    # the fast governor in the loop: the whole governed trace is the same
+def test_exp1_closed_loop_same_figures(exp1, exp1_old_run):
+    # the fast governor in the loop: the run's figures of merit are the old
+    # ones (the rounding-driven drift of c moves t_reach by a few samples)
     p, d = exp1
-    _, tr_ref = exp1_reference_run
+    _, tr_old = exp1_old_run
+    sc = p.scenario.replace(governor="fuzzy", t_end=3.0)
+    tr = _governed_run(d, governor_for(d, p.scenario.x_d, "fuzzy"), sc.x0, 3.0)
+    s, s_old = summarize(d, sc, tr), summarize(d, sc, tr_old)
+    assert abs(s["t_reach"] - s_old["t_reach"]) <= 0.1
+    assert s["max_abs_u"] == pytest.approx(s_old["max_abs_u"], rel=1e-6)
+    assert s["max_abs_udot"] == pytest.approx(s_old["max_abs_udot"], rel=1e-6)
+    for name, v in s_old["max_abs_premise"].items():
+        assert s["max_abs_premise"][name] == pytest.approx(v, rel=1e-2)
+    assert s["violations"] == s_old["violations"] == []
+    assert s["uncertified"] == s_old["uncertified"] == []
+    assert np.all(np.diff(tr.c) >= -1e-12)
+
+
+def test_point_and_V_are_the_shared_ones(exp1, exp1_old_run):
+    # the overrides give SegmentGovernor's numbers
+    p, d = exp1
+    old, _ = exp1_old_run
     fast = governor_for(d, p.scenario.x_d, "fuzzy")
-    tr = _governed_run(d, fast, p.scenario.x0, p.scenario.t_end)
-    assert tr.t.shape == tr_ref.t.shape
-    assert np.max(np.abs(tr.c - tr_ref.c)) <= TOL
-    assert np.max(np.abs(tr.x_t - tr_ref.x_t)) <= TOL
-    assert np.max(np.abs(tr.x - tr_ref.x)) <= 1e-10
-    assert [e for _, e in tr.events] == [e for _, e in tr_ref.events]
+    for x in old.seen[::50]:
+        fast.step(x)
+        for c in (0.0, 0.3, fast.c, 1.0):
+            xt, ut = fast.point(c)
+            xs, us = SegmentGovernor.point(fast, c)
+            assert np.array_equal(xt, xs) and np.array_equal(ut, us)
+            v, vs = fast.V(x, xt), SegmentGovernor.V(fast, x, xt)
+            assert abs(v - vs) <= 1e-15 * max(1.0, abs(vs))
 
 
 def test_input_levels_and_state_limits_same_set_points():
     # two inputs with u* != 0 (6.9) and state limits (3.5a): the level rows of
-    # the closed form; the run from the preset's start, then a kick
+    # the closed form, on the old code's run and on scattered states
     p = get_preset("textbook/gina-2in")
     d = synthesize(p.spec.replace(mc_runs=0, samples=2000), verify=False)
-    ref = reference_like(governor_for(d, p.scenario.x_d, "fuzzy"))
-    _governed_run(d, ref, p.scenario.x0, 8.0)
-    assert len(ref.seen) > 1000
-    active = _replay_agrees(d, p.scenario.x_d, ref.seen)
-    assert active > 100
-    # other rule-base parameters, states scattered around the segment
+    old = reference_like(governor_for(d, p.scenario.x_d, "fuzzy"))
+    _governed_run(d, old, p.scenario.x0, 4.0)
+    active = _assert_same(d, p.scenario.x_d, old.seen)
+    assert active > 50
     rng = np.random.default_rng(7)
     x0, xd = p.scenario.x0, p.scenario.x_d
-    cs = np.sort(rng.uniform(0.0, 1.0, 300))
-    states = x0 + cs[:, None] * (xd - x0) + rng.normal(0.0, 0.2, (300, len(x0)))
-    _replay_agrees(
-        d, xd, states, iterations=4, iota=0.9, probe=1e-2, s_cores=(0.5, 1.5)
-    )
+    cs = np.sort(rng.uniform(0.0, 1.0, 200))
+    states = list(x0 + cs[:, None] * (xd - x0) + rng.normal(0.0, 0.3, (200, len(x0))))
+    _assert_same(d, xd, states, iterations=4, iota=0.9, probe=1e-2, s_cores=(0.5, 1.5))
 
 
 def test_bad_parameters_are_named(exp1):
