@@ -29,6 +29,24 @@ class InfeasibleError(TSStudioError):
 
     label = "infeasible"
 
+    def __init__(
+        self,
+        message: str,
+        certificate: object = None,
+        conic: object = None,
+        ray: object = None,
+        tried: tuple[str, ...] = (),
+    ) -> None:
+        super().__init__(message)
+        self.certificate = certificate
+        """The numpy check of the ray (tsstudio.lmi.certificate.RayCheck) or None."""
+        self.conic = conic
+        """The conic data the ray was checked on (A, b, cones) or None."""
+        self.ray = ray
+        """The confirmed ray or None."""
+        self.tried = tried
+        """What the solve cascade tried, one line per solve."""
+
 
 class NumericallyHardError(InfeasibleError):
     """Every solver path stalled and none proved infeasibility.

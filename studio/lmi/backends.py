@@ -316,6 +316,57 @@ class ClarabelBackend:
             info=info,
         )
 
+    def farkas(self, problem: LMIProblem) -> LMISolution:
+        """Look for the Farkas ray itself: z in K*, A^T z = 0, b^T z = -1.
+
+        Only the LMI blocks' rows (the log-det rows of the ray are 0), as a
+        conic feasibility problem in z whose interior-point iterates lie inside
+        the dual cone; numpy then checks the ray on the full direct-path data
+        of ``problem`` (``assemble``), after a least-squares polish onto
+        A^T z = 0 when needed. Status "infeasible" only when the check passes;
+        otherwise "numerically_hard" (no ray found: the problem may be
+        feasible or only weakly infeasible).
+        """
+        t0 = time.perf_counter()
+        conic, _, layout = self.assemble(problem)
+        nb, nv = layout["block_rows"], layout["var_cols"]
+        Ab = conic.A[:nb, :nv].tocsc()
+        bb = conic.b[:nb]
+        A1 = sp.vstack(
+            [Ab.T, sp.csr_matrix(bb[None, :]), -sp.identity(nb, format="csr")]
+        ).tocsc()
+        b1 = np.concatenate([np.zeros(nv), [-1.0], np.zeros(nb)])
+        cones1: list[Any] = [clarabel.ZeroConeT(nv + 1)]
+        cones1 += [clarabel.PSDTriangleConeT(bk.size) for bk in problem.blocks]
+        build_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        sol = clarabel.DefaultSolver(
+            sp.csc_matrix((nb, nb)), np.zeros(nb), A1, b1, cones1, self._settings()
+        ).solve()
+        solve_s = time.perf_counter() - t1
+        native = str(sol.status)
+        info: dict[str, Any] = {"conic": conic, "farkas": True}
+        status = "numerically_hard"
+        y = np.asarray(sol.x, dtype=float)
+        if y.size == nb and np.all(np.isfinite(y)):
+            ray = np.zeros(conic.b.size)
+            ray[:nb] = y
+            ray, check = _checked_ray(conic, ray)
+            info["ray"] = ray
+            info["certificate"] = check
+            if check.ok:
+                status = "infeasible"
+        return LMISolution(
+            values={},
+            status=status,
+            solver=self.name + " farkas",
+            native_status=native,
+            build_s=build_s,
+            solve_s=solve_s,
+            iterations=int(sol.iterations),
+            info=info,
+        )
+
     @staticmethod
     def _add_block(
         blk: LMIBlock,

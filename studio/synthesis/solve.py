@@ -110,6 +110,8 @@ class _Cascade:
 
     def __init__(self) -> None:
         self.tried: list[str] = []
+        self.escalated = False
+        """True once the chosen path stalled and the cascade went further."""
         self.build_s = 0.0
         self.solve_s = 0.0
 
@@ -122,6 +124,12 @@ class _Cascade:
         extra = ""
         if sol.info.get("phase1"):
             extra = f", t* = {sol.objective:.3g}"
+        if "certificate" in sol.info:
+            extra += (
+                ", ray confirmed"
+                if sol.status == "infeasible"
+                else (f", ray rejected: {sol.info['certificate'].reason}")
+            )
         self.tried.append(f"{label}: {sol.native_status}{extra} ({wall:.1f} s)")
         return sol
 
@@ -270,8 +278,10 @@ def solve_da(
     W0 = _scaling(model, boxes, data.u_max)
     sol, W, problem, log = _cascade(data, W0, backend)
     dsol = decode(data, W, sol.values)
-    if len(log.tried) > 1:
-        notes.append("LMI solve: " + "; ".join(log.tried))
+    if log.escalated:
+        notes.append(
+            "LMI solve: the chosen path stalled; tried " + "; ".join(log.tried)
+        )
     build_s, solve_s = log.build_s, log.solve_s
     rescaled = not np.array_equal(W, W0)
     info = SolverInfo(
@@ -299,11 +309,13 @@ def _cascade(
 
     1. the chosen path at the diagonal scaling W0, re-scaled twice by sqrtm(Q')
        of its last point while it is not "optimal" (docs/decisions.md §4.1);
-    2. on a stall: phase 1 (max t, blocks >= t I) on the direct path, whose
-       point gives a new scaling and whose ray may prove infeasibility;
-    3. the homogeneous family with Q >= I (a proof when the log-det problem is
-       only weakly infeasible);
-    4. the other path (cvxpy <-> direct) at the best scaling, re-scaled too.
+    2. on a stall: a Farkas ray of the homogeneous (Lyapunov) family with
+       Q >= I, found directly (``ClarabelBackend.farkas``): the proof when the
+       log-det problem is only weakly infeasible (Q -> 0), the common case;
+    3. phase 1 (max t, blocks >= t I) on the direct path, whose point gives a
+       new scaling, and if t* < 0 a Farkas ray of all the blocks;
+    4. the other path (cvxpy <-> direct) at the best scaling, re-scaled too,
+       then the chosen path again at the phase-1 scaling.
     A confirmed ray raises InfeasibleError; if nothing is accepted,
     NumericallyHardError lists every attempt.
     """
@@ -318,7 +330,11 @@ def _cascade(
             raise InfeasibleError(
                 diagnose(
                     data, sol, proof=f"{where}: {check.summary()}", tried=log.tried
-                )
+                ),
+                certificate=check,
+                conic=sol.info["conic"],
+                ray=sol.info["ray"],
+                tried=tuple(log.tried),
             )
 
     def path(be: Backend, W: Array, name: str) -> None:
@@ -339,14 +355,19 @@ def _cascade(
 
     path(backend, W0, backend.name)
     if best is None:
-        p1 = log.run(
-            "phase 1 (max t, blocks >= t I)", direct.feasibility, da_problem(data, W0)
-        )
+        log.escalated = True
+        full = da_problem(data, W0)
+        hom = homogeneous_problem(full)
+        if hom is not None:
+            h = log.run(
+                "Farkas ray of the Lyapunov family with Q >= I", direct.farkas, hom
+            )
+            proven(h, "ray of the constant-free family with Q >= I, so no Q > 0")
+        p1 = log.run("phase 1 (max t, blocks >= t I)", direct.feasibility, full)
         proven(p1, "phase-1 ray of the DA problem")
-        hom = homogeneous_problem(da_problem(data, W0))
-        if hom is not None and p1.status not in ("optimal", "optimal_inaccurate"):
-            h = log.run("homogeneous family with Q >= I", direct.feasibility, hom)
-            proven(h, "ray of the constant-free family with Q >= I (so no Q > 0)")
+        if p1.objective < 0:
+            f = log.run("Farkas ray of the DA blocks", direct.farkas, full)
+            proven(f, "ray of the DA blocks")
         W1 = _sqrtm_scaling(W0, p1.values.get("Q")) if p1.objective > 0 else None
         other = _other_path(backend)
         path(other, W1 if W1 is not None else W0, other.name)
@@ -356,8 +377,9 @@ def _cascade(
         assert last is not None
         msg = diagnose(data, last, tried=log.tried)
         if msg.startswith("Lyapunov LMIs: infeasible at alpha"):
-            raise InfeasibleError(msg)  # the fixed-gain eigenvalue argument is a proof
-        raise NumericallyHardError(msg)
+            # the fixed-gain eigenvalue argument is a proof
+            raise InfeasibleError(msg, tried=tuple(log.tried))
+        raise NumericallyHardError(msg, tried=tuple(log.tried))
     sol, W, problem = best
     sol = dataclasses.replace(sol, info={**sol.info, "tried": tuple(log.tried)})
     return sol, W, problem, log
@@ -391,7 +413,7 @@ def diagnose(
             if a_max <= data.alpha:
                 return (
                     f"{lyap} LMIs: infeasible at alpha={data.alpha:g}"
-                    + (f" ({what})" if proof else "")
+                    + (f" (certificate checked: {proof})" if proof else "")
                     + f": the fixed gain F_{j + 1} "
                     f"does not stabilise vertex {i + 1} (unsaturated branch) "
                     "at that decay "
