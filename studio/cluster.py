@@ -97,7 +97,7 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
                 f"could not start a local dask cluster ({type(err).__name__}: {err})"
             ) from err
         client = _Client(cluster, set_as_default=False)
-        # the workers import the engine (cvxpy, clarabel: seconds) now, in the
+        # the workers import the solvers (cvxpy, clarabel: seconds) now, in the
         # background, instead of on the first task
         with contextlib.suppress(Exception):
             client.run(_import_engine, wait=False)
@@ -115,7 +115,10 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
 
 
 def _import_engine() -> None:
-    import tsstudio.synthesis.pipeline  # noqa: F401
+    """The slow imports of a first design (seconds), done ahead on a worker."""
+    import clarabel  # noqa: F401
+    import cvxpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
 
 
 def close(client: Client | None) -> None:
