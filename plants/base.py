@@ -99,9 +99,13 @@ class Nonlinearity:
         """
 
         def fn(z: Array) -> Array:
-            z = np.atleast_2d(np.asarray(z, dtype=float))
+            z = np.asarray(z, dtype=float)
+            if z.ndim != 2:
+                z = np.atleast_2d(z)
             cols = tuple(z[:, k] for k in range(z.shape[1]))
             out = np.asarray(form(cols, NUMPY_OPS), dtype=float)
+            if out.shape == (z.shape[0],):  # the common case: no broadcast needed
+                return out
             return np.broadcast_to(out, (z.shape[0],))
 
         return cls(name, premises, fn, expression, form)
@@ -193,12 +197,16 @@ class Plant:
 
     def theta(self, z: Array) -> Array:
         """Nonlinearities at premise values z (N, q) -> (N, p)."""
-        z = np.atleast_2d(z)
-        cols = []
-        for nl in self.nonlinearities:
-            sel = [self.premise_names.index(p) for p in nl.premises]
-            cols.append(np.broadcast_to(nl.fn(z[:, sel]), (z.shape[0],)))
-        return np.stack(cols, axis=-1)
+        z = np.asarray(z)
+        if z.ndim != 2:
+            z = np.atleast_2d(z)
+        N = z.shape[0]
+        out = np.empty((N, len(self.nonlinearities)))
+        names = self.premise_names
+        for k, nl in enumerate(self.nonlinearities):
+            sel = [names.index(p) for p in nl.premises]
+            out[:, k] = nl.fn(z[:, sel])  # broadcasts a constant theta_k
+        return out
 
     def vector_field(self, x: Array, u: Array) -> Array:
         """Nonlinear dynamics x' = f(x, u), batched over the leading axis."""

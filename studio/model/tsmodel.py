@@ -85,6 +85,20 @@ class SectorBlending:
     bounds: tuple[SectorBound, ...]
     box: Array
     order: str = "max-first"
+    _consts: tuple[Array, ...] = field(
+        init=False, repr=False, compare=False, default=()
+    )
+
+    def __post_init__(self) -> None:
+        # per-call constants of ``memberships``, computed once (the hot path)
+        lo = np.array([b.lo for b in self.bounds])
+        hi = np.array([b.hi for b in self.bounds])
+        flat = hi <= lo  # a constant nonlinearity: all weight on the first value
+        inv = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, hi - lo))
+        box = np.asarray(self.box)
+        object.__setattr__(
+            self, "_consts", (lo, inv, flat, box[:, 0].copy(), box[:, 1].copy())
+        )
 
     @property
     def r(self) -> int:
@@ -92,12 +106,10 @@ class SectorBlending:
 
     def memberships(self, z: Array) -> Array:
         """mu_{k,1} (weight of the first vertex value), (2.11): (N, p)."""
-        zc = np.clip(np.atleast_2d(z), self.box[:, 0], self.box[:, 1])
+        lo, inv, flat, zlo, zhi = self._consts
+        z = np.asarray(z)
+        zc = np.clip(z if z.ndim == 2 else np.atleast_2d(z), zlo, zhi)
         th = self.plant.theta(zc)
-        lo = np.array([b.lo for b in self.bounds])
-        hi = np.array([b.hi for b in self.bounds])
-        flat = hi <= lo  # a constant nonlinearity: all weight on the first value
-        inv = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, hi - lo))
         mu_max = np.clip((th - lo) * inv + flat, 0.0, 1.0)
         return mu_max if self.order == "max-first" else 1.0 - mu_max
 
@@ -254,7 +266,9 @@ class TSModel:
         """sum_i h_i(z(x)) G_i for states x (N, n), G (N, r, ...) -> (N, ...)."""
         if self.plant is None or self.blending is None:
             raise ValueError("a vertex model has no membership functions")
-        z = self.plant.premises_of(np.atleast_2d(x)[:, : self.plant.n])
+        x = np.asarray(x)
+        x = x if x.ndim == 2 else np.atleast_2d(x)
+        z = self.plant.premises_of(x[:, : self.plant.n])
         if isinstance(self.blending, SectorBlending):
             return self.blending.blend(z, G)
         return np.einsum("nr,nr...->n...", self.blending.weights(z), G)

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 
 from tsstudio.arrays import Array
 from tsstudio.model.tsmodel import actuator_gain
@@ -19,7 +20,13 @@ from tsstudio.sim.loop import ClosedLoop, saturate
 from tsstudio.sim.parallel import run_forked
 from tsstudio.sim.trace import Trace
 
-__all__ = ["actuator_flow", "simulate", "simulate_batch", "stable_step"]
+__all__ = [
+    "actuator_flow",
+    "plant_step",
+    "simulate",
+    "simulate_batch",
+    "stable_step",
+]
 
 
 def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> float:
@@ -157,6 +164,10 @@ def simulate_batch(
     command is held over each step (sample time ``dt``), the actuator (3.10) is
     integrated exactly over the step (``actuator_flow``), the plant by RK4; it
     stays stable for any tau and allows dt = 10 ms on the pendulum.
+    ``method="exact-actuator"`` integrates the same continuous loop as "rk4"
+    (command evaluated continuously, not held) with an exponential integrator
+    that solves the actuator and the plant's linear part exactly
+    (``_ExactActuator``), at the plant's own step (``plant_step``).
 
     ``observe(t, x, xdot)`` is called every ``every`` steps (and at t = 0);
     returning True stops the run early. ``workers > 1`` splits the batch over
@@ -164,9 +175,11 @@ def simulate_batch(
     ``observe``.
     """
     x = np.array(x0, dtype=float)
-    if method not in ("rk4", "sampled"):
-        raise ValueError(f"method = {method!r}: use 'rk4' or 'sampled'")
-    if method == "sampled" and loop.tau is None:
+    if method not in ("rk4", "sampled", "exact-actuator"):
+        raise ValueError(
+            f"method = {method!r}: use 'rk4', 'sampled' or 'exact-actuator'"
+        )
+    if method != "rk4" and loop.tau is None:
         method = "rk4"  # no actuator state: the continuous loop is not stiff from it
     steps = int(np.ceil(t_end / dt - 1e-9))
     if workers > 1 and observe is None and len(x) >= 2 * workers:
@@ -187,7 +200,7 @@ def simulate_batch(
                 parts,
             )
         )
-    run = _rk4 if method == "rk4" else _sampled
+    run = {"rk4": _rk4, "sampled": _sampled, "exact-actuator": _exact}[method]
     with np.errstate(over="ignore", invalid="ignore"):
         return run(loop, x, w, steps, dt, observe, every)
 
@@ -234,3 +247,230 @@ def _sampled(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
     if observe is not None:
         observe(steps * dt, xh, loop.rhs(xh, w))
     return xh
+
+
+def plant_step(
+    loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01, z: float = 1.5
+) -> float:
+    """The step of ``method="exact-actuator"``: z / spectral radius of the plant part.
+
+    The actuator (3.10) is integrated exactly, so tau does not limit the step;
+    the radius is taken over the plant blocks of the vertices and their loops
+    closed through an ideal actuator (u = F x), A_i + B_i F_j on the plant
+    states. On the pendulum (friction pole -142 1/s) this gives 10 ms; the
+    pole itself is in the exact linear part, z bounds what the remainder sees.
+    """
+    if loop.tau is None:
+        return stable_step(loop, A, B, dt_max)
+    n = loop.n
+    r = loop.gains.shape[0]
+    mats = []
+    for i in range(A.shape[0]):
+        Ap, Bp = A[i][:n, :n], A[i][:n, n:]
+        mats.append(Ap)
+        mats.append(Ap + Bp @ loop.gains[i % r][:, :n])
+    rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in mats)
+    return min(dt_max, z / rho) if rho > 0 else dt_max
+
+
+def _phi(hL: Array) -> tuple[Array, Array, Array, Array]:
+    """exp(hL) and phi_1..3(hL) from one matrix exponential (Sidje's block trick)."""
+    k = hL.shape[0]
+    M = np.zeros((4 * k, 4 * k))
+    M[:k, :k] = hL
+    for j in range(3):
+        M[j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = np.eye(k)
+    E = expm(M)
+    return E[:k, :k], E[:k, k : 2 * k], E[:k, 2 * k : 3 * k], E[:k, 3 * k :]
+
+
+def _etd_coeffs(L: Array, h: float) -> dict[str, Array]:
+    """Hochbruck-Ostermann ETDRK4 (stiff order 4) coefficients, transposed for rows.
+
+    Stages at c = (0, 1/2, 1/2, 1, 1/2); phi_{j,i} = phi_j(c_i h L).
+    """
+    E, p1, p2, p3 = _phi(h * L)
+    E2, q1, q2, q3 = _phi(0.5 * h * L)
+    a52 = 0.5 * q2 - p3 + 0.25 * p2 - 0.5 * q3
+    a54 = 0.25 * q2 - a52
+    c = {
+        "E": E,
+        "E2": E2,
+        "a21": 0.5 * q1,
+        "a31": 0.5 * q1 - q2,
+        "a32": q2,
+        "a41": p1 - 2 * p2,
+        "a42": p2,
+        "a51": 0.5 * q1 - 2 * a52 - a54,
+        "a52": a52,
+        "a54": a54,
+        "b1": p1 - 3 * p2 + 4 * p3,
+        "b4": -p2 + 4 * p3,
+        "b5": 4 * p2 - 8 * p3,
+        "l1": p1 - p2,  # ETD2 from the end stage: the embedded error estimate
+        "l4": p2,
+    }
+    return {k: (v if k in ("E", "E2") else h * v).T.copy() for k, v in c.items()}
+
+
+class _ExactActuator:
+    """Exponential integrator of a loop with an actuator (3.10): "exact-actuator".
+
+    The loop is split x_hat' = L_k x_hat + N(x_hat) with L_k linear and exact
+    (ETD, matrix exponentials): the plant's Jacobian at the origin and the
+    actuator's own dynamics in the mode k of each run and input channel:
+
+    * k = 0 (command unsaturated, rate free): u' = T (F_0 x_hat - u) + remainder;
+    * k = 1 (command saturated, rate free): u' = -T u + T sat(v);
+    * k = 2 (rate limited): u' = +-udot_max, L has no u row.
+
+    N = f - L_k x_hat is the exact remainder, so the split changes nothing but
+    the stiffness N carries. A run whose mode (or the sign of its saturation)
+    changes inside a step (a kink: saturation or rate limit switching), or
+    whose embedded error estimate |y_4 - y_ETD2| exceeds ``etol`` times its
+    size (the fast start of a run), is redone from the step's start in ``sub``
+    sub-steps, recursively ``depth`` levels deep (finest step dt / sub^depth).
+    """
+
+    def __init__(
+        self,
+        loop: ClosedLoop,
+        dt: float,
+        w: Array | None,
+        sub: int = 4,
+        depth: int = 4,
+        etol: float = 3e-7,
+    ) -> None:
+        self.loop, self.dt, self.sub, self.depth, self.etol = loop, dt, sub, depth, etol
+        n, m = loop.n, loop.m
+        self.n, self.m = n, m
+        nh = n + m
+        self.tau = np.asarray(loop.tau, dtype=float)
+        self.rate = None if loop.udot_max is None else np.asarray(loop.udot_max, float)
+        w0 = None if w is None else np.full((1, w.shape[1]), 1.0 / w.shape[1])
+        eps = 1e-6
+        J = np.zeros((n, nh))
+        F0 = np.zeros((m, nh))
+        for j in range(nh):
+            e = np.zeros((1, nh))
+            e[0, j] = eps
+            J[:, j] = (
+                loop.plant_field(e[:, :n], e[:, n:], w0)
+                - loop.plant_field(-e[:, :n], -e[:, n:], w0)
+            )[0] / (2 * eps)
+            F0[:, j] = (loop.command(e, w0) - loop.command(-e, w0))[0] / (2 * eps)
+        self.J, self.F0 = J, F0
+        self._L: dict[tuple[int, ...], Array] = {}
+        self._C: dict[tuple[tuple[int, ...], float], dict[str, Array]] = {}
+
+    def L(self, kinds: tuple[int, ...]) -> Array:
+        if kinds not in self._L:
+            n, m = self.n, self.m
+            L = np.zeros((n + m, n + m))
+            L[:n] = self.J
+            for c, k in enumerate(kinds):
+                if k == 0:
+                    L[n + c] = self.tau[c] * self.F0[c]
+                    L[n + c, n + c] -= self.tau[c]
+                elif k == 1:
+                    L[n + c, n + c] = -self.tau[c]
+            self._L[kinds] = L
+        return self._L[kinds]
+
+    def coeffs(self, kinds: tuple[int, ...], h: float) -> dict[str, Array]:
+        key = (kinds, h)
+        if key not in self._C:
+            self._C[key] = _etd_coeffs(self.L(kinds), h)
+        return self._C[key]
+
+    def field(self, y: Array, w: Array | None) -> tuple[Array, Array]:
+        """(x_hat', mode class (N, m)): rate-limited +-3, saturated +-1, else 0."""
+        loop, n = self.loop, self.n
+        v = loop.command(y, w)
+        uc = np.clip(v, -loop.u_max, loop.u_max)
+        d = self.tau * (uc - y[:, n:])
+        amp = np.sign(v) * (np.abs(v) > loop.u_max)
+        if self.rate is not None:
+            lim = np.abs(d) > self.rate
+            cls = np.where(lim, 3 * np.sign(d), amp)
+            d = np.clip(d, -self.rate, self.rate)
+        else:
+            cls = amp
+        return np.concatenate([loop.plant_field(y[:, :n], y[:, n:], w), d], axis=1), cls
+
+    def step(self, y, f0, c0, w, h):  # noqa: ANN001, ANN201
+        """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo mask)."""
+        kind = np.where(np.abs(c0) == 3, 2, np.abs(c0)).astype(int)
+        code = kind @ (3 ** np.arange(self.m))
+        first = code[0]
+        if np.all(code == first):  # one mode for all rows (the common case)
+            return self._group(y, f0, c0, w, h, tuple(int(k) for k in kind[0]))
+        y1 = np.empty_like(y)
+        f1 = np.empty_like(y)
+        cl1 = np.empty_like(c0)
+        redo = np.zeros(len(y), bool)
+        for key in np.unique(code):
+            sel = np.flatnonzero(code == key)
+            kinds = tuple(int(k) for k in kind[sel[0]])
+            y1[sel], f1[sel], cl1[sel], redo[sel] = self._group(
+                y[sel], f0[sel], c0[sel], None if w is None else w[sel], h, kinds
+            )
+        return y1, f1, cl1, redo
+
+    def _group(self, y, f0, c0, w, h, kinds):  # noqa: ANN001, ANN202, PLR0913
+        """The step of rows in one mode ``kinds`` (Hochbruck-Ostermann ETDRK4)."""
+        LT = self.L(kinds).T
+        C = self.coeffs(kinds, h)
+        bad = np.zeros(len(y), bool)
+
+        def rem(z: Array) -> Array:
+            fz, cz = self.field(z, w)
+            bad[:] |= np.any(cz != c0, axis=1)
+            return fz - z @ LT
+
+        N0 = f0 - y @ LT
+        Na = rem(y @ C["E2"] + N0 @ C["a21"])
+        Nb = rem(y @ C["E2"] + N0 @ C["a31"] + Na @ C["a32"])
+        yE = y @ C["E"]
+        Nc = rem(yE + N0 @ C["a41"] + (Na + Nb) @ C["a42"])
+        Nd = rem(y @ C["E2"] + N0 @ C["a51"] + (Na + Nb) @ C["a52"] + Nc @ C["a54"])
+        yn = yE + N0 @ C["b1"] + Nc @ C["b4"] + Nd @ C["b5"]
+        low = yE + N0 @ C["l1"] + Nc @ C["l4"]  # ETD2: the error estimate
+        fn, cn = self.field(yn, w)
+        bad |= np.any(cn != c0, axis=1)
+        scale = np.max(np.abs(y), axis=1) + np.max(np.abs(yn), axis=1)
+        bad |= ~(np.max(np.abs(yn - low), axis=1) <= self.etol * scale)
+        return yn, fn, cn, bad
+
+    def advance(self, y, f0, c0, w, h=None, depth=None):  # noqa: ANN001, ANN201
+        """One step h (default dt) of every row: (y1, f(y1), class(y1), redone rows).
+
+        A row with a kink (or a large error estimate) is redone from the step's
+        start in ``sub`` sub-steps, recursively down to ``depth`` levels: the
+        sub-step that holds the kink is split again, the others are accepted.
+        """
+        h = self.dt if h is None else h
+        depth = self.depth if depth is None else depth
+        y1, f1, c1, redo = self.step(y, f0, c0, w, h)
+        count = 0
+        if depth > 0 and redo.any():
+            idx = np.flatnonzero(redo)
+            count = len(idx)
+            ys, fs, cs = y[idx], f0[idx], c0[idx]
+            ws = None if w is None else w[idx]
+            for _ in range(self.sub):
+                ys, fs, cs, _ = self.advance(ys, fs, cs, ws, h / self.sub, depth - 1)
+            y1[idx], f1[idx], c1[idx] = ys, fs, cs
+        return y1, f1, c1, count
+
+
+def _exact(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
+    ea = _ExactActuator(loop, dt, w)
+    f, c = ea.field(x, w)
+    for k in range(steps):
+        if observe is not None and k % every == 0 and observe(k * dt, x, f):
+            return x
+        x, f, c, _ = ea.advance(x, f, c, w)
+    if observe is not None:
+        observe(steps * dt, x, f)
+    return x

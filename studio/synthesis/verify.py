@@ -29,7 +29,7 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
 from tsstudio.lmi.setpoint import branch_feedback, branches
-from tsstudio.sim.integrate import simulate_batch, stable_step
+from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.sim.loop import ClosedLoop
 from tsstudio.sim.parallel import map_parts, width
 from tsstudio.synthesis.boxproof import VERIFY_BOX_BUDGET, BoxBudget, prove_level
@@ -255,7 +255,11 @@ def monte_carlo(
     x0 = cand[:runs]
     N = len(x0)
     w = loop.sample_weights(N, rng)
-    dt = stable_step(loop, A, B)
+    # the continuous loop; with an actuator (3.10) it is integrated exactly
+    # (exponential integrator) at the plant's own step, else RK4 at its stable step
+    exact = loop.tau is not None
+    dt = plant_step(loop, A, B) if exact else stable_step(loop, A, B)
+    every = 1 if exact else 5
     sl = state_limits or {}
     e0 = eta if eta0 is None else eta0
 
@@ -290,7 +294,8 @@ def monte_carlo(
             dt,
             w=None if w is None else w[idx],
             observe=observe,
-            every=5,
+            every=every,
+            method="exact-actuator" if exact else "rk4",
         )
         return np.stack([increase, decay, limit])
 
