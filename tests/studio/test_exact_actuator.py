@@ -1,0 +1,118 @@
+"""The exact-actuator integrator of the continuous loop agrees with LSODA on V."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from tsstudio.ellipsoid import boundary_samples, level_values
+from tsstudio.presets import get_preset
+from tsstudio.sim.integrate import (
+    _ExactActuator,
+    plant_step,
+    simulate_batch,
+    stable_step,
+)
+from tsstudio.synthesis.solve import build_loop, solve_da
+
+T_END = 2.0
+
+
+@pytest.fixture(scope="module")
+def exp1():
+    spec = get_preset("pendulum/exp-1").spec
+    syn = solve_da(spec)
+    loop = build_loop(syn, spec)
+    P = np.linalg.inv(syn.sol.Q)  # the DA X(P, 1) of the design
+    rng = np.random.default_rng(3)
+    x = boundary_samples(P, 1.0, 200, rng)
+    x = x[loop.reachable(x)]  # on the DA boundary, |u| <= u_max
+    strong = np.argsort(-np.abs(loop.command(x)[:, 0]))[:3]  # saturating starts
+    x0 = np.concatenate([x[:4], x[strong]])
+    dt = plant_step(loop, syn.model.A, syn.model.B)
+    steps = int(round(T_END / dt))
+    t = np.arange(steps + 1) * dt
+    ref = np.stack(
+        [
+            solve_ivp(
+                lambda _, z: loop.rhs(z[None])[0],
+                (0.0, t[-1]),
+                x0[i],
+                method="LSODA",
+                t_eval=t,
+                rtol=1e-10,
+                atol=1e-12,
+            ).y.T
+            for i in range(len(x0))
+        ],
+        axis=1,
+    )  # (steps + 1, runs, 5)
+    return syn, loop, P, x0, dt, t, ref
+
+
+def _trajectory(loop, x0, dt, t_end, **kw):
+    ea = _ExactActuator(loop, dt, None, **kw)
+    x = x0.copy()
+    f, c = ea.field(x, None)
+    out = [x]
+    for _ in range(int(round(t_end / dt))):
+        x, f, c, _ = ea.advance(x, f, c, None)
+        out.append(x)
+    return np.array(out)
+
+
+def _v_error(P, traj, ref):
+    """max_t |V(t) - V_LSODA(t)| / V(0) per run (V(0) = 1: the DA boundary)."""
+    V = np.array([level_values(P, y) for y in traj])
+    Vr = np.array([level_values(P, y) for y in ref])
+    return np.max(np.abs(V - Vr), axis=0) / Vr[0]
+
+
+def test_the_step_is_the_plants_not_taus(exp1):
+    syn, loop, *_ = exp1
+    assert stable_step(loop, syn.model.A, syn.model.B) == pytest.approx(1e-3, rel=1e-3)
+    # friction pole -142 1/s: 1.5 / 142 > 10 ms, capped at 10 ms
+    assert plant_step(loop, syn.model.A, syn.model.B) == pytest.approx(0.01)
+
+
+def test_runs_exercise_saturation_and_rate_limit(exp1):
+    _, loop, _, x0, _, _, ref = exp1
+    v = np.array([loop.command(y) for y in ref])[..., 0]  # (steps, runs)
+    u = ref[..., 4]
+    rate = loop.tau[0] * (np.clip(v, -16.0, 16.0) - u)
+    assert np.sum(np.any(np.abs(v) > 16.0, axis=0)) >= 3  # amplitude saturates
+    assert np.sum(np.abs(rate[0]) > 1000.0) >= 4  # rate-limited starts
+    assert level_values(exp1[2], x0) == pytest.approx(np.ones(len(x0)))
+
+
+def test_agrees_with_lsoda_on_v_within_1e_6(exp1):
+    _, loop, P, x0, dt, _, ref = exp1
+    err = _v_error(P, _trajectory(loop, x0, dt, T_END), ref)
+    assert np.all(err < 1e-6), err
+    assert dt == pytest.approx(0.01)  # at the plant's step, ten times RK4's
+
+
+def test_kink_sub_steps_are_what_makes_it_accurate(exp1):
+    _, loop, P, x0, dt, _, ref = exp1
+    plain = _v_error(P, _trajectory(loop, x0, dt, T_END, depth=0), ref)
+    assert np.max(plain) > 1e-6  # without sub-steps the kinks and the start cost
+    assert np.max(_v_error(P, _trajectory(loop, x0, dt, T_END), ref)) < np.max(plain)
+
+
+def test_batch_observe_and_workers(exp1):
+    _, loop, P, x0, dt, t, ref = exp1
+    seen = []
+    end = simulate_batch(
+        loop,
+        x0,
+        T_END,
+        dt,
+        method="exact-actuator",
+        observe=lambda tt, x, xd: seen.append((tt, x.copy(), xd.copy())) and False,
+    )
+    assert [s[0] for s in seen] == pytest.approx(list(t))
+    assert seen[-1][1] == pytest.approx(end)
+    # the observed x_hat' is the loop's own right-hand side
+    assert seen[3][2] == pytest.approx(loop.rhs(seen[3][1]), rel=1e-12, abs=1e-12)
+    two = simulate_batch(loop, x0, T_END, dt, method="exact-actuator", workers=2)
+    assert two == pytest.approx(end, rel=1e-10, abs=1e-12)  # same rows, other blocks
+    assert level_values(P, end) == pytest.approx(level_values(P, ref[-1]), abs=1e-6)
