@@ -318,7 +318,9 @@ class FuzzyGovernor(SegmentGovernor):
             if v <= lv:
                 if cand > c_act:  # valid and closer to x_d*: activate (line 13)
                     c_act = cand
-                shrink = min(1.0, shrink / iota)
+                shrink /= iota
+                if shrink > 1.0:
+                    shrink = 1.0
             else:
                 shrink *= iota
             if c_act > cand:

@@ -5,7 +5,7 @@ direct transcription of the algorithm.
 (Sec. 6.4.3, Table 6.1, (6.16)-(6.18)) that FuzzyGovernor was before it was
 made fast: every nu_t of (6.18) evaluated through point(c) (6.14), V (6.4)
 and level (6.9), (3.5a). ``ExactReference`` is the same transcription with
-V_{x_t*(c)}(x) evaluated in exact rational arithmetic. The expected numbers
+V_{x_t*(c)}(x) evaluated in 80-digit decimal arithmetic. The expected numbers
 are computed by them in the test, never hard-coded; bench/bench_gina.py
 imports them to time the old way and to print the differences.
 
@@ -21,7 +21,7 @@ whose own distance to the exact one is 1.7e-12 there (bench/bench_gina.py).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from fractions import Fraction
+from decimal import Context, Decimal, localcontext
 from typing import ClassVar
 
 import numpy as np
@@ -44,6 +44,8 @@ TOL_OLD = 1e-11
 """Lock step against the old float transcription (its own rounding: 1.7e-12)."""
 STATE = ("c", "_cand", "_shrink", "x_r", "u_r", "x_g", "u_g", "started", "active")
 STATE += ("certified",)
+_EXACT = Context(prec=80)
+"""Decimal arithmetic of ExactReference: 80 significant digits."""
 """A governor's state between samples (Alg. 6.4.1: c, c(k), the step h, the segment)."""
 
 
@@ -111,37 +113,41 @@ class ReferenceFuzzy(SegmentGovernor):
 
 @dataclass
 class ExactReference(ReferenceFuzzy):
-    """ReferenceFuzzy with V_{x_t*(c)}(x) in exact rational arithmetic.
+    """ReferenceFuzzy with V_{x_t*(c)}(x) in 80-digit decimal arithmetic.
 
     x_t*(c) = x_r* + c dx with the float dx = x_g* - x_r* of point(c), so
     V(c) = A - 2 B c + C c^2 with A = e'Pe, B = dx'Pe, C = dx'P dx and
-    e = x - x_r* exactly; the result rounded once to float.
+    e = x - x_r*, each float taken exactly (Decimal(float) is exact), every
+    operation rounded to 80 significant digits; V rounded once to float.
     """
 
     strategy: ClassVar[str] = "fuzzy-exact"
-    _coef: tuple[Fraction, Fraction, Fraction] = field(init=False, repr=False)
+    _coef: tuple[Decimal, Decimal, Decimal] = field(init=False, repr=False)
 
     def _advance(self, x: Array) -> None:
-        P = [[Fraction(v) for v in row] for row in self.P.tolist()]
-        e = [Fraction(a) - Fraction(b) for a, b in zip(x, self.x_r, strict=True)]
-        dx = [Fraction(v) for v in (self.x_g - self.x_r).tolist()]
+        with localcontext(_EXACT):
+            P = [[Decimal(v) for v in row] for row in self.P.tolist()]
+            e = [Decimal(a) - Decimal(b) for a, b in zip(x, self.x_r, strict=True)]
+            dx = [Decimal(v) for v in (self.x_g - self.x_r).tolist()]
 
-        def form(u: list[Fraction], v: list[Fraction]) -> Fraction:
-            return sum(
-                (u[i] * P[i][j] * v[j] for i in range(len(u)) for j in range(len(v))),
-                Fraction(0),
-            )
+            def form(u: list[Decimal], v: list[Decimal]) -> Decimal:
+                return sum(
+                    (
+                        u[i] * P[i][j] * v[j]
+                        for i in range(len(u))
+                        for j in range(len(v))
+                    ),
+                    Decimal(0),
+                )
 
-        self._coef = (form(e, e), form(dx, e), form(dx, dx))
-        super()._advance(x)
+            self._coef = (form(e, e), form(dx, e), form(dx, dx))
+            super()._advance(x)
 
     def _value(self, x: Array, c: float) -> tuple[float, float]:
         A, B, C = self._coef
         x_t, u_t = self.point(c)
-        if c != c:  # a NaN candidate (both probes without a DA): V is NaN too
-            return float("nan"), self.level(u_t, x_t)
-        fc = Fraction(c)
-        return float(A - 2 * B * fc + C * fc * fc), self.level(u_t, x_t)
+        dc = Decimal(c)  # NaN for a NaN candidate (both probes without a DA)
+        return float(A - 2 * B * dc + C * dc * dc), self.level(u_t, x_t)
 
 
 def reference_like(
