@@ -14,8 +14,9 @@ d c(k+1) / d c(k) reaches ~ -30 where mu_S is not saturated): the old code
 against itself with (e P) e re-associated to e (P e) drifts apart by 0.1 in c
 within the exp-1 run. The set points are therefore compared sample by sample
 from the same governor state (lock step) along the exp-1 trace: to 1e-12
-against the exact transcription, and to 1e-11 against the old float code,
-whose own distance to the exact one is 1.7e-12 there (bench/bench_gina.py).
+against the exact-V transcription, and to 1e-11 against the old float code
+(measured by bench/bench_gina.py in lock step on that trace: new vs exact-V
+3.8e-13, old vs exact-V 5.9e-13, new vs old 1.6e-12 in c).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from tsstudio.synthesis.pipeline import synthesize
 TOL_EXACT = 1e-12
 """Lock step against the exact transcription: |difference| of c, x_t*, u_t*."""
 TOL_OLD = 1e-11
-"""Lock step against the old float transcription (its own rounding: 1.7e-12)."""
+"""Lock step against the old float transcription (both ~5e-13 off the exact V)."""
 STATE = ("c", "_cand", "_shrink", "x_r", "u_r", "x_g", "u_g", "started", "active")
 STATE += ("certified",)
 _EXACT = Context(prec=80)
