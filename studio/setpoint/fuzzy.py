@@ -5,9 +5,12 @@ Alg. 6.4.1 evaluates nu_t (6.18) at four candidates c; on the segment (6.14)
 V_{x_t*(c)}(x) is one quadratic in c (App. A.2, (A.9)) and every level row
 (6.9), (3.5a) is w (b - |a + c g|)_+^2 (A.10), so a sample costs one small
 matrix-vector product and the iterations run on plain floats. The numbers are
-those of the direct evaluation point(c) -> V, level up to rounding
-(tests/studio/test_fuzzy_fast.py keeps a transcription of the algorithm and
-compares the governed set points to 1e-12).
+those of the direct evaluation point(c) -> V, level up to rounding:
+tests/studio/test_fuzzy_fast.py keeps a transcription of the algorithm and
+compares the governed set points sample by sample on the exp-1 trace, to
+1e-12 against the transcription with V in 80-digit decimals and to 1e-11
+against the old float code (the recurrence amplifies rounding, so two
+float evaluations of Alg. 6.4.1 drift apart over a run; see there).
 """
 
 from __future__ import annotations
@@ -126,7 +129,12 @@ class FuzzyGovernor(SegmentGovernor):
             raise SpecError(
                 f"governor 'fuzzy': rising_width = {self.rising_width:g}: must be > 0"
             )
-        self._chol_t = np.linalg.cholesky(np.asarray(self.P, dtype=float)).T
+        try:
+            self._chol_t = np.linalg.cholesky(np.asarray(self.P, dtype=float)).T
+        except np.linalg.LinAlgError:
+            raise SpecError(
+                "governor 'fuzzy': P is not positive definite (V of (6.4) needs P > 0)"
+            ) from None
 
     def _restart(self) -> None:
         """Alg. 6.4.1, lines 4-5 and 20-21: candidate c(k) := c, full step."""
