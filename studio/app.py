@@ -369,7 +369,6 @@ class Studio:
                 raise
             log.warning("no local dask cluster: the jobs run in threads", exc_info=True)
             return None, None
-        cluster.set_client(client)
         threading.Thread(
             target=_warm_workers, args=(client,), daemon=True, name="tsstudio-warm"
         ).start()

@@ -138,8 +138,11 @@ def _draw(gui: viser.GuiApi, ctx: StudioContext, h: SweepHandles, sw: Any) -> No
             ({"label": sw.param}, *series),
             title=f"det Q against {sw.param}",
             scales={
-                "x": {"time": False, "range": (x[0] - pad_x, x[-1] + pad_x)},
-                "y": {"range": (lo - pad_y, hi + pad_y)},
+                "x": {
+                    "time": False,
+                    "range": (float(x[0] - pad_x), float(x[-1] + pad_x)),
+                },
+                "y": {"range": (float(lo - pad_y), float(hi + pad_y))},
             },
             height=HEIGHT,
             padding=(12, 24, 0, 0),

@@ -1,0 +1,84 @@
+"""Synthesis jobs started in the browser run in the studio's worker processes:
+two clients' results come from worker pids (not the server's) and stay their
+own, and Cancel frees the worker."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import pytest
+from playwright.sync_api import expect
+
+from tests.e2e.gui import open_tab, set_number, wait_ready
+from tests.helpers import wait_for
+
+
+def _open(browser, studio):  # noqa: ANN001, ANN202
+    """A new browser client and its StudioUI on the server."""
+    before = set(studio.uis)
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900})
+    pg = ctx.new_page()
+    pg.set_default_timeout(30_000)
+    pg.goto(f"http://127.0.0.1:{studio.port}/")
+    wait_ready(pg)
+    wait_for(lambda: set(studio.uis) - before, 30)
+    (cid,) = set(studio.uis) - before
+    return ctx, pg, studio.uis[cid]
+
+
+def _settings(pg, alpha: str, mc_runs: str) -> None:  # noqa: ANN001
+    open_tab(pg, "Design")
+    set_number(pg, "alpha [1/s]", alpha)
+    set_number(pg, "boundary samples", "1000")
+    set_number(pg, "Monte-Carlo runs", mc_runs)
+
+
+def _synthesis_tasks(client) -> list[str]:  # noqa: ANN001
+    return [
+        str(k)
+        for keys in client.processing().values()
+        for k in keys
+        if str(k).startswith("tsstudio-synthesis")
+    ]
+
+
+def test_two_clients_synthesise_on_workers_and_keep_their_results(browser, studio):
+    assert studio.cluster is not None and studio.gate.slots >= 2
+    (ca, a, ui_a), (cb, b, ui_b) = _open(browser, studio), _open(browser, studio)
+    try:
+        _settings(a, "1", "0")
+        _settings(b, "2", "0")
+        a.get_by_role("button", name="Run synthesis").click()
+        b.get_by_role("button", name="Run synthesis").click()
+        for pg in (a, b):
+            pg.get_by_text("certified", exact=True).wait_for(timeout=50_000)
+        runs = {}
+        for ui, alpha in ((ui_a, 1.0), (ui_b, 2.0)):
+            wait_for(lambda ui=ui: not ui.compute.jobs.busy(), 30)
+            run = ui.compute.last_run
+            assert run.pid != os.getpid() and run.worker.startswith("tcp://")
+            d = ui.session.design
+            assert d is run.design and d.alpha == alpha and d.spec.alpha == alpha
+            assert d.verification.verdict == "certified" and d.loop is not None
+            runs[alpha] = d.det_Q
+        assert runs[1.0] > runs[2.0] > 0  # a faster decay: a smaller DA
+        expect(a.get_by_text(re.compile(rf"det Q = {runs[1.0]:.6g}"))).to_have_count(1)
+        expect(b.get_by_text(re.compile(rf"det Q = {runs[2.0]:.6g}"))).to_have_count(1)
+        expect(a.get_by_text(re.compile(rf"det Q = {runs[2.0]:.6g}"))).to_have_count(0)
+        assert ui_a.session.paths is not None and ui_a.session.paths.x.shape[1] > 0
+
+        # Cancel while the worker verifies: the job ends, the worker's task too,
+        # and the design shown before stays
+        set_number(a, "Monte-Carlo runs", "200000")
+        a.get_by_role("button", name="Run synthesis").click()
+        a.get_by_text(re.compile(r"^verification")).first.wait_for(timeout=50_000)
+        a.get_by_role("button", name="Cancel synthesis").click()
+        a.get_by_text("Synthesis cancelled").first.wait_for(timeout=30_000)
+        wait_for(lambda: not ui_a.compute.jobs.busy(), 30)
+        assert ui_a.session.design.det_Q == pytest.approx(runs[1.0], rel=1e-12)
+        wait_for(lambda: studio.gate.running == 0, 30)
+        wait_for(lambda: not _synthesis_tasks(studio.cluster), 30)
+    finally:
+        ca.close()
+        cb.close()
