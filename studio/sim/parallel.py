@@ -10,10 +10,12 @@
    forked children, ``run_forked``;
 3. else (a multi-threaded server, where fork is unsafe): serially here.
 
-``parent`` (default ``fn``) runs the first part in the calling process on paths
-1 and 2 (it reports progress; the caller's core works instead of waiting), and
-every part it is given on path 3's first part. A worker's exception reaches the
-caller as a RuntimeError with its type and text.
+``parent`` (default ``fn``) runs the first part in the calling process on
+path 2, inside a worker's task on path 1 (the task's thread would idle
+otherwise) and on path 3. From a client process (the studio's server, the CLI)
+path 1 sends every part to the cluster: the caller's threads stay free, and
+``progress`` receives the finished fraction as parts complete. A worker's
+exception reaches the caller as a RuntimeError with its type and text.
 """
 
 from __future__ import annotations
@@ -49,16 +51,17 @@ def _dask_client() -> tuple[Any, bool]:
 def width(default: int = 2) -> int:
     """How many parts a batch should be split into on the current dispatch path.
 
-    The cluster's worker threads (at least ``default``) when a dask client is
-    current; ``default`` in a single-threaded process (forked workers); 1 in a
-    multi-threaded process without a cluster (serial: one part keeps the
-    caller's progress over the whole batch).
+    Twice the cluster's worker threads (at least ``default``; a finer progress
+    and balance) when a dask client is current; ``default`` in a
+    single-threaded process (forked workers); 1 in a multi-threaded process
+    without a cluster (serial: one part keeps the caller's progress over the
+    whole batch).
     """
     client, _ = _dask_client()
     if client is not None:
         from tsstudio import cluster
 
-        return max(int(default), cluster.worker_count(client))
+        return max(int(default), 2 * cluster.worker_count(client))
     if threading.active_count() == 1:
         return max(int(default), 1)
     return 1
@@ -68,6 +71,7 @@ def map_parts(
     fn: Callable[[Array], Array],
     parts: list[Array],
     parent: Callable[[Array], Array] | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> list[Array]:
     """[fn(p) for p in parts], on a dask cluster, forked workers or here.
 
@@ -78,8 +82,12 @@ def map_parts(
     parts : list of arrays
         The work, e.g. index ranges of a batch (``np.array_split``).
     parent : callable, optional
-        Runs ``parts[0]`` in this process instead of ``fn`` (e.g. with progress
-        reports that cannot travel to another process).
+        Runs ``parts[0]`` instead of ``fn`` where that part runs in this process
+        (e.g. with progress reports that cannot travel to another process); from
+        a client process with a cluster, no part runs here and it is not called.
+    progress : callable, optional
+        The finished fraction of the parts, as parts complete on the cluster
+        (from a client process; elsewhere ``parent`` reports).
 
     Returns
     -------
@@ -101,7 +109,7 @@ def map_parts(
         return [first(parts[0])]
     client, in_worker = _dask_client()
     if client is not None:
-        return _on_cluster(client, in_worker, fn, first, parts)
+        return _on_cluster(client, in_worker, fn, first, parts, progress)
     if threading.active_count() == 1:
         return run_forked(fn, parts, parent=parent)
     return [first(parts[0])] + [fn(p) for p in parts[1:]]
@@ -113,8 +121,12 @@ def _on_cluster(
     fn: Callable[[Array], Array],
     first: Callable[[Array], Array],
     parts: list[Array],
+    progress: Callable[[float], None] | None,
 ) -> list[Array]:
-    """parts[1:] as tasks on the cluster, parts[0] here, gathered in order."""
+    """The parts as cluster tasks, in order; inside a worker parts[0] runs here."""
+    if not in_worker:  # a client process: all on the cluster, this one waits
+        futures = [client.submit(fn, p, pure=False) for p in parts]
+        return _gather(client, futures, progress)
     futures = [client.submit(fn, p, pure=False) for p in parts[1:]]
     try:
         head = first(parts[0])
@@ -122,20 +134,24 @@ def _on_cluster(
         for f in futures:
             f.cancel()
         raise
-    if in_worker:  # free this task's slot while the others run (no deadlock)
-        from distributed import rejoin, secede
+    from distributed import rejoin, secede
 
-        secede()
-        try:
-            rest = _gather(futures)
-        finally:
-            rejoin()
-    else:
-        rest = _gather(futures)
+    secede()  # free this task's slot while the others run (no deadlock)
+    try:
+        rest = _gather(client, futures, None)
+    finally:
+        rejoin()
     return [head, *rest]
 
 
-def _gather(futures: list[Any]) -> list[Array]:
+def _gather(
+    client: Any, futures: list[Any], progress: Callable[[float], None] | None
+) -> list[Array]:
+    if progress is not None:
+        from distributed import as_completed
+
+        for done, _ in enumerate(as_completed(futures, loop=client.loop), 1):
+            progress(done / len(futures))
     out = []
     for f in futures:
         try:

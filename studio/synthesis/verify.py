@@ -299,12 +299,15 @@ def monte_carlo(
         )
         return np.stack([increase, decay, limit])
 
-    # the one dispatch (sim/parallel.py): the current dask cluster, else forked
-    # workers from a single-threaded process (the CLI), else here (the studio's
-    # server threads make fork unsafe); the first part reports progress
+    # the one dispatch (sim/parallel.py): the current dask cluster (progress as
+    # parts finish), else forked workers from a single-threaded process (the
+    # CLI), else here (the studio's server threads make fork unsafe); a first
+    # part run here reports progress
     k = max(1, min(width(workers) if workers > 1 else 1, N // 2))
     parts = np.array_split(np.arange(N), k)
-    out = map_parts(flags, parts, parent=lambda idx: flags(idx, report))
+    out = map_parts(
+        flags, parts, parent=lambda idx: flags(idx, report), progress=report
+    )
     increase, decay, limit = np.concatenate(out, axis=1)
     bad = increase | decay | limit
     first = int(np.flatnonzero(bad)[0]) if bad.any() else -1

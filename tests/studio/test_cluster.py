@@ -34,15 +34,18 @@ def test_map_parts_on_the_cluster_is_the_serial_result(client):
 
     serial = [fn(p) for p in _parts()]
     seen: list[int] = []
+    done: list[float] = []
 
     def parent(p: np.ndarray) -> np.ndarray:
-        seen.append(len(p))  # runs here: it may report progress
+        seen.append(len(p))
         return fn(p)
 
     with cluster.use(client):
-        assert cluster.current() is client and width(2) == 2
-        out = map_parts(fn, _parts(), parent=parent)
-    assert seen == [6]
+        assert cluster.current() is client and width(2) == 4
+        out = map_parts(fn, _parts(), parent=parent, progress=done.append)
+    # from a client process every part runs on the cluster: the caller's
+    # threads stay free (parent is not called), progress comes as parts finish
+    assert seen == [] and done == [0.25, 0.5, 0.75, 1.0]
     assert len(out) == 4
     for a, b in zip(out, serial, strict=True):
         np.testing.assert_array_equal(a, b)
@@ -71,7 +74,10 @@ def test_a_task_fans_out_from_inside_a_worker(client):
 
     def outer(p: np.ndarray) -> np.ndarray:
         assert cluster.in_worker() and cluster.current() is not None
-        return np.concatenate(map_parts(inner, np.array_split(p, 3)))
+        # inside a task the first part runs in the task itself (through parent)
+        return np.concatenate(
+            map_parts(inner, np.array_split(p, 3), parent=lambda q: q**2 + 0.0)
+        )
 
     futs = [
         client.submit(outer, np.arange(4 * k, 4 * k + 6), pure=False) for k in (0, 1)
@@ -81,6 +87,7 @@ def test_a_task_fans_out_from_inside_a_worker(client):
         (np.arange(0, 6) ** 2).tolist(),
         (np.arange(4, 10) ** 2).tolist(),
     ]
+    assert got[0].dtype == float  # the parent's part (float) joined the others
 
 
 def test_monte_carlo_on_the_cluster_equals_in_process(client):
