@@ -189,8 +189,11 @@ def synthesize(
         An unknown field or a value out of range, named with its allowed range
         (``design.mc_runs = -1: must be in [0, 1000000]``).
     InfeasibleError
-        The LMIs have no solution; the message names the LMI family and a next
-        step (lower alpha, shrink the UoD).
+        The LMIs have no solution (proven: a checked Farkas ray or a fixed gain
+        that cannot reach alpha); the message names the LMI family and a next
+        step (lower alpha, shrink the UoD). Its subclass NumericallyHardError:
+        every solver path stalled, "numerically hard, not shown infeasible",
+        with what was tried.
 
     Notes
     -----

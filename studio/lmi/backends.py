@@ -393,14 +393,14 @@ class ClarabelBackend:
 def _checked_ray(conic: ConicData, ray: Array) -> tuple[Array, RayCheck]:
     """The ray as given if numpy confirms it, else the first confirmed of its
     cleaned forms (alternately polished onto A^T z = 0 and clipped into the
-    dual cone, three rounds); the returned check is always numpy's verdict on
+    dual cone, ten rounds); the returned check is always numpy's verdict on
     the returned ray, and the raw ray's check if none passes."""
     cones = list(conic.cones)
     check = check_infeasibility(conic.A, conic.b, cones, ray)
     if check.ok or not np.all(np.isfinite(ray)):
         return ray, check
     cand = ray
-    for _ in range(3):
+    for _ in range(10):
         for step in (polish_ray, clip_ray):
             cand = step(conic.A, cand) if step is polish_ray else step(cand, cones)
             c2 = check_infeasibility(conic.A, conic.b, cones, cand)

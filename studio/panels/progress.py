@@ -210,9 +210,9 @@ class JobView:
                 self.notify(f"{self.title} cancelled", "nothing changed", "yellow")
                 return
             if isinstance(err, InfeasibleError):
-                self.phase = f"⚠ infeasible: {err}"
+                self.phase = f"⚠ {err.label}: {err}"
                 self._draw()
-                self.notify("Infeasible", str(err), "red")
+                self.notify(err.label.capitalize(), str(err), "red")
             elif isinstance(err, TSStudioError):
                 self.phase = f"⚠ {err}"
                 self._draw()

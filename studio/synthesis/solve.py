@@ -363,6 +363,10 @@ def _cascade(
                 "Farkas ray of the Lyapunov family with Q >= I", direct.farkas, hom
             )
             proven(h, "ray of the constant-free family with Q >= I, so no Q > 0")
+            h1 = log.run(
+                "phase 1 of the Lyapunov family with Q >= I", direct.feasibility, hom
+            )
+            proven(h1, "ray of the constant-free family with Q >= I, so no Q > 0")
         p1 = log.run("phase 1 (max t, blocks >= t I)", direct.feasibility, full)
         proven(p1, "phase-1 ray of the DA problem")
         if p1.objective < 0:
