@@ -336,7 +336,11 @@ class Studio:
         self.preset = preset
         self.spec = spec
         self.store = store
+        self.warmed = threading.Event()
+        """Set once the workers have solved a preset's LMIs (or at once: none)."""
         self.cluster, self.gate = self._start_cluster(scheduler, workers)
+        if self.cluster is None:
+            self.warmed.set()
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.configure_theme(
             show_share_button=False, control_width="large", dark_mode=False
@@ -370,7 +374,10 @@ class Studio:
             log.warning("no local dask cluster: the jobs run in threads", exc_info=True)
             return None, None
         threading.Thread(
-            target=_warm_workers, args=(client,), daemon=True, name="tsstudio-warm"
+            target=_warm_workers,
+            args=(client, self.warmed),
+            daemon=True,
+            name="tsstudio-warm",
         ).start()
         return client, FairGate(cluster.worker_count(client))
 
@@ -409,9 +416,14 @@ class Studio:
             self.cluster = None
 
 
-def _warm_workers(client: object, preset: str = "pendulum/exp-1") -> None:
-    """Warm every worker of ``client`` (in the background; failures only logged)."""
+def _warm_workers(
+    client: object, done: threading.Event, preset: str = "pendulum/exp-1"
+) -> None:
+    """Warm every worker of ``client`` (in the background; failures only logged),
+    then set ``done``."""
     try:
         client.run(warm_worker, preset)  # type: ignore[attr-defined]
     except Exception:  # noqa: BLE001 - a closing cluster, a missing preset
         log.debug("warming the workers failed", exc_info=True)
+    finally:
+        done.set()

@@ -1,0 +1,234 @@
+"""Several browser clients on one studio (a class), in Debian's Chromium.
+
+One studio server with its worker processes (a dask LocalCluster, as
+``tsstudio serve`` starts it); N clients press Run synthesis at once while one
+more, idle client does cheap round trips (a bad u_max, Apply limits, its
+message). Prints (issue 10 goals: each verdict <= 2x the single-client time,
+the idle round trip p95 < 300 ms):
+
+* the single-client Run -> verdict time (server: the click's arrival to the
+  verdict's delivery; browser: Playwright's click to the verdict shown);
+* each concurrent client's Run -> verdict time and its ratio to the single time,
+  and whether each client's det Q equals the single-client value;
+* the idle client's round trip alone and while the others synthesise
+  (p50 / p95 / max), timed inside the page (click to the message in the DOM).
+
+    python bench/bench_load.py              (N = 4)
+    python bench/bench_load.py --eight      (N = 4, then N = 8)
+    python bench/bench_load.py --clients 2 --mc-runs 300 --workers 2
+
+With W worker processes the jobs run W at a time, first come first served; a
+job that finds idle workers spreads its verification's batches over them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import viser._client_autobuild
+
+VERDICT_GOAL = 2.0
+"""Each concurrent verdict within this many single-client times."""
+ROUND_TRIP_GOAL_S = 0.3
+"""Idle client's round-trip p95 goal, s."""
+
+ROUND_TRIP_JS = """
+async (needle) => {
+  const btn = [...document.querySelectorAll('button')]
+    .find(b => b.textContent.trim() === 'Apply limits');
+  const t0 = performance.now();
+  const seen = () => document.body.textContent.includes(needle);
+  const done = new Promise(resolve => {
+    const obs = new MutationObserver(() => {
+      if (seen()) { obs.disconnect(); resolve(performance.now() - t0); }
+    });
+    obs.observe(document.body, {childList: true, subtree: true, characterData: true});
+  });
+  btn.click();
+  return await done;
+}
+"""
+"""Click Apply limits and return the ms until ``needle`` is in the page."""
+
+CLICK_JS = """
+(label) => [...document.querySelectorAll('button')]
+  .find(b => b.textContent.trim() === label).click()
+"""
+
+
+class Timed:
+    """Wraps a client's ``start_synthesis``: the press and the verdict's times."""
+
+    def __init__(self, ui: object) -> None:
+        self.ui = ui
+        self.pressed: float | None = None
+        self.done: float | None = None
+        self.det_q: float | None = None
+        self.verdict = ""
+        start = ui.compute.start_synthesis  # type: ignore[attr-defined]
+
+        def timed(*args: object, on_done: object = None, **kw: object) -> object:
+            self.pressed, self.done = time.perf_counter(), None
+
+            def finished(design: object) -> None:
+                self.done = time.perf_counter()
+                self.det_q = design.det_Q  # type: ignore[attr-defined]
+                ver = design.verification  # type: ignore[attr-defined]
+                self.verdict = ver.verdict if ver is not None else "none"
+                if on_done is not None:
+                    on_done(design)  # type: ignore[operator]
+
+            return start(*args, on_done=finished, **kw)
+
+        ui.compute.start_synthesis = timed  # type: ignore[attr-defined]
+
+    @property
+    def seconds(self) -> float:
+        assert self.pressed is not None and self.done is not None
+        return self.done - self.pressed
+
+
+def _open(browser: object, studio: object, tab: str) -> tuple[object, Timed]:
+    from tests.e2e.gui import open_tab, wait_ready
+
+    before = set(studio.uis)  # type: ignore[attr-defined]
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900})  # type: ignore[attr-defined]
+    pg = ctx.new_page()
+    pg.set_default_timeout(600_000)
+    pg.goto(f"http://127.0.0.1:{studio.port}/")  # type: ignore[attr-defined]
+    wait_ready(pg)
+    while not set(studio.uis) - before:  # type: ignore[attr-defined]
+        time.sleep(0.02)
+    (cid,) = set(studio.uis) - before  # type: ignore[attr-defined]
+    open_tab(pg, tab)
+    return pg, Timed(studio.uis[cid])  # type: ignore[attr-defined]
+
+
+def _round_trip(pg: object, ui: object, k: int) -> float:
+    """One idle round trip (s): a bad u_max typed (untimed), Apply, the message."""
+    from tests.e2e.gui import set_number
+
+    bad = -3 - (k % 2)  # alternate, so each message is new
+    set_number(pg, "u_max [V]", str(bad))
+    box = next(iter(ui.limits.inputs.values())).u_max  # type: ignore[attr-defined]
+    while box.value != bad:  # the typed value reached the server
+        time.sleep(0.005)
+    ms = pg.evaluate(ROUND_TRIP_JS, f"u_max[0] = {bad} V: must be")  # type: ignore[attr-defined]
+    return ms / 1e3
+
+
+def _quantiles(xs: list[float]) -> str:
+    if not xs:
+        return "no samples"
+    q = sorted(xs)
+    p95 = q[min(len(q) - 1, int(round(0.95 * (len(q) - 1))))]
+    return (
+        f"p50 {1e3 * statistics.median(q):.0f} ms, p95 {1e3 * p95:.0f} ms, "
+        f"max {1e3 * q[-1]:.0f} ms ({len(q)} round trips)"
+    )
+
+
+def _wait(timed: list[Timed], timeout: float = 1800.0) -> None:
+    end = time.monotonic() + timeout
+    while any(t.done is None for t in timed):
+        if time.monotonic() > end:
+            raise TimeoutError("the syntheses did not finish")
+        time.sleep(0.02)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--clients", type=int, default=4, help="N synthesising clients")
+    ap.add_argument("--eight", action="store_true", help="then N = 8 as well")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes")
+    ap.add_argument(
+        "--mc-runs", type=int, default=None, help="Monte-Carlo runs (preset's)"
+    )
+    args = ap.parse_args()
+    viser._client_autobuild.ensure_client_is_built = lambda: None
+    from playwright.sync_api import sync_playwright
+
+    from tests.browser import CHROMIUM_FLAGS, chromium_path
+    from tsstudio.app import Studio
+    from tsstudio.presets import get_preset
+
+    spec = get_preset("pendulum/exp-1").spec
+    if args.mc_runs is not None:
+        spec = spec.replace(mc_runs=args.mc_runs)
+    t0 = time.perf_counter()
+    st = Studio(host="127.0.0.1", port=0, spec=spec, workers=args.workers)
+    print(
+        f"studio with {args.workers} worker processes: started in "
+        f"{time.perf_counter() - t0:.1f} s; pendulum/exp-1, "
+        f"{spec.mc_runs} Monte-Carlo runs, {spec.samples} V' samples"
+    )
+    st.warmed.wait(300)
+    sizes = [args.clients] + ([8] if args.eight and args.clients != 8 else [])
+    try:
+        with sync_playwright() as p:
+            br = p.chromium.launch(
+                executable_path=chromium_path(), args=list(CHROMIUM_FLAGS)
+            )
+            idle_pg, idle = _open(br, st, "Model")
+            alone = [_round_trip(idle_pg, idle.ui, k) for k in range(20)]
+            print(f"idle round trip, nothing running: {_quantiles(alone)}")
+
+            pages = [_open(br, st, "Design") for _ in range(max(sizes))]
+            pg0, t_single = pages[0]
+            for attempt in ("first (cold worker)", "single client"):
+                w0 = time.perf_counter()
+                pg0.get_by_role("button", name="Run synthesis").click()  # type: ignore[attr-defined]
+                _wait([t_single])
+                while t_single.ui.compute.jobs.busy():  # the GUI got the verdict
+                    time.sleep(0.01)
+                browser_s = time.perf_counter() - w0
+                print(
+                    f"{attempt}: Run -> verdict {t_single.seconds:.2f} s on the "
+                    f"server, {browser_s:.2f} s from Playwright's click "
+                    f"({t_single.verdict}, det Q = {t_single.det_q:.6g})"
+                )
+            single, ref_q = t_single.seconds, t_single.det_q
+
+            for n in sizes:
+                group = pages[:n]
+                for _, t in group:
+                    t.pressed = t.done = None
+                for pg, _ in group:
+                    pg.evaluate(CLICK_JS, "Run synthesis")  # type: ignore[attr-defined]
+                while any(t.pressed is None for _, t in group):  # clicks arrived
+                    time.sleep(0.005)
+                trips: list[float] = []
+                k = 0
+                while any(t.done is None for _, t in group):
+                    trips.append(_round_trip(idle_pg, idle.ui, k))
+                    k += 1
+                    time.sleep(0.1)
+                _wait([t for _, t in group])
+                times = sorted(t.seconds for _, t in group)
+                same = all(t.det_q == ref_q for _, t in group)
+                print(f"\n{n} clients pressing Run at once:")
+                for i, (_, t) in enumerate(group):
+                    print(
+                        f"  client {i + 1}: Run -> verdict {t.seconds:6.2f} s, "
+                        f"ratio to single {t.seconds / single:5.2f} ({t.verdict})"
+                    )
+                worst = times[-1] / single
+                print(
+                    f"  worst ratio {worst:.2f} (goal <= {VERDICT_GOAL:g}), mean "
+                    f"{statistics.mean(times) / single:.2f}; sequential would end "
+                    f"at {n * single:.1f} s, the last ended at {times[-1]:.1f} s"
+                )
+                print(f"  every det Q equal to the single client's: {same}")
+                print(
+                    f"  idle round trip meanwhile: {_quantiles(trips)} "
+                    f"(goal p95 < {1e3 * ROUND_TRIP_GOAL_S:.0f} ms)"
+                )
+            br.close()
+    finally:
+        st.stop()
+
+
+if __name__ == "__main__":
+    main()
