@@ -242,7 +242,7 @@ def exp1_old_run(exp1):
     old Alg. 6.4.1, until after x_t* = x_d* (t ~ 2.7 s)."""
     p, d = exp1
     old = reference_like(governor_for(d, p.scenario.x_d, "fuzzy"))
-    tr = _governed_run(d, old, p.scenario.x0, 3.0)
+    tr = _governed_run(d, old, p.scenario.x0, 3.5)
     return old, tr
 
 
@@ -260,8 +260,8 @@ def test_exp1_closed_loop_same_figures(exp1, exp1_old_run):
     # ones (the rounding-driven drift of c moves t_reach by a few samples)
     p, d = exp1
     _, tr_old = exp1_old_run
-    sc = p.scenario.replace(governor="fuzzy", t_end=3.0)
-    tr = _governed_run(d, governor_for(d, p.scenario.x_d, "fuzzy"), sc.x0, 3.0)
+    sc = p.scenario.replace(governor="fuzzy", t_end=3.5)
+    tr = _governed_run(d, governor_for(d, p.scenario.x_d, "fuzzy"), sc.x0, 3.5)
     s, s_old = summarize(d, sc, tr), summarize(d, sc, tr_old)
     assert abs(s["t_reach"] - s_old["t_reach"]) <= 0.1
     assert s["max_abs_u"] == pytest.approx(s_old["max_abs_u"], rel=1e-6)
