@@ -16,7 +16,6 @@ float evaluations of Alg. 6.4.1 drift apart over a run; see there).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -40,6 +39,45 @@ def _nan_min(values: list[float]) -> float:
             if v != v:
                 break
     return m
+
+
+@dataclass(frozen=True, slots=True)
+class _Level:
+    """eta(c) = :meth:`SegmentGovernor.level` at (x_t*(c), u_t*(c)) on floats.
+
+    (6.9): eta0 min_i ((u_max,i - |u_r,i + c du_i|)_+ / u_max,i)^2, then the
+    min with (3.5a): min_i (x_max,i - |x_r,i + c dx_i|)_+^2 / (P^-1)_ii, the
+    same operations as :func:`input_level` and :func:`state_level` (NaN
+    propagated as there). A class, not a closure, so a governor pickles.
+    """
+
+    eta0: float
+    u_rows: tuple[tuple[float, float, float], ...]
+    """(u_max,i, u_r,i, du_i) per input; empty when u* = 0 (Lemma 6.3.2)."""
+    x_rows: tuple[tuple[float, float, float, float], ...]
+    """(x_max,i, x_r,i, dx_i, (P^-1)_ii) per limited state (3.5a)."""
+
+    def __call__(self, c: float) -> float:
+        if self.u_rows:
+            vals = []
+            for m, a, g in self.u_rows:
+                room = m - abs(a + c * g)
+                if room < 0.0:
+                    room = 0.0
+                q = room / m
+                vals.append(q * q)
+            lvl = self.eta0 * _nan_min(vals)
+        else:
+            lvl = self.eta0
+        if self.x_rows:
+            vals = []
+            for m, a, g, p in self.x_rows:
+                room = m - abs(a + c * g)
+                if room < 0.0:
+                    room = 0.0
+                vals.append(room * room / p)
+            lvl = min(lvl, _nan_min(vals))
+        return lvl
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,7 +107,7 @@ class _Segment:
     """(n + 1, n) float: [g^T L^T; Q L^T]."""
     a2: float
     """g^T g = d^T P d."""
-    level: Callable[[float], float] | None
+    level: _Level | None
     """eta(c) of the levels (6.9) and (3.5a) at x_t*(c), or None when it is
     the constant eta0 > 0."""
 
@@ -186,15 +224,10 @@ class FuzzyGovernor(SegmentGovernor):
         e = x - x_t
         return float(e.dot(self.P).dot(e))
 
-    def _level_function(self, dx: Array) -> Callable[[float], float] | None:
-        """eta(c) = :meth:`level` at (x_t*(c), u_t*(c)) on plain floats, or None
-        when it is the constant eta0 > 0 (Lemma 6.3.2, no state limit).
-
-        (6.9): eta0 min_i ((u_max,i - |u_r,i + c du_i|)_+ / u_max,i)^2, then
-        the min with (3.5a): min_i (x_max,i - |x_r,i + c dx_i|)_+^2 / (P^-1)_ii,
-        the same operations as :func:`input_level` and :func:`state_level`
-        (NaN propagated as there).
-        """
+    def _level_function(self, dx: Array) -> _Level | None:
+        """eta(c) = :meth:`level` at (x_t*(c), u_t*(c)) on the segment with
+        x_g* - x_r* = dx (:class:`_Level`), or None when it is the constant
+        eta0 > 0 (Lemma 6.3.2, no state limit)."""
         eta0 = float(self.eta0)
         u_rows: list[tuple[float, float, float]] = []
         x_rows: list[tuple[float, float, float, float]] = []
@@ -217,30 +250,7 @@ class FuzzyGovernor(SegmentGovernor):
             ]
         if not u_rows and not x_rows and eta0 > 0:
             return None
-
-        def level(c: float) -> float:
-            if u_rows:
-                vals = []
-                for m, a, g in u_rows:
-                    room = m - abs(a + c * g)
-                    if room < 0.0:
-                        room = 0.0
-                    q = room / m
-                    vals.append(q * q)
-                lvl = eta0 * _nan_min(vals)
-            else:
-                lvl = eta0
-            if x_rows:
-                vals = []
-                for m, a, g, p in x_rows:
-                    room = m - abs(a + c * g)
-                    if room < 0.0:
-                        room = 0.0
-                    vals.append(room * room / p)
-                lvl = min(lvl, _nan_min(vals))
-            return lvl
-
-        return level
+        return _Level(eta0, tuple(u_rows), tuple(x_rows))
 
     # -- Alg. 6.4.1 ----------------------------------------------------------------
     def _advance(self, x: Array) -> None:

@@ -21,6 +21,7 @@ against the exact-V transcription, and to 1e-11 against the old float code
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import dataclass, field
 from decimal import Context, Decimal, localcontext
 from typing import ClassVar
@@ -302,6 +303,14 @@ def test_input_levels_and_state_limits_same_set_points():
     cs = np.sort(rng.uniform(0.0, 1.0, 200))
     states = list(x0 + cs[:, None] * (xd - x0) + rng.normal(0.0, 0.3, (200, len(x0))))
     _assert_same(d, xd, states, iterations=4, iota=0.9, probe=1e-2, s_cores=(0.5, 1.5))
+    # a governor with level rows pickles (worker processes) and goes on the same
+    gov = governor_for(d, xd, "fuzzy")
+    for x in old.seen[:20]:
+        gov.step(x)
+    twin = pickle.loads(pickle.dumps(gov))
+    for x in old.seen[20:60]:
+        a, b = gov.step(x), twin.step(x)
+        assert a.c == b.c and np.array_equal(a.x_t, b.x_t) and a.event == b.event
 
 
 def test_bad_parameters_are_named(exp1):
