@@ -1,23 +1,26 @@
 """Monte-Carlo throughput: 1e4 pendulum trajectories of 10 s from the exp-1 DA.
 
-Prints the wall time of each integration path and its ratio to the goal
-(issue 2: <= 2 s on 2 cores for 1e4 x 10 s):
+Prints, in one run, the wall time of each integration path and its ratios
+(issue 10: 1e4 continuous-time runs of 10 s in <= 2 s on 2 cores):
 
-* sampled, dt = 10 ms: command held per step, actuator (3.10) integrated
-  exactly, plant by RK4 (``simulate_batch(method="sampled")``), on the two
-  cores (forked workers) and on one;
-* the same with the plain per-vertex weights (no multilinear blending), the
-  baseline the blending replaces;
-* continuous RK4 at the stability step (1 ms, tau = 1000 1/s), the path the
-  verification uses (run on 1e3 trajectories and on 1e4).
+* exact-actuator, the continuous loop (command evaluated continuously, not
+  held) with the actuator (3.10) and the plant's linear part integrated
+  exactly at the plant's step (``simulate_batch(method="exact-actuator")``,
+  the verification's path), on the two cores (forked workers) and on one;
+  its ratio to the goal, to the 70.7 s quoted in issue 10 and to continuous
+  RK4 at the stability step (1 ms, tau = 1000 1/s) measured here on 1e3 runs
+  and scaled to 1e4;
+* sampled, dt = 10 ms: command held per step (the digital loop, a different
+  loop);
+* ``synthesize(get_preset("pendulum/exp-1").spec)`` wall to wall (its 1000
+  Monte-Carlo runs included).
 
-    python bench/bench_mc.py [--quick]
+    python bench/bench_mc.py [--quick]     (--quick: 1e3 runs instead of 1e4)
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 import warnings
 
@@ -25,47 +28,72 @@ import numpy as np
 
 from tsstudio.ellipsoid import interior_samples, level_values
 from tsstudio.presets import get_preset
-from tsstudio.sim.integrate import simulate_batch, stable_step
+from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
+from tsstudio.synthesis.pipeline import synthesize
 from tsstudio.synthesis.solve import build_loop, solve_da
 
 warnings.filterwarnings("ignore")
 GOAL_S = 2.0
+TODAY_S = 70.7
+"""1e4 continuous RK4 runs at 1 ms before the exact-actuator path (issue 10)."""
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="skip the 1e4 continuous run")
+    ap.add_argument("--quick", action="store_true", help="1e3 runs instead of 1e4")
     args = ap.parse_args()
+    runs = 1000 if args.quick else 10_000
+    scale = 10_000 / runs
     spec = get_preset("pendulum/exp-1").spec
     syn = solve_da(spec)
     loop = build_loop(syn, spec)
     P = np.linalg.inv(syn.sol.Q)
     rng = np.random.default_rng(0)
     x = interior_samples(P, 1.0, 40_000, rng)
-    x0 = x[np.abs(x[:, 4]) <= 16.0][:10_000]
-    dt_c = stable_step(loop, syn.model.A, syn.model.B)
-    plain = dataclasses.replace(loop, controller_blend=None)
+    x0 = x[np.abs(x[:, 4]) <= 16.0][:runs]
+    dt_rk4 = stable_step(loop, syn.model.A, syn.model.B)
+    dt_ex = plant_step(loop, syn.model.A, syn.model.B)
 
-    def run(label: str, lp, x0, dt: float, method: str, workers: int = 1) -> float:
+    def run(label: str, x0, dt: float, method: str, workers: int = 1) -> float:
         t0 = time.perf_counter()
-        xf = simulate_batch(lp, x0, 10.0, dt, method=method, workers=workers)
+        xf = simulate_batch(loop, x0, 10.0, dt, method=method, workers=workers)
         s = time.perf_counter() - t0
         vmax = float(np.max(level_values(P, xf)))
         print(
-            f"{label:<44} N={len(x0):>6} dt={dt:<7g} {s:8.2f} s  "
-            f"ratio to goal {s / GOAL_S:5.2f}  max V(10 s) = {vmax:.1e}"
+            f"{label:<44} N={len(x0):>6} dt={dt:<7.3g} {s:8.2f} s  "
+            f"max V(10 s) = {vmax:.1e}"
         )
         return s
 
-    print(f"goal: 1e4 trajectories x 10 s in <= {GOAL_S} s")
-    run("sampled, multilinear blending, 2 processes", loop, x0, 0.01, "sampled", 2)
-    run("sampled, multilinear blending, 1 process", loop, x0, 0.01, "sampled")
-    run("sampled, per-vertex weights (baseline)", plain, x0, 0.01, "sampled")
-    t1 = run("continuous RK4 (verification path)", loop, x0[:1000], dt_c, "rk4")
-    if not args.quick:
-        run("continuous RK4 (verification path)", loop, x0, dt_c, "rk4")
-    else:
-        print(f"continuous RK4, 1e4 runs: not run (--quick); 1e3 took {t1:.2f} s")
+    print(f"goal: 1e4 continuous-time trajectories x 10 s in <= {GOAL_S} s, 2 cores")
+    e2 = run("exact-actuator, 2 processes", x0, dt_ex, "exact-actuator", 2) * scale
+    e1 = run("exact-actuator, 1 process", x0, dt_ex, "exact-actuator") * scale
+    r1 = run("continuous RK4 at 1 ms, 1 process", x0[:1000], dt_rk4, "rk4") * 10
+    s2 = run("sampled (held command), 2 processes", x0, 0.01, "sampled", 2) * scale
+    s1 = run("sampled (held command), 1 process", x0, 0.01, "sampled") * scale
+    print(f"\nper 1e4 runs of 10 s{' (scaled from 1e3)' if args.quick else ''}:")
+    for label, s in (
+        ("exact-actuator, 2 processes", e2),
+        ("exact-actuator, 1 process", e1),
+        ("continuous RK4 1 ms, 1 process (1e3 x 10)", r1),
+        ("sampled, 2 processes", s2),
+        ("sampled, 1 process", s1),
+    ):
+        print(f"  {label:<44} {s:8.2f} s  ratio to goal {s / GOAL_S:5.2f}")
+    print(
+        f"  exact-actuator 2 processes: {TODAY_S / e2:5.1f}x faster than the quoted "
+        f"{TODAY_S} s, {r1 / e2:5.1f}x faster than RK4 measured here "
+        f"(1 process vs 1 process: {r1 / e1:5.1f}x)"
+    )
+    t0 = time.perf_counter()
+    design = synthesize(spec)
+    s = time.perf_counter() - t0
+    ver = design.verification
+    print(
+        f"\nsynthesize(pendulum/exp-1): {s:6.2f} s wall (goal well under 2 s: ratio "
+        f"{s / GOAL_S:4.2f}); verdict {ver.verdict}, {ver.mc_runs} MC runs, "
+        f"{ver.mc_violations} violations"
+    )
 
 
 if __name__ == "__main__":
