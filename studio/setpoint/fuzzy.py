@@ -149,6 +149,9 @@ class FuzzyGovernor(SegmentGovernor):
     _cand: float = field(init=False, default=0.0)
     _chol_t: Array = field(init=False, repr=False)
     _seg: _Segment | None = field(init=False, default=None, repr=False)
+    _rules: tuple[float, ...] = field(init=False, repr=False)
+    """(eta0, s2, s2 - s1, reduce, enlarge, 1 - w, 2 w, probe, iota): the
+    constants of Table 6.1 and (7.5), fixed at construction."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -167,6 +170,19 @@ class FuzzyGovernor(SegmentGovernor):
             raise SpecError(
                 f"governor 'fuzzy': rising_width = {self.rising_width:g}: must be > 0"
             )
+        w = self.rising_width
+        lo, hi = self.delta_out
+        self._rules = (
+            float(self.eta0),
+            s2,
+            s2 - s1,
+            lo,
+            hi,
+            1 - w,
+            2 * w,
+            self.probe,
+            self.iota,
+        )
         try:
             self._chol_t = np.linalg.cholesky(np.asarray(self.P, dtype=float)).T
         except np.linalg.LinAlgError:
@@ -273,13 +289,7 @@ class FuzzyGovernor(SegmentGovernor):
         a2 = seg.a2
         c0 = z[0] / a2 if a2 > 0.0 else 0.0
         level = seg.level
-        eta = float(self.eta0)
-        s1, s2 = self.s_cores
-        den_s = s2 - s1
-        lo, hi = self.delta_out
-        w = self.rising_width
-        r_lo, den_r = 1 - w, 2 * w
-        probe, iota = self.probe, self.iota
+        eta, s2, den_s, lo, hi, r_lo, den_r, probe, iota = self._rules
         c_act, ck, shrink = self.c, self._cand, self._shrink
         # nu_t at ck (6.18); afterwards carried from the acceptance test
         t = ck - c0
