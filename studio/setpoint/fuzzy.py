@@ -135,7 +135,9 @@ class FuzzyGovernor(SegmentGovernor):
         The "rising"/"falling" memberships on nu_t^+- rise within +-this around 1
         (the thesis gives no cores), > 0.
 
-    The other parameters as :class:`SegmentGovernor`.
+    The other parameters as :class:`SegmentGovernor`. All are read at
+    construction (the rule constants and the Cholesky factor of P are
+    computed once there).
     """
 
     strategy: ClassVar[str] = "fuzzy"
