@@ -1,12 +1,17 @@
 """Studio responsiveness in a real browser (Debian's Chromium via Playwright).
 
-Prints (issue 3 goals):
+Prints (issue 10 goals, the studio with its worker processes as ``tsstudio
+serve`` starts it):
 * the time from pressing Run to the DA mesh being in the scene for the
-  pendulum (goal <= 1 s), measured on the server (button callback to mesh
+  pendulum (goal <= 0.5 s), measured on the server (button callback to mesh
   added) and in the browser (click to the panel showing the solved design);
+* Run -> verdict (goal <= 2 s), and beside it the engine alone on the same
+  cluster (``synthesize`` and the scene's paths called in this process): their
+  ratio is what the studio's path adds;
 * the server's CPU load while animating at 30 frames per second.
 
-    python bench/bench_studio.py   (screenshots: make screenshot, docs/screenshot.py)
+    python bench/bench_studio.py             (--workers 0: the jobs in threads)
+    (screenshots: make screenshot, docs/screenshot.py)
 """
 
 from __future__ import annotations
@@ -17,12 +22,18 @@ import time
 
 import viser._client_autobuild
 
-GOAL_S = 1.0
+GOAL_S = 0.5
+"""Run -> DA mesh, s."""
+VERDICT_GOAL_S = 2.0
+"""Run -> verdict, s."""
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.parse_args()  # --help only
+    ap.add_argument(
+        "--workers", type=int, default=2, help="worker processes (0: threads)"
+    )
+    args = ap.parse_args()
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
 
@@ -30,7 +41,8 @@ def main() -> None:
     from tests.e2e.gui import open_tab, wait_ready
     from tsstudio.app import Studio
 
-    st = Studio(host="127.0.0.1", port=0)
+    st = Studio(host="127.0.0.1", port=0, workers=args.workers)
+    st.warmed.wait(300)
     try:
         with sync_playwright() as p:
             br = p.chromium.launch(
@@ -58,6 +70,7 @@ def main() -> None:
             server_s = ui.solved_after
             pg.get_by_text("certified", exact=True).wait_for()
             total_s = time.perf_counter() - t0
+            verdict_s = time.perf_counter() - pressed[0]
             print(
                 f"Run -> DA mesh in the scene (server):  {server_s:.3f} s  "
                 f"ratio to goal {server_s / GOAL_S:.2f}"
@@ -70,9 +83,18 @@ def main() -> None:
                 f"(Playwright's click took {click_s:.2f} s to reach the server: "
                 "its actionability checks wait on frames, slow in software WebGL)"
             )
+            spec = ui.session.spec
             print(
-                "Run -> verdict (1000 Monte-Carlo runs, 2e5 V' samples): "
-                f"{total_s:.2f} s"
+                f"Run -> verdict ({spec.mc_runs} Monte-Carlo runs, {spec.samples} "
+                f"V' samples): {verdict_s:.2f} s from the click's arrival "
+                f"({total_s:.2f} s from Playwright's click)  ratio to goal "
+                f"{verdict_s / VERDICT_GOAL_S:.2f}"
+            )
+            engine_s = _engine_alone(st, spec)
+            print(
+                f"engine alone (synthesize + scene paths, same cluster): "
+                f"{engine_s:.2f} s; the studio's path adds "
+                f"{verdict_s - engine_s:+.2f} s (ratio {verdict_s / engine_s:.2f})"
             )
             open_tab(pg, "Run")
             pg.get_by_role("button", name="Simulate", exact=True).click()
@@ -89,6 +111,19 @@ def main() -> None:
             br.close()
     finally:
         st.stop()
+
+
+def _engine_alone(st: object, spec: object) -> float:
+    """Seconds of ``synthesize`` and the scene's paths in this process, the batch
+    work on the studio's cluster (in-process without one)."""
+    from tsstudio import cluster
+    from tsstudio.compute import scene_paths
+    from tsstudio.synthesis.pipeline import synthesize
+
+    with cluster.use(st.cluster):  # type: ignore[attr-defined]
+        t0 = time.perf_counter()
+        scene_paths(synthesize(spec))  # type: ignore[arg-type]
+        return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

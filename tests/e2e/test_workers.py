@@ -82,3 +82,45 @@ def test_two_clients_synthesise_on_workers_and_keep_their_results(browser, studi
     finally:
         ca.close()
         cb.close()
+
+
+def test_the_gate_admits_jobs_first_come_first_served_and_lets_cancel_leave():
+    import threading
+
+    from tsstudio.jobs import Cancelled, FairGate
+
+    gate = FairGate(1)
+    order: list[int] = []
+    release = threading.Event()
+    lock = threading.Lock()
+
+    def job(k: int, cancel: threading.Event | None = None) -> None:
+        def waiting(ahead: int) -> None:
+            if cancel is not None and cancel.is_set():
+                raise Cancelled("job")
+
+        try:
+            with gate.slot(waiting, poll_s=0.01):
+                with lock:
+                    order.append(k)
+                release.wait(10)
+        except Cancelled:
+            with lock:
+                order.append(-k)
+
+    stop3 = threading.Event()
+    threads = []
+    for k in range(1, 5):
+        t = threading.Thread(target=job, args=(k, stop3 if k == 3 else None))
+        t.start()
+        threads.append(t)
+        wait_for(lambda k=k: gate.running + gate.waiting == k, 10)
+    assert order == [1] and gate.running == 1 and gate.waiting == 3
+    stop3.set()  # job 3 is cancelled while it waits: it leaves the queue
+    wait_for(lambda: -3 in order, 10)
+    assert gate.waiting == 2 and gate.running == 1
+    release.set()
+    for t in threads:
+        t.join(10)
+    assert order == [1, -3, 2, 4]  # in the order they asked
+    assert gate.running == 0 and gate.waiting == 0
