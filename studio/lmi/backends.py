@@ -113,10 +113,14 @@ class ClarabelBackend:
         self.max_iter = max_iter
         self.tol = tol
 
-    def _settings(self) -> Any:
+    aux_max_iter = 100
+    """Iteration cap of the retry formulations (phase 1, Farkas): a healthy solve
+    of them takes 15-40 iterations; beyond that they are stalled too."""
+
+    def _settings(self, max_iter: int | None = None) -> Any:
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        settings.max_iter = self.max_iter
+        settings.max_iter = self.max_iter if max_iter is None else max_iter
         settings.tol_gap_abs = settings.tol_gap_rel = self.tol
         settings.tol_feas = self.tol
         return settings
@@ -278,7 +282,12 @@ class ClarabelBackend:
         build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         sol = clarabel.DefaultSolver(
-            sp.csc_matrix((nv + 1, nv + 1)), q1, A1, b1, cones1, self._settings()
+            sp.csc_matrix((nv + 1, nv + 1)),
+            q1,
+            A1,
+            b1,
+            cones1,
+            self._settings(min(self.max_iter, self.aux_max_iter)),
         ).solve()
         solve_s = time.perf_counter() - t1
         native = str(sol.status)
@@ -341,7 +350,12 @@ class ClarabelBackend:
         build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         sol = clarabel.DefaultSolver(
-            sp.csc_matrix((nb, nb)), np.zeros(nb), A1, b1, cones1, self._settings()
+            sp.csc_matrix((nb, nb)),
+            np.zeros(nb),
+            A1,
+            b1,
+            cones1,
+            self._settings(min(self.max_iter, self.aux_max_iter)),
         ).solve()
         solve_s = time.perf_counter() - t1
         native = str(sol.status)
