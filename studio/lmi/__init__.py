@@ -8,8 +8,11 @@ from tsstudio.lmi.problem import LMIProblem as LMIProblem
 from tsstudio.lmi.problem import LMISolution as LMISolution
 from tsstudio.lmi.problem import MatrixVar as MatrixVar
 from tsstudio.lmi.problem import Term as Term
+from tsstudio.lmi.workingset import AutoBackend as AutoBackend
+from tsstudio.lmi.workingset import WorkingSetBackend as WorkingSetBackend
 
 __all__ = [
+    "AutoBackend",
     "ClarabelBackend",
     "CvxpyBackend",
     "LMIBlock",
@@ -17,5 +20,6 @@ __all__ = [
     "LMISolution",
     "MatrixVar",
     "Term",
+    "WorkingSetBackend",
     "get_backend",
 ]

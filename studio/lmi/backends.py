@@ -522,4 +522,11 @@ def get_backend(name: str) -> ClarabelBackend | CvxpyBackend:
         return ClarabelBackend()
     if name in ("cvxpy", "cvxpy-clarabel"):
         return CvxpyBackend()
-    raise ValueError(f"unknown LMI backend {name!r}; use 'clarabel' or 'cvxpy'")
+    if name in ("working-set", "auto"):  # constraint generation, docs/decisions.md
+        from tsstudio.lmi.workingset import AutoBackend, WorkingSetBackend
+
+        return WorkingSetBackend() if name == "working-set" else AutoBackend()
+    raise ValueError(
+        f"unknown LMI backend {name!r}; use 'clarabel', 'cvxpy', 'working-set' "
+        "or 'auto'"
+    )
