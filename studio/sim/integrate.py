@@ -250,14 +250,14 @@ def _sampled(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
 
 
 def plant_step(
-    loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.02, z: float = 3.0
+    loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01, z: float = 1.5
 ) -> float:
     """The step of ``method="exact-actuator"``: z / spectral radius of the plant part.
 
     The actuator (3.10) is integrated exactly, so tau does not limit the step;
     the radius is taken over the plant blocks of the vertices and their loops
     closed through an ideal actuator (u = F x), A_i + B_i F_j on the plant
-    states. On the pendulum (friction pole -142 1/s) this gives 20 ms; the
+    states. On the pendulum (friction pole -142 1/s) this gives 10 ms; the
     pole itself is in the exact linear part, z bounds what the remainder sees.
     """
     if loop.tau is None:

@@ -70,8 +70,8 @@ def _v_error(P, traj, ref):
 def test_the_step_is_the_plants_not_taus(exp1):
     syn, loop, *_ = exp1
     assert stable_step(loop, syn.model.A, syn.model.B) == pytest.approx(1e-3, rel=1e-3)
-    # friction pole -142 1/s: 3 / 142 > 20 ms, capped at 20 ms
-    assert plant_step(loop, syn.model.A, syn.model.B) == pytest.approx(0.02)
+    # friction pole -142 1/s: 1.5 / 142 > 10 ms, capped at 10 ms
+    assert plant_step(loop, syn.model.A, syn.model.B) == pytest.approx(0.01)
 
 
 def test_runs_exercise_saturation_and_rate_limit(exp1):
@@ -88,7 +88,7 @@ def test_agrees_with_lsoda_on_v_within_1e_6(exp1):
     _, loop, P, x0, dt, _, ref = exp1
     err = _v_error(P, _trajectory(loop, x0, dt, T_END), ref)
     assert np.all(err < 1e-6), err
-    assert dt == pytest.approx(0.02)  # at the plant's step, twenty times RK4's
+    assert dt == pytest.approx(0.01)  # at the plant's step, ten times RK4's
 
 
 def test_kink_sub_steps_are_what_makes_it_accurate(exp1):
