@@ -484,7 +484,7 @@ class WorkingSetBackend:
             else float("nan")
         )
         info = {
-            **({"inner": sol.info} if sol.info else {}),
+            **sol.info,  # the inner solve's (an infeasibility certificate, if any)
             "rounds": rounds,
             "working_set": int(len(work)),
             "full_set": len(problem.blocks),
