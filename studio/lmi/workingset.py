@@ -332,16 +332,33 @@ class WorkingSetBackend:
             inner_iters += sol.iterations
             history.append(len(w))
             if _DEBUG:
-                print(f"round {rnd}: {len(w)} blocks, {sol.native_status} "
-                      f"{sol.iterations} it "
-                      f"{sol.solve_s:.2f} s", flush=True)
+                print(
+                    f"round {rnd}: {len(w)} blocks, {sol.native_status} "
+                    f"{sol.iterations} it "
+                    f"{sol.solve_s:.2f} s",
+                    flush=True,
+                )
             if sol.status == "unbounded":
-                rest = [g for g in range(len(groups)) if not work >= set(
-                    groups[g].blocks.tolist())]
+                rest = [
+                    g
+                    for g in range(len(groups))
+                    if not work >= set(groups[g].blocks.tolist())
+                ]
                 if not rest:
                     return self._finish(
-                        problem, op, sol, sol.values, t0, solve_s, rnd, w, history,
-                        completions, (transported, shared), inner_iters, sol.status,
+                        problem,
+                        op,
+                        sol,
+                        sol.values,
+                        t0,
+                        solve_s,
+                        rnd,
+                        w,
+                        history,
+                        completions,
+                        (transported, shared),
+                        inner_iters,
+                        sol.status,
                     )
                 # a relaxation says nothing when unbounded: take groups spread out
                 pick = np.unique(np.linspace(0, len(rest) - 1, self.add_groups).round())
@@ -352,8 +369,19 @@ class WorkingSetBackend:
                 # an infeasible subset proves the full problem infeasible; the
                 # inner solution (and its certificate) is passed on as it is
                 return self._finish(
-                    problem, op, sol, sol.values, t0, solve_s, rnd, w, history,
-                    completions, (transported, shared), inner_iters, sol.status,
+                    problem,
+                    op,
+                    sol,
+                    sol.values,
+                    t0,
+                    solve_s,
+                    rnd,
+                    w,
+                    history,
+                    completions,
+                    (transported, shared),
+                    inner_iters,
+                    sol.status,
                 )
             hard = not sol.ok
             if hard and not all(np.all(np.isfinite(v)) for v in sol.values.values()):
@@ -438,24 +466,55 @@ class WorkingSetBackend:
                 # accepted when within gap_tol of the last solved relaxation
                 if upper - lower <= self.gap_tol:
                     return self._finish(
-                        problem, op, sol, op.unpack(x), t0, solve_s, rnd, w,
-                        history, completions, (transported, shared), inner_iters,
-                        "optimal_inaccurate", note=f"log det gap {upper - lower:.2e}",
+                        problem,
+                        op,
+                        sol,
+                        op.unpack(x),
+                        t0,
+                        solve_s,
+                        rnd,
+                        w,
+                        history,
+                        completions,
+                        (transported, shared),
+                        inner_iters,
+                        "optimal_inaccurate",
+                        note=f"log det gap {upper - lower:.2e}",
                     )
                 break  # no optimality bound: the full problem below
             if not adds:
                 return self._finish(
-                    problem, op, sol, op.unpack(x), t0, solve_s, rnd, w, history,
-                    completions, (transported, shared), inner_iters,
+                    problem,
+                    op,
+                    sol,
+                    op.unpack(x),
+                    t0,
+                    solve_s,
+                    rnd,
+                    w,
+                    history,
+                    completions,
+                    (transported, shared),
+                    inner_iters,
                     "optimal_inaccurate" if inaccurate else "optimal",
                 )
             work.update(adds)
         # no convergence or a hard sub-problem: the full problem, as inner solves it
         full = self.inner.solve(problem)
         return self._finish(
-            problem, op, full, full.values, t0, solve_s + full.solve_s,
-            len(history), np.arange(len(problem.blocks)), history, completions,
-            (transported, shared), inner_iters + full.iterations, full.status,
+            problem,
+            op,
+            full,
+            full.values,
+            t0,
+            solve_s + full.solve_s,
+            len(history),
+            np.arange(len(problem.blocks)),
+            history,
+            completions,
+            (transported, shared),
+            inner_iters + full.iterations,
+            full.status,
             note=f"working set stopped ({sol.status if sol else 'none'} after "
             f"{len(history)} rounds); full problem solved",
         )
@@ -500,9 +559,7 @@ class WorkingSetBackend:
             self.tol, 1e-6
         ):
             status = "numerically_hard"
-            info["note"] = (
-                f"full set not certified: smallest eigenvalue {margin:.3g}"
-            )
+            info["note"] = f"full set not certified: smallest eigenvalue {margin:.3g}"
         total = time.perf_counter() - t0
         return LMISolution(
             values=full_values,

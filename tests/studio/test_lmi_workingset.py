@@ -84,7 +84,11 @@ def test_working_set_equals_the_full_solve_random_r16() -> None:
 
 def test_pendulum_exp1_default_and_working_set() -> None:
     spec = get_preset("pendulum/exp-1").spec
-    for backend in (get_backend(spec.backend), get_backend("auto"), WorkingSetBackend()):
+    for backend in (
+        get_backend(spec.backend),
+        get_backend("auto"),
+        WorkingSetBackend(),
+    ):
         syn = solve_da(spec, backend=backend)
         assert abs(syn.det_Q / 3.10705 - 1) < 1e-3, backend
 
