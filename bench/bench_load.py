@@ -178,8 +178,13 @@ def main() -> None:
             pages = [_open(br, st, "Design") for _ in range(max(sizes))]
             pg0, t_single = pages[0]
             for attempt in ("first (cold worker)", "single client"):
+                while t_single.ui.compute.jobs.busy():
+                    time.sleep(0.01)
+                t_single.pressed = t_single.done = None
                 w0 = time.perf_counter()
                 pg0.get_by_role("button", name="Run synthesis").click()  # type: ignore[attr-defined]
+                while t_single.pressed is None:
+                    time.sleep(0.005)
                 _wait([t_single])
                 while t_single.ui.compute.jobs.busy():  # the GUI got the verdict
                     time.sleep(0.01)

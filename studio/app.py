@@ -23,7 +23,7 @@ import threading
 import numpy as np
 import viser
 
-from tsstudio.compute import Compute, warm_worker
+from tsstudio.compute import WORKER_NICE, Compute, warm_worker
 from tsstudio.jobs import FairGate
 from tsstudio.panels import (
     governor,
@@ -375,7 +375,7 @@ class Studio:
             return None, None
         threading.Thread(
             target=_warm_workers,
-            args=(client, self.warmed),
+            args=(client, self.warmed, WORKER_NICE if scheduler is None else 0),
             daemon=True,
             name="tsstudio-warm",
         ).start()
@@ -417,12 +417,12 @@ class Studio:
 
 
 def _warm_workers(
-    client: object, done: threading.Event, preset: str = "pendulum/exp-1"
+    client: object, done: threading.Event, nice: int, preset: str = "pendulum/exp-1"
 ) -> None:
-    """Warm every worker of ``client`` (in the background; failures only logged),
-    then set ``done``."""
+    """Warm every worker of ``client`` at niceness ``nice`` (in the background;
+    failures only logged), then set ``done``."""
     try:
-        client.run(warm_worker, preset)  # type: ignore[attr-defined]
+        client.run(warm_worker, preset, nice)  # type: ignore[attr-defined]
     except Exception:  # noqa: BLE001 - a closing cluster, a missing preset
         log.debug("warming the workers failed", exc_info=True)
     finally:

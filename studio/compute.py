@@ -59,6 +59,7 @@ __all__ = [
     "TracePlots",
     "design_job",
     "scene_paths",
+    "WORKER_NICE",
     "warm_worker",
 ]
 
@@ -72,7 +73,7 @@ Failed = Callable[[BaseException], None]
 
 _nothing = contextlib.nullcontext
 
-PROGRESS_HZ = 10.0
+PROGRESS_HZ = 5.0
 """Most progress messages per second a worker sends for one job."""
 CANCEL_POLL_S = 0.2
 """Seconds between a worker's looks at its job's Cancel."""
@@ -245,14 +246,37 @@ class TracePlots:
     """(K,) GINA's c(t), with a governor."""
 
 
-def warm_worker(preset: str = "pendulum/exp-1") -> int:
-    """On a worker: solve a preset's LMIs once (no verification), so that a
-    client's first synthesis does not pay for the imports and first calls.
+def warm_worker(preset: str = "pendulum/exp-1", nice: int = 0) -> int:
+    """On a worker: lower its CPU priority by ``nice`` (every thread, and so the
+    threads it starts later), then solve a preset's LMIs once (no verification),
+    so that a client's first synthesis does not pay for the imports and first
+    calls. The studio's own LocalCluster runs at ``WORKER_NICE``: the server's
+    threads and the browsers answer first, the jobs take the rest of the cores.
 
     Returns the worker's pid.
     """
+    if nice > 0:
+        _lower_priority(nice)
     synthesize(get_preset(preset).spec, verify=False)
     return os.getpid()
+
+
+WORKER_NICE = 10
+"""Niceness of the studio's local worker processes (0: as the server's)."""
+
+
+def _lower_priority(nice: int) -> None:
+    """Linux keeps a niceness per thread: set it on each of this process's."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:  # not Linux: the calling thread (the process elsewhere)
+        with contextlib.suppress(OSError):
+            os.nice(nice)
+        return
+    for tid in tids:
+        with contextlib.suppress(OSError):
+            cur = os.getpriority(os.PRIO_PROCESS, tid)
+            os.setpriority(os.PRIO_PROCESS, tid, max(cur, min(19, nice)))
 
 
 class Compute:
