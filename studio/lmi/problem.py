@@ -28,7 +28,6 @@ __all__ = [
 ]
 
 
-
 @dataclass(frozen=True, slots=True)
 class MatrixVar:
     """A matrix decision variable; symmetric ones are stored by their lower triangle."""

@@ -45,8 +45,12 @@ from tsstudio.lmi.problem import (
 __all__ = ["AutoBackend", "WorkingSetBackend", "block_groups"]
 
 _DEBUG = False
-AUTO_THRESHOLD = 300
-"""Block count above which ``AutoBackend`` uses the working set (docs/decisions.md)."""
+AUTO_THRESHOLD = 5000
+"""Block count above which ``AutoBackend`` uses the working set.
+
+Above every size measured (docs/decisions.md §4.7): on the random and rotated
+families up to 4671 blocks the direct path was as fast or faster, because
+most vertices bind; the working set keeps memory small beyond that."""
 
 
 def block_groups(problem: LMIProblem) -> Array:
