@@ -56,9 +56,12 @@ __all__ = [
     "DesignRun",
     "SetPointAxis",
     "SetPointRun",
+    "SweepPlot",
     "TracePlots",
+    "VERDICTS",
     "design_job",
     "scene_paths",
+    "sweep_plot",
     "WORKER_NICE",
     "warm_worker",
 ]
@@ -277,6 +280,49 @@ def _lower_priority(nice: int) -> None:
         with contextlib.suppress(OSError):
             cur = os.getpriority(os.PRIO_PROCESS, tid)
             os.setpriority(os.PRIO_PROCESS, tid, max(cur, min(19, nice)))
+
+
+VERDICTS = ("certified", "sample-backed", "refuted")
+"""The verdicts a sweep plot has a series for, in the legend's order."""
+
+
+@dataclass(frozen=True, slots=True)
+class SweepPlot:
+    """What the sweep plot shows: det Q against the swept value, by verdict."""
+
+    x: Array
+    """(K,) the swept values, ascending."""
+    det_q: tuple[Array, ...]
+    """One (K,) series per ``VERDICTS`` entry: det Q where the point has that
+    verdict, NaN elsewhere (no mark)."""
+    x_range: tuple[float, float]
+    y_range: tuple[float, float]
+    points: tuple[Any, ...]
+    """The SweepPoints in the order of ``x``."""
+
+
+def sweep_plot(sweep: Any) -> SweepPlot:
+    """The series of a sweep's plot (a ``tsstudio.synthesis.sweep.Sweep``)."""
+    pts = tuple(sorted(sweep.points, key=lambda p: p.value))
+    x = np.array([p.value for p in pts], dtype=float)
+    dq = np.array(
+        [p.det_Q if p.design is not None else np.nan for p in pts], dtype=float
+    )
+    series = tuple(
+        np.where(np.array([p.verdict == v for p in pts], dtype=bool), dq, np.nan)
+        for v in VERDICTS
+    )
+    finite = dq[np.isfinite(dq)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0, 1)
+    pad_y = 0.08 * (hi - lo) if hi > lo else 0.1 * max(abs(hi), 1e-12)
+    pad_x = 0.05 * float(x[-1] - x[0]) if len(x) > 1 and x[-1] > x[0] else 0.5
+    return SweepPlot(
+        x=x,
+        det_q=series,
+        x_range=(float(x[0]) - pad_x, float(x[-1]) + pad_x),
+        y_range=(lo - pad_y, hi + pad_y),
+        points=pts,
+    )
 
 
 class Compute:

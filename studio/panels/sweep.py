@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import viser
 
 from tsstudio.errors import SpecError
@@ -102,53 +101,46 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SweepHandles:
 
 def _draw(gui: viser.GuiApi, ctx: StudioContext, h: SweepHandles, sw: Any) -> None:
     """The plot of det Q against the swept value and the Load buttons."""
+    from tsstudio.compute import VERDICTS, sweep_plot
+
     if h.plot is not None:
         h.plot.remove()
     for b in h.loads:
         b.remove()
-    pts = sorted(sw.points, key=lambda p: p.value)
-    x = np.array([p.value for p in pts], dtype=float)
-    dq = np.array(
-        [p.det_Q if p.design is not None else np.nan for p in pts], dtype=float
-    )
-    lines = [f"sweep of {sw.param}: {len(pts)} points"]
-    for p in pts:
+    data = sweep_plot(sw)
+    lines = [f"sweep of {sw.param}: {len(data.points)} points"]
+    for p in data.points:
         if p.design is None:
             lines.append(f"- {sw.param} = {p.value:g}: no design ({p.error})")
     h.result.content = "\n".join(lines)
-    ys, series = [], []
-    for verdict, color in VERDICT_COLORS.items():
-        mine = np.array([p.verdict == verdict for p in pts], dtype=bool)
-        ys.append(np.where(mine, dq, np.nan))
-        series.append(
-            {
-                "label": verdict,
-                "stroke": "rgba(0,0,0,0)",
-                "width": 1,
-                "points": {"show": True, "size": 10, "fill": color, "stroke": color},
-            }
-        )
-    finite = dq[np.isfinite(dq)]
-    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0, 1)
-    pad_y = 0.08 * (hi - lo) if hi > lo else 0.1 * max(abs(hi), 1e-12)
-    pad_x = 0.05 * (x[-1] - x[0]) if len(x) > 1 and x[-1] > x[0] else 0.5
+    series = tuple(
+        {
+            "label": verdict,
+            "stroke": "rgba(0,0,0,0)",  # points only
+            "width": 1,
+            "points": {
+                "show": True,
+                "size": 10,
+                "fill": VERDICT_COLORS[verdict],
+                "stroke": VERDICT_COLORS[verdict],
+            },
+        }
+        for verdict in VERDICTS
+    )
     with h.holder:
         h.plot = gui.add_uplot(
-            (x, *ys),
+            (data.x, *data.det_q),
             ({"label": sw.param}, *series),
             title=f"det Q against {sw.param}",
             scales={
-                "x": {
-                    "time": False,
-                    "range": (float(x[0] - pad_x), float(x[-1] + pad_x)),
-                },
-                "y": {"range": (float(lo - pad_y), float(hi + pad_y))},
+                "x": {"time": False, "range": data.x_range},
+                "y": {"range": data.y_range},
             },
             height=HEIGHT,
             padding=(12, 24, 0, 0),
         )
         loads = []
-        for p in pts:
+        for p in data.points:
             if p.design is None:
                 continue
             b = gui.add_button(
