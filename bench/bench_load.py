@@ -146,6 +146,12 @@ def main() -> None:
     ap.add_argument(
         "--mc-runs", type=int, default=None, help="Monte-Carlo runs (preset's)"
     )
+    ap.add_argument(
+        "--nice",
+        type=int,
+        default=None,
+        help="niceness of the worker processes (default the studio's)",
+    )
     args = ap.parse_args()
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
@@ -158,9 +164,14 @@ def main() -> None:
     if args.mc_runs is not None:
         spec = spec.replace(mc_runs=args.mc_runs)
     t0 = time.perf_counter()
-    st = Studio(host="127.0.0.1", port=0, spec=spec, workers=args.workers)
+    from tsstudio.compute import WORKER_NICE
+
+    nice = WORKER_NICE if args.nice is None else args.nice
+    st = Studio(
+        host="127.0.0.1", port=0, spec=spec, workers=args.workers, worker_nice=nice
+    )
     print(
-        f"studio with {args.workers} worker processes: started in "
+        f"studio with {args.workers} worker processes (nice {nice}): started in "
         f"{time.perf_counter() - t0:.1f} s; pendulum/exp-1, "
         f"{spec.mc_runs} Monte-Carlo runs, {spec.samples} V' samples"
     )

@@ -12,6 +12,8 @@ default) or joins a running scheduler (``scheduler``, ``tsstudio serve
 job per worker process, first come first served (``FairGate``), so several
 clients share both cores and the server's threads stay free for the GUI.
 ``workers=0`` (or a cluster that does not start) keeps the jobs in threads.
+The local workers run at niceness ``worker_nice`` (``compute.WORKER_NICE``):
+the server's threads, which answer the GUI, come first on a full machine.
 ``StudioUI`` is the panels' ``StudioContext`` (``tsstudio.panels.context``).
 """
 
@@ -332,13 +334,14 @@ class Studio:
         store: Store | None = None,
         scheduler: str | None = None,
         workers: int = 2,
+        worker_nice: int = WORKER_NICE,
     ) -> None:
         self.preset = preset
         self.spec = spec
         self.store = store
         self.warmed = threading.Event()
         """Set once the workers have solved a preset's LMIs (or at once: none)."""
-        self.cluster, self.gate = self._start_cluster(scheduler, workers)
+        self.cluster, self.gate = self._start_cluster(scheduler, workers, worker_nice)
         if self.cluster is None:
             self.warmed.set()
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
@@ -355,7 +358,7 @@ class Studio:
         self.server.on_client_disconnect(self._disconnect)
 
     def _start_cluster(
-        self, scheduler: str | None, workers: int
+        self, scheduler: str | None, workers: int, nice: int
     ) -> tuple[object | None, FairGate | None]:
         """The dask client of the jobs and its gate, or (None, None): threads.
 
@@ -375,7 +378,7 @@ class Studio:
             return None, None
         threading.Thread(
             target=_warm_workers,
-            args=(client, self.warmed, WORKER_NICE if scheduler is None else 0),
+            args=(client, self.warmed, nice if scheduler is None else 0),
             daemon=True,
             name="tsstudio-warm",
         ).start()

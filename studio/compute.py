@@ -264,7 +264,7 @@ def warm_worker(preset: str = "pendulum/exp-1", nice: int = 0) -> int:
     return os.getpid()
 
 
-WORKER_NICE = 10
+WORKER_NICE = 5
 """Niceness of the studio's local worker processes (0: as the server's)."""
 
 
