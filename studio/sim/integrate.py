@@ -257,7 +257,8 @@ def plant_step(
     The actuator (3.10) is integrated exactly, so tau does not limit the step;
     the radius is taken over the plant blocks of the vertices and their loops
     closed through an ideal actuator (u = F x), A_i + B_i F_j on the plant
-    states. On the pendulum (friction pole -142 1/s) this gives 10 ms; the
+    states (A, B of the augmented model (3.11), or of the plant itself). On
+    the pendulum (friction pole -142 1/s) this gives 10 ms; the
     pole itself is in the exact linear part, z bounds what the remainder sees.
     """
     if loop.tau is None:
@@ -266,7 +267,8 @@ def plant_step(
     r = loop.gains.shape[0]
     mats = []
     for i in range(A.shape[0]):
-        Ap, Bp = A[i][:n, :n], A[i][:n, n:]
+        Ap = A[i][:n, :n]
+        Bp = A[i][:n, n:] if A.shape[1] > n else B[i]  # augmented (3.11) or plant
         mats.append(Ap)
         mats.append(Ap + Bp @ loop.gains[i % r][:, :n])
     rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in mats)

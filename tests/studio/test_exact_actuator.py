@@ -116,3 +116,55 @@ def test_batch_observe_and_workers(exp1):
     two = simulate_batch(loop, x0, T_END, dt, method="exact-actuator", workers=2)
     assert two == pytest.approx(end, rel=1e-10, abs=1e-12)  # same rows, other blocks
     assert level_values(P, end) == pytest.approx(level_values(P, ref[-1]), abs=1e-6)
+
+
+def test_a_two_input_vertex_loop_with_actuator_feedback():
+    # m = 2 channels (modes combine per channel), gains on the actuator states
+    # (F_u != 0), a vertex plant blended by per-run weights w
+    from tsstudio.sim.loop import ClosedLoop, random_weights
+
+    A = np.array(
+        [
+            [[0.0, 1.0, 0.0], [-2.0, -3.0, 1.0], [0.0, 0.0, -40.0]],
+            [[0.0, 1.0, 0.0], [-1.0, -2.0, 0.5], [0.5, 0.0, -60.0]],
+        ]
+    )
+    B = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 20.0]]] * 2)
+    F = np.array(
+        [
+            [[-3.0, -1.0, 0.0, 0.1, 0.0], [0.0, 0.0, -2.0, 0.0, -0.2]],
+            [[-4.0, -1.5, 0.0, 0.0, 0.0], [0.2, 0.0, -3.0, 0.0, 0.1]],
+        ]
+    )
+    loop = ClosedLoop.for_vertices(
+        A, B, F, np.array([1.0, 2.0]), np.array([300.0, 800.0]), np.array([40.0, 90.0])
+    )
+    rng = np.random.default_rng(0)
+    x0 = np.hstack([rng.uniform(-1.5, 1.5, (6, 3)), rng.uniform(-1.0, 1.0, (6, 2))])
+    w = random_weights(2, 6, rng)
+    dt = plant_step(loop, A, B)
+    assert dt == pytest.approx(min(0.01, 1.5 / 60.0))
+    seen = []
+    simulate_batch(
+        loop,
+        x0,
+        1.0,
+        dt,
+        w=w,
+        method="exact-actuator",
+        observe=lambda t, x, xd: seen.append(x.copy()) and False,
+    )
+    t = np.arange(len(seen)) * dt
+    for i in range(len(x0)):
+        ref = solve_ivp(
+            lambda _, z, i=i: loop.rhs(z[None], w[i : i + 1])[0],
+            (0.0, t[-1]),
+            x0[i],
+            method="LSODA",
+            t_eval=t,
+            rtol=1e-10,
+            atol=1e-12,
+        ).y.T
+        got = np.array([s[i] for s in seen])
+        V, Vr = np.sum(got**2, axis=1), np.sum(ref**2, axis=1)
+        assert np.max(np.abs(V - Vr)) / Vr[0] < 1e-6
