@@ -344,7 +344,14 @@ class Studio:
         self.cluster, self.gate = self._start_cluster(scheduler, workers, worker_nice)
         if self.cluster is None:
             self.warmed.set()
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        try:
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        except BaseException:  # e.g. the port is taken: the workers go too
+            if self.cluster is not None:
+                from tsstudio import cluster
+
+                cluster.close(self.cluster)
+            raise
         self.server.gui.configure_theme(
             show_share_button=False, control_width="large", dark_mode=False
         )
