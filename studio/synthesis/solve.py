@@ -325,8 +325,12 @@ def _cascade(
     last = None
 
     def proven(sol: LMISolution, where: str) -> None:
-        if sol.status == "infeasible":
-            check = sol.info["certificate"]
+        # a proof needs the ray and the data numpy checked it on; a backend
+        # that says "infeasible" without them (another solver, a sub-problem)
+        # is only a stall here, and the Farkas searches below take over
+        check = sol.info.get("certificate")
+        ok = getattr(check, "ok", False)
+        if sol.status == "infeasible" and ok and "ray" in sol.info:
             raise InfeasibleError(
                 diagnose(
                     data, sol, proof=f"{where}: {check.summary()}", tried=log.tried
