@@ -224,12 +224,8 @@ def main() -> None:
         row(label, "clarabel-direct", d)
         w = timed(spec, WorkingSetBackend())
         row(label, "working-set", w)
-        if d["count"] > AUTO_THRESHOLD:
-            a = timed(spec, get_backend("auto"))
-            row(label, "auto", a)
-        else:
-            a = d
-            print(f"{label:<22} auto = clarabel-direct ({d['count']} blocks)")
+        a = timed(spec, get_backend("auto"))
+        row(label, "auto" + (" (direct)" if d["count"] <= AUTO_THRESHOLD else ""), a)
         if args.quick and r > 8:
             continue
         p = timed(spec, CvxpyBackend(parametrize=False))

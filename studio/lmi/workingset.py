@@ -580,16 +580,26 @@ class WorkingSetBackend:
         )
 
 
+AUTO_TOL = 1e-7
+"""Clarabel tolerance of ``AutoBackend``'s direct path.
+
+At the default 1e-8 the random DA problems end "AlmostSolved" after ~39
+iterations and solve_da re-solves them re-scaled (up to three solves); at 1e-7
+they end "Solved" in ~36 with det Q within 0.001 % and every block >= 0
+(docs/decisions.md §4.7)."""
+
+
 class AutoBackend:
-    """Direct Clarabel below ``threshold`` blocks, the working set above it."""
+    """Direct Clarabel (tolerance ``AUTO_TOL``) below ``threshold`` blocks, the
+    working set above it."""
 
     name = "auto"
 
-    def __init__(self, threshold: int = AUTO_THRESHOLD) -> None:
+    def __init__(self, threshold: int = AUTO_THRESHOLD, tol: float = AUTO_TOL) -> None:
         from tsstudio.lmi.backends import ClarabelBackend
 
         self.threshold = threshold
-        self.direct = ClarabelBackend()
+        self.direct = ClarabelBackend(tol=tol)
         self.working = WorkingSetBackend(inner=self.direct)
 
     def solve(self, problem: LMIProblem) -> LMISolution:
