@@ -16,6 +16,11 @@ Prints, in one run, the wall time of each integration path and its ratios
   Monte-Carlo runs included).
 
     python bench/bench_mc.py [--quick]     (--quick: 1e3 runs instead of 1e4)
+    python bench/bench_mc.py --accuracy    (only: V along 64 runs vs LSODA)
+
+``--accuracy`` prints max_t |V(x(t)) - V_LSODA(t)| / V(0) of the exact-actuator
+path along 64 runs of 10 s from the DA boundary (4 seeds x 10 random starts and
+the 6 with the largest |F x|), LSODA at rtol 1e-10, atol 1e-12.
 """
 
 from __future__ import annotations
@@ -25,8 +30,9 @@ import time
 import warnings
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
-from tsstudio.ellipsoid import interior_samples, level_values
+from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
 from tsstudio.presets import get_preset
 from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.synthesis.pipeline import synthesize
@@ -38,9 +44,51 @@ TODAY_S = 70.7
 """1e4 continuous RK4 runs at 1 ms before the exact-actuator path (issue 10)."""
 
 
+def accuracy(loop, P: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # noqa: ANN001
+    """Max V error relative to V(0) against LSODA, per seed (see the module doc)."""
+    steps = int(round(t_end / dt))
+    t = np.arange(steps + 1) * dt
+    worst = 0.0
+    for seed in (5, 7, 11, 13):
+        x = boundary_samples(P, 1.0, 400, np.random.default_rng(seed))
+        x = x[loop.reachable(x)]
+        strong = np.argsort(-np.abs(loop.command(x)[:, 0]))[:6]
+        x0 = np.concatenate([x[:10], x[strong]])
+        seen: list[np.ndarray] = []
+        simulate_batch(
+            loop,
+            x0,
+            t_end,
+            dt,
+            method="exact-actuator",
+            observe=lambda _t, xx, _f, seen=seen: seen.append(xx.copy()) and False,
+        )
+        V = np.array([level_values(P, y) for y in seen])
+        errs = []
+        for i in range(len(x0)):
+            ref = solve_ivp(
+                lambda _t, z: loop.rhs(z[None])[0],
+                (0.0, t[-1]),
+                x0[i],
+                method="LSODA",
+                t_eval=t,
+                rtol=1e-10,
+                atol=1e-12,
+            ).y.T
+            Vr = level_values(P, ref)
+            errs.append(float(np.max(np.abs(V[:, i] - Vr)) / Vr[0]))
+        worst = max(worst, max(errs))
+        print(
+            f"seed {seed}: 16 runs of {t_end:g} s, max |V - V_LSODA| / V(0) = "
+            f"{max(errs):.2e}"
+        )
+    print(f"all 64 runs: {worst:.2e} (test and MC allowance 1e-6)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="1e3 runs instead of 1e4")
+    ap.add_argument("--accuracy", action="store_true", help="only V vs LSODA")
     args = ap.parse_args()
     runs = 1000 if args.quick else 10_000
     scale = 10_000 / runs
@@ -53,6 +101,9 @@ def main() -> None:
     x0 = x[np.abs(x[:, 4]) <= 16.0][:runs]
     dt_rk4 = stable_step(loop, syn.model.A, syn.model.B)
     dt_ex = plant_step(loop, syn.model.A, syn.model.B)
+    if args.accuracy:
+        accuracy(loop, P, dt_ex)
+        return
 
     def run(label: str, x0, dt: float, method: str, workers: int = 1) -> float:
         t0 = time.perf_counter()
