@@ -106,13 +106,15 @@ def main() -> None:
         return
 
     def run(label: str, x0, dt: float, method: str, workers: int = 1) -> float:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         xf = simulate_batch(loop, x0, 10.0, dt, method=method, workers=workers)
-        s = time.perf_counter() - t0
+        s, cpu = time.perf_counter() - t0, time.process_time() - c0
         vmax = float(np.max(level_values(P, xf)))
+        # this process's CPU time: on a shared machine wall/cpu > 1 shows the
+        # run waited for the cores (with forked workers it counts the first part)
         print(
             f"{label:<44} N={len(x0):>6} dt={dt:<7.3g} {s:8.2f} s  "
-            f"max V(10 s) = {vmax:.1e}"
+            f"(cpu here {cpu:6.2f} s)  max V(10 s) = {vmax:.1e}"
         )
         return s
 
