@@ -104,10 +104,10 @@ def test_vertex_plant_design_is_verified():
 
 def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
     # forked workers (single-threaded callers only) must not change the verdict
-    import tsstudio.synthesis.verify as verify_mod
+    import tsstudio.sim.parallel as parallel_mod
     from tsstudio.synthesis.verify import monte_carlo
 
-    monkeypatch.setattr(verify_mod.threading, "active_count", lambda: 1)  # force fork
+    monkeypatch.setattr(parallel_mod.threading, "active_count", lambda: 1)  # force fork
 
     spec = get_preset("textbook/ex-2.2.3-p2").spec
     syn = solve_da(spec)
