@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
+from threadpoolctl import threadpool_limits
 
 from tsstudio.arrays import Array
 from tsstudio.model.tsmodel import actuator_gain
@@ -201,7 +202,9 @@ def simulate_batch(
             )
         )
     run = {"rk4": _rk4, "sampled": _sampled, "exact-actuator": _exact}[method]
-    with np.errstate(over="ignore", invalid="ignore"):
+    # the per-step matmuls are small ((N, 5) @ (5, 5)): BLAS threads only fight
+    # over the cores (and with the forked or dask workers), one thread is fastest
+    with np.errstate(over="ignore", invalid="ignore"), threadpool_limits(1, "blas"):
         return run(loop, x, w, steps, dt, observe, every)
 
 
@@ -382,7 +385,9 @@ class _ExactActuator:
     def coeffs(self, kinds: tuple[int, ...], h: float) -> dict[str, Array]:
         key = (kinds, h)
         if key not in self._C:
-            self._C[key] = _etd_coeffs(self.L(kinds), h)
+            C = _etd_coeffs(self.L(kinds), h)
+            C["LT"] = np.ascontiguousarray(self.L(kinds).T)  # no views in matmuls
+            self._C[key] = C
         return self._C[key]
 
     def field(self, y: Array, w: Array | None) -> tuple[Array, Array]:
@@ -421,8 +426,8 @@ class _ExactActuator:
 
     def _group(self, y, f0, c0, w, h, kinds):  # noqa: ANN001, ANN202, PLR0913
         """The step of rows in one mode ``kinds`` (Hochbruck-Ostermann ETDRK4)."""
-        LT = self.L(kinds).T
         C = self.coeffs(kinds, h)
+        LT = C["LT"]
         bad = np.zeros(len(y), bool)
 
         def rem(z: Array) -> Array:
@@ -431,11 +436,13 @@ class _ExactActuator:
             return fz - z @ LT
 
         N0 = f0 - y @ LT
-        Na = rem(y @ C["E2"] + N0 @ C["a21"])
-        Nb = rem(y @ C["E2"] + N0 @ C["a31"] + Na @ C["a32"])
+        yE2 = y @ C["E2"]
+        Na = rem(yE2 + N0 @ C["a21"])
+        Nb = rem(yE2 + N0 @ C["a31"] + Na @ C["a32"])
         yE = y @ C["E"]
-        Nc = rem(yE + N0 @ C["a41"] + (Na + Nb) @ C["a42"])
-        Nd = rem(y @ C["E2"] + N0 @ C["a51"] + (Na + Nb) @ C["a52"] + Nc @ C["a54"])
+        Nab = Na + Nb
+        Nc = rem(yE + N0 @ C["a41"] + Nab @ C["a42"])
+        Nd = rem(yE2 + N0 @ C["a51"] + Nab @ C["a52"] + Nc @ C["a54"])
         yn = yE + N0 @ C["b1"] + Nc @ C["b4"] + Nd @ C["b5"]
         low = yE + N0 @ C["l1"] + Nc @ C["l4"]  # ETD2: the error estimate
         fn, cn = self.field(yn, w)

@@ -7,7 +7,7 @@ optionally about a set point: v = u_t + sum_j h_j F_j (x - x_t) (Sec. 6.1).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -57,6 +57,14 @@ class ClosedLoop:
     tau: Array | None = None
     udot_max: Array | None = None
     controller_blend: Callable[[Array, Array], Array] | None = None
+    _gain_matrix: Array = field(init=False, repr=False, compare=False, default=None)
+
+    def __post_init__(self) -> None:
+        # e @ M with M = [F_1; ...; F_r]^T (n_hat, r m), contiguous, built once: a
+        # transposed view in the per-step matmul is slow and multi-threaded in BLAS
+        r, m, nh = np.shape(self.gains)
+        M = np.ascontiguousarray(np.reshape(self.gains, (r * m, nh)).T, dtype=float)
+        object.__setattr__(self, "_gain_matrix", M)
 
     @property
     def n_hat(self) -> int:
@@ -138,8 +146,8 @@ class ClosedLoop:
     ) -> Array:
         """Controller output v = u_t + sum_j h_j F_j (x_hat - x_t), (2.16)/(3.13)."""
         e = xh if x_t is None else xh - x_t
-        r, m, nh = self.gains.shape
-        g = (e @ self.gains.reshape(r * m, nh).T).reshape(-1, r, m)
+        r, m, _ = self.gains.shape
+        g = (e @ self._gain_matrix).reshape(-1, r, m)
         if self.controller_blend is not None and w is None:
             v = self.controller_blend(xh, g)
         else:
