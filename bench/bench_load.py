@@ -24,6 +24,8 @@ job that finds idle workers spreads its verification's batches over them.
 from __future__ import annotations
 
 import argparse
+import faulthandler
+import signal
 import statistics
 import time
 
@@ -119,6 +121,10 @@ def _round_trip(pg: object, ui: object, k: int) -> float:
     return ms / 1e3
 
 
+def _say(*args: object) -> None:
+    print(*args, flush=True)
+
+
 def _quantiles(xs: list[float]) -> str:
     if not xs:
         return "no samples"
@@ -153,6 +159,7 @@ def main() -> None:
         help="niceness of the worker processes (default the studio's)",
     )
     args = ap.parse_args()
+    faulthandler.register(signal.SIGUSR1)  # kill -USR1 <pid>: where it waits
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
 
@@ -170,7 +177,7 @@ def main() -> None:
     st = Studio(
         host="127.0.0.1", port=0, spec=spec, workers=args.workers, worker_nice=nice
     )
-    print(
+    _say(
         f"studio with {args.workers} worker processes (nice {nice}): started in "
         f"{time.perf_counter() - t0:.1f} s; pendulum/exp-1, "
         f"{spec.mc_runs} Monte-Carlo runs, {spec.samples} V' samples"
@@ -184,7 +191,7 @@ def main() -> None:
             )
             idle_pg, idle = _open(br, st, "Model")
             alone = [_round_trip(idle_pg, idle.ui, k) for k in range(20)]
-            print(f"idle round trip, nothing running: {_quantiles(alone)}")
+            _say(f"idle round trip, nothing running: {_quantiles(alone)}")
 
             pages = [_open(br, st, "Design") for _ in range(max(sizes))]
             pg0, t_single = pages[0]
@@ -200,7 +207,7 @@ def main() -> None:
                 while t_single.ui.compute.jobs.busy():  # the GUI got the verdict
                     time.sleep(0.01)
                 browser_s = time.perf_counter() - w0
-                print(
+                _say(
                     f"{attempt}: Run -> verdict {t_single.seconds:.2f} s on the "
                     f"server, {browser_s:.2f} s from Playwright's click "
                     f"({t_single.verdict}, det Q = {t_single.det_q:.6g})"
@@ -224,20 +231,20 @@ def main() -> None:
                 _wait([t for _, t in group])
                 times = sorted(t.seconds for _, t in group)
                 same = all(t.det_q == ref_q for _, t in group)
-                print(f"\n{n} clients pressing Run at once:")
+                _say(f"\n{n} clients pressing Run at once:")
                 for i, (_, t) in enumerate(group):
-                    print(
+                    _say(
                         f"  client {i + 1}: Run -> verdict {t.seconds:6.2f} s, "
                         f"ratio to single {t.seconds / single:5.2f} ({t.verdict})"
                     )
                 worst = times[-1] / single
-                print(
+                _say(
                     f"  worst ratio {worst:.2f} (goal <= {VERDICT_GOAL:g}), mean "
                     f"{statistics.mean(times) / single:.2f}; sequential would end "
                     f"at {n * single:.1f} s, the last ended at {times[-1]:.1f} s"
                 )
-                print(f"  every det Q equal to the single client's: {same}")
-                print(
+                _say(f"  every det Q equal to the single client's: {same}")
+                _say(
                     f"  idle round trip meanwhile: {_quantiles(trips)} "
                     f"(goal p95 < {1e3 * ROUND_TRIP_GOAL_S:.0f} ms)"
                 )

@@ -145,10 +145,14 @@ def scene_paths(
     return MCPaths(X, ok)
 
 
-def design_job(spec: DesignSpec, channel: str, stop: str) -> bytes:
+def design_job(
+    spec: DesignSpec, channel: str, stop: str, fan_out: bool = True
+) -> bytes:
     """The whole synthesis job in a dask worker (a task's body).
 
-    Synthesises and verifies ``spec`` and records the scene's paths; sends
+    Synthesises and verifies ``spec`` and records the scene's paths (with
+    ``fan_out`` the verification's batches spread over the cluster's idle
+    workers, else they stay in this worker: another job holds the others); sends
     ("progress", phase, fraction) at most ``PROGRESS_HZ`` a second and
     ("solved", design) before the verification to the ``distributed.Queue``
     ``channel``; raises Cancelled at a checkpoint once the ``distributed.Event``
@@ -181,8 +185,11 @@ def design_job(spec: DesignSpec, channel: str, stop: str) -> bytes:
     def solved(design: Design) -> None:
         queue.put(("solved", cloudpickle.dumps(design)))
 
-    design = synthesize(spec, progress=progress, on_solved=solved)
-    paths = scene_paths(design, progress)
+    from tsstudio import cluster
+
+    with contextlib.nullcontext() if fan_out else cluster.use(None):
+        design = synthesize(spec, progress=progress, on_solved=solved)
+        paths = scene_paths(design, progress)
     return cloudpickle.dumps(
         DesignRun(design, paths, os.getpid(), str(get_worker().address))
     )
@@ -436,11 +443,15 @@ class Compute:
         gate = self.gate
         with gate.slot(queued) if gate is not None else _nothing():
             say("sent to a worker", 0.0)
+            # alone on the cluster: the batches may use every worker; else one
+            # job per worker process (no worker runs two jobs' work at once)
+            alone = gate is None or (gate.running == 1 and gate.waiting == 0)
             fut = client.submit(
                 design_job,
                 spec,
                 queue.name,
                 halt.name,
+                alone,
                 pure=False,
                 key=f"tsstudio-synthesis-{tag}",
             )
