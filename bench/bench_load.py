@@ -54,6 +54,11 @@ async (needle) => {
 """
 """Click Apply limits and return the ms until ``needle`` is in the page."""
 
+ENABLED_JS = """
+(label) => [...document.querySelectorAll('button')]
+  .some(b => b.textContent.trim() === label && !b.disabled)
+"""
+
 CLICK_JS = """
 (label) => [...document.querySelectorAll('button')]
   .find(b => b.textContent.trim() === label).click()
@@ -218,6 +223,8 @@ def main() -> None:
                 group = pages[:n]
                 for _, t in group:
                     t.pressed = t.done = None
+                for pg, _ in group:  # the last run's end reached every browser
+                    pg.wait_for_function(ENABLED_JS, arg="Run synthesis")  # type: ignore[attr-defined]
                 for pg, _ in group:
                     pg.evaluate(CLICK_JS, "Run synthesis")  # type: ignore[attr-defined]
                 while any(t.pressed is None for _, t in group):  # clicks arrived
