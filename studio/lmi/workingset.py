@@ -44,7 +44,6 @@ from tsstudio.lmi.problem import (
 
 __all__ = ["AutoBackend", "WorkingSetBackend", "block_groups"]
 
-_DEBUG = False
 AUTO_THRESHOLD = 5000
 """Block count above which ``AutoBackend`` uses the working set.
 
@@ -335,13 +334,6 @@ class WorkingSetBackend:
             solve_s += sol.solve_s
             inner_iters += sol.iterations
             history.append(len(w))
-            if _DEBUG:
-                print(
-                    f"round {rnd}: {len(w)} blocks, {sol.native_status} "
-                    f"{sol.iterations} it "
-                    f"{sol.solve_s:.2f} s",
-                    flush=True,
-                )
             if sol.status == "unbounded":
                 rest = [
                     g
@@ -463,8 +455,6 @@ class WorkingSetBackend:
             lower = float(np.linalg.slogdet(Qn)[1])
             if not hard:
                 upper = min(upper, lower)  # a relaxation bounds the optimum above
-            if _DEBUG:
-                print(f"   adds {len(adds)}, log det {lower:.6f}, bound {upper:.6f}")
             if not adds and hard:
                 # every block holds at the hard round's point (a lower bound);
                 # accepted when within gap_tol of the last solved relaxation
