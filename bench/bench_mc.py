@@ -105,11 +105,14 @@ def main() -> None:
         accuracy(loop, P, dt_ex)
         return
 
+    cpu_of: dict[str, float] = {}
+
     def run(label: str, x0, dt: float, method: str, workers: int = 1) -> float:
         t0, c0 = time.perf_counter(), time.process_time()
         xf = simulate_batch(loop, x0, 10.0, dt, method=method, workers=workers)
         s, cpu = time.perf_counter() - t0, time.process_time() - c0
         vmax = float(np.max(level_values(P, xf)))
+        cpu_of[label] = cpu / len(x0) * 1000
         # this process's CPU time: on a shared machine wall/cpu > 1 shows the
         # run waited for the cores (with forked workers it counts the first part)
         print(
@@ -137,6 +140,11 @@ def main() -> None:
         f"  exact-actuator 2 processes: {TODAY_S / e2:5.1f}x faster than the quoted "
         f"{TODAY_S} s, {r1 / e2:5.1f}x faster than RK4 measured here "
         f"(1 process vs 1 process: {r1 / e1:5.1f}x)"
+    )
+    one = cpu_of["exact-actuator, 1 process"]
+    print(
+        f"  exact-actuator CPU per 1e3 runs of 10 s, 1 process: {one:5.2f} s "
+        f"(goal ~0.4 s = 1e4 in {GOAL_S} s on 2 cores: ratio {one / 0.4:5.2f})"
     )
     t0 = time.perf_counter()
     design = synthesize(spec)

@@ -153,6 +153,10 @@ class Plant:
     params: Mapping[str, Param] = field(default_factory=dict)
     vertex_order: str = "max-first"
     equilibrium_basis: Array | None = None
+    _theta_cols: tuple[tuple[Callable[[Array], Array], slice | list[int]], ...] = (
+        field(init=False, repr=False, compare=False, default=())
+    )
+    """Per nonlinearity (fn, its premise columns): ``theta``'s hot path."""
 
     def __post_init__(self) -> None:
         if len(self.state_units) != len(self.state_names):
@@ -167,6 +171,12 @@ class Plant:
                 raise ValueError(
                     f"nonlinearity {nl.name} uses unknown premises {unknown}"
                 )
+        plan = []
+        for nl in self.nonlinearities:
+            sel = [self.premise_names.index(p) for p in nl.premises]
+            run = bool(sel) and sel == list(range(sel[0], sel[0] + len(sel)))
+            plan.append((nl.fn, slice(sel[0], sel[0] + len(sel)) if run else sel))
+        object.__setattr__(self, "_theta_cols", tuple(plan))
 
     @property
     def n(self) -> int:
@@ -200,12 +210,9 @@ class Plant:
         z = np.asarray(z)
         if z.ndim != 2:
             z = np.atleast_2d(z)
-        N = z.shape[0]
-        out = np.empty((N, len(self.nonlinearities)))
-        names = self.premise_names
-        for k, nl in enumerate(self.nonlinearities):
-            sel = [names.index(p) for p in nl.premises]
-            out[:, k] = nl.fn(z[:, sel])  # broadcasts a constant theta_k
+        out = np.empty((z.shape[0], len(self._theta_cols)))
+        for k, (fn, cols) in enumerate(self._theta_cols):
+            out[:, k] = fn(z[:, cols])  # broadcasts a constant theta_k
         return out
 
     def vector_field(self, x: Array, u: Array) -> Array:

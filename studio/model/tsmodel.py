@@ -108,9 +108,10 @@ class SectorBlending:
         """mu_{k,1} (weight of the first vertex value), (2.11): (N, p)."""
         lo, inv, flat, zlo, zhi = self._consts
         z = np.asarray(z)
-        zc = np.clip(z if z.ndim == 2 else np.atleast_2d(z), zlo, zhi)
+        # np.minimum(np.maximum(.)) is np.clip's definition without its call overhead
+        zc = np.minimum(np.maximum(z if z.ndim == 2 else np.atleast_2d(z), zlo), zhi)
         th = self.plant.theta(zc)
-        mu_max = np.clip((th - lo) * inv + flat, 0.0, 1.0)
+        mu_max = np.minimum(np.maximum((th - lo) * inv + flat, 0.0), 1.0)
         return mu_max if self.order == "max-first" else 1.0 - mu_max
 
     def blend(self, z: Array, G: Array) -> Array:

@@ -394,13 +394,13 @@ class _ExactActuator:
         """(x_hat', mode class (N, m)): rate-limited +-3, saturated +-1, else 0."""
         loop, n = self.loop, self.n
         v = loop.command(y, w)
-        uc = np.clip(v, -loop.u_max, loop.u_max)
+        uc = np.minimum(np.maximum(v, -loop.u_max), loop.u_max)  # = np.clip, faster
         d = self.tau * (uc - y[:, n:])
         amp = np.sign(v) * (np.abs(v) > loop.u_max)
         if self.rate is not None:
             lim = np.abs(d) > self.rate
             cls = np.where(lim, 3 * np.sign(d), amp)
-            d = np.clip(d, -self.rate, self.rate)
+            d = np.minimum(np.maximum(d, -self.rate), self.rate)
         else:
             cls = amp
         return np.concatenate([loop.plant_field(y[:, :n], y[:, n:], w), d], axis=1), cls
