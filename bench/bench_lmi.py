@@ -29,7 +29,7 @@ import warnings
 import numpy as np
 
 from tsstudio.errors import InfeasibleError
-from tsstudio.lmi import ClarabelBackend, CvxpyBackend, WorkingSetBackend, get_backend
+from tsstudio.lmi import ClarabelBackend, CvxpyBackend, get_backend
 from tsstudio.lmi.workingset import AUTO_THRESHOLD
 from tsstudio.presets import get_preset
 from tsstudio.synthesis.design import DesignSpec
@@ -212,7 +212,7 @@ def main() -> None:
     )
     spec = get_preset("pendulum/exp-1").spec
     row("pendulum exp-1", "clarabel-direct", timed(spec, ClarabelBackend()))
-    row("pendulum exp-1", "working-set", timed(spec, WorkingSetBackend()))
+    row("pendulum exp-1", "working-set", timed(spec, get_backend("working-set")))
     cv = CvxpyBackend()
     row("pendulum exp-1", "cvxpy first", timed(spec, cv))
     row("pendulum exp-1", "cvxpy re-solve", timed(spec.replace(alpha=1.3), cv))
@@ -222,7 +222,7 @@ def main() -> None:
         label = f"random n=8 m=3 r={r}"
         d = timed(spec, ClarabelBackend())
         row(label, "clarabel-direct", d)
-        w = timed(spec, WorkingSetBackend())
+        w = timed(spec, get_backend("working-set"))
         row(label, "working-set", w)
         a = timed(spec, get_backend("auto"))
         row(label, "auto" + (" (direct)" if d["count"] <= AUTO_THRESHOLD else ""), a)
@@ -238,7 +238,7 @@ def main() -> None:
         label = f"rotated r={r}"
         d = timed(spec, ClarabelBackend())
         row(label, "clarabel-direct", d)
-        w = timed(spec, WorkingSetBackend())
+        w = timed(spec, get_backend("working-set"))
         row(label, "working-set", w)
         ratio(label, d, "direct", w, "working-set")
     if not args.quick:
@@ -246,7 +246,7 @@ def main() -> None:
         label = "random n=30 m=2 r=2"
         d = timed(spec, ClarabelBackend())
         row(label, "clarabel-direct", d)
-        w = timed(spec, WorkingSetBackend())
+        w = timed(spec, get_backend("working-set"))
         row(label, "working-set", w)
         p = timed(spec, CvxpyBackend(parametrize=False))
         row(label, "cvxpy plain", p)

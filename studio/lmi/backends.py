@@ -523,9 +523,11 @@ def get_backend(name: str) -> ClarabelBackend | CvxpyBackend:
     if name in ("cvxpy", "cvxpy-clarabel"):
         return CvxpyBackend()
     if name in ("working-set", "auto"):  # constraint generation, docs/decisions.md
-        from tsstudio.lmi.workingset import AutoBackend, WorkingSetBackend
+        from tsstudio.lmi.workingset import AUTO_TOL, AutoBackend, WorkingSetBackend
 
-        return WorkingSetBackend() if name == "working-set" else AutoBackend()
+        if name == "working-set":
+            return WorkingSetBackend(ClarabelBackend())
+        return AutoBackend(ClarabelBackend(tol=AUTO_TOL))
     raise ValueError(
         f"unknown LMI backend {name!r}; use 'clarabel', 'cvxpy', 'working-set' "
         "or 'auto'"

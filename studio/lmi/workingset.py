@@ -101,7 +101,8 @@ class WorkingSetBackend:
     Parameters
     ----------
     inner : backend with ``solve(LMIProblem) -> LMISolution``
-        Solves the working-set sub-problems.
+        Solves the working-set sub-problems (``get_backend("working-set")``
+        gives the direct Clarabel path).
     add_groups : int
         Groups that cannot be completed, taken whole into the working set in
         the first round (most violated first); the quota doubles every round.
@@ -126,17 +127,13 @@ class WorkingSetBackend:
 
     def __init__(
         self,
-        inner: Any = None,
+        inner: Any,
         add_groups: int = 4,
         max_rounds: int = 60,
         tol: float = 1e-7,
         rescale: bool = True,
         gap_tol: float = 5e-4,
     ) -> None:
-        if inner is None:
-            from tsstudio.lmi.backends import ClarabelBackend
-
-            inner = ClarabelBackend()
         if add_groups < 1:
             raise ValueError(f"add_groups = {add_groups}: must be >= 1")
         if not tol > 0:
@@ -580,17 +577,17 @@ they end "Solved" in ~36 with det Q within 0.001 % and every block >= 0
 
 
 class AutoBackend:
-    """Direct Clarabel (tolerance ``AUTO_TOL``) below ``threshold`` blocks, the
-    working set above it."""
+    """The direct path below ``threshold`` blocks, the working set around it above.
+
+    ``get_backend("auto")`` passes the direct Clarabel path at ``AUTO_TOL``.
+    """
 
     name = "auto"
 
-    def __init__(self, threshold: int = AUTO_THRESHOLD, tol: float = AUTO_TOL) -> None:
-        from tsstudio.lmi.backends import ClarabelBackend
-
+    def __init__(self, direct: Any, threshold: int = AUTO_THRESHOLD) -> None:
         self.threshold = threshold
-        self.direct = ClarabelBackend(tol=tol)
-        self.working = WorkingSetBackend(inner=self.direct)
+        self.direct = direct
+        self.working = WorkingSetBackend(inner=direct)
 
     def solve(self, problem: LMIProblem) -> LMISolution:
         if len(problem.blocks) > self.threshold:

@@ -70,7 +70,7 @@ def test_block_operator_matches_the_loop() -> None:
 def test_working_set_equals_the_full_solve_random_r16() -> None:
     spec = random_spec(16, 3, 2, 0.3, 0)
     full = Recorder(ClarabelBackend())
-    ws = Recorder(WorkingSetBackend())
+    ws = Recorder(WorkingSetBackend(ClarabelBackend()))
     syn_full = solve_da(spec, backend=full)
     syn_ws = solve_da(spec, backend=ws)
     assert abs(syn_ws.det_Q / syn_full.det_Q - 1) < 1e-3
@@ -87,7 +87,7 @@ def test_pendulum_exp1_default_and_working_set() -> None:
     for backend in (
         get_backend(spec.backend),
         get_backend("auto"),
-        WorkingSetBackend(),
+        WorkingSetBackend(ClarabelBackend()),
     ):
         syn = solve_da(spec, backend=backend)
         assert abs(syn.det_Q / 3.10705 - 1) < 1e-3, backend
@@ -106,18 +106,18 @@ def test_infeasible_subset_is_reported_with_the_inner_info() -> None:
         (upper, lower),
         "Q",
     )
-    sol = WorkingSetBackend().solve(problem)
+    sol = WorkingSetBackend(ClarabelBackend()).solve(problem)
     assert sol.status == "infeasible"
     assert sol.info["rounds"] == 2  # the box alone is feasible; with X's group not
     assert sol.info["working_set"] == 2
 
 
 def test_auto_threshold_and_bad_input() -> None:
-    auto = AutoBackend(threshold=10)
+    auto = AutoBackend(ClarabelBackend(), threshold=10)
     assert auto.threshold == 10
     for bad in (dict(add_groups=0), dict(tol=0.0)):
         try:
-            WorkingSetBackend(**bad)
+            WorkingSetBackend(ClarabelBackend(), **bad)
         except ValueError as err:
             assert next(iter(bad)) in str(err)
         else:  # pragma: no cover
