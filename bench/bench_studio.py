@@ -33,6 +33,9 @@ def main() -> None:
     ap.add_argument(
         "--workers", type=int, default=2, help="worker processes (0: threads)"
     )
+    ap.add_argument(
+        "--nice", type=int, default=None, help="workers' niceness (the studio's)"
+    )
     args = ap.parse_args()
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
@@ -40,8 +43,11 @@ def main() -> None:
     from tests.browser import CHROMIUM_FLAGS, chromium_path
     from tests.e2e.gui import open_tab, wait_ready
     from tsstudio.app import Studio
+    from tsstudio.compute import WORKER_NICE
 
-    st = Studio(host="127.0.0.1", port=0, workers=args.workers)
+    nice = WORKER_NICE if args.nice is None else args.nice
+    st = Studio(host="127.0.0.1", port=0, workers=args.workers, worker_nice=nice)
+    print(f"studio with {args.workers} worker processes (nice {nice})")
     st.warmed.wait(300)
     try:
         with sync_playwright() as p:
