@@ -35,6 +35,7 @@ bench: $(TSTAMP) chromium
 	$(BIN)/python bench/bench_mc.py
 	$(BIN)/python bench/bench_gina.py
 	$(BIN)/python bench/bench_studio.py
+	$(BIN)/python bench/bench_load.py
 
 screenshot: $(TSTAMP) chromium
 	$(BIN)/python docs/screenshot.py docs/studio.png

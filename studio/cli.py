@@ -148,6 +148,7 @@ def _parser() -> argparse.ArgumentParser:
     sv.add_argument(
         "--store", help="project store folder (default: the user's data dir)"
     )
+    _scheduler(sv, "local")
     return p
 
 
@@ -452,8 +453,15 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         store = Store(args.store)
     except OSError as err:
         raise SpecError(f"--store {args.store!r}: {err.strerror}") from None
+    local = args.scheduler.lower() in ("local", "none")
     studio = Studio(
-        host=args.host, port=args.port, preset=preset, spec=spec, store=store
+        host=args.host,
+        port=args.port,
+        preset=preset,
+        spec=spec,
+        store=store,
+        scheduler=None if local else args.scheduler,
+        workers=0 if args.scheduler.lower() == "none" else args.workers,
     )
     print(
         f"TS Studio on http://{args.host}:{studio.port}  (projects in {store.root}; "

@@ -22,7 +22,7 @@ FOLDERS = {
     "tsstudio.storage": ROOT / "storage",
 }
 ENGINE_PACKAGES = ("model", "lmi", "synthesis", "setpoint", "sim", "tracking")
-ENGINE_SHARED = ("arrays", "errors", "ellipsoid", "presets")
+ENGINE_SHARED = ("arrays", "errors", "ellipsoid", "presets", "cluster")
 GUI = ("app", "session", "compute", "jobs", "panels", "scene", "cli")
 
 
