@@ -51,8 +51,10 @@ def _dask_client() -> tuple[Any, bool]:
 def width(default: int = 2) -> int:
     """How many parts a batch should be split into on the current dispatch path.
 
-    Twice the cluster's worker threads (at least ``default``; a finer progress
-    and balance) when a dask client is current; ``default`` in a
+    The cluster's worker threads (at least ``default``) when a dask client is
+    current (one part per thread: the batch kernels cost less per run on larger
+    parts, measured 12 s against 7 s for exp-1's verification with twice as
+    many parts); ``default`` in a
     single-threaded process (forked workers); 1 in a multi-threaded process
     without a cluster (serial: one part keeps the caller's progress over the
     whole batch).
@@ -61,7 +63,7 @@ def width(default: int = 2) -> int:
     if client is not None:
         from tsstudio import cluster
 
-        return max(int(default), 2 * cluster.worker_count(client))
+        return max(int(default), cluster.worker_count(client))
     if threading.active_count() == 1:
         return max(int(default), 1)
     return 1
@@ -125,9 +127,9 @@ def _on_cluster(
 ) -> list[Array]:
     """The parts as cluster tasks, in order; inside a worker parts[0] runs here."""
     if not in_worker:  # a client process: all on the cluster, this one waits
-        futures = [client.submit(fn, p, pure=False) for p in parts]
+        futures = _spread(client, fn, parts)
         return _gather(client, futures, progress)
-    futures = [client.submit(fn, p, pure=False) for p in parts[1:]]
+    futures = _spread(client, fn, parts[1:])
     try:
         head = first(parts[0])
     except BaseException:
@@ -142,6 +144,25 @@ def _on_cluster(
     finally:
         rejoin()
     return [head, *rest]
+
+
+def _spread(client: Any, fn: Callable[[Array], Array], parts: list[Array]) -> list[Any]:
+    """Submit the parts round-robin over the workers.
+
+    Left to itself the scheduler puts tasks of unknown duration on one worker
+    and only steals them later (measured: exp-1's verification took 12 s on two
+    workers against 6.7 s on forked processes); a placement per part (other
+    workers allowed) uses every worker from the start.
+    """
+    addrs = sorted(client.scheduler_info().get("workers", {}))
+    if not addrs:
+        return [client.submit(fn, p, pure=False) for p in parts]
+    return [
+        client.submit(
+            fn, p, pure=False, workers=[addrs[k % len(addrs)]], allow_other_workers=True
+        )
+        for k, p in enumerate(parts)
+    ]
 
 
 def _gather(

@@ -41,7 +41,7 @@ def test_map_parts_on_the_cluster_is_the_serial_result(client):
         return fn(p)
 
     with cluster.use(client):
-        assert cluster.current() is client and width(2) == 4
+        assert cluster.current() is client and width(2) == 2 and width(3) == 3
         out = map_parts(fn, _parts(), parent=parent, progress=done.append)
     # from a client process every part runs on the cluster: the caller's
     # threads stay free (parent is not called), progress comes as parts finish
