@@ -30,12 +30,13 @@ test: $(TSTAMP) chromium
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
+# the benches import tests/ helpers (browser, random systems): the repo root on the path
 bench: $(TSTAMP) chromium
-	$(BIN)/python bench/bench_lmi.py
-	$(BIN)/python bench/bench_mc.py
-	$(BIN)/python bench/bench_gina.py
-	$(BIN)/python bench/bench_studio.py
-	$(BIN)/python bench/bench_load.py
+	PYTHONPATH=. $(BIN)/python bench/bench_lmi.py
+	PYTHONPATH=. $(BIN)/python bench/bench_mc.py
+	PYTHONPATH=. $(BIN)/python bench/bench_gina.py
+	PYTHONPATH=. $(BIN)/python bench/bench_studio.py
+	PYTHONPATH=. $(BIN)/python bench/bench_load.py
 
 screenshot: $(TSTAMP) chromium
 	$(BIN)/python docs/screenshot.py docs/studio.png

@@ -28,6 +28,7 @@ import warnings
 
 import numpy as np
 
+from tests.helpers import random_vertex_spec
 from tsstudio.errors import InfeasibleError
 from tsstudio.lmi import ClarabelBackend, CvxpyBackend, get_backend
 from tsstudio.lmi.workingset import AUTO_THRESHOLD
@@ -42,24 +43,7 @@ def random_spec(
     r: int, n: int = 8, m: int = 3, seed: int = 0, actuator: bool = True
 ) -> DesignSpec:
     """Random vertices A0 + 0.1 N(0, 1), a common B; rate limits if ``actuator``."""
-    rng = np.random.default_rng(seed)
-    A0 = rng.normal(size=(n, n))
-    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + 0.1 * rng.normal(size=(n, n)) for _ in range(r)])
-    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
-    names = tuple(f"x{i + 1}" for i in range(n))
-    return DesignSpec(
-        plant="ts-vertices",
-        uod={},
-        u_max=np.ones(m),
-        alpha=0.1,
-        udot_max=np.full(m, 10.0) if actuator else None,
-        tau=np.full(m, 50.0) if actuator else None,
-        vertices_A=A,
-        vertices_B=B,
-        state_names=names,
-        x_max={s: 1.0 for s in names},
-    )
+    return random_vertex_spec(r, n, m, seed, 0.1, actuator)
 
 
 def rotated_spec(r: int) -> DesignSpec:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.helpers import random_vertex_spec
 from tsstudio.errors import InfeasibleError, NumericallyHardError
 from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.solve import solve_da
@@ -34,22 +35,7 @@ warnings.filterwarnings("ignore")
 
 
 def spread_spec(seed: int, n: int = 5, m: int = 2, r: int = 4) -> DesignSpec:
-    rng = np.random.default_rng(seed)
-    A0 = rng.normal(size=(n, n))
-    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + 0.5 * rng.normal(size=(n, n)) for _ in range(r)])
-    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
-    names = tuple(f"x{i + 1}" for i in range(n))
-    return DesignSpec(
-        plant="ts-vertices",
-        uod={},
-        u_max=np.ones(m),
-        alpha=0.1,
-        vertices_A=A,
-        vertices_B=B,
-        state_names=names,
-        x_max={s: 1.0 for s in names},
-    )
+    return random_vertex_spec(r, n, m, seed, 0.5, actuator=False)
 
 
 def outcome(spec: DesignSpec) -> tuple[str, bool, float, str]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.helpers import random_vertex_spec
 from tsstudio.errors import InfeasibleError, NumericallyHardError
 from tsstudio.lmi import ClarabelBackend
 from tsstudio.lmi.certificate import check_infeasibility, clip_ray, svec_to_matrix
@@ -33,23 +34,8 @@ WEAKLY_INFEASIBLE = 11  # every path NumericalError; Q -> 0 only
 
 def random_common_b(seed: int, n: int = 5, m: int = 2, r: int = 4) -> DesignSpec:
     """A random open-loop-unstable T-S system with a common B, |x_i| <= 1."""
-    rng = np.random.default_rng(seed)
-    A0 = rng.normal(size=(n, n))
-    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + 0.5 * rng.normal(size=(n, n)) for _ in range(r)])
-    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
-    names = tuple(f"x{i + 1}" for i in range(n))
-    return DesignSpec(
-        plant="ts-vertices",
-        uod={},
-        u_max=np.ones(m),
-        alpha=0.1,
-        vertices_A=A,
-        vertices_B=B,
-        state_names=names,
-        x_max={s: 1.0 for s in names},
-        mc_runs=200,
-        samples=20_000,
+    return random_vertex_spec(
+        r, n, m, seed, 0.5, actuator=False, mc_runs=200, samples=20_000
     )
 
 

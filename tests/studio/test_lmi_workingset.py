@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tests.helpers import random_vertex_spec
 from tsstudio.lmi import ClarabelBackend, WorkingSetBackend, get_backend
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term, block_operator
 from tsstudio.lmi.workingset import AutoBackend, block_groups
@@ -28,24 +29,7 @@ class Recorder:
 
 def random_spec(r: int, n: int, m: int, spread: float, seed: int) -> DesignSpec:
     """Random augmented T-S vertices A0 + spread N(0, 1) (common B)."""
-    rng = np.random.default_rng(seed)
-    A0 = rng.normal(size=(n, n))
-    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + spread * rng.normal(size=(n, n)) for _ in range(r)])
-    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
-    names = tuple(f"x{i + 1}" for i in range(n))
-    return DesignSpec(
-        plant="ts-vertices",
-        uod={},
-        u_max=np.ones(m),
-        alpha=0.1,
-        udot_max=np.full(m, 10.0),
-        tau=np.full(m, 50.0),
-        vertices_A=A,
-        vertices_B=B,
-        state_names=names,
-        x_max={s: 1.0 for s in names},
-    )
+    return random_vertex_spec(r, n, m, seed, spread)
 
 
 def test_block_operator_matches_the_loop() -> None:
