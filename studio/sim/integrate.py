@@ -461,6 +461,9 @@ class _ExactActuator:
         h = self.dt if h is None else h
         depth = self.depth if depth is None else depth
         y1, f1, c1, redo = self.step(y, f0, c0, w, h)
+        # a diverging row (non-finite or beyond DIVERGED) has left every claim
+        # already: refining it would cost sub^depth steps per step for nothing
+        redo &= np.max(np.abs(y1), axis=1) < DIVERGED
         count = 0
         if depth > 0 and redo.any():
             idx = np.flatnonzero(redo)
