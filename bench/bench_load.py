@@ -223,8 +223,12 @@ def main() -> None:
                 group = pages[:n]
                 for _, t in group:
                     t.pressed = t.done = None
-                for pg, _ in group:  # the last run's end reached every browser
-                    pg.wait_for_function(ENABLED_JS, arg="Run synthesis")  # type: ignore[attr-defined]
+                # the last run's end reached every browser; poll on timers: a
+                # background page gets no animation frames (rAF polling hung)
+                for pg, _ in group:
+                    pg.wait_for_function(  # type: ignore[attr-defined]
+                        ENABLED_JS, arg="Run synthesis", polling=100
+                    )
                 for pg, _ in group:
                     pg.evaluate(CLICK_JS, "Run synthesis")  # type: ignore[attr-defined]
                 while any(t.pressed is None for _, t in group):  # clicks arrived
