@@ -235,6 +235,9 @@ def main() -> None:
                     time.sleep(0.005)
                 trips: list[float] = []
                 k = 0
+                # Playwright's fill waits for animation frames, which only the
+                # page in front gets: the idle client's page goes to the front
+                idle_pg.bring_to_front()  # type: ignore[attr-defined]
                 while any(t.done is None for _, t in group):
                     trips.append(_round_trip(idle_pg, idle.ui, k))
                     k += 1
