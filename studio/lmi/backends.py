@@ -25,7 +25,13 @@ from tsstudio.lmi.certificate import (
     clip_ray,
     polish_ray,
 )
-from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, MatrixVar
+from tsstudio.lmi.problem import (
+    LMIBlock,
+    LMIProblem,
+    LMISolution,
+    MatrixVar,
+    _term_coefficients,
+)
 
 __all__ = ["ClarabelBackend", "ConicData", "CvxpyBackend", "get_backend"]
 
@@ -68,20 +74,6 @@ def _svec_rows(s: int) -> tuple[Array, Array, Array]:
     r, c = _tril(s)
     scale = np.where(r == c, 1.0, _SQRT2)
     return r, c, scale
-
-
-def _term_coefficients(var: MatrixVar, L: Array, R: Array) -> Array:
-    """C_k = L E_k R + (L E_k R)^T for every scalar k of ``var``: (K, s, s)."""
-    if var.symmetric:
-        a, b = _tril(var.rows)
-        M = np.einsum("sk,kt->kst", L[:, a], R[b, :])
-        off = a != b
-        if np.any(off):
-            M[off] += np.einsum("sk,kt->kst", L[:, b[off]], R[a[off], :])
-    else:
-        a, b = np.divmod(np.arange(var.rows * var.cols), var.cols)
-        M = np.einsum("sk,kt->kst", L[:, a], R[b, :])
-    return M + M.transpose(0, 2, 1)
 
 
 @dataclass(frozen=True, slots=True)
