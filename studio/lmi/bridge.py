@@ -153,8 +153,13 @@ def bridge_problem(
             "vertices; (5.3) pairs controller j with the vertices of both models"
         )
     if not np.allclose(minus.u_max, plus.u_max):
-        raise ValueError("bridge: the designs' u_max differ (the gain scaling is shared)")
-    Qs = [_checked_data("Q_minus", minus, Q_minus), _checked_data("Q_plus", plus, Q_plus)]
+        raise ValueError(
+            "bridge: the designs' u_max differ (the gain scaling is shared)"
+        )
+    Qs = [
+        _checked_data("Q_minus", minus, Q_minus),
+        _checked_data("Q_plus", plus, Q_plus),
+    ]
     r = minus.A.shape[0]
     every = tuple((i, j) for i in range(r) for j in range(r))
     Ws = [_sqrtm(Q) for Q in Qs]
