@@ -25,7 +25,12 @@ import threading
 import numpy as np
 import viser
 
-from tsstudio.compute import WORKER_NICE, Compute, warm_worker
+from tsstudio.compute import (
+    WORKER_NICE,
+    Compute,
+    level_rows,
+    warm_worker,
+)
 from tsstudio.jobs import FairGate
 from tsstudio.panels import (
     governor,
@@ -33,13 +38,17 @@ from tsstudio.panels import (
     plant,
     plots,
     project,
+    rules,
     simulate,
     sweep,
+    switching,
     synthesis,
     view,
 )
 from tsstudio.panels.progress import JobView
+from tsstudio.scene.cars import CarsView
 from tsstudio.scene.da import DAScene
+from tsstudio.scene.nested import NestedScene
 from tsstudio.scene.plant import OFFSET, PendulumView
 from tsstudio.session import Session
 from tsstudio.sim.trace import Trace
@@ -149,7 +158,15 @@ class StudioUI:
         self.compute = Compute(session, cluster=cluster, gate=gate)
         self.gui_lock = threading.RLock()
         self.da = DAScene(client.scene)
+        self.nested = NestedScene(client.scene, self.da)
+        """The levels of a nested / switched design (over the DA view)."""
         self.pendulum: PendulumView | None = None
+        self.cars: CarsView | None = None
+        """The car-distance scene of an ACC preset."""
+        self.active: np.ndarray | None = None
+        """(K,) the active level per frame of the played trace (switched runs)."""
+        self.levels: switching.SwitchingHandles | None = None
+        self.rules: rules.RulesHandles | None = None
         self.player = Player(self)
         self.solved_after: float | None = None
         """Seconds from Run to the DA mesh in the scene (last synthesis)."""
@@ -195,9 +212,15 @@ class StudioUI:
                     self.limits = limits.build(gui, self)
                 elif label == "Design":
                     self.synthesis = synthesis.build(gui, self)
+                    self.rules = rules.build(gui, self)
                     self.sweep = sweep.build(gui, self)
                 elif label == "Run":
                     self.sim = simulate.build(gui, self)
+                    self.levels = (
+                        switching.build(gui, self)
+                        if self.session.structured is not None
+                        else None
+                    )
                     self.governor = governor.build(gui, self)
                 elif label == "View":
                     self.view = view.build(gui, self)
@@ -205,6 +228,14 @@ class StudioUI:
                     self.project = project.build(gui, self)
         if self.session.spec.plant == "pendulum" and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
+        acc = self.session.spec.plant == "acc" or self.session.preset.startswith(
+            "acc/"
+        )
+        if acc and self.cars is None:
+            self.cars = CarsView(self.client.scene)
+        elif not acc and self.cars is not None:
+            self.cars.remove()
+            self.cars = None
         self.refresh_scene()
         if self.client.camera is not None:
             self.camera("Both")
@@ -242,6 +273,8 @@ class StudioUI:
         self.session.choose(preset)
         self.player.playing = False
         self.player.trace = None
+        self.active = None
+        self.nested.clear()
         self.da.clear()
         self.plot_panel.clear()
         self.build()
@@ -251,7 +284,7 @@ class StudioUI:
         s = self.session
         if s.design is not None:
             self.job_view("synthesis").set_result(
-                synthesis.describe(s.design, stale=s.stale)
+                synthesis.result_text(self, s.design, stale=s.stale)
             )
         self.plant.info.content = plant.describe(self)
         self.refresh_scene()
@@ -264,10 +297,17 @@ class StudioUI:
     def refresh_scene(self) -> None:
         """Redraw the DA view from the session's design (or clear it)."""
         s = self.session
+        rows = level_rows(s.switched)
+        if self.levels is not None:
+            self.levels.table.content = switching.describe_levels(
+                rows, s.switched, s.stale
+            )
         if s.design is None:
+            self.nested.clear()
             self.da.clear()
             return
         self.da.draw(s.design, s.paths, stale=s.stale)
+        self.nested.draw(rows)
 
     def camera(self, which: str) -> None:
         """Move the camera to a preset view: "DA", "Plant" or "Both"."""
@@ -292,7 +332,9 @@ class StudioUI:
             sim.time.max = float(trace.t[-1])
             sim.time.disabled = False
             sim.play.disabled = False
-            plots.show(self.client.gui, self.plot_panel, self.compute.plot_data(trace))
+            data = self.compute.plot_data(trace)
+            plots.show(self.client.gui, self.plot_panel, data)
+            self.active = None if data.mode is None else data.mode.astype(int)
             self.player.load(trace)
             self.player.playing = True
 
@@ -309,6 +351,18 @@ class StudioUI:
         if self.pendulum is not None:
             self.pendulum.show(x)
         self.da.show_state(x)
+        active = self.active
+        if active is not None and k < len(active):
+            self.nested.highlight(int(active[k]))
+            if self.levels is not None:
+                self.levels.active.content = switching.active_text(
+                    level_rows(self.session.switched), int(active[k])
+                )
+        if self.cars is not None:
+            names = tr.mode_names if hasattr(tr, "mode_names") else ()
+            mode = getattr(tr, "mode", None)
+            m = int(mode[k]) if mode is not None else -1
+            self.cars.show(float(x[0]), names[m] if 0 <= m < len(names) else "")
         if tr.x_t is not None:
             self.da.move_to(tr.x_t[k])
         self.sim.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"

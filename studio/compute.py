@@ -54,6 +54,11 @@ __all__ = [
     "Bundle",
     "Compute",
     "DesignRun",
+    "LevelRow",
+    "active_levels",
+    "level_rows",
+    "synthesize_any",
+    "thin",
     "SetPointAxis",
     "SetPointRun",
     "SweepPlot",
@@ -92,6 +97,103 @@ class DesignRun:
     """The process that computed it (a worker's, or the server's)."""
     worker: str
     """The dask worker's address, or "" (the server's own thread)."""
+    switched: Any | None = None
+    """The nested / switched design (``levels``), with ``design`` its outermost."""
+
+
+@dataclass(frozen=True, slots=True)
+class LevelRow:
+    """One level of a nested design (Alg. 4.2.1) or one Lyapunov function of a
+    switched design (Thm 4.3.1), as the scene and the badges show it."""
+
+    name: str
+    design: Design
+
+    @property
+    def P(self) -> Array:
+        return self.design.P
+
+    @property
+    def eta(self) -> float:
+        return float(self.design.eta)
+
+    @property
+    def verdict(self) -> str | None:
+        v = self.design.verification
+        return None if v is None else v.verdict
+
+
+def level_rows(switched: Any) -> tuple[LevelRow, ...]:
+    """The levels of a nested / switched design, index 0 = innermost (q = 1).
+
+    Names: the design's ``level_names`` if it has them, else "q = 1 (α = 3)"…
+    """
+    if switched is None:
+        return ()
+    levels = tuple(switched.levels)
+    names = tuple(getattr(switched, "level_names", ()) or ())
+    if len(names) != len(levels):
+        names = tuple(
+            f"q = {q + 1} (α = {d.alpha:g})" for q, d in enumerate(levels)
+        )
+    return tuple(LevelRow(n, d) for n, d in zip(names, levels, strict=True))
+
+
+def synthesize_any(
+    spec: DesignSpec,
+    structured: Any | None,
+    progress: Progress | None = None,
+    on_solved: Callable[[Design], None] | None = None,
+) -> tuple[Design, Any | None]:
+    """Synthesise ``spec``, or the nested / switched spec around it.
+
+    With ``structured`` (a NestedSpec or SwitchedSpec), its ``outer`` is
+    replaced by ``spec`` (the settings the panels edited) and the whole is
+    synthesised (``tsstudio.api.synthesize`` dispatches on the type); the
+    returned Design is the outermost level (what the single-design panels show).
+
+    Returns
+    -------
+    (Design, switched or None)
+    """
+    if structured is None:
+        return synthesize(spec, progress=progress, on_solved=on_solved), None
+    import dataclasses
+
+    full = (
+        structured
+        if structured.outer is spec
+        else dataclasses.replace(structured, outer=spec)
+    )
+    result = _synthesize_structured(full, progress)
+    return result.levels[-1], result
+
+
+def _synthesize_structured(spec: Any, progress: Progress | None) -> Any:
+    from tsstudio.synthesis import nested
+
+    if isinstance(spec, nested.NestedSpec):
+        return nested.synthesize_nested(spec, progress=progress)
+    from tsstudio.synthesis import switched
+
+    return switched.synthesize_switched(spec, progress=progress)
+
+
+def active_levels(trace: Trace, switched: Any | None) -> Array | None:
+    """The active level per sample: ``trace.mode``, else (a nested design, no
+    recorded mode) the innermost level containing x (Prop. 4.2.1); None
+    without levels. -1: in none."""
+    mode = getattr(trace, "mode", None)
+    if mode is not None:
+        return np.asarray(mode, dtype=int)
+    rows = level_rows(switched)
+    if not rows:
+        return None
+    from tsstudio.setpoint.switching import innermost
+
+    P = np.stack([r.P for r in rows])
+    eta = np.array([r.eta for r in rows])
+    return np.asarray(innermost(P, eta, trace.x), dtype=int)
 
 
 def scene_paths(
@@ -146,7 +248,11 @@ def scene_paths(
 
 
 def design_job(
-    spec: DesignSpec, channel: str, stop: str, fan_out: bool = True
+    spec: DesignSpec,
+    channel: str,
+    stop: str,
+    fan_out: bool = True,
+    structured: Any | None = None,
 ) -> bytes:
     """The whole synthesis job in a dask worker (a task's body).
 
@@ -188,10 +294,10 @@ def design_job(
     from tsstudio import cluster
 
     with contextlib.nullcontext() if fan_out else cluster.use(None):
-        design = synthesize(spec, progress=progress, on_solved=solved)
+        design, result = synthesize_any(spec, structured, progress, solved)
         paths = scene_paths(design, progress)
     return cloudpickle.dumps(
-        DesignRun(design, paths, os.getpid(), str(get_worker().address))
+        DesignRun(design, paths, os.getpid(), str(get_worker().address), result)
     )
 
 
@@ -254,6 +360,12 @@ class TracePlots:
     """(K,) V(x - x_t*) / eta."""
     c: Array | None
     """(K,) GINA's c(t), with a governor."""
+    mode: Array | None = None
+    """(K,) int, the active controller / level per sample (switched runs)."""
+    blend: Array | None = None
+    """(K, ζ) the weights applied (smoothing ramps, RFS weights)."""
+    mode_names: tuple[str, ...] = ()
+    """(ζ,) names of the controllers / levels."""
 
 
 def warm_worker(preset: str = "pendulum/exp-1", nice: int = 0) -> int:
@@ -332,6 +444,23 @@ def sweep_plot(sweep: Any) -> SweepPlot:
     )
 
 
+def thin(trace: Trace, points: int) -> Trace:
+    """At most ``points`` samples of ``trace``, evenly spaced, the last kept
+    (every per-sample array is sliced; events and switches stay whole)."""
+    import dataclasses
+
+    k = len(trace.t)
+    if k <= points:
+        return trace
+    idx = np.unique(np.linspace(0, k - 1, points).round().astype(int))
+    changes = {}
+    for f in dataclasses.fields(trace):
+        v = getattr(trace, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == k:
+            changes[f.name] = v[idx]
+    return dataclasses.replace(trace, **changes)
+
+
 class Compute:
     """The long work of one Session, through its own job runner."""
 
@@ -387,14 +516,20 @@ class Compute:
         """
         with self.session.lock:
             spec = self.session.spec
+            structured = self.session.structured
+            rules = self.session.rule_base
+        if structured is not None and rules is not None:
+            import dataclasses
+
+            structured = dataclasses.replace(structured, rule_base=rules)
         if self.cluster is None:
-            design = synthesize(spec, progress=progress, on_solved=on_solved)
+            design, result = synthesize_any(spec, structured, progress, on_solved)
             paths = scene_paths(design, progress)
-            run = DesignRun(design, paths, os.getpid(), "")
+            run = DesignRun(design, paths, os.getpid(), "", result)
         else:
-            run = self._on_worker(spec, progress, on_solved)
+            run = self._on_worker(spec, progress, on_solved, structured)
         self.last_run = run
-        self.session.accept_design(spec, run.design, run.paths)
+        self.session.accept_design(spec, run.design, run.paths, run.switched)
         return run.design
 
     def _on_worker(
@@ -402,6 +537,7 @@ class Compute:
         spec: DesignSpec,
         progress: Progress | None,
         on_solved: Callable[[Design], None] | None,
+        structured: Any | None = None,
     ) -> DesignRun:
         """``design_job`` on the cluster, its progress and solved design relayed."""
         import pickle
@@ -452,6 +588,7 @@ class Compute:
                 queue.name,
                 halt.name,
                 alone,
+                structured,
                 pure=False,
                 key=f"tsstudio-synthesis-{tag}",
             )
@@ -646,6 +783,19 @@ class Compute:
         if not 0 < t_end <= 120:
             raise SpecError(f"simulate.t_end = {t_end:g} s: must be in (0, 120] s")
         x0 = np.asarray(x0, dtype=float)
+        with self.session.lock:
+            sw = self.session.switched
+        if sw is not None:
+            return self.jobs.submit(
+                "simulation",
+                lambda progress: self._simulate_switched(
+                    sw, d, x0, t_end, fps, progress
+                ),
+                on_progress=on_progress,
+                on_done=on_done,
+                on_error=on_error,
+                exclusive=True,
+            )
         return self.jobs.submit(
             "simulation",
             lambda progress: self._simulate(d, x0, t_end, fps, progress),
@@ -666,6 +816,46 @@ class Compute:
             n_points=int(t_end * fps) + 1,
             progress=progress,
         )
+        progress("done", 1.0)
+        self.session.accept_trace(d, tr)
+        return tr
+
+    def _simulate_switched(
+        self,
+        sw: Any,
+        d: Design,
+        x0: Array,
+        t_end: float,
+        fps: int,
+        progress: Progress,
+    ) -> Trace:
+        """The switched loop of a nested / switched design from ``x0``: its own
+        run (``sw.simulate``) if it has one, else the nested switching law of
+        Thm 4.2.1 (the innermost level containing x) over the levels' loops."""
+        run = getattr(sw, "simulate", None)
+        if run is not None:
+            tr = run(x0, t_end, progress=progress)
+        else:
+            from tsstudio.setpoint.switching import NestedSwitching
+            from tsstudio.sim.switched import simulate_switched
+
+            rows = level_rows(sw)
+            P = np.stack([r.P for r in rows])
+            eta = np.array([r.eta for r in rows])
+            dt = min(
+                stable_step(r.design.loop, r.design.model.A, r.design.model.B)
+                for r in rows
+            )
+            tr = simulate_switched(
+                [r.design.loop for r in rows],
+                NestedSwitching(P, eta),
+                x0,
+                t_end,
+                dt,
+                d.state_names,
+                progress=progress,
+            )
+        tr = thin(tr, int(t_end * fps) + 1)
         progress("done", 1.0)
         self.session.accept_trace(d, tr)
         return tr
@@ -825,7 +1015,14 @@ class Compute:
         t = trace.t
         u = trace.u[:, 0]
         udot = np.gradient(u, t) if len(t) > 1 else np.zeros_like(u)
+        mode = active_levels(trace, s.switched)
+        names = tuple(getattr(trace, "mode_names", ()) or ()) or tuple(
+            r.name for r in level_rows(s.switched)
+        )
         return TracePlots(
+            mode=None if mode is None else mode.astype(float),
+            blend=getattr(trace, "blend", None),
+            mode_names=names,
             t=t,
             states=trace.x[:, :n_plant],
             names=tuple(info.state_names[:n_plant]),

@@ -42,7 +42,7 @@ from tsstudio.synthesis.solve import build_model, lyapunov_pairs
 if TYPE_CHECKING:
     from tsstudio.setpoint import Equilibria
 
-__all__ = ["MCPaths", "PlantInfo", "Session"]
+__all__ = ["MCPaths", "PlantInfo", "Session", "rules_rows", "split_spec"]
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +79,29 @@ class MCPaths:
     """(N,) bool: the run stayed in the DA."""
 
 
+def split_spec(spec: Any) -> tuple[DesignSpec, Any | None]:
+    """The DesignSpec the panels edit, and the structured spec around it.
+
+    A preset's spec is a DesignSpec, or a nested / switched spec (a
+    ``NestedSpec`` of Alg. 4.2.1, a ``SwitchedSpec`` of experiment III) whose
+    ``outer`` DesignSpec is the level the Model and Design panels edit; the
+    structured spec is kept beside it and synthesised with the edited outer.
+
+    Raises
+    ------
+    SpecError
+        If ``spec`` is neither.
+    """
+    if isinstance(spec, DesignSpec):
+        return spec, None
+    outer = getattr(spec, "outer", None)
+    if isinstance(outer, DesignSpec):
+        return outer, spec
+    raise SpecError(
+        f"preset spec: a {type(spec).__name__} has no outer DesignSpec to edit"
+    )
+
+
 class Session:
     """Project state of one client, behind a lock (no long work, no threads
     except the autosaver's timer)."""
@@ -105,7 +128,18 @@ class Session:
         """Called (on the autosaver's thread) with the error of a failed autosave
         (a full disk, a read-only store); the Autosaver keeps it too."""
         self.preset = preset
-        self.spec: DesignSpec = spec if spec is not None else get_preset(preset).spec
+        self.structured: Any | None = None
+        """The preset's nested / switched spec (its ``outer`` is replaced by
+        ``spec`` at synthesis), or None: a single design."""
+        if spec is None:
+            spec, self.structured = split_spec(get_preset(preset).spec)
+        self.spec: DesignSpec = spec
+        self.rule_base: Any | None = self._preset_rules()
+        """The rule base of a switched-RFS preset (a ``tsstudio.model.rfs.RuleBase``,
+        edited in the Rules panel), or None."""
+        self.switched: Any | None = None
+        """The nested / switched design of the last synthesis (its ``levels``),
+        or None."""
         self.design: Design | None = None
         self.stale = False
         self.trace: Trace | None = None
@@ -127,10 +161,33 @@ class Session:
         with self.lock:
             self._push()
             self.preset = preset
-            self.spec = get_preset(preset).spec
+            self.spec, self.structured = split_spec(get_preset(preset).spec)
+            self.rule_base = self._preset_rules()
             self._scenario = None
             self._reset_results()
         self.changed()
+
+    def _preset_rules(self) -> Any | None:
+        """The rule base of the structured spec (``rule_base``), if it has one."""
+        return getattr(self.structured, "rule_base", None)
+
+    def set_rule_base(self, text: str) -> Any:
+        """Replace the rule base by ``text``: one rule a line, "mode | terms -> then
+        | weight" (see ``tsstudio.panels.rules``), parsed through
+        ``RuleBase.from_rows``. All or nothing: a malformed rule raises the
+        engine's SpecError naming its row and cell, and the old rule base stays.
+        """
+        with self.lock:
+            old = self.rule_base
+            if old is None:
+                raise SpecError("rule base: this preset has none")
+            rows = rules_rows(text)
+            new = type(old).from_rows(old.modes, old.inputs, rows)
+            self.rule_base = new
+            if self.switched is not None:
+                self.stale = True
+        self.changed()
+        return new
 
     def project(self) -> dict[str, Any]:
         """The project JSON of the current settings."""
@@ -207,7 +264,11 @@ class Session:
 
     # -- results -----------------------------------------------------------
     def accept_design(
-        self, spec: DesignSpec, design: Design, paths: MCPaths | None
+        self,
+        spec: DesignSpec,
+        design: Design,
+        paths: MCPaths | None,
+        switched: Any | None = None,
     ) -> bool:
         """Keep a synthesised design unless the settings changed meanwhile.
 
@@ -220,6 +281,7 @@ class Session:
             if spec is not self.spec:
                 return False
             self.design = design
+            self.switched = switched
             self.stale = False
             self.paths = paths
             self.trace = None
@@ -244,6 +306,7 @@ class Session:
             self.spec = design.spec
             self._info = None
             self.design = design
+            self.switched = None
             self.stale = False
             self.paths = paths
             self.trace = None
@@ -277,6 +340,7 @@ class Session:
     # -- history and project files ----------------------------------------------------
     def _reset_results(self) -> None:
         self.design = None
+        self.switched = None
         self.trace = None
         self.paths = None
         self._info = None
@@ -356,6 +420,10 @@ class Session:
             self._push()
             if project.preset:
                 self.preset = project.preset
+            self.structured = None
+            if project.preset in preset_names():
+                self.structured = split_spec(get_preset(project.preset).spec)[1]
+            self.rule_base = self._preset_rules()
             self.spec = spec
             self._scenario = scenario
             self.stored = list(project.designs)
@@ -478,3 +546,31 @@ class Session:
     def close(self) -> None:
         """Write a pending autosave."""
         self.autosaver.flush()
+
+
+def rules_rows(text: str) -> list[list[str]]:
+    """Rule lines "f1 | Z S -> f2 | 1.0" to rows [mode, term.., then, weight].
+
+    Blank lines and lines starting with "#" are skipped; the weight may be
+    left out (1.0). A line without "->" or "|" raises SpecError naming it (the
+    cells are checked by ``RuleBase.from_rows``, which names row and cell).
+    """
+    rows: list[list[str]] = []
+    for k, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        if "->" not in line or "|" not in line.split("->", 1)[0]:
+            raise SpecError(
+                f"rule line {k} {line!r}: write "
+                "'mode | term term -> next mode | weight'"
+            )
+        left, right = line.split("->", 1)
+        mode, terms = left.split("|", 1)
+        then, _, weight = right.partition("|")
+        rows.append(
+            [mode.strip(), *terms.split(), then.strip(), weight.strip() or "1.0"]
+        )
+    if not rows:
+        raise SpecError("rule base: no rules given (one rule a line)")
+    return rows

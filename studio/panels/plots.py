@@ -1,5 +1,8 @@
 """Time plots in a panel of their own (viser's movable panels, docked right):
-the states, the input with its limits, its rate, V/η and GINA's c(t) (uPlot).
+the states, the input with its limits, its rate, V/η and GINA's c(t) (uPlot),
+and for a switched run the switching timeline (active controller / level over
+time, Thm 4.2.1 / 4.3.1) with the weights applied (smoothing (5.1)-(5.4), RFS
+(5.5)-(5.10)).
 
 The series come from ``Compute.plot_data`` in SI units; this module converts
 them to display units (degrees) and draws them, nothing else.
@@ -27,11 +30,13 @@ WIDTH = 400
 TABS = (
     ("Response", viser.Icon.CHART_LINE, ("states", "input", "level")),
     ("Rate, c(t)", viser.Icon.CHART_DOTS, ("rate", "c")),
+    ("Switching", viser.Icon.SWITCH_HORIZONTAL, ("mode", "blend")),
 )
 """Tabs of the plot panel and the plots in each (three fit 800 px in height)."""
 HEIGHT = 170
 """Height of one plot, px."""
 HINT = "no run yet: Run ▸ Simulate or Run set-point change"
+SWITCH_HINT = "no switched run yet: a nested or switched preset, then Simulate"
 
 
 @dataclass
@@ -61,7 +66,9 @@ def build(gui: viser.GuiApi) -> PlotsPanel:
     for label, icon, keys in TABS:
         tab = panel.add_tab(label, icon)
         with tab:
-            hints.append(gui.add_markdown(HINT))
+            hints.append(
+                gui.add_markdown(SWITCH_HINT if label == "Switching" else HINT)
+            )
         tabs.update(dict.fromkeys(keys, tab))
     panel.dock_right()
     panel.set_width(WIDTH)
@@ -71,8 +78,6 @@ def build(gui: viser.GuiApi) -> PlotsPanel:
 def show(gui: viser.GuiApi, p: PlotsPanel, data: TracePlots) -> None:
     """Replace the plots by those of one trace."""
     p.clear()
-    for hint in p.hints:
-        hint.visible = False
     t = data.t
     states = tuple(
         to_display(1.0, u) * data.states[:, i] for i, u in enumerate(data.units)
@@ -113,12 +118,34 @@ def show(gui: viser.GuiApi, p: PlotsPanel, data: TracePlots) -> None:
             ({"label": "V/eta", "stroke": "#2ca02c", "width": 2},),
         ),
     }
+    if data.mode is not None:
+        plots["mode"] = (
+            "active controller / level (index, 0 = innermost)",
+            (data.mode,),
+            ({"label": "active", "stroke": "#d62728", "width": 2},),
+        )
+    if data.blend is not None:
+        names = data.mode_names
+        plots["blend"] = (
+            "weights applied (smoothing / RFS)",
+            tuple(data.blend[:, q] for q in range(data.blend.shape[1])),
+            tuple(
+                {
+                    "label": f"w {names[q] if q < len(names) else q}",
+                    "stroke": COLORS[q % len(COLORS)],
+                    "width": 1.5,
+                }
+                for q in range(data.blend.shape[1])
+            ),
+        )
     if data.c is not None:
         plots["c"] = (
             "GINA c(t)",
             (data.c,),
             ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
         )
+    for (_, _, keys), hint in zip(TABS, p.hints, strict=True):
+        hint.visible = not any(k in plots for k in keys)
     for key, (title, ys, ser) in plots.items():
         with p.tabs[key]:
             p.plots[key] = gui.add_uplot(

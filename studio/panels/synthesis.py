@@ -27,6 +27,7 @@ __all__ = [
     "SynthesisHandles",
     "build",
     "describe",
+    "result_text",
     "start",
 ]
 
@@ -122,6 +123,19 @@ def describe(design: Design, stale: bool = False) -> str:
     return "\n".join(lines)
 
 
+def result_text(ctx: StudioContext, design: Design, stale: bool = False) -> str:
+    """``describe`` of the design, after the levels table of a nested or
+    switched design (a verdict badge per level; ``design`` is its outermost)."""
+    from tsstudio.compute import level_rows
+    from tsstudio.panels.switching import describe_levels
+
+    sw = ctx.session.switched
+    text = describe(design, stale=stale)
+    if sw is None or design is not ctx.session.design:
+        return text
+    return describe_levels(level_rows(sw), sw) + "\n\n**outermost level**\n\n" + text
+
+
 def _diag(values: list[float]) -> list[list[float]]:
     """The diagonal matrix of ``values`` (a JSON list of rows)."""
     return [
@@ -180,7 +194,9 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
             gui,
             "Run synthesis",
             "Cancel synthesis",
-            describe(d, stale=s.stale) if d is not None else "no design yet: press Run",
+            result_text(ctx, d, stale=s.stale)
+            if d is not None
+            else "no design yet: press Run",
             color="blue",
         )
 
@@ -256,7 +272,7 @@ def start(ctx: StudioContext) -> None:
 
     def on_done(design: Design) -> str:
         ctx.refresh_scene()
-        view.set_result(describe(design))
+        view.set_result(result_text(ctx, design))
         ver = design.verification
         word = "not verified" if ver is None else ver.verdict
         ctx.notify(

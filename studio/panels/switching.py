@@ -1,0 +1,85 @@
+"""Levels panel: the levels of a nested design (Alg. 4.2.1) or the Lyapunov
+functions of a switched one (Thm 4.3.1), each with its verdict badge, and the
+level active at the frame shown (the scene highlights it too).
+
+The rows come from ``Compute``'s ``level_rows``; the active level per sample
+from ``active_levels`` (``Trace.mode``, or the innermost level containing x).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import viser
+
+from tsstudio.compute import level_rows
+from tsstudio.panels.synthesis import BADGE
+
+if TYPE_CHECKING:
+    from tsstudio.compute import LevelRow
+    from tsstudio.panels.context import StudioContext
+
+__all__ = ["SwitchingHandles", "active_text", "build", "describe_levels"]
+
+NO_LEVELS = "no levels yet: run the synthesis of a nested or switched preset"
+
+
+@dataclass
+class SwitchingHandles:
+    """The Levels panel's widgets."""
+
+    table: viser.GuiMarkdownHandle
+    active: viser.GuiMarkdownHandle
+
+
+def describe_levels(
+    rows: Sequence[LevelRow], switched: Any | None = None, stale: bool = False
+) -> str:
+    """Markdown table of the levels (innermost first) with a badge each."""
+    if not rows:
+        return NO_LEVELS
+    lines = [
+        "| level | α [1/s] | η | det Q | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        v = r.verdict
+        word = "—" if v is None else f"{BADGE.get(v, '')} {v}"
+        lines.append(
+            f"| {r.name} | {r.design.alpha:g} | {r.eta:.4g} | "
+            f"{r.design.det_Q:.4g} | {word} |"
+        )
+    margins = tuple(getattr(switched, "nesting_margins", ()) or ())
+    if margins:
+        lines += [
+            "",
+            "nesting margins min eig(P_q/η_q − P_q+1/η_q+1): "
+            + ", ".join(f"{m:.3g}" for m in margins),
+        ]
+    overall = getattr(switched, "verdict", None)
+    if isinstance(overall, str):
+        lines += ["", f"levels together: {BADGE.get(overall, '')} **{overall}**"]
+    if stale:
+        lines += ["", "(settings changed since: stale)"]
+    return "\n".join(lines)
+
+
+def active_text(rows: Sequence[LevelRow], active: int) -> str:
+    """The readout of the active level (``active`` -1: the state is in none)."""
+    if active < 0 or active >= len(rows):
+        return "active level: **none** (outside every level)"
+    return f"active level: **{rows[active].name}** (index {active})"
+
+
+def build(gui: viser.GuiApi, ctx: StudioContext) -> SwitchingHandles:
+    """The Levels panel (levels with badges, the active level)."""
+    s = ctx.session
+    rows = level_rows(s.switched)
+    with gui.add_folder("Levels"):
+        table = gui.add_markdown(describe_levels(rows, s.switched, s.stale))
+        active = gui.add_markdown(
+            active_text(rows, -1) if rows else "active level: —"
+        )
+    return SwitchingHandles(table, active)

@@ -1,0 +1,149 @@
+"""Nested / switched levels in the DA view: one translucent projection per level.
+
+Each level (a nested DA of Alg. 4.2.1, or a Lyapunov function's set of a
+switched design, Thm 4.3.1) is drawn as its own mesh on the DA view's three
+coordinates and scale (``DAScene.options.axes``, ``DAScene.scale``), coloured by
+its verdict; the active level (the controller in use at the shown frame) is
+drawn opaque with a wireframe outline, the others stay translucent. The
+projections come from ``tsstudio.ellipsoid.projection_shape``; nothing else is
+computed here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from tsstudio.arrays import Array
+from tsstudio.ellipsoid import projection_shape
+from tsstudio.scene.da import ROOT, DAScene, ellipsoid_mesh
+
+__all__ = [
+    "ACTIVE_OPACITY",
+    "IDLE_OPACITY",
+    "LevelShape",
+    "NestedScene",
+    "VERDICT_COLORS",
+]
+
+VERDICT_COLORS = {
+    "certified": (40, 170, 80),
+    "sample-backed": (230, 180, 20),
+    "refuted": (215, 50, 50),
+    None: (140, 140, 140),
+}
+"""Colour of a level by its verdict (None: not verified yet)."""
+IDLE_OPACITY = 0.15
+ACTIVE_OPACITY = 0.6
+
+
+@dataclass(frozen=True, slots=True)
+class LevelShape:
+    """One level as the scene draws it: {x : (x - c)^T P (x - c) <= eta}."""
+
+    P: Array
+    eta: float
+    name: str
+    verdict: str | None
+    centre: Array | None = None
+
+
+def _as_level(item: LevelShape | tuple) -> LevelShape:
+    if isinstance(item, LevelShape):
+        return item
+    P, eta, name, verdict, *rest = item
+    return LevelShape(
+        np.asarray(P, dtype=float), float(eta), str(name), verdict, *rest
+    )
+
+
+class NestedScene:
+    """The levels of a nested or switched design, under /da/levels."""
+
+    def __init__(self, scene: viser.SceneApi, da: DAScene) -> None:
+        self.scene = scene
+        self.da = da
+        self.levels: tuple[LevelShape, ...] = ()
+        self.meshes: list[viser.MeshHandle] = []
+        self.outlines: list[viser.MeshHandle] = []
+        self.labels: list[viser.LabelHandle] = []
+        self.active: int = -1
+        """Index of the highlighted level (-1: none, e.g. the state is in no set)."""
+
+    def clear(self) -> None:
+        """Remove every level's mesh."""
+        for h in (*self.meshes, *self.outlines, *self.labels):
+            h.remove()
+        self.meshes, self.outlines, self.labels = [], [], []
+        self.levels = ()
+        self.active = -1
+
+    def draw(self, levels: Sequence[LevelShape | tuple]) -> None:
+        """Draw ``levels`` (index 0 = innermost) on the DA view's axes and scale.
+
+        The DA view must have drawn its design first (its scale: the outer
+        level's half-extent per state). The DA's own projection is hidden: the
+        levels replace it.
+        """
+        self.clear()
+        scale = self.da.scale
+        if scale is None or not levels:
+            return
+        self.levels = tuple(_as_level(x) for x in levels)
+        ax = self.da.options.axes
+        idx = np.asarray(ax)
+        D = np.diag(1.0 / scale[idx])
+        proj = self.da.handles.get("projection")
+        if proj is not None:
+            proj.visible = False
+        for q, lv in enumerate(self.levels):
+            S = D @ projection_shape(lv.P, lv.eta, ax) @ D
+            m = ellipsoid_mesh(S)
+            pos = (0.0, 0.0, 0.0)
+            if lv.centre is not None:
+                pos = tuple(float(v) for v in lv.centre[idx] / scale[idx])
+            color = VERDICT_COLORS.get(lv.verdict, VERDICT_COLORS[None])
+            self.meshes.append(
+                self.scene.add_mesh_simple(
+                    f"{ROOT}/levels/L{q}",
+                    m.vertices,
+                    m.faces,
+                    color=color,
+                    opacity=IDLE_OPACITY,
+                    side="double",
+                    position=pos,
+                )
+            )
+            self.outlines.append(
+                self.scene.add_mesh_simple(
+                    f"{ROOT}/levels/L{q}-outline",
+                    m.vertices,
+                    m.faces,
+                    color=(20, 20, 20),
+                    wireframe=True,
+                    position=pos,
+                    visible=False,
+                )
+            )
+            top = float(np.max(m.vertices[:, 2])) + pos[2]
+            word = lv.verdict or "not verified"
+            self.labels.append(
+                self.scene.add_label(
+                    f"{ROOT}/levels/L{q}-label",
+                    f"{lv.name}: {word}",
+                    position=(pos[0], pos[1], top),
+                )
+            )
+
+    def highlight(self, active: int) -> None:
+        """Show level ``active`` opaque and outlined, the others translucent."""
+        if active == self.active:
+            return
+        for q, (mesh, line) in enumerate(zip(self.meshes, self.outlines, strict=True)):
+            on = q == active
+            mesh.opacity = ACTIVE_OPACITY if on else IDLE_OPACITY
+            line.visible = on
+        self.active = int(active)

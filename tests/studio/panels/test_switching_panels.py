@@ -1,0 +1,151 @@
+"""Issue 11 in the studio, headless: nested levels in the scene, the switching
+timeline, the rule-base table, the car-distance scene."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tsstudio.compute import LevelRow, TracePlots, level_rows
+from tsstudio.errors import SpecError
+from tsstudio.panels import plots, switching
+from tsstudio.panels.synthesis import BADGE
+from tsstudio.scene.cars import SCALE, CarsView, label_text
+from tsstudio.scene.da import DAScene
+from tsstudio.scene.nested import ACTIVE_OPACITY, IDLE_OPACITY, NestedScene
+from tsstudio.session import rules_rows
+
+
+@pytest.fixture(scope="module")
+def two_designs():
+    """The textbook example (Alg. 3.2.1 settings, gains co-designed) at alpha
+    1.5 and 3 (outer, inner)."""
+    from tsstudio.presets import get_preset
+    from tsstudio.synthesis.pipeline import synthesize
+
+    spec = get_preset("textbook/alg-3.2.1").spec.replace(
+        mc_runs=20, samples=2000, gains="co-design"
+    )
+    slow = synthesize(spec.replace(alpha=1.5))
+    fast = synthesize(spec.replace(alpha=3.0))
+    return fast, slow
+
+
+class _Levels:
+    """A nested result as ``level_rows`` reads it (index 0 = innermost)."""
+
+    def __init__(self, levels):
+        self.levels = levels
+        self.nesting_margins = (0.1,)
+        self.verdict = "certified"
+
+
+def test_levels_are_separate_meshes_coloured_by_verdict(server, two_designs):
+    fast, slow = two_designs
+    da = DAScene(server.scene)
+    da.draw(slow, None)
+    scene = NestedScene(server.scene, da)
+    levels = [
+        (fast.P, fast.eta, "q = 1", "certified"),
+        (slow.P, slow.eta, "q = 2", "refuted"),
+    ]
+    scene.draw(levels)
+    assert len(scene.meshes) == 2 and len(scene.outlines) == 2
+    assert scene.meshes[0].color == (40, 170, 80)  # certified: green
+    assert scene.meshes[1].color == (215, 50, 50)  # refuted: red
+    assert all(m.opacity == IDLE_OPACITY for m in scene.meshes)
+    assert da.handles["projection"].visible is False  # the levels replace it
+    # the outer level is drawn on the DA view's scale: its half-extents are 1
+    outer = np.abs(scene.meshes[1].vertices).max(axis=0)
+    np.testing.assert_allclose(outer, 1.0, atol=0.02)
+    inner = np.abs(scene.meshes[0].vertices).max(axis=0)
+    assert np.all(inner < outer)  # alpha 3 is the smaller set here
+    assert scene.labels[0].text == "q = 1: certified"
+    scene.highlight(0)
+    assert scene.meshes[0].opacity == ACTIVE_OPACITY
+    assert scene.outlines[0].visible and not scene.outlines[1].visible
+    scene.highlight(1)
+    assert scene.meshes[0].opacity == IDLE_OPACITY
+    assert scene.meshes[1].opacity == ACTIVE_OPACITY
+    assert scene.outlines[1].visible and not scene.outlines[0].visible
+    scene.highlight(-1)  # outside every level: none highlighted
+    assert not any(o.visible for o in scene.outlines)
+    scene.clear()
+    assert scene.meshes == [] and scene.levels == ()
+
+
+def test_level_table_has_a_badge_per_level(two_designs):
+    fast, slow = two_designs
+    rows = level_rows(_Levels((fast, slow)))
+    assert [r.name for r in rows] == ["q = 1 (α = 3)", "q = 2 (α = 1.5)"]
+    assert isinstance(rows[0], LevelRow) and rows[0].eta == pytest.approx(fast.eta)
+    text = switching.describe_levels(rows, _Levels((fast, slow)))
+    lines = [ln for ln in text.splitlines() if ln.startswith("| q = ")]
+    assert len(lines) == 2
+    word = fast.verification.verdict
+    assert lines[0].endswith(f"{BADGE[word]} {word} |")
+    assert f"{slow.det_Q:.4g}" in lines[1]
+    assert "nesting margins" in text and "0.1" in text
+    assert switching.active_text(rows, 1) == (
+        "active level: **q = 2 (α = 1.5)** (index 1)"
+    )
+    assert "none" in switching.active_text(rows, -1)
+
+
+def _plots(mode, blend):
+    t = np.linspace(0.0, 1.0, 5)
+    z = np.zeros(5)
+    return TracePlots(
+        t=t,
+        states=np.zeros((5, 1)),
+        names=("x1",),
+        units=("",),
+        u=z,
+        v=z,
+        udot=z,
+        u_upper=z + 1,
+        u_lower=z - 1,
+        input_unit="",
+        level=z,
+        c=None,
+        mode=mode,
+        blend=blend,
+        mode_names=("C1", "C2"),
+    )
+
+
+def test_switching_timeline_beside_response_and_rate(server):
+    panel = plots.build(server.gui)
+    mode = np.array([1, 1, 0, 0, 0], dtype=float)
+    blend = np.array([[0, 1], [0, 1], [0.5, 0.5], [1, 0], [1, 0]], dtype=float)
+    plots.show(server.gui, panel, _plots(mode, blend))
+    assert {"states", "input", "rate", "level", "mode", "blend"} <= set(panel.plots)
+    assert panel.tabs["mode"] is panel.tabs["blend"]
+    assert panel.tabs["mode"] is not panel.tabs["states"]
+    np.testing.assert_array_equal(panel.plots["mode"].data[1], mode)
+    np.testing.assert_array_equal(panel.plots["blend"].data[1], blend[:, 0])
+    assert [s["label"] for s in panel.plots["blend"].series[1:]] == ["w C1", "w C2"]
+    assert not any(h.visible for h in panel.hints)
+    # a run without switching: no timeline, the Switching tab keeps its hint
+    plots.show(server.gui, panel, _plots(None, None))
+    assert "mode" not in panel.plots and "blend" not in panel.plots
+    assert [h.visible for h in panel.hints] == [False, False, True]
+
+
+def test_rule_lines_parse_to_rows_and_name_a_bad_line():
+    rows = rules_rows("# comment\nf1 | Z S -> f2 | 1.0\n\nf2 | P L -> f1\n")
+    assert rows == [["f1", "Z", "S", "f2", "1.0"], ["f2", "P", "L", "f1", "1.0"]]
+    with pytest.raises(SpecError, match=r"rule line 2 'f2 \| Z S f1'"):
+        rules_rows("f1 | Z S -> f2 | 1.0\nf2 | Z S f1")
+    with pytest.raises(SpecError, match="no rules"):
+        rules_rows("\n# nothing\n")
+
+
+def test_cars_scene_places_the_leader_and_labels_the_mode(server):
+    cars = CarsView(server.scene)
+    cars.show(32.5, "follow")
+    assert cars.cars["leader"].position == pytest.approx((SCALE * 32.5, 0.0, 0.0))
+    assert cars.cars["follower"].position == pytest.approx((0.0, 0.0, 0.0))
+    assert cars.label.text == "distance 32.5 m · mode: follow"
+    assert label_text(3.0, "") == "distance 3.0 m · mode: —"
+    cars.remove()
