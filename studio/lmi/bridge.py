@@ -268,9 +268,7 @@ def design_bridge(
     """
     if isinstance(backend, str) or backend is None:
         backend = get_backend(backend or "clarabel")
-    problem, W_ref = bridge_problem(
-        minus, Q_minus, plus, Q_plus, alpha, cap, boxes
-    )
+    problem, W_ref = bridge_problem(minus, Q_minus, plus, Q_plus, alpha, cap, boxes)
     sol = backend.solve(problem)
     vals = sol.values
     r = minus.A.shape[0]

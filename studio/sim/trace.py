@@ -1,5 +1,4 @@
-"""A simulated run (times, states, inputs, set points) as plain arrays.
-"""
+"""A simulated run (times, states, inputs, set points) as plain arrays."""
 
 from __future__ import annotations
 
