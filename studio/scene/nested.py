@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -51,9 +52,19 @@ class LevelShape:
     centre: Array | None = None
 
 
-def _as_level(item: LevelShape | tuple) -> LevelShape:
+def _as_level(item: Any) -> LevelShape:
+    """A LevelShape of a tuple (P, eta, name, verdict[, centre]) or of anything
+    with those attributes (``tsstudio.compute.LevelRow``)."""
     if isinstance(item, LevelShape):
         return item
+    if hasattr(item, "P") and hasattr(item, "eta"):
+        return LevelShape(
+            np.asarray(item.P, dtype=float),
+            float(item.eta),
+            str(item.name),
+            item.verdict,
+            getattr(item, "centre", None),
+        )
     P, eta, name, verdict, *rest = item
     return LevelShape(
         np.asarray(P, dtype=float), float(eta), str(name), verdict, *rest
@@ -81,7 +92,7 @@ class NestedScene:
         self.levels = ()
         self.active = -1
 
-    def draw(self, levels: Sequence[LevelShape | tuple]) -> None:
+    def draw(self, levels: Sequence[Any]) -> None:
         """Draw ``levels`` (index 0 = innermost) on the DA view's axes and scale.
 
         The DA view must have drawn its design first (its scale: the outer

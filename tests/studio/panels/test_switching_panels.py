@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.helpers import wait_for
 from tsstudio.compute import LevelRow, TracePlots, level_rows
 from tsstudio.errors import SpecError
 from tsstudio.panels import plots, switching
@@ -149,3 +150,31 @@ def test_cars_scene_places_the_leader_and_labels_the_mode(server):
     assert cars.label.text == "distance 32.5 m · mode: follow"
     assert label_text(3.0, "") == "distance 3.0 m · mode: —"
     cars.remove()
+
+
+def test_nested_synthesis_in_the_studio_shows_each_level(make_ui):
+    from tsstudio.synthesis.nested import LevelSpec, NestedSpec
+
+    ui = make_ui("textbook/alg-3.2.1", mc_runs=20, samples=2000)
+    s = ui.session
+    s.structured = NestedSpec(
+        outer=s.spec, inner=(LevelSpec(alpha=3.0, uod_search={"x1": (0.4, 1.6)}),)
+    )
+    ui.build()
+    assert ui.levels is not None and "no levels yet" in ui.levels.table.content
+    ui.synthesis.run.value = True
+    wait_for(lambda: s.design is not None and not ui.compute.jobs.busy(), timeout=120)
+    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
+    sw = s.switched
+    assert sw is not None and len(sw.levels) == 2
+    assert s.design is sw.levels[-1]  # the single-design panels show the outer
+    rows = [
+        ln for ln in ui.levels.table.content.splitlines() if ln.startswith("| q = ")
+    ]
+    assert len(rows) == 2
+    for ln, d in zip(rows, sw.levels, strict=True):
+        word = d.verification.verdict
+        assert ln.endswith(f"{BADGE[word]} {word} |")
+    assert "| q = 1 (α = 3) |" in ui.synthesis.results.content
+    assert len(ui.nested.meshes) == 2
+    assert ui.nested.labels[1].text.startswith("q = 2 (α = 0)")
