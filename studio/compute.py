@@ -854,6 +854,8 @@ class Compute:
                 dt,
                 d.state_names,
                 progress=progress,
+                record_dt=1.0 / fps,
+                mode_names=tuple(r.name for r in rows),
             )
         tr = thin(tr, int(t_end * fps) + 1)
         progress("done", 1.0)

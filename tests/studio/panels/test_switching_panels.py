@@ -178,3 +178,33 @@ def test_nested_synthesis_in_the_studio_shows_each_level(make_ui):
     assert "| q = 1 (α = 3) |" in ui.synthesis.results.content
     assert len(ui.nested.meshes) == 2
     assert ui.nested.labels[1].text.startswith("q = 2 (α = 0)")
+
+
+def test_nested_run_moves_the_active_level_inwards(make_ui):
+    from tsstudio.synthesis.nested import LevelSpec, NestedSpec
+
+    ui = make_ui("textbook/alg-3.2.1", mc_runs=20, samples=2000)
+    s = ui.session
+    s.structured = NestedSpec(outer=s.spec, inner=(LevelSpec(alpha=3.0),))
+    ui.build()
+    ui.synthesis.run.value = True
+    wait_for(lambda: s.design is not None and not ui.compute.jobs.busy(), timeout=120)
+    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
+    ui.player.speed = 0.0  # hold the animation: frames are shown by seek
+    ui.sim.start.value = "inside the DA"
+    ui.sim.t_end.value = 4.0
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not None and not ui.compute.jobs.busy(), timeout=120)
+    wait_for(lambda: "mode" in ui.plots)
+    tr = s.trace
+    assert tr.mode is not None and tr.mode[0] == 1  # starts in the outer level only
+    assert tr.mode[-1] == 0 and tr.switches[0][1:] == (1, 0)  # then goes inwards
+    assert tr.mode_names == ("q = 1 (α = 3)", "q = 2 (α = 0)")
+    np.testing.assert_array_equal(ui.plots["mode"].data[1], tr.mode.astype(float))
+    ui.player.playing = False
+    ui.player.seek(0.0)
+    assert ui.nested.active == 1 and ui.nested.outlines[1].visible
+    assert "q = 2 (α = 0)" in ui.levels.active.content
+    ui.player.seek(float(tr.t[-1]))
+    assert ui.nested.active == 0 and ui.nested.meshes[0].opacity == ACTIVE_OPACITY
+    assert "q = 1 (α = 3)" in ui.levels.active.content
