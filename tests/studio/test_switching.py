@@ -1,0 +1,333 @@
+"""Switching laws (Thm 4.2.1, Prop. 4.2.1, Thm 4.3.1), smoothing (5.1)-(5.4),
+the switched RFS (5.5)-(5.10) and the switched simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tsstudio.setpoint.switching import (
+    MultipleLyapunovSwitching,
+    NestedSwitching,
+    RFSSwitching,
+    Smoothing,
+    bridge_between,
+    check_switches,
+    common_lyapunov,
+    innermost,
+    lyapunov_values,
+    switch_jumps,
+)
+from tsstudio.sim.integrate import simulate_batch, stable_step
+from tsstudio.sim.switched import simulate_switched
+from tsstudio.sim.trace import Trace
+from tsstudio.synthesis.design import DesignSpec
+from tsstudio.synthesis.pipeline import synthesize
+
+
+def _spec(alpha: float, x1: float) -> DesignSpec:
+    """System (3.22): Ex. 2.2.3 with the actuator, u_max 7, u_dot_max 50, tau 50."""
+    return DesignSpec(
+        plant="textbook/ex-2.2.3",
+        uod={"x1": x1},
+        u_max=np.array([7.0]),
+        udot_max=np.array([50.0]),
+        tau=np.array([50.0]),
+        gains="co-design",
+        alpha=alpha,
+        uod_in_lmi=True,
+    )
+
+
+@pytest.fixture(scope="module")
+def nested():
+    """Two co-designs of (3.22): inner alpha 3 on |x1| <= 0.81, outer alpha 0 on
+    |x1| <= 1.27, both at their LMI level eta_0 = 1."""
+    outer = synthesize(_spec(0.0, 1.27), verify=False)
+    inner = synthesize(_spec(3.0, 0.81), verify=False)
+    P = np.stack([inner.P, outer.P])
+    eta = np.array([inner.level.eta0, outer.level.eta0])
+    loops = [inner.loop, outer.loop]
+    dt = min(stable_step(d.loop, d.model.A, d.model.B) for d in (inner, outer))
+    return {
+        "inner": inner,
+        "outer": outer,
+        "P": P,
+        "eta": eta,
+        "loops": loops,
+        "dt": dt,
+    }
+
+
+def _boundary_starts(P_out: np.ndarray, count: int, scale: float = 0.99) -> np.ndarray:
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(count, 3))
+    d[:, 2] = 0.0  # actuator at rest
+    return scale * d / np.sqrt(np.einsum("ni,ij,nj->n", d, P_out, d))[:, None]
+
+
+def test_innermost_and_common_lyapunov():
+    P = np.stack([np.eye(2) * 4.0, np.eye(2)])  # radii 0.5 and 1
+    eta = np.array([1.0, 1.0])
+    x = np.array([[0.1, 0.1], [0.7, 0.0], [2.0, 0.0], [0.5, 0.0]])
+    np.testing.assert_array_equal(innermost(P, eta, x), [0, 1, -1, 0])
+    np.testing.assert_array_equal(
+        innermost(P, eta, x + 1.0, centre=np.array([1.0, 1.0])), [0, 1, -1, 0]
+    )
+    assert common_lyapunov(P, eta)  # 4 I and I: one Lyapunov function
+    assert not common_lyapunov(np.stack([np.diag([1.0, 2.0]), np.eye(2)]))
+    with pytest.raises(ValueError, match="eta"):
+        innermost(P, np.array([1.0]), x)
+
+
+def test_designs_are_nested(nested):
+    P, eta = nested["P"], nested["eta"]
+    margin = np.linalg.eigvalsh(P[0] / eta[0] - P[1] / eta[1]).min()
+    assert margin == pytest.approx(2.69e-3, rel=0.05)  # Lemma 4.2.1: nested
+    Li = np.linalg.inv(np.linalg.cholesky(P[1] / eta[1]))
+    # relative: X_0(P_1) fits into the outer DA shrunk to 1/1.137 of its level
+    assert np.linalg.eigvalsh(Li @ (P[0] / eta[0]) @ Li.T).min() == pytest.approx(
+        1.137, abs=0.01
+    )
+    assert not common_lyapunov(P)
+
+
+def test_nested_run_switches_only_inwards(nested):
+    P, eta, loops, dt = nested["P"], nested["eta"], nested["loops"], nested["dt"]
+    for x0 in _boundary_starts(P[1], 3):
+        tr = simulate_switched(
+            loops, NestedSwitching(P, eta), x0, 6.0, dt, ("x1", "x2", "u")
+        )
+        assert tr.failure == ""
+        assert tr.mode[0] == 1 and tr.mode[-1] == 0
+        assert len(tr.switches) == 1 and tr.switches[0][1:] == (1, 0)
+        assert tr.blend.shape == (len(tr.t), 2)
+        np.testing.assert_array_equal(tr.blend[np.arange(len(tr.t)), tr.mode], 1.0)
+        V = lyapunov_values(P, tr.x)
+        Va = V[np.arange(len(tr.t)), tr.mode]
+        for q in (0, 1):  # V of the active level never increases
+            assert np.max(np.diff(Va[tr.mode == q])) <= 1e-9
+        assert check_switches(tr, P, eta, every_sample=True) == []
+        assert np.max(np.abs(tr.u)) <= 7.0 + 1e-9
+        assert np.max(np.abs(tr.x[-1])) < 5e-3
+
+
+def test_single_loop_equals_project_integrator(nested):
+    loop, dt = nested["outer"].loop, nested["dt"]
+    x0 = _boundary_starts(nested["P"][1], 1)[0]
+    P1 = nested["P"][1:]
+    tr = simulate_switched(
+        [loop], NestedSwitching(P1, nested["eta"][1:]), x0, 2.0, dt, ("x1", "x2", "u")
+    )
+    ref = simulate_batch(loop, x0[None], 2.0, dt)[0]
+    np.testing.assert_allclose(tr.x[-1], ref, atol=1e-12)
+    assert tr.switches == ()
+
+
+def test_exact_actuator_method_agrees(nested):
+    P, eta, loops, dt = nested["P"], nested["eta"], nested["loops"], nested["dt"]
+    x0 = _boundary_starts(P[1], 1)[0]
+    a = simulate_switched(
+        loops, NestedSwitching(P, eta), x0, 4.0, dt, ("x1", "x2", "u")
+    )
+    b = simulate_switched(
+        loops,
+        NestedSwitching(P, eta),
+        x0,
+        4.0,
+        dt,
+        ("x1", "x2", "u"),
+        method="exact-actuator",
+    )
+    assert [s[1:] for s in a.switches] == [s[1:] for s in b.switches]
+    assert abs(a.switches[0][0] - b.switches[0][0]) <= 2 * dt
+    np.testing.assert_allclose(a.x[-1], b.x[-1], atol=1e-4)
+
+
+def test_check_switches_finds_violations_in_a_bad_trace():
+    P = np.stack([np.diag([1.0, 25.0]), np.diag([25.0, 1.0])])  # not nested
+    eta = np.array([1.0, 1.0])
+    x = np.array(
+        [
+            [0.5, 0.05],  # level 0 active, V_0 = 0.3125
+            [0.4, 0.0],
+            [0.6, 0.6],  # switch to 1 outside its DA (V_1 = 9.36)
+            [0.05, 0.5],
+            [0.6, 0.02],  # back to 0 with V_0 = 0.37 > 0.3125: (4.9) fails
+        ]
+    )
+    t = np.arange(5.0)
+    bad = Trace(
+        t=t,
+        x=x,
+        u=np.zeros((5, 1)),
+        v=np.zeros((5, 1)),
+        state_names=("a", "b"),
+        mode=np.array([0, 0, 1, 1, 0]),
+        switches=((2.0, 0, 1), (4.0, 1, 0)),
+    )
+    found = check_switches(bad, P, eta)
+    assert len(found) == 2
+    assert "outside its DA" in found[0] and "t = 2" in found[0]
+    assert "(4.9)" in found[1] and "t = 4" in found[1]
+    # the same switches with a good state sequence pass
+    good_x = x.copy()
+    good_x[2] = [0.05, 0.5]
+    good_x[4] = [0.3, 0.01]
+    good = Trace(
+        t=t,
+        x=good_x,
+        u=bad.u,
+        v=bad.v,
+        state_names=("a", "b"),
+        mode=bad.mode,
+        switches=bad.switches,
+    )
+    assert check_switches(good, P, eta) == []
+    assert check_switches(good, P, eta, every_sample=True) == []
+    # every_sample: level 1, active at t = 3, left its DA there
+    left = Trace(
+        t=t,
+        x=np.where(t[:, None] == 3.0, [[0.3, 0.3]], good_x),
+        u=bad.u,
+        v=bad.v,
+        state_names=("a", "b"),
+        mode=bad.mode,
+        switches=bad.switches,
+    )
+    assert check_switches(left, P, eta) == []
+    out = check_switches(left, P, eta, every_sample=True)
+    assert len(out) == 1 and "t = 3" in out[0] and "1 samples" in out[0]
+
+
+def test_multiple_lyapunov_law_refuses_a_reactivation_above_its_last_value():
+    P = np.stack([np.diag([1.0, 25.0]), np.diag([25.0, 1.0])])
+    law = MultipleLyapunovSwitching(P, np.array([1.0, 1.0]))
+    assert law.select(0.0, np.array([0.5, 0.05]), -1) == 0
+    assert law.activations[0] == pytest.approx(0.3125)
+    assert law.select(1.0, np.array([0.05, 0.5]), 0) == 1  # only DA 1 holds x
+    # x in DA 0 again, but V_0 = 0.3604 > 0.3125: not allowed; 1 is kept
+    assert law.candidates(2.0, np.array([0.6, 0.002]), 1) == []
+    assert law.select(2.0, np.array([0.6, 0.002]), 1) == 1
+    assert law.select(3.0, np.array([0.3, 0.01]), 1) == 0  # V_0 = 0.0925 < 0.3125
+    # priority: both DAs hold x; the caller's order decides
+    law2 = MultipleLyapunovSwitching(P, np.array([1.0, 1.0]), priority=(1, 0))
+    assert law2.select(0.0, np.array([0.1, 0.1]), -1) == 1
+    with pytest.raises(ValueError, match="priority"):
+        MultipleLyapunovSwitching(P, np.array([1.0, 1.0]), priority=(0, 0))
+
+
+def test_multiple_lyapunov_run_meets_4_9(nested):
+    P, eta, loops, dt = nested["P"], nested["eta"], nested["loops"], nested["dt"]
+    for x0 in _boundary_starts(P[1], 2):
+        law = MultipleLyapunovSwitching(P, eta)
+        tr = simulate_switched(loops, law, x0, 5.0, dt, ("x1", "x2", "u"), every=5)
+        assert [s[1:] for s in tr.switches] == [(1, 0)]
+        assert check_switches(tr, P, eta, every_sample=True) == []
+
+
+def test_smoothing_lowers_the_jump_at_a_switch(nested):
+    """(5.4) ramp and (5.1) through a bridge (Thm 5.2.1) vs hard switching.
+
+    Measured: hard 1.19, ramp 0.2 s 0.42, bridge 2 x 0.1 s about 0.5 (the
+    largest |v(k) - v(k-1)| at the switch, dt = 10 ms).
+    """
+    P, eta, loops, dt = nested["P"], nested["eta"], nested["loops"], nested["dt"]
+    x0 = _boundary_starts(P[1], 1)[0]
+    names = ("x1", "x2", "u")
+    hard = simulate_switched(loops, NestedSwitching(P, eta), x0, 6.0, dt, names)
+    ramp = simulate_switched(
+        loops, NestedSwitching(P, eta), x0, 6.0, dt, names, smoothing=Smoothing(0.2)
+    )
+    br = bridge_between(nested["outer"], nested["inner"], level=0.5)
+    assert br.ok
+    bridged = simulate_switched(
+        loops,
+        NestedSwitching(P, eta),
+        x0,
+        6.0,
+        dt,
+        names,
+        smoothing=Smoothing(0.1, {(1, 0): br.gains}),
+    )
+    j_hard = switch_jumps(hard)[0]
+    j_ramp = switch_jumps(ramp, window=0.2)[0]
+    j_bridge = switch_jumps(bridged, window=0.2)[0]
+    assert j_hard == pytest.approx(1.19, abs=0.05)
+    assert j_ramp < 0.5 * j_hard
+    assert j_bridge < 0.6 * j_hard
+    for tr in (ramp, bridged):
+        assert len(tr.switches) == 1
+        assert check_switches(tr, P, eta, every_sample=True) == []
+        assert np.max(np.abs(tr.x[-1])) < 5e-3
+    # the ramp's weights: 1 -> 0 on the outer level over 0.2 s, rows sum to 1
+    t_s = ramp.switches[0][0]
+    k = np.flatnonzero((ramp.t > t_s) & (ramp.t < t_s + 0.2 - 1e-9))
+    assert np.all(np.diff(ramp.blend[k, 0]) > 0)
+    np.testing.assert_allclose(ramp.blend.sum(axis=1), 1.0)
+    # with the bridge the loops carry 1 - mu_bridge: zero at the phase change
+    kb = np.argmin(np.abs(bridged.t - (bridged.switches[0][0] + 0.1)))
+    assert bridged.blend[kb].sum() == pytest.approx(0.0, abs=1e-9)
+
+
+class _TwoModeRuleBase:
+    """A small rule base with the API of tsstudio.model.rfs.RuleBase (step, modes).
+
+    One input s = V_inner(x) / eta_inner with terms "in" (1 for s <= 0.3, 0 for
+    s >= 0.9, linear between) and "out"; rules (5.7):
+    fast & in -> fast, fast & out -> slow, slow & in -> fast, slow & out -> slow.
+    """
+
+    modes = ("fast", "slow")
+
+    def step(self, w: np.ndarray, u: np.ndarray) -> np.ndarray:
+        w = np.atleast_2d(w)
+        s = np.atleast_2d(u)[:, 0]
+        mu_in = np.clip((0.9 - s) / 0.6, 0.0, 1.0)
+        table = np.zeros((2, 2, 2))  # [mode j, term q, then p]
+        table[0, 0, 0] = table[1, 0, 0] = 1.0  # "in" -> fast
+        table[0, 1, 1] = table[1, 1, 1] = 1.0  # "out" -> slow
+        mu = np.stack([mu_in, 1.0 - mu_in], axis=1)
+        num = np.einsum("nj,nq,jqp->np", w, mu, table)
+        return num / num.sum(axis=1, keepdims=True)
+
+
+def test_rfs_switching_blends_the_controllers(nested):
+    P, eta, loops, dt = nested["P"], nested["eta"], nested["loops"], nested["dt"]
+    x0 = _boundary_starts(P[1], 1)[0]
+
+    def signals(t: float, x: np.ndarray) -> np.ndarray:
+        return np.array([lyapunov_values(P[:1], x)[0, 0] / eta[0]])
+
+    law = RFSSwitching(_TwoModeRuleBase(), signals, initial=1)
+    tr = simulate_switched(loops, law, x0, 6.0, dt, ("x1", "x2", "u"), every=2)
+    assert tr.mode_names == ("fast", "slow")
+    np.testing.assert_allclose(tr.blend.sum(axis=1), 1.0)
+    assert tr.blend[0, 1] == 1.0 and tr.blend[-1, 0] == pytest.approx(1.0)
+    mixed = (tr.blend[:, 0] > 0.01) & (tr.blend[:, 0] < 0.99)
+    assert mixed.sum() > 10  # a gradual hand-over, not a jump
+    hard = simulate_switched(
+        loops, NestedSwitching(P, eta), x0, 6.0, dt, ("x1", "x2", "u")
+    )
+    dv_rfs = np.max(np.abs(np.diff(tr.v[:, 0])))
+    dv_hard = np.max(np.abs(np.diff(hard.v[:, 0])))
+    assert dv_rfs < dv_hard
+    assert np.max(np.abs(tr.x[-1])) < 5e-3
+    assert [s[1:] for s in tr.switches] == [(1, 0)]  # the hard signal argmax w
+    with pytest.raises(ValueError, match="smoothing"):
+        simulate_switched(
+            loops, law, x0, 1.0, dt, ("x1", "x2", "u"), smoothing=Smoothing(0.1)
+        )
+
+
+def test_bad_input_is_named(nested):
+    loops, dt = nested["loops"], nested["dt"]
+    P, eta = nested["P"], nested["eta"]
+    with pytest.raises(ValueError, match="delta_t"):
+        Smoothing(0.0)
+    with pytest.raises(ValueError, match="x0"):
+        simulate_switched(loops, NestedSwitching(P, eta), np.zeros(2), 1.0, dt, ())
+    with pytest.raises(ValueError, match="every"):
+        simulate_switched(
+            loops, NestedSwitching(P, eta), np.zeros(3), 1.0, dt, (), every=0
+        )
