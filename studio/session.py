@@ -11,6 +11,7 @@ value raises SpecError and changes nothing. Nothing here runs long.
 from __future__ import annotations
 
 import logging
+import re
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -182,7 +183,20 @@ class Session:
             if old is None:
                 raise SpecError("rule base: this preset has none")
             rows = rules_rows(text)
-            new = type(old).from_rows(old.modes, old.inputs, rows)
+            lines = _rule_lines(text)
+            try:
+                new = type(old).from_rows(
+                    old.modes, old.inputs, rows, title=old.title, note=old.note
+                )
+            except SpecError as err:
+                msg = str(err)
+                row = re.match(r"row (\d+)\b", msg)
+                if row is not None:
+                    k = int(row.group(1))
+                    if 1 <= k <= len(lines) and lines[k - 1] != k:
+                        msg = f"{msg} (line {lines[k - 1]} of the text)"
+                        raise SpecError(msg) from err
+                raise
             self.rule_base = new
             if self.switched is not None:
                 self.stale = True
@@ -546,6 +560,15 @@ class Session:
     def close(self) -> None:
         """Write a pending autosave."""
         self.autosaver.flush()
+
+
+def _rule_lines(text: str) -> list[int]:
+    """The 1-based line number of each rule (``rules_rows``'s rows) in ``text``."""
+    return [
+        k
+        for k, raw in enumerate(text.splitlines(), start=1)
+        if raw.strip() and not raw.strip().startswith("#")
+    ]
 
 
 def rules_rows(text: str) -> list[list[str]]:

@@ -208,3 +208,53 @@ def test_nested_run_moves_the_active_level_inwards(make_ui):
     ui.player.seek(float(tr.t[-1]))
     assert ui.nested.active == 0 and ui.nested.meshes[0].opacity == ACTIVE_OPACITY
     assert "q = 1 (α = 3)" in ui.levels.active.content
+
+
+def _rule_base():
+    from tsstudio.model.rfs import Partition, Rule, RuleBase
+
+    e = Partition("e", ("Z", "L"), (0.1, 0.2))
+    rules = [
+        Rule("f1", ("Z",), "f1"),
+        Rule("f1", ("L",), "f2", 0.5),
+        Rule("f2", ("Z",), "f1"),
+        Rule("f2", ("L",), "f2"),
+    ]
+    return RuleBase(("f1", "f2"), (e,), tuple(rules), title="test")
+
+
+def test_rule_table_edit_apply_and_a_malformed_rule(make_ui):
+    from tsstudio.panels import rules
+
+    ui = make_ui("textbook/alg-3.2.1")
+    ui.session.rule_base = _rule_base()
+    ui.build()
+    h = ui.rules
+    assert h is not None
+    table = h.table.content.splitlines()
+    assert table[0] == "| mode | e | → next mode | weight |"
+    assert table[3] == "| f1 | L | f2 | 0.5 |"
+    assert h.text.value.splitlines()[1] == "f1 | L -> f2 | 0.5"
+    # edit: f2 with L goes back to f1, weight 2
+    h.text.value = h.text.value.replace("f2 | L -> f2 | 1", "f2 | L -> f1 | 2")
+    h.apply.value = True
+    rb = ui.session.rule_base
+    assert rb.rules[3].then == "f1" and rb.rules[3].weight == 2.0
+    assert rb.title == "test"
+    assert h.status.content == "4 rules applied"
+    assert "| f2 | L | f1 | 2 |" in h.table.content
+    # a malformed rule: an unknown term in row 2 (line 3 after a comment)
+    bad = "# edited\n" + h.text.value.replace("f1 | L -> f2", "f1 | X -> f2")
+    h.text.value = bad
+    h.apply.value = True
+    assert ui.session.rule_base is rb  # the old rule base stays active
+    assert h.text.value == bad  # nothing typed is lost
+    assert "row 2" in h.status.content and "line 3 of the text" in h.status.content
+    assert "'X'" in h.status.content or "X" in h.status.content
+    assert ui.client.notes[-1][0] == "Invalid rule"
+    assert rules.rows_text(rb).count("\n") == 3
+
+
+def test_no_rule_base_no_rules_panel(make_ui):
+    ui = make_ui("textbook/alg-3.2.1")
+    assert ui.rules is None and ui.levels is None
