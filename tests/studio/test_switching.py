@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tsstudio.model.rfs import Partition, RuleBase
 from tsstudio.setpoint.switching import (
     MultipleLyapunovSwitching,
     NestedSwitching,
@@ -270,26 +271,18 @@ def test_smoothing_lowers_the_jump_at_a_switch(nested):
     assert bridged.blend[kb].sum() == pytest.approx(0.0, abs=1e-9)
 
 
-class _TwoModeRuleBase:
-    """A small rule base with the API of tsstudio.model.rfs.RuleBase (step, modes).
-
-    One input s = V_inner(x) / eta_inner with terms "in" (1 for s <= 0.3, 0 for
-    s >= 0.9, linear between) and "out"; rules (5.7):
-    fast & in -> fast, fast & out -> slow, slow & in -> fast, slow & out -> slow.
-    """
-
-    modes = ("fast", "slow")
-
-    def step(self, w: np.ndarray, u: np.ndarray) -> np.ndarray:
-        w = np.atleast_2d(w)
-        s = np.atleast_2d(u)[:, 0]
-        mu_in = np.clip((0.9 - s) / 0.6, 0.0, 1.0)
-        table = np.zeros((2, 2, 2))  # [mode j, term q, then p]
-        table[0, 0, 0] = table[1, 0, 0] = 1.0  # "in" -> fast
-        table[0, 1, 1] = table[1, 1, 1] = 1.0  # "out" -> slow
-        mu = np.stack([mu_in, 1.0 - mu_in], axis=1)
-        num = np.einsum("nj,nq,jqp->np", w, mu, table)
-        return num / num.sum(axis=1, keepdims=True)
+def _two_mode_rule_base() -> RuleBase:
+    """One input s = V_inner(x) / eta_inner with terms "in" (1 for s <= 0.3, 0 for
+    s >= 0.9, linear between) and "out"; rules (5.7): fast & in -> fast,
+    fast & out -> slow, slow & in -> fast, slow & out -> slow."""
+    part = Partition("s", ("in", "out"), (0.3, 0.9))
+    rows = [
+        ["fast", "in", "fast"],
+        ["fast", "out", "slow"],
+        ["slow", "in", "fast"],
+        ["slow", "out", "slow"],
+    ]
+    return RuleBase.from_rows(("fast", "slow"), (part,), rows)
 
 
 def test_rfs_switching_blends_the_controllers(nested):
@@ -299,7 +292,7 @@ def test_rfs_switching_blends_the_controllers(nested):
     def signals(t: float, x: np.ndarray) -> np.ndarray:
         return np.array([lyapunov_values(P[:1], x)[0, 0] / eta[0]])
 
-    law = RFSSwitching(_TwoModeRuleBase(), signals, initial=1)
+    law = RFSSwitching(_two_mode_rule_base(), signals, initial=1)
     tr = simulate_switched(loops, law, x0, 6.0, dt, ("x1", "x2", "u"), every=2)
     assert tr.mode_names == ("fast", "slow")
     np.testing.assert_allclose(tr.blend.sum(axis=1), 1.0)
