@@ -3,6 +3,10 @@
 from tsstudio.lmi.backends import ClarabelBackend as ClarabelBackend
 from tsstudio.lmi.backends import CvxpyBackend as CvxpyBackend
 from tsstudio.lmi.backends import get_backend as get_backend
+from tsstudio.lmi.bridge import BridgeResult as BridgeResult
+from tsstudio.lmi.bridge import check_bridge as check_bridge
+from tsstudio.lmi.bridge import design_bridge as design_bridge
+from tsstudio.lmi.bridge import needs_bridge as needs_bridge
 from tsstudio.lmi.problem import LMIBlock as LMIBlock
 from tsstudio.lmi.problem import LMIProblem as LMIProblem
 from tsstudio.lmi.problem import LMISolution as LMISolution
@@ -13,6 +17,7 @@ from tsstudio.lmi.workingset import WorkingSetBackend as WorkingSetBackend
 
 __all__ = [
     "AutoBackend",
+    "BridgeResult",
     "ClarabelBackend",
     "CvxpyBackend",
     "LMIBlock",
@@ -21,5 +26,8 @@ __all__ = [
     "MatrixVar",
     "Term",
     "WorkingSetBackend",
+    "check_bridge",
+    "design_bridge",
     "get_backend",
+    "needs_bridge",
 ]

@@ -4,7 +4,8 @@
 ``STRATEGIES``: Alg. 6.3.1 (:class:`OptimalGovernor`), Thm 6.4.2
 and Cor. 6.4.2 (:class:`SingleLevelGovernor`), Alg. 6.4.1 (:class:`FuzzyGovernor`) and
 Alg. 6.5.1 (:class:`CurveGovernor`), all on the shared loop
-:class:`SegmentGovernor` and the closed forms of Sec. 6.3-6.4. Set-point
+:class:`SegmentGovernor` and the closed forms of Sec. 6.3-6.4. The switching
+laws of Ch. 4-5 (``tsstudio.setpoint.switching``) are re-exported too. Set-point
 scenarios are in ``tsstudio.setpoint.scenario`` (not imported here: they pull
 in the simulator and the synthesis).
 """
@@ -25,6 +26,16 @@ from tsstudio.setpoint.governor import reference_equilibrium as reference_equili
 from tsstudio.setpoint.governor import state_level as state_level
 from tsstudio.setpoint.optimal import OptimalGovernor as OptimalGovernor
 from tsstudio.setpoint.single_level import SingleLevelGovernor as SingleLevelGovernor
+from tsstudio.setpoint.switching import (
+    MultipleLyapunovSwitching as MultipleLyapunovSwitching,
+)
+from tsstudio.setpoint.switching import NestedSwitching as NestedSwitching
+from tsstudio.setpoint.switching import RFSSwitching as RFSSwitching
+from tsstudio.setpoint.switching import Smoothing as Smoothing
+from tsstudio.setpoint.switching import SwitchingLaw as SwitchingLaw
+from tsstudio.setpoint.switching import check_switches as check_switches
+from tsstudio.setpoint.switching import common_lyapunov as common_lyapunov
+from tsstudio.setpoint.switching import innermost as innermost
 
 __all__ = [
     "STRATEGIES",
@@ -33,12 +44,20 @@ __all__ = [
     "FuzzyGovernor",
     "Governor",
     "GovernorStep",
+    "MultipleLyapunovSwitching",
+    "NestedSwitching",
     "OptimalGovernor",
+    "RFSSwitching",
     "SegmentGovernor",
     "SingleLevelGovernor",
+    "Smoothing",
+    "SwitchingLaw",
     "binding_input",
+    "check_switches",
+    "common_lyapunov",
     "equilibria_of",
     "governor_for",
+    "innermost",
     "input_level",
     "largest_feasible_c",
     "reference_equilibrium",
