@@ -56,7 +56,9 @@ __all__ = [
     "DesignRun",
     "LevelRow",
     "active_levels",
+    "columns",
     "level_rows",
+    "representative",
     "synthesize_any",
     "thin",
     "SetPointAxis",
@@ -104,39 +106,82 @@ class DesignRun:
 @dataclass(frozen=True, slots=True)
 class LevelRow:
     """One level of a nested design (Alg. 4.2.1) or one Lyapunov function of a
-    switched design (Thm 4.3.1), as the scene and the badges show it."""
+    switched design (Thm 4.3.1), as the scene and the badges show it:
+    {x : x^T P x <= eta} on the states ``state_names``."""
 
     name: str
+    P: Array
+    eta: float
+    verdict: str | None
+    alpha: float
+    det_Q: float
+    state_names: tuple[str, ...]
     design: Design
+    """A full Design of the level (for a Lyapunov function: its first member's)."""
+    members: str = ""
+    """The controllers a Lyapunov function is common to ("C1, C2"), or ""."""
 
-    @property
-    def P(self) -> Array:
-        return self.design.P
 
-    @property
-    def eta(self) -> float:
-        return float(self.design.eta)
-
-    @property
-    def verdict(self) -> str | None:
-        v = self.design.verification
-        return None if v is None else v.verdict
+def _verdict(d: Design) -> str | None:
+    return None if d.verification is None else d.verification.verdict
 
 
 def level_rows(switched: Any) -> tuple[LevelRow, ...]:
-    """The levels of a nested / switched design, index 0 = innermost (q = 1).
+    """The levels of a nested design (index 0 = innermost, q = 1), or the
+    Lyapunov functions V1, V2, ... of a switched design (Table 7.1).
 
-    Names: the design's ``level_names`` if it has them, else "q = 1 (α = 3)"…
+    Names: "q = 1 (α = 3)" for a nested level, the Lyapunov function's name else.
     """
     if switched is None:
         return ()
-    levels = tuple(switched.levels)
-    names = tuple(getattr(switched, "level_names", ()) or ())
-    if len(names) != len(levels):
-        names = tuple(
-            f"q = {q + 1} (α = {d.alpha:g})" for q, d in enumerate(levels)
+    lyap = getattr(switched, "lyapunov", None)
+    if lyap is not None:
+        ctrl = switched.spec.controllers
+        return tuple(
+            LevelRow(
+                name=lv.name,
+                P=lv.P,
+                eta=float(lv.eta),
+                verdict=lv.verdict,
+                alpha=float(lv.alpha),
+                det_Q=float(lv.det_Q),
+                state_names=tuple(lv.designs[0].state_names),
+                design=lv.designs[0],
+                members=", ".join(ctrl[j].name for j in lv.controllers),
+            )
+            for lv in lyap
+            if lv.designs
         )
-    return tuple(LevelRow(n, d) for n, d in zip(names, levels, strict=True))
+    return tuple(
+        LevelRow(
+            name=f"q = {q + 1} (α = {d.alpha:g})",
+            P=d.P,
+            eta=float(d.eta),
+            verdict=_verdict(d),
+            alpha=float(d.alpha),
+            det_Q=float(d.det_Q),
+            state_names=tuple(d.state_names),
+            design=d,
+        )
+        for q, d in enumerate(switched.levels)
+    )
+
+
+def representative(switched: Any) -> Design:
+    """The Design the single-design panels show of a nested / switched design:
+    the outermost level, or the largest Lyapunov function's first member."""
+    rows = level_rows(switched)
+    if getattr(switched, "lyapunov", None) is None:
+        return rows[-1].design
+    return max(rows, key=lambda r: r.det_Q).design
+
+
+def columns(names: tuple[str, ...], of: tuple[str, ...]) -> Array | None:
+    """Indices of the states ``of`` among ``names`` (None: one is missing)."""
+    try:
+        return np.array([names.index(n) for n in of], dtype=int)
+    except ValueError:
+        return None
 
 
 def synthesize_any(
@@ -160,13 +205,14 @@ def synthesize_any(
         return synthesize(spec, progress=progress, on_solved=on_solved), None
     import dataclasses
 
+    key = "outer" if hasattr(structured, "outer") else "base"
     full = (
         structured
-        if structured.outer is spec
-        else dataclasses.replace(structured, outer=spec)
+        if getattr(structured, key) is spec
+        else dataclasses.replace(structured, **{key: spec})
     )
     result = _synthesize_structured(full, progress)
-    return result.levels[-1], result
+    return representative(result), result
 
 
 def _synthesize_structured(spec: Any, progress: Progress | None) -> Any:
@@ -187,13 +233,15 @@ def active_levels(trace: Trace, switched: Any | None) -> Array | None:
     if mode is not None:
         return np.asarray(mode, dtype=int)
     rows = level_rows(switched)
-    if not rows:
+    if not rows or getattr(switched, "lyapunov", None) is not None:
         return None
     from tsstudio.setpoint.switching import innermost
 
     P = np.stack([r.P for r in rows])
     eta = np.array([r.eta for r in rows])
-    return np.asarray(innermost(P, eta, trace.x), dtype=int)
+    cols = columns(tuple(trace.state_names), rows[0].state_names)
+    x = trace.x if cols is None else trace.x[:, cols]
+    return np.asarray(innermost(P, eta, x), dtype=int)
 
 
 def scene_paths(
@@ -1001,9 +1049,16 @@ class Compute:
     def level_along(self, trace: Trace) -> Array:
         """V(x(t) - x_t*(t)) / eta along a trace (x_t* = 0 without a governor)."""
         d = self._design("plots")
-        if trace.x_t is None:
-            return level_values(d.P, trace.x) / d.eta
-        e = trace.x - trace.x_t
+        x, x_t = trace.x, trace.x_t
+        if x.shape[1] != d.P.shape[0]:  # e.g. a switched run with an integrator
+            cols = columns(tuple(trace.state_names), tuple(d.state_names))
+            if cols is None:
+                return np.full(len(trace.t), np.nan)
+            x = x[:, cols]
+            x_t = None if x_t is None else x_t[:, cols]
+        if x_t is None:
+            return level_values(d.P, x) / d.eta
+        e = x - x_t
         return np.einsum("ki,ij,kj->k", e, d.P, e) / d.eta
 
     def plot_data(self, trace: Trace) -> TracePlots:

@@ -85,7 +85,7 @@ def split_spec(spec: Any) -> tuple[DesignSpec, Any | None]:
 
     A preset's spec is a DesignSpec, or a nested / switched spec (a
     ``NestedSpec`` of Alg. 4.2.1, a ``SwitchedSpec`` of experiment III) whose
-    ``outer`` DesignSpec is the level the Model and Design panels edit; the
+    ``outer`` (``base``) DesignSpec is the level the Model and Design panels edit; the
     structured spec is kept beside it and synthesised with the edited outer.
 
     Raises
@@ -95,7 +95,7 @@ def split_spec(spec: Any) -> tuple[DesignSpec, Any | None]:
     """
     if isinstance(spec, DesignSpec):
         return spec, None
-    outer = getattr(spec, "outer", None)
+    outer = getattr(spec, "outer", getattr(spec, "base", None))
     if isinstance(outer, DesignSpec):
         return outer, spec
     raise SpecError(

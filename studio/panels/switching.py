@@ -40,16 +40,18 @@ def describe_levels(
     """Markdown table of the levels (innermost first) with a badge each."""
     if not rows:
         return NO_LEVELS
+    common = any(r.members for r in rows)
     lines = [
-        "| level | α [1/s] | η | det Q | verdict |",
-        "|---|---|---|---|---|",
+        "| level | α [1/s] | η | det Q | verdict |"
+        + (" controllers |" if common else ""),
+        "|---|---|---|---|---|" + ("---|" if common else ""),
     ]
     for r in rows:
         v = r.verdict
         word = "—" if v is None else f"{BADGE.get(v, '')} {v}"
         lines.append(
-            f"| {r.name} | {r.design.alpha:g} | {r.eta:.4g} | "
-            f"{r.design.det_Q:.4g} | {word} |"
+            f"| {r.name} | {r.alpha:g} | {r.eta:.4g} | {r.det_Q:.4g} | {word} |"
+            + (f" {r.members} |" if common else "")
         )
     margins = tuple(getattr(switched, "nesting_margins", ()) or ())
     if margins:

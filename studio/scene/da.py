@@ -92,6 +92,8 @@ class DAScene:
         self.units: tuple[str, ...] = ()
         """SI unit of each state (for the axis labels); "" where unknown."""
         self.scale: Array | None = None
+        self.names: tuple[str, ...] = ()
+        """The drawn design's state names (the scale's order)."""
         self.handles: dict[str, object] = {}
         self.marker = None
         self.meshes_drawn = 0
@@ -118,6 +120,7 @@ class DAScene:
         self.scale = s
         D = np.diag(1.0 / s[idx])
         names = design.state_names
+        self.names = tuple(names)
         self.clear()
         color = (150, 150, 150) if stale else (80, 170, 255)
         if opt.projection:

@@ -50,6 +50,9 @@ class LevelShape:
     name: str
     verdict: str | None
     centre: Array | None = None
+    names: tuple[str, ...] = ()
+    """The states of P (empty: the DA view's); a level on other states (e.g.
+    with an integrator) is projected on the view's axes by name."""
 
 
 def _as_level(item: Any) -> LevelShape:
@@ -64,6 +67,7 @@ def _as_level(item: Any) -> LevelShape:
             str(item.name),
             item.verdict,
             getattr(item, "centre", None),
+            tuple(getattr(item, "state_names", ()) or ()),
         )
     P, eta, name, verdict, *rest = item
     return LevelShape(
@@ -110,8 +114,17 @@ class NestedScene:
         proj = self.da.handles.get("projection")
         if proj is not None:
             proj.visible = False
+        shown = tuple(self.da.names[i] for i in ax) if self.da.names else ()
         for q, lv in enumerate(self.levels):
-            S = D @ projection_shape(lv.P, lv.eta, ax) @ D
+            own = ax
+            if lv.names and shown and lv.names != self.da.names:
+                if not all(n in lv.names for n in shown):
+                    raise ValueError(
+                        f"level {lv.name}: the view's axes {shown} are not all "
+                        f"among its states {lv.names}"
+                    )
+                own = tuple(lv.names.index(n) for n in shown)
+            S = D @ projection_shape(lv.P, lv.eta, own) @ D
             m = ellipsoid_mesh(S)
             pos = (0.0, 0.0, 0.0)
             if lv.centre is not None:
