@@ -324,3 +324,39 @@ def test_bad_input_is_named(nested):
         simulate_switched(
             loops, NestedSwitching(P, eta), np.zeros(3), 1.0, dt, (), every=0
         )
+
+
+def test_multiple_lyapunov_run_on_non_nested_das(nested):
+    """Thm 4.3.1 on two DAs that are not nested: (3.22) at alpha 0.5 with
+    |x2| <= 0.8 (3.5a) and the outer alpha-0 design."""
+    other = synthesize(_spec(0.5, 1.6).replace(x_max={"x2": 0.8}), verify=False)
+    outer = nested["outer"]
+    P = np.stack([other.P, outer.P])
+    eta = np.array([other.level.eta0, outer.level.eta0])
+    Li = np.linalg.inv(np.linalg.cholesky(P[1]))
+    ev = np.linalg.eigvalsh(Li @ P[0] @ Li.T)
+    assert ev[0] < 0.7 and ev[-1] > 10  # neither DA holds the other
+    loops = [other.loop, outer.loop]
+    dt = min(stable_step(d.loop, d.model.A, d.model.B) for d in (other, outer))
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-2.0, 2.0, size=(20000, 3))
+    x[:, 2] = 0.0
+    V = lyapunov_values(P, x)
+    only_0 = x[(V[:, 0] < 0.95) & (V[:, 1] > 1.05)][:2]
+    only_1 = x[(V[:, 1] < 0.95) & (V[:, 0] > 1.05)][:2]
+    assert len(only_0) == 2 and len(only_1) == 2
+    names = ("x1", "x2", "u")
+    for starts, priority, expect in (
+        (only_0, (1, 0), (0, 1)),
+        (only_1, (0, 1), (1, 0)),
+    ):
+        for x0 in starts:
+            law = MultipleLyapunovSwitching(P, eta, priority=priority)
+            tr = simulate_switched(loops, law, x0, 6.0, dt, names)
+            assert tr.mode[0] == expect[0]
+            assert [s[1:] for s in tr.switches] == [expect]
+            assert check_switches(tr, P, eta, every_sample=True) == []
+            Va = lyapunov_values(P, tr.x)[np.arange(len(tr.t)), tr.mode]
+            for q in (0, 1):  # V of the active level never increases
+                assert np.max(np.diff(Va[tr.mode == q])) <= 1e-9
+            assert Va[-1] < 0.2 * eta[tr.mode[-1]]
