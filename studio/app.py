@@ -28,6 +28,7 @@ import viser
 from tsstudio.compute import (
     WORKER_NICE,
     Compute,
+    columns,
     level_rows,
     warm_worker,
 )
@@ -165,6 +166,8 @@ class StudioUI:
         """The car-distance scene of an ACC preset."""
         self.active: np.ndarray | None = None
         """(K,) the active level per frame of the played trace (switched runs)."""
+        self.cols: np.ndarray | None = None
+        """The played trace's columns of the design's states (None: the same)."""
         self.levels: switching.SwitchingHandles | None = None
         self.rules: rules.RulesHandles | None = None
         self.player = Player(self)
@@ -324,10 +327,15 @@ class StudioUI:
     def show_trace(self, trace: Trace) -> None:
         """Plot a trace, move the set points, and play it."""
         with self.gui_lock:
+            d = self.session.design
+            self.cols = None
+            if d is not None and trace.x.shape[1] != d.P.shape[0]:
+                self.cols = columns(tuple(trace.state_names), tuple(d.state_names))
+            c = self.cols if self.cols is not None else slice(None)
             if trace.x_t is not None:
-                self.da.set_points(trace.x_t[0], trace.x_t[-1])
+                self.da.set_points(trace.x_t[0][c], trace.x_t[-1][c])
             else:
-                self.da.move_to(np.zeros(trace.x.shape[1]))
+                self.da.move_to(np.zeros(trace.x[0][c].shape[0]))
             sim = self.sim
             sim.time.max = float(trace.t[-1])
             sim.time.disabled = False
@@ -335,6 +343,8 @@ class StudioUI:
             data = self.compute.plot_data(trace)
             plots.show(self.client.gui, self.plot_panel, data)
             self.active = None if data.mode is None else data.mode.astype(int)
+            if self.cars is not None and len(trace.t):
+                self.cars.fit(float(np.max(trace.x[:, 0])))
             self.player.load(trace)
             self.player.playing = True
 
@@ -347,7 +357,7 @@ class StudioUI:
         tr = self.player.trace
         if tr is None:
             return
-        x = tr.x[k]
+        x = tr.x[k] if self.cols is None else tr.x[k, self.cols]
         if self.pendulum is not None:
             self.pendulum.show(x)
         self.da.show_state(x)
@@ -359,12 +369,12 @@ class StudioUI:
                     level_rows(self.session.switched), int(active[k])
                 )
         if self.cars is not None:
-            names = tr.mode_names if hasattr(tr, "mode_names") else ()
-            mode = getattr(tr, "mode", None)
-            m = int(mode[k]) if mode is not None else -1
-            self.cars.show(float(x[0]), names[m] if 0 <= m < len(names) else "")
+            names = tr.mode_names
+            m = int(tr.mode[k]) if tr.mode is not None else -1
+            self.cars.show(float(tr.x[k, 0]), names[m] if 0 <= m < len(names) else "")
         if tr.x_t is not None:
-            self.da.move_to(tr.x_t[k])
+            x_t = tr.x_t[k] if self.cols is None else tr.x_t[k, self.cols]
+            self.da.move_to(x_t)
         self.sim.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
         if self.player.playing:
             self.sim.time.value = float(tr.t[k])

@@ -3,6 +3,8 @@ the distance and the automaton's mode as a label, posed from an ACC trace
 (``Trace.x`` columns [x distance m, v_r relative speed m/s], ``Trace.mode``).
 
 The following car stays at the road's origin; the leading car is ``x`` ahead.
+The road is drawn to a scale fitted to the run's largest distance (``fit``);
+the cars keep a fixed display size (not to scale: at 4 km a car would be a dot).
 """
 
 from __future__ import annotations
@@ -14,15 +16,17 @@ import viser
 __all__ = ["ROAD_LENGTH", "CarsView", "car_meshes", "label_text"]
 
 ROOT = "/cars"
-OFFSET = (0.0, -3.2, -0.8)
-SCALE = 0.05
-"""Display scale: 1 m of road is 0.05 scene units (60 m fit beside the DA)."""
-ROAD_LENGTH = 120.0
-"""Road shown, m (from 10 m behind the following car)."""
+OFFSET = (-2.5, -3.2, -0.8)
+ROAD_LENGTH = 5.0
+"""Road shown, scene units (the run's largest distance fits 90 % of it)."""
+CAR_LENGTH = 0.4
+"""A car's display length, scene units."""
 
 
 def car_meshes(length: float = 4.5, width: float = 1.8) -> dict[str, trimesh.Trimesh]:
-    """A car (body, cabin, four wheels) with its rear axle's centre at x = 0, m."""
+    """A car (body, cabin, four wheels), its rear axle's centre at x = 0, m.
+
+    The front bumper is at x = length - 0.8."""
     body = trimesh.creation.box(extents=[length, width, 0.7])
     body.apply_translation([length / 2 - 0.8, 0, 0.65])
     cabin = trimesh.creation.box(extents=[0.5 * length, 0.9 * width, 0.6])
@@ -52,15 +56,14 @@ class CarsView:
 
     def __init__(self, scene: viser.SceneApi) -> None:
         self.frame = scene.add_frame(ROOT, position=OFFSET, show_axes=False)
-        road = trimesh.creation.box(extents=[ROAD_LENGTH, 7.0, 0.05])
-        road.apply_translation([ROAD_LENGTH / 2 - 10.0, 0, -0.025])
-        road.apply_scale(SCALE)
+        road = trimesh.creation.box(extents=[ROAD_LENGTH + 0.6, 0.5, 0.01])
+        road.apply_translation([ROAD_LENGTH / 2, 0, -0.005])
         scene.add_mesh_simple(
             f"{ROOT}/road", road.vertices, road.faces, color=(90, 90, 95)
         )
         m = car_meshes()
         for mesh in m.values():
-            mesh.apply_scale(SCALE)
+            mesh.apply_scale(CAR_LENGTH / 4.5)
         self.cars = {}
         for key, color in (("follower", (40, 110, 220)), ("leader", (220, 60, 50))):
             frame = scene.add_frame(f"{ROOT}/{key}", show_axes=False)
@@ -79,12 +82,19 @@ class CarsView:
         )
         self.distance = 0.0
         self.mode = ""
+        self.scale = 0.9 * ROAD_LENGTH / 100.0
+        """Scene units per metre of distance (``fit``)."""
+
+    def fit(self, max_distance: float) -> None:
+        """Scale the road so that ``max_distance`` (m) takes 90 % of it."""
+        self.scale = 0.9 * ROAD_LENGTH / max(float(max_distance), 1.0)
 
     def show(self, distance: float, mode: str) -> None:
         """Place the leading car ``distance`` m ahead; label distance and mode."""
         self.distance, self.mode = float(distance), mode
-        self.cars["leader"].position = (SCALE * self.distance, 0.0, 0.0)
-        self.label.position = (0.5 * SCALE * self.distance, 0.0, 0.2)
+        ahead = self.scale * self.distance
+        self.cars["leader"].position = (ahead, 0.0, 0.0)
+        self.label.position = (0.5 * ahead, 0.0, 0.25)
         self.label.text = label_text(self.distance, mode)
 
     def remove(self) -> None:

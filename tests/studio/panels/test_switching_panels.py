@@ -11,7 +11,7 @@ from tsstudio.compute import LevelRow, TracePlots, level_rows
 from tsstudio.errors import SpecError
 from tsstudio.panels import plots, switching
 from tsstudio.panels.synthesis import BADGE
-from tsstudio.scene.cars import SCALE, CarsView, label_text
+from tsstudio.scene.cars import ROAD_LENGTH, CarsView, label_text
 from tsstudio.scene.da import DAScene
 from tsstudio.scene.nested import ACTIVE_OPACITY, IDLE_OPACITY, NestedScene
 from tsstudio.session import rules_rows
@@ -144,8 +144,13 @@ def test_rule_lines_parse_to_rows_and_name_a_bad_line():
 
 def test_cars_scene_places_the_leader_and_labels_the_mode(server):
     cars = CarsView(server.scene)
+    cars.fit(4000.0)  # the run's largest distance: 90 % of the road
+    cars.show(4000.0, "f1")
+    assert cars.cars["leader"].position == pytest.approx((0.9 * ROAD_LENGTH, 0, 0))
     cars.show(32.5, "follow")
-    assert cars.cars["leader"].position == pytest.approx((SCALE * 32.5, 0.0, 0.0))
+    assert cars.cars["leader"].position[0] == pytest.approx(
+        0.9 * ROAD_LENGTH * 32.5 / 4000.0
+    )
     assert cars.cars["follower"].position == pytest.approx((0.0, 0.0, 0.0))
     assert cars.label.text == "distance 32.5 m · mode: follow"
     assert label_text(3.0, "") == "distance 3.0 m · mode: —"
