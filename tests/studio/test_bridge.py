@@ -117,3 +117,34 @@ def test_bridge_without_actuator():
     res = bridge_between(a, b, level=0.5)
     assert res.ok and res.gains.shape == (2, 1, 2)
     assert res.lyapunov_margin > 0.05
+
+
+def test_bridge_decreases_both_lyapunov_functions_on_the_nonlinear_loop(designs):
+    """Independent of the LMIs: V_w' < 0 on the boundary of X_0(P_w, eta_w / 2)
+    for the nonlinear plant with actuator and saturation under the bridge."""
+    import dataclasses
+
+    slow, fast = designs
+    res = bridge_between(slow, fast, level=0.5)
+    loop = dataclasses.replace(fast.loop, gains=res.gains)
+    rng = np.random.default_rng(7)
+    worst = []
+    for d in (slow, fast):
+        Q = 0.5 * d.level.eta0 * np.linalg.inv(d.P)
+        z = rng.normal(size=(20000, 3))
+        z /= np.linalg.norm(z, axis=1, keepdims=True)
+        x = z @ np.linalg.cholesky(Q).T
+        x = x[loop.reachable(x)]
+        xdot = loop.rhs(x)
+        Pn = np.linalg.inv(Q)
+        vdot = 2.0 * np.einsum("ni,ij,nj->n", x, Pn, xdot)
+        worst.append(float(np.max(vdot)))
+    assert max(worst) < 0
+    # the fast design's own gains do not keep the slow design's V decreasing
+    Q = 0.5 * slow.level.eta0 * np.linalg.inv(slow.P)
+    z = rng.normal(size=(20000, 3))
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    x = z @ np.linalg.cholesky(Q).T
+    x = x[fast.loop.reachable(x)]
+    vdot = 2.0 * np.einsum("ni,ij,nj->n", x, np.linalg.inv(Q), fast.loop.rhs(x))
+    assert np.max(vdot) > 0
