@@ -360,3 +360,44 @@ def test_multiple_lyapunov_run_on_non_nested_das(nested):
             for q in (0, 1):  # V of the active level never increases
                 assert np.max(np.diff(Va[tr.mode == q])) <= 1e-9
             assert Va[-1] < 0.2 * eta[tr.mode[-1]]
+
+
+def test_set_point_hook_matches_the_governed_run(nested):
+    """x_t(t, x, mode) gives the set point; one loop with a constant x_t is the
+    project's governed run (simulate_governed) with x_d = x_t."""
+    from tsstudio.sim.governed import simulate_governed
+
+    outer, dt = nested["outer"], nested["dt"]
+    x_t = np.array([0.2, 0.0, 0.0])  # an equilibrium of Ex. 2.2.3 (u* = 0)
+    x0 = np.array([0.6, 0.3, 0.0])
+    P1, eta1 = nested["P"][1:], nested["eta"][1:]
+    law = NestedSwitching(P1, eta1, centre=x_t)
+    tr = simulate_switched(
+        [outer.loop],
+        law,
+        x0,
+        3.0,
+        dt,
+        ("x1", "x2", "u"),
+        x_t=lambda t, x, m: (x_t, None),
+    )
+    ref = simulate_governed(
+        outer.loop, x0, 3.0, dt, ("x1", "x2", "u"), x_d=x_t, u_d=np.zeros(1)
+    )
+    np.testing.assert_allclose(tr.x[-1], ref.x[-1], atol=1e-12)
+    np.testing.assert_allclose(tr.x_t[-1], x_t)
+    # two levels about the set point: the law's centre and check_switches' centre
+    P, eta = nested["P"], nested["eta"]
+    x0 = x_t + _boundary_starts(P[1], 1, scale=0.7)[0]
+    tr2 = simulate_switched(
+        nested["loops"],
+        NestedSwitching(P, eta, centre=lambda t: x_t),
+        x0,
+        3.0,
+        dt,
+        ("x1", "x2", "u"),
+        x_t=lambda t, x, m: (x_t, None),
+    )
+    assert [s[1:] for s in tr2.switches] == [(1, 0)]
+    assert check_switches(tr2, P, eta, centre=tr2.x_t, every_sample=True) == []
+    assert np.max(np.abs(tr2.x[-1] - x_t)) < 0.03  # 3 s at alpha 3
