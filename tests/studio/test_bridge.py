@@ -148,3 +148,14 @@ def test_bridge_decreases_both_lyapunov_functions_on_the_nonlinear_loop(designs)
     x = x[fast.loop.reachable(x)]
     vdot = 2.0 * np.einsum("ni,ij,nj->n", x, np.linalg.inv(Q), fast.loop.rhs(x))
     assert np.max(vdot) > 0
+
+
+def test_bridge_with_a_decay_rate(designs):
+    """(5.3) + alpha Q_w: between alpha-1.5 and alpha-3 designs a bridge exists up
+    to the slower design's rate (margin = 1.5 + 1e-3 - alpha), not beyond."""
+    _, fast = designs
+    mid = synthesize(_spec(1.5, 1.09), verify=False)
+    res = bridge_between(mid, fast, level=0.5, alpha=1.0)
+    assert res.ok
+    assert res.lyapunov_margin == pytest.approx(0.501, abs=2e-3)
+    assert bridge_between(mid, fast, level=0.5, alpha=2.0).status == "infeasible"
