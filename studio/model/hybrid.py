@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -90,35 +90,20 @@ def make_trace(
     mode_names: Sequence[str] = (),
     switches: Sequence[tuple[float, int, int]] = (),
     failure: str = "",
-    events: Sequence[tuple[float, str]] = (),
 ) -> Trace:
-    """A Trace with the switched-run fields where ``Trace`` has them.
-
-    ``mode``, ``blend``, ``mode_names`` and ``switches`` are the fields issue 11
-    adds to Trace (interfaces.md, H2); until a Trace without them is replaced,
-    they are dropped here and the ``events`` carry the switches as text.
-    """
-    have = {f.name for f in fields(Trace)}
-    kw: dict[str, object] = {
-        "t": t,
-        "x": x,
-        "u": u,
-        "v": u,
-        "state_names": tuple(state_names),
-        "failure": failure,
-    }
-    extra = {
-        "mode": None if mode is None else np.asarray(mode, dtype=int),
-        "blend": blend,
-        "mode_names": tuple(mode_names),
-        "switches": tuple(switches),
-    }
-    kw.update({k: v for k, v in extra.items() if k in have})
-    ev = list(events)
-    if "switches" not in have and mode_names:
-        ev += [(s[0], f"{mode_names[s[1]]} -> {mode_names[s[2]]}") for s in switches]
-    kw["events"] = tuple(ev)
-    return Trace(**kw)
+    """A Trace of a switched or hybrid run (u is also the command v)."""
+    return Trace(
+        t=t,
+        x=x,
+        u=u,
+        v=u,
+        state_names=tuple(state_names),
+        failure=failure,
+        mode=None if mode is None else np.asarray(mode, dtype=int),
+        blend=blend,
+        mode_names=tuple(mode_names),
+        switches=tuple(switches),
+    )
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from tsstudio.errors import SpecError
@@ -89,12 +89,11 @@ def test_memberships_nonnegative_and_sum_to_one(raw, values):
     if len(cores) % 2:
         cores = cores[:-1]
     k = len(cores) // 2 + 1
-    # skip the one refused shape (a singleton middle term) by nudging it apart
-    for i in range(1, k - 1):
-        if cores[2 * i - 2] == cores[2 * i + 1]:
-            cores[2 * i + 1] = cores[2 * i + 1] + 1.0
-            cores = sorted(cores)
-    p = Partition("z", tuple(f"t{i}" for i in range(k)), tuple(cores))
+    try:
+        p = Partition("z", tuple(f"t{i}" for i in range(k)), tuple(cores))
+    except SpecError as exc:  # the one refused shape: a singleton middle term
+        assert "singleton" in str(exc)
+        assume(False)
     mu = p.memberships(np.array(values))
     assert mu.shape == (len(values), k)
     assert np.all(mu >= -1e-15)
