@@ -114,6 +114,7 @@ def bridge_problem(
     alpha: float = 0.0,
     cap: float = 1.0,
     boxes: bool = True,
+    gains: Array | None = None,
 ) -> tuple[LMIProblem, Array]:
     """The bridge LMI problem: max log t s.t. (5.3) and boxes >= t I, t <= cap.
 
@@ -136,6 +137,9 @@ def bridge_problem(
         Add the input / rate box LMIs of both designs (default). False gives
         the thesis's (5.3) alone (saturation branches still included when the
         designs use ``saturation="over"``, with their auxiliary gains free).
+    gains : (r, m, n_hat), optional
+        Fixed bridge gains to check instead of designing them: the problem then
+        asks for the auxiliary gains H, J of the boxes and the margin t only.
 
     Returns
     -------
@@ -167,7 +171,14 @@ def bridge_problem(
     Wref_inv = np.linalg.inv(W_ref)
     n, m = minus.n, minus.m
     variables = [MatrixVar("t", 1, 1, symmetric=True)]
-    variables += [MatrixVar(f"Z{j}", m, n) for j in range(r)]
+    Zfix = None
+    if gains is None:
+        variables += [MatrixVar(f"Z{j}", m, n) for j in range(r)]
+    else:
+        F = np.asarray(gains, dtype=float)
+        if F.shape != (r, m, n):
+            raise ValueError(f"gains: expected shape {(r, m, n)}, got {F.shape}")
+        Zfix = np.diag(1.0 / np.asarray(minus.u_max, dtype=float)) @ F @ W_ref
     blocks: list[LMIBlock] = []
     for w, (data, W) in enumerate(zip((minus, plus), Ws, strict=True)):
         dw = dataclasses.replace(
@@ -185,11 +196,14 @@ def bridge_problem(
                 if tm.var == "Q":
                     X = tm.left @ tm.right
                     const += X + X.T
+                elif tm.var.startswith("F") and Zfix is not None:
+                    X = tm.left @ Zfix[int(tm.var[1:])] @ G @ tm.right
+                    const += X + X.T
                 elif tm.var.startswith("F"):
                     terms.append(Term("Z" + tm.var[1:], tm.left, G @ tm.right))
                 else:
                     terms.append(Term(f"{tm.var}_w{w}", tm.left, tm.right))
-            if not terms:
+            if all(tm.var == "Q" for tm in blk.terms):
                 continue  # a constant block (Q only): nothing to design
             lyap = blk.family.startswith("Lyapunov")
             if not lyap and not boxes:
@@ -258,8 +272,12 @@ def design_bridge(
     backend: Backend | str | None = None,
     cap: float = 1.0,
     boxes: bool = True,
+    gains: Array | None = None,
 ) -> BridgeResult:
     """Design the bridge gains F_j^{l+-} of Thm 5.2.1 with the box LMIs.
+
+    With ``gains`` given, check them instead: the same problem with F fixed
+    (the solver looks only for the boxes' auxiliary gains and the margin).
 
     The result carries the solver status and both numpy re-checks; ``ok`` is
     False when no point with a positive margin was found (for instance
@@ -268,13 +286,18 @@ def design_bridge(
     """
     if isinstance(backend, str) or backend is None:
         backend = get_backend(backend or "clarabel")
-    problem, W_ref = bridge_problem(minus, Q_minus, plus, Q_plus, alpha, cap, boxes)
+    problem, W_ref = bridge_problem(
+        minus, Q_minus, plus, Q_plus, alpha, cap, boxes, gains
+    )
     sol = backend.solve(problem)
     vals = sol.values
     r = minus.A.shape[0]
     u_max = np.asarray(minus.u_max, dtype=float)
     Wi = np.linalg.inv(W_ref)
-    F = np.stack([np.diag(u_max) @ vals[f"Z{j}"] @ Wi for j in range(r)])
+    if gains is None:
+        F = np.stack([np.diag(u_max) @ vals[f"Z{j}"] @ Wi for j in range(r)])
+    else:
+        F = np.asarray(gains, dtype=float)
     finite = all(np.all(np.isfinite(v)) for v in vals.values())
     if finite:
         # the blocks themselves, without the margin variable t and its cap

@@ -159,3 +159,19 @@ def test_bridge_with_a_decay_rate(designs):
     assert res.ok
     assert res.lyapunov_margin == pytest.approx(0.501, abs=2e-3)
     assert bridge_between(mid, fast, level=0.5, alpha=2.0).status == "infeasible"
+
+
+def test_check_mode_with_fixed_gains(designs):
+    """design_bridge(gains=F) checks a given bridge with the same LMIs."""
+    slow, fast = designs
+    (Dm, Qm), (Dp, Qp) = _data(slow, 0.5), _data(fast, 0.5)
+    res = design_bridge(Dm, Qm, Dp, Qp)
+    again = design_bridge(Dm, Qm, Dp, Qp, gains=res.gains)
+    assert again.ok and again.lyapunov_margin == pytest.approx(res.lyapunov_margin)
+    np.testing.assert_array_equal(again.gains, res.gains)
+    foreign = design_bridge(Dm, Qm, Dp, Qp, gains=fast.gains)
+    assert not foreign.ok and foreign.lyapunov_margin < 0
+    rnd = np.random.default_rng(5).normal(size=(2, 1, 3))
+    assert not design_bridge(Dm, Qm, Dp, Qp, gains=rnd).ok
+    with pytest.raises(ValueError, match="gains"):
+        design_bridge(Dm, Qm, Dp, Qp, gains=np.zeros((2, 1, 2)))
