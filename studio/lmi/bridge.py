@@ -44,6 +44,11 @@ __all__ = [
 
 Backend = ClarabelBackend | CvxpyBackend
 
+BLOCK_TOL = 1e-9
+"""A block may be this far below 0 at the solver's point: the box blocks are
+built with the design's ``box_margin`` (1e-6) of slack, so the true box still
+holds (a max-det Q leaves the boxes exactly tight)."""
+
 
 @dataclass(frozen=True, slots=True)
 class BridgeResult:
@@ -80,7 +85,8 @@ class BridgeResult:
 
     @property
     def ok(self) -> bool:
-        return self.margin > 0 and self.lyapunov_margin > 0
+        """(5.3) holds strictly and every block up to ``BLOCK_TOL``."""
+        return self.margin > -BLOCK_TOL and self.lyapunov_margin > 0
 
 
 def needs_bridge(Q_minus: Array, Q_plus: Array, rtol: float = 1e-9) -> bool:

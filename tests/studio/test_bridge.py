@@ -175,3 +175,23 @@ def test_check_mode_with_fixed_gains(designs):
     assert not design_bridge(Dm, Qm, Dp, Qp, gains=rnd).ok
     with pytest.raises(ValueError, match="gains"):
         design_bridge(Dm, Qm, Dp, Qp, gains=np.zeros((2, 1, 2)))
+
+
+@pytest.mark.parametrize("actuator", [True, False])
+def test_bridge_on_random_vertex_systems(actuator):
+    """General n, m, r: a random T-S vertex system (n = 3, m = 2, r = 2, with
+    and without the actuator: n_hat 5 or 3), designs at alpha 0.1 and 1.0."""
+    from tests.helpers import random_vertex_spec
+
+    spec = random_vertex_spec(2, n=3, m=2, seed=1, actuator=actuator)
+    a = synthesize(spec.replace(alpha=0.1), verify=False)
+    b = synthesize(spec.replace(alpha=1.0), verify=False)
+    nh = 5 if actuator else 3
+    for level in (1.0, 0.5):
+        res = bridge_between(a, b, level=level)
+        assert res.ok and res.gains.shape == (2, 2, nh)
+        assert res.lyapunov_margin == pytest.approx(0.1, abs=0.01)
+    Dm, Qm = _data(a)
+    Dp, Qp = _data(b)
+    rnd = np.random.default_rng(2).normal(size=(2, 2, nh))
+    assert check_bridge(rnd, Dm, Qm, Dp, Qp) < 0
