@@ -229,8 +229,12 @@ class StudioUI:
                     self.view = view.build(gui, self)
                 else:
                     self.project = project.build(gui, self)
-        if self.session.spec.plant == "pendulum" and self.pendulum is None:
+        pendulum = self.session.spec.plant == "pendulum"
+        if pendulum and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
+        elif not pendulum and self.pendulum is not None:
+            self.pendulum.frame.remove()  # its meshes are under its frame
+            self.pendulum = None
         acc = self.session.spec.plant == "acc" or self.session.preset.startswith(
             "acc/"
         )

@@ -75,6 +75,17 @@ def _as_level(item: Any) -> LevelShape:
     )
 
 
+def _label_point(
+    vertices: Array, q: int, count: int, offset: tuple[float, ...]
+) -> tuple[float, float, float]:
+    """Where level q's label goes: its surface point farthest along a direction
+    of its own (spread over the upper half of the x-z plane), so that the
+    labels of nested levels do not sit on one another."""
+    a = np.pi * (0.2 + 0.6 * q / max(count - 1, 1))
+    v = vertices[int(np.argmax(vertices @ np.array([np.cos(a), 0.0, np.sin(a)])))]
+    return tuple(float(c + o) for c, o in zip(v, offset, strict=True))  # type: ignore[return-value]
+
+
 class NestedScene:
     """The levels of a nested or switched design, under /da/levels."""
 
@@ -100,8 +111,8 @@ class NestedScene:
         """Draw ``levels`` (index 0 = innermost) on the DA view's axes and scale.
 
         The DA view must have drawn its design first (its scale: the outer
-        level's half-extent per state). The DA's own projection is hidden: the
-        levels replace it.
+        level's half-extent per state). The DA's own projection and section are
+        hidden: the levels replace them.
         """
         self.clear()
         scale = self.da.scale
@@ -111,9 +122,10 @@ class NestedScene:
         ax = self.da.options.axes
         idx = np.asarray(ax)
         D = np.diag(1.0 / scale[idx])
-        proj = self.da.handles.get("projection")
-        if proj is not None:
-            proj.visible = False
+        for key in ("projection", "section"):  # the levels replace the DA's own
+            h = self.da.handles.get(key)
+            if h is not None:
+                h.visible = False
         shown = tuple(self.da.names[i] for i in ax) if self.da.names else ()
         for q, lv in enumerate(self.levels):
             own = ax
@@ -152,13 +164,12 @@ class NestedScene:
                     visible=False,
                 )
             )
-            top = float(np.max(m.vertices[:, 2])) + pos[2]
             word = lv.verdict or "not verified"
             self.labels.append(
                 self.scene.add_label(
                     f"{ROOT}/levels/L{q}-label",
                     f"{lv.name}: {word}",
-                    position=(pos[0], pos[1], top),
+                    position=_label_point(m.vertices, q, len(self.levels), pos),
                 )
             )
 

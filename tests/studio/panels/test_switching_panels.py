@@ -56,6 +56,7 @@ def test_levels_are_separate_meshes_coloured_by_verdict(server, two_designs):
     assert scene.meshes[1].color == (215, 50, 50)  # refuted: red
     assert all(m.opacity == IDLE_OPACITY for m in scene.meshes)
     assert da.handles["projection"].visible is False  # the levels replace it
+    assert da.handles["section"].visible is False
     # the outer level is drawn on the DA view's scale: its half-extents are 1
     outer = np.abs(scene.meshes[1].vertices).max(axis=0)
     np.testing.assert_allclose(outer, 1.0, atol=0.02)
