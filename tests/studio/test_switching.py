@@ -401,3 +401,33 @@ def test_set_point_hook_matches_the_governed_run(nested):
     assert [s[1:] for s in tr2.switches] == [(1, 0)]
     assert check_switches(tr2, P, eta, centre=tr2.x_t, every_sample=True) == []
     assert np.max(np.abs(tr2.x[-1] - x_t)) < 0.03  # 3 s at alpha 3
+
+
+def test_three_nested_levels(nested):
+    """zeta = 3 (Table 4.1's alphas 0, 1.5, 3): the levels shrunk where needed so
+    that they nest (a sublevel set of a DA is a DA); the run moves 3 -> 2 -> 1
+    or 3 -> 1, never outwards."""
+    mid = synthesize(_spec(1.5, 1.09), verify=False)
+    P = np.stack([nested["inner"].P, mid.P, nested["outer"].P])
+    eta = np.ones(3)
+    for q in (1, 0):  # eta_q <= eta_{q+1} lambda_min(P_{q+1}^-1/2 P_q P_{q+1}^-1/2)
+        Li = np.linalg.inv(np.linalg.cholesky(P[q + 1] / eta[q + 1]))
+        lam = np.linalg.eigvalsh(Li @ P[q] @ Li.T).min()
+        eta[q] = min(1.0, 0.98 * lam)
+    for q in (0, 1):
+        assert np.linalg.eigvalsh(P[q] / eta[q] - P[q + 1] / eta[q + 1]).min() > 0
+    loops = [nested["inner"].loop, mid.loop, nested["outer"].loop]
+    dt = min(nested["dt"], stable_step(mid.loop, mid.model.A, mid.model.B))
+    seen = set()
+    for x0 in _boundary_starts(P[2] / eta[2], 4):
+        tr = simulate_switched(
+            loops, NestedSwitching(P, eta), x0, 6.0, dt, ("x1", "x2", "u")
+        )
+        assert tr.mode[0] == 2 and tr.mode[-1] == 0
+        assert all(b < a for _, a, b in tr.switches)
+        assert check_switches(tr, P, eta, every_sample=True) == []
+        seen.add(tuple(s[1:] for s in tr.switches))
+        np.testing.assert_array_equal(
+            innermost(P, eta, tr.x)[tr.mode >= 0] <= tr.mode, True
+        )
+    assert ((2, 1), (1, 0)) in seen
