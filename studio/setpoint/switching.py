@@ -38,6 +38,7 @@ __all__ = [
     "Smoothing",
     "SwitchingLaw",
     "bridge_between",
+    "bridged_smoothing",
     "check_switches",
     "common_lyapunov",
     "innermost",
@@ -361,6 +362,51 @@ def switch_jumps(trace: Trace, window: float = 0.0, signal: str = "v") -> Array:
         k = np.flatnonzero((t[1:] >= ts - 1e-12) & (t[1:] <= ts + window + 1e-12))
         out.append(float(np.max(d[k])) if k.size else 0.0)
     return np.array(out)
+
+
+def bridged_smoothing(
+    designs: Sequence[object],
+    delta_t: float,
+    pairs: Sequence[tuple[int, int]] | None = None,
+    level: float = 0.5,
+    alpha: float = 0.0,
+    strict: bool = True,
+) -> tuple[Smoothing, dict[tuple[int, int], BridgeResult]]:
+    """Smoothing (5.1) with a bridge (Thm 5.2.1) for every pair that needs one.
+
+    ``designs`` are the levels (index 0 = innermost); ``pairs`` the switches
+    (l-, l+) to smooth (default: every ordered pair). A pair whose Lyapunov
+    matrices agree (common P, Cor. 5.2.1) gets no bridge ((5.4) ramp). A bridge
+    that cannot be found raises ValueError naming the pair (``strict``), or
+    is left out (then that switch is a plain (5.4) ramp without the guarantee)
+    and its result still returned.
+    """
+    z = len(designs)
+    todo = (
+        [(a, b) for a in range(z) for b in range(z) if a != b]
+        if pairs is None
+        else [(int(a), int(b)) for a, b in pairs]
+    )
+    bridges: dict[tuple[int, int], Array] = {}
+    results: dict[tuple[int, int], BridgeResult] = {}
+    for a, b in todo:
+        if not (0 <= a < z and 0 <= b < z and a != b):
+            raise ValueError(f"pairs: ({a}, {b}) is not a switch between 0..{z - 1}")
+        Pa = np.asarray(designs[a].P, dtype=float)  # type: ignore[attr-defined]
+        Pb = np.asarray(designs[b].P, dtype=float)  # type: ignore[attr-defined]
+        if common_lyapunov(np.stack([Pa, Pb])):
+            continue
+        res = bridge_between(designs[a], designs[b], level=level, alpha=alpha)
+        results[(a, b)] = res
+        if res.ok:
+            bridges[(a, b)] = res.gains
+        elif strict:
+            raise ValueError(
+                f"smoothing: no bridge for the switch {a + 1} -> {b + 1} at level "
+                f"{level:g} ({res.status}, margin {res.margin:.3g}); lower the "
+                "level, or pass strict=False for a plain ramp (5.4)"
+            )
+    return Smoothing(float(delta_t), bridges), results
 
 
 def _sample_of(trace: Trace, t: float) -> int:

@@ -13,6 +13,7 @@ from tsstudio.setpoint.switching import (
     RFSSwitching,
     Smoothing,
     bridge_between,
+    bridged_smoothing,
     check_switches,
     common_lyapunov,
     innermost,
@@ -431,3 +432,15 @@ def test_three_nested_levels(nested):
             innermost(P, eta, tr.x)[tr.mode >= 0] <= tr.mode, True
         )
     assert ((2, 1), (1, 0)) in seen
+
+
+def test_bridged_smoothing_for_the_levels(nested):
+    designs = [nested["inner"], nested["outer"]]
+    sm, res = bridged_smoothing(designs, 0.1, pairs=[(1, 0)], level=0.5)
+    assert set(sm.bridges) == {(1, 0)} and res[(1, 0)].ok
+    with pytest.raises(ValueError, match="no bridge for the switch 2 -> 1"):
+        bridged_smoothing(designs, 0.1, pairs=[(1, 0)], level=1.0)
+    sm2, res2 = bridged_smoothing(designs, 0.1, pairs=[(1, 0)], level=1.0, strict=False)
+    assert sm2.bridges == {} and res2[(1, 0)].status == "infeasible"
+    same, none = bridged_smoothing([designs[1], designs[1]], 0.1)
+    assert same.bridges == {} and none == {}  # common P: Cor. 5.2.1
