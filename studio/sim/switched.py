@@ -176,10 +176,11 @@ def simulate_switched(
                     f"smoothing.bridges key {(a, b)}: levels 0..{zeta - 1}"
                 )
             F = np.asarray(F, dtype=float)
-            if F.shape[1:] != loops[b].gains.shape[1:]:
+            if F.shape != loops[b].gains.shape:
                 raise ValueError(
-                    f"smoothing.bridges[{(a, b)}]: gains (r, m, n_hat) with m, n_hat "
-                    f"= {loops[b].gains.shape[1:]}, got {F.shape}"
+                    f"smoothing.bridges[{(a, b)}]: gains must have the shape "
+                    f"{loops[b].gains.shape} of level {b + 1}'s (its premise blends "
+                    f"the bridge), got {F.shape}"
                 )
             bridges[(a, b)] = len(comps)
             comps.append(dataclasses.replace(loops[b], gains=F))
