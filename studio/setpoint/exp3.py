@@ -126,7 +126,7 @@ def rule_base() -> RuleBase:
 
 @dataclass(frozen=True, slots=True)
 class SetPointSchedule:
-    """Piecewise-linear desired cart position x_d*(t), segments (t0, t1, x_start, x_end).
+    """Piecewise-linear desired cart position x_d*(t): segments (t0, t1, a, b).
 
     A segment with x_start != x_end is a ramp (a moving target); each segment is
     one set-point task (the memory of (4.9) restarts with it).
@@ -167,12 +167,14 @@ EXP3_SCHEDULE = SetPointSchedule(
         (0.0, 12.0, 0.25, 0.25),
         (12.0, 18.0, 0.25, 0.15),
         (18.0, 24.0, 0.15, 0.15),
-        (24.0, 36.0, 0.4, 0.4),
+        (24.0, 44.0, -0.3, -0.3),
     )
 )
-"""Fig. 7.4 rebuilt (a RECONSTRUCTION): x_d* = 0.3 m from rest at 0, a ramp to 0 m
-during 12-18 s (-0.05 m/s, the moving second set point), 0.45 m at 22 s (the
-third, which saturates the input)."""
+"""Fig. 7.4 rebuilt (a RECONSTRUCTION): x_d* = 0.25 m from rest at 0, a ramp to
+0.15 m during 12-18 s (-1/60 m/s, the moving second set point), -0.3 m at 24 s
+(the third: a 0.45 m step, large enough for u3 = L and so Sigma^3 / V2), end at
+44 s. The thesis's third set point saturates the input; here GINA on the small
+common DAs keeps |u| near 2.2 V (docs/decisions.md §8, helper H4)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -188,6 +190,9 @@ class Exp3Scenario:
     """delta_t of the ramps (5.4) in s, or None for hard switching."""
     initial_mode: int = 0
     record_dt: float | None = None
+    method: str = "rk4"
+    """``simulate_batch``'s integrator: "rk4" (dt within the RK4 region of the
+    actuator, tau dt <= 2.78) or "exact-actuator" (dt up to the plant step)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.dt <= 0.01:
@@ -270,9 +275,9 @@ def _base_spec() -> DesignSpec:
         alpha=0.0,
         gains="lqr",
         lqr_R=np.array([[10.0]]),
-        samples=20_000,
-        mc_runs=40,
-        mc_t_end=4.0,
+        samples=10_000,
+        mc_runs=30,
+        mc_t_end=3.0,
     )
 
 
@@ -285,8 +290,8 @@ EXP3 = Exp3Preset(
     "all four (a checked Farkas ray). Switched RFS with the inputs and cores "
     "(7.7)/(7.8), the rule base rebuilt from the structure of Table D.1 (a "
     "reconstruction), GINA by Alg. 6.5.1 on the active Lyapunov function, set "
-    "points 0.3 m, a ramp to 0 m during 12-18 s, 0.45 m at 22 s (rebuilt from "
-    "Fig. 7.4).",
+    "points 0.25 m, a ramp to 0.15 m during 12-18 s, -0.3 m at 24 s (rebuilt "
+    "from Fig. 7.4).",
     exp3_spec(_base_spec()),
 )
 """The ``pendulum/exp-3`` preset: ``synthesize_switched(EXP3.spec)`` then
@@ -548,6 +553,7 @@ def run_exp3(
         x_t=hook,
         progress=progress,  # type: ignore[arg-type]
         every=every,
+        method=sc.method,
         record_dt=sc.record_dt,
         mode_names=MODES,
     )

@@ -155,7 +155,8 @@ def test_valid_da_never_left_and_thm_4_3_1_at_every_switch(runs, which):
     assert lyapunov_check(run) == []
     # the Lyapunov function changed, and the integrator subsystem was used
     assert len(run.lyapunov_switches) >= 2
-    assert 4 in set(run.trace.mode.tolist())
+    assert set(run.trace.mode.tolist()) == set(range(len(MODES)))  # all five
+    assert set(run.lyapunov.tolist()) == {0, 1, 2}  # V1, V2 and V3
     # the integrator-enhanced controller tracks the ramp
     sel = (run.trace.t > 13.0) & (run.trace.t < 17.5)
     assert np.all(run.trace.mode[sel] == 4)
