@@ -34,6 +34,7 @@ from tsstudio.compute import (
 )
 from tsstudio.jobs import FairGate
 from tsstudio.panels import (
+    acc,
     governor,
     limits,
     plant,
@@ -47,6 +48,7 @@ from tsstudio.panels import (
     view,
 )
 from tsstudio.panels.progress import JobView
+from tsstudio.scene.cars import OFFSET as CARS_OFFSET
 from tsstudio.scene.cars import CarsView
 from tsstudio.scene.da import DAScene
 from tsstudio.scene.nested import NestedScene
@@ -153,6 +155,7 @@ class StudioUI:
         session: Session,
         cluster: object | None = None,
         gate: FairGate | None = None,
+        build: bool = True,
     ) -> None:
         self.client = client
         self.session = session
@@ -186,7 +189,8 @@ class StudioUI:
         self.tab = {label: self.tabs.add_tab(label, icon) for label, icon in TABS}
         self._holders: dict[str, viser.GuiFolderHandle] = {}
         self.plot_panel = plots.build(gui)
-        self.build()
+        if build:  # else the caller builds (after registering the UI)
+            self.build()
 
     @property
     def plots(self) -> dict[str, viser.GuiUplotHandle]:
@@ -210,7 +214,9 @@ class StudioUI:
                 holder = gui.add_folder(None)
             self._holders[label] = holder
             with holder:
-                if label == "Model":
+                if self.session.acc is not None:
+                    self._build_acc(label)
+                elif label == "Model":
                     self.plant = plant.build(gui, self)
                     self.limits = limits.build(gui, self)
                 elif label == "Design":
@@ -229,7 +235,7 @@ class StudioUI:
                     self.view = view.build(gui, self)
                 else:
                     self.project = project.build(gui, self)
-        pendulum = self.session.spec.plant == "pendulum"
+        pendulum = self.session.spec.plant == "pendulum" and self.session.acc is None
         if pendulum and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
         elif not pendulum and self.pendulum is not None:
@@ -245,7 +251,29 @@ class StudioUI:
             self.cars = None
         self.refresh_scene()
         if self.client.camera is not None:
-            self.camera("Both")
+            self.camera("Cars" if self.session.acc is not None else "Both")
+
+    def _build_acc(self, label: str) -> None:
+        """The tabs of an ACC scene (Sec. 7.3): no limits, design or governor."""
+        gui = self.client.gui
+        if label == "Model":
+            self.plant = plant.build(gui, self)
+        elif label == "Design":
+            self.rules = rules.build(gui, self)
+            if self.rules is None:
+                gui.add_markdown(
+                    "The hybrid automaton has nothing to design: its switches are "
+                    "its guards (Model tab). acc/rfs smooths it by a switched RFS."
+                )
+        elif label == "Run":
+            self.sim = acc.build(gui, self)
+            self.levels = None
+        elif label == "View":
+            gui.add_markdown("The car scene: camera presets below.")
+            cams = gui.add_button_group("Camera", options=("Cars", "Both"))
+            cams.on_click(lambda _: self.camera(cams.value))
+        else:
+            self.project = project.build(gui, self)
 
     def job_view(self, name: str) -> JobView:
         """The GUI state of job ``name`` (see ``JOBS``)."""
@@ -294,6 +322,8 @@ class StudioUI:
                 synthesis.result_text(self, s.design, stale=s.stale)
             )
         self.plant.info.content = plant.describe(self)
+        if self.session.acc is not None:
+            return
         self.refresh_scene()
 
     def run_synthesis(self) -> None:
@@ -304,6 +334,10 @@ class StudioUI:
     def refresh_scene(self) -> None:
         """Redraw the DA view from the session's design (or clear it)."""
         s = self.session
+        if s.acc is not None:
+            self.nested.clear()
+            self.da.clear()
+            return
         rows = level_rows(s.switched)
         if self.levels is not None:
             self.levels.table.content = switching.describe_levels(
@@ -323,6 +357,10 @@ class StudioUI:
             "DA": ((3.0, -3.0, 2.0), (0, 0, 0)),
             "Plant": ((0.0, OFFSET[1] - 2.5, 0.8), OFFSET),
             "Both": ((5.0, -4.0, 4.0), (0.0, OFFSET[1] / 2, 0.0)),
+            "Cars": (
+                (CARS_OFFSET[0] + 2.5, CARS_OFFSET[1] - 3.5, 1.2),
+                (CARS_OFFSET[0] + 2.5, CARS_OFFSET[1], CARS_OFFSET[2]),
+            ),
         }
         pos, look = targets[which]
         cam.position = pos
@@ -470,9 +508,11 @@ class Studio:
             Session(self.preset, self.spec, self.store),
             cluster=self.cluster,
             gate=self.gate,
+            build=False,
         )
-        with self._lock:
+        with self._lock:  # registered before its panels appear in the browser
             self.uis[client.client_id] = ui
+        ui.build()
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:

@@ -51,6 +51,7 @@ from tsstudio.synthesis.pipeline import synthesize
 
 __all__ = [
     "STARTS",
+    "AccRun",
     "Bundle",
     "Compute",
     "DesignRun",
@@ -347,6 +348,17 @@ def design_job(
     return cloudpickle.dumps(
         DesignRun(design, paths, os.getpid(), str(get_worker().address), result)
     )
+
+
+@dataclass(frozen=True, slots=True)
+class AccRun:
+    """A finished car-distance run (Sec. 7.3): its trace and comfort figures."""
+
+    kind: str
+    """"automaton" or "rfs"."""
+    trace: Trace
+    stats: Any
+    """``tsstudio.plants.acc.AccStats``: max |v_r'|, jumps, epsilon-region."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -910,6 +922,78 @@ class Compute:
         self.session.accept_trace(d, tr)
         return tr
 
+    # -- car distance (Sec. 7.3) -------------------------------------------------------
+    def start_acc(
+        self,
+        x0: tuple[float, float],
+        t_end: float,
+        on_progress: Progress | None = None,
+        on_done: Done | None = None,
+        on_error: Failed | None = None,
+    ) -> Job:
+        """The ACC scene's run from x0 = (distance m, v_r m/s) as a job: the hybrid
+        automaton (acc/automaton) or its switched RFS with the session's rule
+        base (acc/rfs). ``on_done`` gets an AccRun (its trace kept in the session).
+        """
+        with self.session.lock:
+            kind = self.session.acc
+            rules = self.session.rule_base
+        if kind is None:
+            raise SpecError("acc: load an ACC preset first (acc/automaton, acc/rfs)")
+        if not 0 < t_end <= 3600:
+            raise SpecError(f"acc.t_end = {t_end:g} s: must be in (0, 3600] s")
+        x = np.asarray(x0, dtype=float)
+        if x.shape != (2,) or not np.all(np.isfinite(x)):
+            raise SpecError("acc.x0: need a finite distance (m) and speed (m/s)")
+        return self.jobs.submit(
+            "simulation",
+            lambda progress: self._acc(kind, x, t_end, rules, progress),
+            on_progress=on_progress,
+            on_done=on_done,
+            on_error=on_error,
+            exclusive=True,
+        )
+
+    def _acc(
+        self, kind: str, x0: Array, t_end: float, rules: Any, progress: Progress
+    ) -> AccRun:
+        from tsstudio.plants import acc
+
+        progress("automaton run" if kind == "automaton" else "RFS-switched run", 0.0)
+        if kind == "automaton":
+            tr = acc.simulate_automaton(tuple(x0), t_end)
+        else:
+            tr = acc.simulate_rfs(tuple(x0), t_end, rules=rules)
+        progress("done", 1.0)
+        self.session.accept_trace(None, tr)  # type: ignore[arg-type]
+        return AccRun(kind, tr, acc.stats(tr))
+
+    def acc_plot_data(self, trace: Trace) -> TracePlots:
+        """The time plots of an ACC run: distance and speed, the acceleration
+        v_r' with the modes' rates as limits, the modes and the RFS weights."""
+        from tsstudio.plants.acc import AccParams
+
+        p = AccParams()
+        t = trace.t
+        a = trace.u[:, 0]
+        return TracePlots(
+            t=t,
+            states=trace.x,
+            names=tuple(trace.state_names),
+            units=("m", "m/s"),
+            u=a,
+            v=trace.v[:, 0],
+            udot=np.gradient(a, t) if len(t) > 1 else np.zeros_like(a),
+            u_upper=np.full_like(t, p.a_acc),
+            u_lower=np.full_like(t, -p.a_dec),
+            input_unit="m/s^2",
+            level=np.full_like(t, np.nan),
+            c=None,
+            mode=None if trace.mode is None else trace.mode.astype(float),
+            blend=trace.blend,
+            mode_names=tuple(trace.mode_names),
+        )
+
     # -- set point -------------------------------------------------------------------
     def set_point_axes(self) -> list[SetPointAxis]:
         """The coordinates z of the allowed equilibria x* = N z (Assumption 6.1.1),
@@ -1064,6 +1148,8 @@ class Compute:
     def plot_data(self, trace: Trace) -> TracePlots:
         """The series of the time plots of ``trace`` (SI units)."""
         s = self.session
+        if s.acc is not None:
+            return self.acc_plot_data(trace)
         info = s.plant_info()
         with s.lock:
             spec = s.spec

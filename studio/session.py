@@ -47,6 +47,10 @@ __all__ = ["MCPaths", "PlantInfo", "Session", "rules_rows", "split_spec"]
 
 log = logging.getLogger(__name__)
 
+ACC_PRESETS = {"acc/automaton": "automaton", "acc/rfs": "rfs"}
+"""The car-distance scenes of Sec. 7.3 (no LMI design: a hybrid automaton and
+its switched RFS, ``tsstudio.plants.acc``), offered beside the presets."""
+
 ABSENT_WHEN_NONE = frozenset({"tau", "controller_uod"})
 """Design fields the project JSON leaves out when unset (``update(tau=None)``
 removes the field; ``udot_max`` is written as null instead)."""
@@ -128,6 +132,12 @@ class Session:
         self.on_autosave_error: Callable[[Exception], None] | None = None
         """Called (on the autosaver's thread) with the error of a failed autosave
         (a full disk, a read-only store); the Autosaver keeps it too."""
+        self.acc: str | None = None
+        """"automaton" or "rfs" while an ACC scene is loaded (``ACC_PRESETS``)."""
+        if preset in ACC_PRESETS:
+            self.acc = ACC_PRESETS[preset]
+            if spec is None:
+                spec = get_preset("pendulum/exp-1").spec  # kept, not shown
         self.preset = preset
         self.structured: Any | None = None
         """The preset's nested / switched spec (its ``outer`` is replaced by
@@ -136,6 +146,8 @@ class Session:
             spec, self.structured = split_spec(get_preset(preset).spec)
         self.spec: DesignSpec = spec
         self.rule_base: Any | None = self._preset_rules()
+        if self.acc is not None:
+            self.rule_base = _acc_rules(self.acc)
         """The rule base of a switched-RFS preset (a ``tsstudio.model.rfs.RuleBase``,
         edited in the Rules panel), or None."""
         self.switched: Any | None = None
@@ -150,20 +162,28 @@ class Session:
     # -- project ---------------------------------------------------------------
     @staticmethod
     def presets() -> list[str]:
-        """The preset names, one per thesis example or experiment."""
-        return preset_names()
+        """The preset names, one per thesis example or experiment, and the
+        ACC scenes (``ACC_PRESETS``)."""
+        names = preset_names()
+        return names + [n for n in ACC_PRESETS if n not in names]
 
     def choose(self, preset: str) -> None:
-        """Load a preset (plant, limits, design settings)."""
-        if preset not in preset_names():
+        """Load a preset (plant, limits, design settings) or an ACC scene."""
+        if preset not in self.presets():
             raise SpecError(
-                f"preset {preset!r}: choose one of {', '.join(preset_names())}"
+                f"preset {preset!r}: choose one of {', '.join(self.presets())}"
             )
         with self.lock:
             self._push()
             self.preset = preset
-            self.spec, self.structured = split_spec(get_preset(preset).spec)
-            self.rule_base = self._preset_rules()
+            if preset in ACC_PRESETS:  # the settings stay, the ACC scene shows
+                self.acc = ACC_PRESETS[preset]
+                self.structured = None
+                self.rule_base = _acc_rules(self.acc)
+            else:
+                self.acc = None
+                self.spec, self.structured = split_spec(get_preset(preset).spec)
+                self.rule_base = self._preset_rules()
             self._scenario = None
             self._reset_results()
         self.changed()
@@ -242,9 +262,10 @@ class Session:
                 return self._info
             spec = self.spec
             model = build_model(spec)
-            pre = get_preset(self.preset)
-            title = spec.title or pre.title
-            note = spec.note or pre.note
+            known = self.preset in preset_names()  # not an ACC scene
+            pre = get_preset(self.preset) if known else None
+            title = spec.title or (pre.title if pre is not None else "")
+            note = spec.note or (pre.note if pre is not None else "")
             plant = model.plant
             n0 = plant.n if plant is not None else model.n
             units = plant.state_units if plant is not None else ("",) * n0
@@ -345,11 +366,11 @@ class Session:
 
     def scenario(self) -> Scenario | None:
         """The project's set-point scenario (or its preset's), if any."""
-        return (
-            self._scenario
-            if self._scenario is not None
-            else get_preset(self.preset).scenario
-        )
+        if self._scenario is not None:
+            return self._scenario
+        if self.preset not in preset_names():  # an ACC scene
+            return None
+        return get_preset(self.preset).scenario
 
     # -- history and project files ----------------------------------------------------
     def _reset_results(self) -> None:
@@ -438,6 +459,9 @@ class Session:
             if project.preset in preset_names():
                 self.structured = split_spec(get_preset(project.preset).spec)[1]
             self.rule_base = self._preset_rules()
+            self.acc = ACC_PRESETS.get(project.preset or "")
+            if self.acc is not None:
+                self.rule_base = _acc_rules(self.acc)
             self.spec = spec
             self._scenario = scenario
             self.stored = list(project.designs)
@@ -560,6 +584,15 @@ class Session:
     def close(self) -> None:
         """Write a pending autosave."""
         self.autosaver.flush()
+
+
+def _acc_rules(kind: str) -> Any | None:
+    """The ACC rule base (Table 7.2 rebuilt) for the RFS scene, else None."""
+    if kind != "rfs":
+        return None
+    from tsstudio.plants.acc import rule_base
+
+    return rule_base()
 
 
 def _rule_lines(text: str) -> list[int]:

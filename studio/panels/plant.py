@@ -25,7 +25,11 @@ class PlantHandles:
 
 
 def describe(ctx: StudioContext) -> str:
-    """Markdown of the plant and its T-S structure."""
+    """Markdown of the plant and its T-S structure (or of an ACC scene)."""
+    if ctx.session.acc is not None:
+        from tsstudio.panels.acc import describe as acc_describe
+
+        return acc_describe(ctx.session.acc)
     i = ctx.session.plant_info()
     states = ", ".join(
         f"{n} [{display_unit(u)}]"

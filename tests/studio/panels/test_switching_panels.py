@@ -264,3 +264,40 @@ def test_rule_table_edit_apply_and_a_malformed_rule(make_ui):
 def test_no_rule_base_no_rules_panel(make_ui):
     ui = make_ui("textbook/alg-3.2.1")
     assert ui.rules is None and ui.levels is None
+
+
+def test_acc_scenes_run_and_play_in_the_car_scene(make_ui):
+    ui = make_ui()
+    assert "acc/automaton" in ui.plant.preset.options
+    ui.plant.preset.value = "acc/rfs"
+    s = ui.session
+    assert s.acc == "rfs" and ui.cars is not None and ui.pendulum is None
+    assert "a reconstruction" in ui.plant.info.content
+    assert "| f1 → f2 | x <= 801 |" in ui.plant.info.content
+    assert ui.rules is not None and len(s.rule_base.rules) == 24
+    ui.sim.t_end.value = 600.0
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not None and not ui.compute.jobs.busy(), timeout=60)
+    wait_for(lambda: "ε-region" in ui.sim.result.content)
+    tr = s.trace
+    assert tr.blend is not None and tr.blend.shape == (len(tr.t), 4)
+    assert {"mode", "blend", "states", "input"} <= set(ui.plots)
+    assert ui.plots["states"].series[1]["label"] == "x [m]"
+    ui.player.playing = False
+    ui.player.seek(300.0)
+    k = ui.player.frame
+    assert ui.cars.distance == pytest.approx(tr.x[k, 0])
+    assert ui.cars.label.text == label_text(tr.x[k, 0], tr.mode_names[tr.mode[k]])
+    rfs_max = float(np.max(np.abs(tr.u)))
+    assert f"max |v_r'| = **{rfs_max:.3g} m/s²**" in ui.sim.result.content
+    # the automaton: its own run (no rule base), same scene
+    ui.plant.preset.value = "acc/automaton"
+    assert s.acc == "automaton" and s.rule_base is None and ui.rules is None
+    assert ui.sim.run.label == "Run automaton"
+    ui.sim.t_end.value = 600.0
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not None and not ui.compute.jobs.busy(), timeout=60)
+    assert set(np.unique(s.trace.mode)) <= {0, 1, 2, 3}
+    # back to a design preset: the cars go, the pendulum returns
+    ui.plant.preset.value = "pendulum/exp-1"
+    assert s.acc is None and ui.cars is None and ui.pendulum is not None
