@@ -25,6 +25,7 @@ CHECKED = {
     "05_pendulum_limits.py",
     "06_pendulum_position.py",
     "07_two_input_gina.py",
+    "08_pendulum_switched.py",
 }
 
 
@@ -152,3 +153,20 @@ def test_two_input_gina(runs):
         t_reach, settled, u1, u2 = map(float, m.groups())
         assert 0 < t_reach < settled < 20.0
         assert u1 <= 2.0 + 1e-6 and u2 <= 3.0 + 1e-6
+
+
+def test_pendulum_switched(runs):
+    out = runs["08_pendulum_switched.py"]
+    # Sec. 7.1.2: V1, V2, V3 each common to two controllers, none for all four
+    for name in ("V1", "V2", "V3"):
+        assert re.search(rf"^{name} .* certified$", out, re.M), name
+    assert re.search(r"^joint +all four controllers: infeasible$", out, re.M)
+    for label in ("smooth", "hard"):
+        block = re.split(rf"^{label} +run", out, flags=re.M)[1]
+        assert _number(block, r"ramp error +([\d.]+) m") <= 5e-3
+        assert _number(block, r"max \|u\| +([\d.]+) V") <= 12.0
+        assert _number(block, r"max V/eta +([\d.]+)") <= 1.0 + 1e-4
+        assert re.search(r"Thm 4.3.1 +holds at every switch", block)
+    on = _number(out, r"switch jump +smoothing ([\d.]+) V")
+    off = _number(out, r"switch jump .* hard ([\d.]+) V")
+    assert on < 0.2 * off
