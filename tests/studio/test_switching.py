@@ -231,8 +231,8 @@ def test_multiple_lyapunov_run_meets_4_9(nested):
 def test_smoothing_lowers_the_jump_at_a_switch(nested):
     """(5.4) ramp and (5.1) through a bridge (Thm 5.2.1) vs hard switching.
 
-    Measured: hard 1.19, ramp 0.2 s 0.42, bridge 2 x 0.1 s about 0.5 (the
-    largest |v(k) - v(k-1)| at the switch, dt = 10 ms).
+    Measured: hard 1.153, ramp 0.2 s 0.136, bridge 2 x 0.1 s 0.149 (the
+    largest |v(k) - v(k-1)| from the switch to 0.2 s after it, dt = 10 ms).
     """
     P, eta, loops, dt = nested["P"], nested["eta"], nested["loops"], nested["dt"]
     x0 = _boundary_starts(P[1], 1)[0]
@@ -255,9 +255,10 @@ def test_smoothing_lowers_the_jump_at_a_switch(nested):
     j_hard = switch_jumps(hard)[0]
     j_ramp = switch_jumps(ramp, window=0.2)[0]
     j_bridge = switch_jumps(bridged, window=0.2)[0]
-    assert j_hard == pytest.approx(1.19, abs=0.05)
-    assert j_ramp < 0.5 * j_hard
-    assert j_bridge < 0.6 * j_hard
+    assert j_hard == pytest.approx(1.153, abs=0.01)
+    assert j_ramp == pytest.approx(0.136, abs=0.01)
+    assert j_bridge == pytest.approx(0.149, abs=0.01)
+    assert j_ramp < 0.15 * j_hard and j_bridge < 0.15 * j_hard
     for tr in (ramp, bridged):
         assert len(tr.switches) == 1
         assert check_switches(tr, P, eta, every_sample=True) == []
