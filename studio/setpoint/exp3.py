@@ -474,6 +474,7 @@ def run_exp3(
     design: SwitchedDesign,
     scenario: Exp3Scenario | None = None,
     progress: object | None = None,
+    rules: RuleBase | None = None,
 ) -> Exp3Run:
     """Simulate Exp. III on the nonlinear pendulum (``simulate_switched``).
 
@@ -483,7 +484,8 @@ def run_exp3(
     Assumption 6.5.1, (6.19)) while the next point's DA holds x, at most
     ``iterations`` points per sample; if x has left the DA of x_t*, the
     reference is recomputed by (6.13). The integrator's leak follows the
-    applied blend (0 under Sigma_check^4).
+    applied blend (0 under Sigma_check^4). ``rules``: an edited rule base over
+    the same modes and inputs (default :func:`rule_base`).
     """
     sc = scenario or Exp3Scenario()
     leak_of = np.array(
@@ -495,7 +497,13 @@ def run_exp3(
         ]
     )
     ctx = _Context(len(design.lyapunov))
-    law = Exp3Law(design, rule_base(), sc.schedule, ctx, sc.smoothing, sc.initial_mode)
+    rules = rule_base() if rules is None else rules
+    if tuple(rules.modes) != MODES or len(rules.inputs) != 3:
+        raise SpecError(
+            f"rules: Exp. III needs the modes {', '.join(MODES)} and three inputs "
+            "(u1, u2, u3 of Sec. 7.1.2)"
+        )
+    law = Exp3Law(design, rules, sc.schedule, ctx, sc.smoothing, sc.initial_mode)
     P, eta = law.P, law.eta
     e_x = np.zeros(P.shape[1])
     e_x[_POS] = 1.0

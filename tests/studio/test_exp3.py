@@ -168,3 +168,12 @@ def test_smoothing_makes_the_switch_jump_smaller(runs, design):
     print(f"largest switch jump of v: smoothing {on:.4g} V, hard {off:.4g} V")
     assert off > 0.1
     assert on < 0.2 * off
+
+
+def test_run_refuses_a_rule_base_of_other_modes(design):
+    from tsstudio.model.rfs import Partition, RuleBase
+
+    p = Partition.trapezoids("u", ("S", "L"), (0.1, 0.2))
+    other = RuleBase.from_table(("a", "b"), (p,), {"a": ("a", "b"), "b": ("a", "b")})
+    with pytest.raises(SpecError, match="rules: Exp. III needs the modes"):
+        run_exp3(design, EXP3.scenario, rules=other)
