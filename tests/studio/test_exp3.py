@@ -177,3 +177,17 @@ def test_run_refuses_a_rule_base_of_other_modes(design):
     other = RuleBase.from_table(("a", "b"), (p,), {"a": ("a", "b"), "b": ("a", "b")})
     with pytest.raises(SpecError, match="rules: Exp. III needs the modes"):
         run_exp3(design, EXP3.scenario, rules=other)
+
+
+def test_sigma1_to_sigma3_has_no_common_p(design):
+    """Why Sigma1 -> Sigma3 passes through Sigma2: no P for both, with a proof."""
+    from tsstudio.errors import InfeasibleError
+    from tsstudio.plants.registry import get_plant
+    from tsstudio.synthesis.switched import _model, common_lyapunov
+
+    base = EXP3.spec.base
+    model = _model(base, get_plant("pendulum"))
+    gains = [np.delete(design.gains[j], 4, axis=2) for j in (0, 2)]
+    with pytest.raises(InfeasibleError, match="certificate checked") as err:
+        common_lyapunov(base, [model, model], gains, 0.0)
+    assert err.value.certificate is not None and err.value.certificate.ok
