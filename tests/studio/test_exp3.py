@@ -191,3 +191,20 @@ def test_sigma1_to_sigma3_has_no_common_p(design):
     with pytest.raises(InfeasibleError, match="certificate checked") as err:
         common_lyapunov(base, [model, model], gains, 0.0)
     assert err.value.certificate is not None and err.value.certificate.ok
+
+
+def test_common_q_on_both_solver_paths(design):
+    """lmi.common's merged problem: the cvxpy and the direct Clarabel path agree."""
+    from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend
+    from tsstudio.plants.registry import get_plant
+    from tsstudio.synthesis.switched import _model, common_lyapunov
+
+    base = EXP3.spec.base
+    model = _model(base, get_plant("pendulum"))
+    gains = [np.delete(design.gains[j], 4, axis=2) for j in (0, 1)]
+    dets = [
+        np.linalg.det(common_lyapunov(base, [model, model], gains, 0.1, be)[0])
+        for be in (ClarabelBackend(), CvxpyBackend())
+    ]
+    assert dets[1] == pytest.approx(dets[0], rel=1e-4)
+    assert dets[0] == pytest.approx(design.lyapunov[0].det_Q, rel=1e-6)
