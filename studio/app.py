@@ -384,7 +384,8 @@ class StudioUI:
             sim.play.disabled = False
             data = self.compute.plot_data(trace)
             plots.show(self.client.gui, self.plot_panel, data)
-            self.active = None if data.mode is None else data.mode.astype(int)
+            shown = data.active_level if data.active_level is not None else data.mode
+            self.active = None if shown is None else shown.astype(int)
             if self.cars is not None and len(trace.t):
                 self.cars.fit(float(np.max(trace.x[:, 0])))
             self.player.load(trace)
@@ -417,6 +418,7 @@ class StudioUI:
         if tr.x_t is not None:
             x_t = tr.x_t[k] if self.cols is None else tr.x_t[k, self.cols]
             self.da.move_to(x_t)
+            self.nested.move_to(x_t)
         self.sim.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
         if self.player.playing:
             self.sim.time.value = float(tr.t[k])

@@ -170,11 +170,14 @@ def level_rows(switched: Any) -> tuple[LevelRow, ...]:
 
 def representative(switched: Any) -> Design:
     """The Design the single-design panels show of a nested / switched design:
-    the outermost level, or the largest Lyapunov function's first member."""
+    the outermost level, or the first member of the largest Lyapunov function
+    on the plant's own states (one with an integrator state has more)."""
     rows = level_rows(switched)
     if getattr(switched, "lyapunov", None) is None:
         return rows[-1].design
-    return max(rows, key=lambda r: r.det_Q).design
+    n = min(len(r.state_names) for r in rows)
+    own = [r for r in rows if len(r.state_names) == n]
+    return max(own, key=lambda r: r.det_Q).design
 
 
 def columns(names: tuple[str, ...], of: tuple[str, ...]) -> Array | None:
@@ -426,6 +429,10 @@ class TracePlots:
     """(K, ζ) the weights applied (smoothing ramps, RFS weights)."""
     mode_names: tuple[str, ...] = ()
     """(ζ,) names of the controllers / levels."""
+    active_level: Array | None = None
+    """(K,) the active Lyapunov function where it is not the mode (exp. III)."""
+    level_names: tuple[str, ...] = ()
+    """Names of the levels / Lyapunov functions."""
 
 
 def warm_worker(preset: str = "pendulum/exp-1", nice: int = 0) -> int:
@@ -892,9 +899,9 @@ class Compute:
         """The switched loop of a nested / switched design from ``x0``: its own
         run (``sw.simulate``) if it has one, else the nested switching law of
         Thm 4.2.1 (the innermost level containing x) over the levels' loops."""
-        run = getattr(sw, "simulate", None)
-        if run is not None:
-            tr = run(x0, t_end, progress=progress)
+        levels = ratio = None
+        if getattr(sw, "lyapunov", None) is not None:  # experiment III
+            tr, levels, ratio = self._run_exp3(sw, fps, progress)
         else:
             from tsstudio.setpoint.switching import NestedSwitching
             from tsstudio.sim.switched import simulate_switched
@@ -917,10 +924,27 @@ class Compute:
                 record_dt=1.0 / fps,
                 mode_names=tuple(r.name for r in rows),
             )
-        tr = thin(tr, int(t_end * fps) + 1)
+        if levels is None:
+            tr = thin(tr, int(t_end * fps) + 1)
         progress("done", 1.0)
-        self.session.accept_trace(d, tr)
+        self.session.accept_trace(d, tr, levels, ratio)
         return tr
+
+    def _run_exp3(
+        self, sw: Any, fps: int, progress: Progress
+    ) -> tuple[Trace, Array, Array]:
+        """Experiment III's run (its set-point schedule, from rest): the trace
+        recorded at the frame rate, the active Lyapunov function and its V/eta."""
+        import dataclasses
+
+        from tsstudio.setpoint.exp3 import Exp3Scenario, run_exp3
+
+        sc = self.session.switched_scenario()
+        if not isinstance(sc, Exp3Scenario):
+            sc = Exp3Scenario()
+        sc = dataclasses.replace(sc, record_dt=1.0 / fps)
+        run = run_exp3(sw, sc, progress=progress)
+        return run.trace, np.asarray(run.lyapunov, dtype=int), run.da_ratio
 
     # -- car distance (Sec. 7.3) -------------------------------------------------------
     def start_acc(
@@ -1159,13 +1183,18 @@ class Compute:
         u = trace.u[:, 0]
         udot = np.gradient(u, t) if len(t) > 1 else np.zeros_like(u)
         mode = active_levels(trace, s.switched)
-        names = tuple(getattr(trace, "mode_names", ()) or ()) or tuple(
+        names = tuple(trace.mode_names) or tuple(
             r.name for r in level_rows(s.switched)
         )
+        own = trace is s.trace
+        levels = s.trace_levels if own else None
+        ratio = s.trace_ratio if own else None
         return TracePlots(
             mode=None if mode is None else mode.astype(float),
-            blend=getattr(trace, "blend", None),
+            blend=trace.blend,
             mode_names=names,
+            active_level=None if levels is None else levels.astype(float),
+            level_names=tuple(r.name for r in level_rows(s.switched)),
             t=t,
             states=trace.x[:, :n_plant],
             names=tuple(info.state_names[:n_plant]),
@@ -1176,7 +1205,7 @@ class Compute:
             u_upper=np.full_like(t, float(spec.u_max[0])),
             u_lower=np.full_like(t, -float(spec.u_max[0])),
             input_unit=info.input_units[0] if info.input_units else "",
-            level=self.level_along(trace),
+            level=self.level_along(trace) if ratio is None else ratio,
             c=trace.c,
         )
 

@@ -43,7 +43,15 @@ from tsstudio.synthesis.solve import build_model, lyapunov_pairs
 if TYPE_CHECKING:
     from tsstudio.setpoint import Equilibria
 
-__all__ = ["MCPaths", "PlantInfo", "Session", "rules_rows", "split_spec"]
+__all__ = [
+    "ACC_PRESETS",
+    "MCPaths",
+    "PlantInfo",
+    "Session",
+    "preset_spec",
+    "rules_rows",
+    "split_spec",
+]
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +90,21 @@ class MCPaths:
     """(K, N, n_hat) states at K times of N runs, plant units."""
     ok: Array
     """(N,) bool: the run stayed in the DA."""
+
+
+def preset_spec(name: str) -> tuple[Any, Any | None]:
+    """A preset's spec and the scenario of its switched run (or None).
+
+    ``pendulum/exp-3`` is experiment III's switched design
+    (``tsstudio.setpoint.exp3.EXP3``: a SwitchedSpec and its Exp3Scenario)
+    while the preset registry still lists it as a single design.
+    """
+    pre = get_preset(name)
+    if isinstance(pre.spec, DesignSpec) and name == "pendulum/exp-3":
+        from tsstudio.setpoint.exp3 import EXP3
+
+        return EXP3.spec, EXP3.scenario
+    return pre.spec, getattr(pre, "switched_scenario", None)
 
 
 def split_spec(spec: Any) -> tuple[DesignSpec, Any | None]:
@@ -143,7 +166,7 @@ class Session:
         """The preset's nested / switched spec (its ``outer`` is replaced by
         ``spec`` at synthesis), or None: a single design."""
         if spec is None:
-            spec, self.structured = split_spec(get_preset(preset).spec)
+            spec, self.structured = split_spec(preset_spec(preset)[0])
         self.spec: DesignSpec = spec
         self.rule_base: Any | None = self._preset_rules()
         if self.acc is not None:
@@ -154,6 +177,10 @@ class Session:
         """The nested / switched design of the last synthesis (its ``levels``),
         or None."""
         self.design: Design | None = None
+        self.trace_levels: Array | None = None
+        """(K,) the active level per sample of ``trace`` (see accept_trace)."""
+        self.trace_ratio: Array | None = None
+        """(K,) V / eta of the active level along ``trace``."""
         self.stale = False
         self.trace: Trace | None = None
         self.paths: MCPaths | None = None
@@ -182,7 +209,7 @@ class Session:
                 self.rule_base = _acc_rules(self.acc)
             else:
                 self.acc = None
-                self.spec, self.structured = split_spec(get_preset(preset).spec)
+                self.spec, self.structured = split_spec(preset_spec(preset)[0])
                 self.rule_base = self._preset_rules()
             self._scenario = None
             self._reset_results()
@@ -264,8 +291,11 @@ class Session:
             model = build_model(spec)
             known = self.preset in preset_names()  # not an ACC scene
             pre = get_preset(self.preset) if known else None
-            title = spec.title or (pre.title if pre is not None else "")
-            note = spec.note or (pre.note if pre is not None else "")
+            st = self.structured
+            title = spec.title or getattr(st, "title", "")
+            title = title or (pre.title if pre is not None else "")
+            note = spec.note or getattr(st, "note", "")
+            note = note or (pre.note if pre is not None else "")
             plant = model.plant
             n0 = plant.n if plant is not None else model.n
             units = plant.state_units if plant is not None else ("",) * n0
@@ -348,12 +378,25 @@ class Session:
         self.changed()
         return design.spec
 
-    def accept_trace(self, design: Design, trace: Trace) -> bool:
-        """Keep a run of ``design`` unless another design came meanwhile."""
+    def accept_trace(
+        self,
+        design: Design,
+        trace: Trace,
+        levels: Array | None = None,
+        ratio: Array | None = None,
+    ) -> bool:
+        """Keep a run of ``design`` unless another design came meanwhile.
+
+        ``levels`` (K,) the active level / Lyapunov function per sample where
+        it is not the trace's mode (a switched design whose controllers share
+        Lyapunov functions), ``ratio`` (K,) its V / eta along the run.
+        """
         with self.lock:
             if design is not self.design:
                 return False
             self.trace = trace
+            self.trace_levels = levels
+            self.trace_ratio = ratio
         return True
 
     def equilibria(self) -> Equilibria:
@@ -363,6 +406,12 @@ class Session:
         with self.lock:
             spec = self.spec
         return equilibria_of(build_model(spec))
+
+    def switched_scenario(self) -> Any | None:
+        """The scenario of the preset's switched run (experiment III), or None."""
+        if self.structured is None or self.preset not in preset_names():
+            return None
+        return preset_spec(self.preset)[1]
 
     def scenario(self) -> Scenario | None:
         """The project's set-point scenario (or its preset's), if any."""
@@ -457,7 +506,7 @@ class Session:
                 self.preset = project.preset
             self.structured = None
             if project.preset in preset_names():
-                self.structured = split_spec(get_preset(project.preset).spec)[1]
+                self.structured = split_spec(preset_spec(project.preset)[0])[1]
             self.rule_base = self._preset_rules()
             self.acc = ACC_PRESETS.get(project.preset or "")
             if self.acc is not None:

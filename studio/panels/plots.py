@@ -119,11 +119,15 @@ def show(gui: viser.GuiApi, p: PlotsPanel, data: TracePlots) -> None:
         ),
     }
     if data.mode is not None:
-        plots["mode"] = (
-            "active controller / level (index, 0 = innermost)",
-            (data.mode,),
-            ({"label": "active", "stroke": "#d62728", "width": 2},),
-        )
+        ys: tuple = (data.mode,)
+        ser: tuple = ({"label": "active", "stroke": "#d62728", "width": 2},)
+        if data.active_level is not None:  # controllers sharing Lyapunov functions
+            ys += (data.active_level,)
+            ser = (
+                {"label": "controller", "stroke": "#d62728", "width": 2},
+                {"label": "Lyapunov fn", "stroke": "#1f77b4", "width": 1.5},
+            )
+        plots["mode"] = ("active controller / level (index, 0 = innermost)", ys, ser)
     if data.blend is not None:
         names = data.mode_names
         plots["blend"] = (

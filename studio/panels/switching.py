@@ -80,6 +80,12 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SwitchingHandles:
     s = ctx.session
     rows = level_rows(s.switched)
     with gui.add_folder("Levels"):
+        if hasattr(s.structured, "lyapunov"):  # experiment III
+            gui.add_markdown(
+                "Simulate runs the experiment's set-point schedule from rest "
+                "(the start above is not used); the levels are its Lyapunov "
+                "functions, each about the temporary set point."
+            )
         table = gui.add_markdown(describe_levels(rows, s.switched, s.stale))
         active = gui.add_markdown(
             active_text(rows, -1) if rows else "active level: —"

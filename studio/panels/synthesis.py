@@ -136,6 +136,12 @@ def result_text(ctx: StudioContext, design: Design, stale: bool = False) -> str:
     return describe_levels(level_rows(sw), sw) + "\n\n**outermost level**\n\n" + text
 
 
+def _controllers_fixed(session: object) -> bool:
+    """A switched design (Table 7.1): its controllers and decay rates come with
+    it, only the verification effort is edited here."""
+    return hasattr(getattr(session, "structured", None), "lyapunov")
+
+
 def _diag(values: list[float]) -> list[list[float]]:
     """The diagonal matrix of ``values`` (a JSON list of rows)."""
     return [
@@ -217,6 +223,9 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
     )
     view = ctx.job_view("synthesis")
     view.bind(job)
+    if _controllers_fixed(s):  # the controllers and alphas come with the design
+        for w in (alpha, gains, lqr_q, lqr_r, saturation, pairs):
+            w.disabled = True
 
     @job.run.on_click
     def _(_: viser.GuiEvent) -> None:
@@ -228,6 +237,15 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SynthesisHandles:
             "samples": int(samples.value),
             "mc_runs": int(mc_runs.value),
         }
+        if _controllers_fixed(s):  # a switched design: its controllers are its own
+            try:
+                s.update(samples=fields["samples"], mc_runs=fields["mc_runs"])
+            except SpecError as err:
+                view.set_phase(f"⚠ {err}")
+                ctx.notify("Invalid synthesis settings", str(err), "red")
+                return
+            start(ctx)
+            return
         g = GAINS[gains.value]
         if g != "fixed":
             fields["gains"] = g

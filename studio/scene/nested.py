@@ -98,12 +98,15 @@ class NestedScene:
         self.labels: list[viser.LabelHandle] = []
         self.active: int = -1
         """Index of the highlighted level (-1: none, e.g. the state is in no set)."""
+        self._at: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
+        """Per level: its mesh's and its label's position at the origin."""
 
     def clear(self) -> None:
         """Remove every level's mesh."""
         for h in (*self.meshes, *self.outlines, *self.labels):
             h.remove()
         self.meshes, self.outlines, self.labels = [], [], []
+        self._at = []
         self.levels = ()
         self.active = -1
 
@@ -165,13 +168,26 @@ class NestedScene:
                 )
             )
             word = lv.verdict or "not verified"
+            at = _label_point(m.vertices, q, len(self.levels), pos)
+            self._at.append((pos, at))
             self.labels.append(
                 self.scene.add_label(
-                    f"{ROOT}/levels/L{q}-label",
-                    f"{lv.name}: {word}",
-                    position=_label_point(m.vertices, q, len(self.levels), pos),
+                    f"{ROOT}/levels/L{q}-label", f"{lv.name}: {word}", position=at
                 )
             )
+
+    def move_to(self, x_t: Array) -> None:
+        """Move every level to the temporary set point x_t* (the view's states)."""
+        if self.da.scale is None or not self.meshes:
+            return
+        idx = np.asarray(self.da.options.axes)
+        d = x_t[idx] / self.da.scale[idx]
+        for mesh, line, label, (pos, at) in zip(
+            self.meshes, self.outlines, self.labels, self._at, strict=True
+        ):
+            moved = tuple(float(p + v) for p, v in zip(pos, d, strict=True))
+            mesh.position = line.position = moved
+            label.position = tuple(float(p + v) for p, v in zip(at, d, strict=True))
 
     def highlight(self, active: int) -> None:
         """Show level ``active`` opaque and outlined, the others translucent."""

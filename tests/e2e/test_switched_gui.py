@@ -71,3 +71,41 @@ def test_nested_levels_synthesise_run_and_switch(page, studio):
     mode = ui.plots["mode"].data[1]
     assert mode[0] == 2 and mode[-1] == 0
     page.screenshot(path="/tmp/tsstudio-e2e-switched.png")
+
+
+def test_exp3_synthesise_verdicts_run_and_switch(page, studio):
+    ui = _ui(studio, page)
+    page.get_by_role("combobox", name="Preset").click()
+    page.get_by_role("option", name="pendulum/exp-3", exact=True).click()
+    page.get_by_text("Pendulum experiment III", exact=True).first.wait_for()
+    assert hasattr(ui.session.structured, "lyapunov")
+    open_tab(page, "Design")
+    page.get_by_role("button", name="Run synthesis").click()
+    page.get_by_text("levels together:").first.wait_for(timeout=300_000)
+    sw = ui.session.switched
+    assert [lv.name for lv in sw.lyapunov] == ["V1", "V2", "V3"]
+    # each Lyapunov function's verdict, in its row with its controllers
+    for lv in sw.lyapunov:
+        cell = page.get_by_role("cell", name=lv.name, exact=True)
+        row = page.get_by_role("row").filter(has=cell)
+        wait_for(lambda row=row: row.count() >= 1, timeout=30)
+        assert lv.verdict in row.first.inner_text()
+    assert len(ui.nested.meshes) == 3
+    # run the experiment's schedule (44 s): the active V changes as it plays
+    open_tab(page, "Run")
+    page.get_by_role("button", name="Simulate", exact=True).click()
+    page.get_by_text(re.compile(r"^44 s simulated")).wait_for(timeout=300_000)
+    tr = ui.session.trace
+    assert tr.mode is not None and len(set(tr.mode.tolist())) >= 3
+    assert len(set(ui.session.trace_levels.tolist())) >= 2
+    page.get_by_role("combobox", name="Speed").click()
+    page.get_by_role("option", name="2x", exact=True).click()
+    texts, levels = _active_seen(page, ui, 30.0)
+    assert len(texts) >= 2, texts
+    assert len(levels) >= 2, levels
+    # the timeline: the controller and its Lyapunov function over time
+    page.get_by_role("tab", name="Switching").click()
+    page.get_by_text("active controller / level (index, 0 = innermost)").wait_for()
+    labels = [s["label"] for s in ui.plots["mode"].series[1:]]
+    assert labels == ["controller", "Lyapunov fn"]
+    page.screenshot(path="/tmp/tsstudio-e2e-exp3.png")
