@@ -8,7 +8,7 @@ theta4 = phi_dot sin(phi); the SE-NL model has r = 16 vertices.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -16,6 +16,9 @@ from tsstudio.arrays import Array
 from tsstudio.plants.base import Nonlinearity, Param, Plant
 
 __all__ = ["PendulumParams", "linearised", "make_plant"]
+
+_EPS = float(np.finfo(float).eps)
+"""np.sinc's guard at 0 (float64 eps)."""
 
 
 
@@ -66,6 +69,29 @@ def make_plant(p: PendulumParams | None = None) -> Plant:
             lambda z, o: z[1] * o.sin(z[0]),
             "phi_dot sin(phi)",
         ),
+    )
+    # the numpy path of each form written out: the same operations in the same
+    # order (bit-identical values, tests/plants), without the generic wrapper's
+    # per-call conversions; the Monte-Carlo calls these ~1e5 times per batch
+    c4g, c3p = 4 * m_g, 3 * m_p
+
+    def theta1(z: Array) -> Array:
+        return 1.0 / (c4g - c3p * np.square(np.cos(z[:, 0])))
+
+    def theta2(z: Array) -> Array:  # NumpyOps.sinc = np.sinc(phi / pi), unrolled
+        t = np.pi * (z[:, 0] / np.pi)
+        t = np.where(t, t, _EPS)
+        return np.sin(t) / t
+
+    def theta3(z: Array) -> Array:
+        return np.cos(z[:, 0])
+
+    def theta4(z: Array) -> Array:
+        return z[:, 1] * np.sin(z[:, 0])
+
+    nls = tuple(
+        replace(nl, fn=fn)
+        for nl, fn in zip(nls, (theta1, theta2, theta3, theta4), strict=True)
     )
 
     def A_of(th: Array) -> Array:

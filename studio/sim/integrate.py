@@ -278,6 +278,19 @@ def plant_step(
     return min(dt_max, z / rho) if rho > 0 else dt_max
 
 
+def _row_max_abs(a: Array) -> Array:
+    """max_j |a_ij| per row, column by column.
+
+    The same values as np.max(np.abs(a), axis=1), ~10x faster on (N, 5) rows
+    (a reduction along the short, contiguous axis is slow in numpy). NaN
+    propagates as there (np.maximum).
+    """
+    out = np.abs(a[:, 0])
+    for j in range(1, a.shape[1]):
+        np.maximum(out, np.abs(a[:, j]), out=out)
+    return out
+
+
 def _phi(hL: Array) -> tuple[Array, Array, Array, Array]:
     """exp(hL) and phi_1..3(hL) from one matrix exponential (Sidje's block trick)."""
     k = hL.shape[0]
@@ -386,32 +399,51 @@ class _ExactActuator:
         key = (kinds, h)
         if key not in self._C:
             C = _etd_coeffs(self.L(kinds), h)
-            C["LT"] = np.ascontiguousarray(self.L(kinds).T)  # no views in matmuls
+            LT = np.ascontiguousarray(self.L(kinds).T)  # no views in matmuls
+            C["LT"] = LT
             self._C[key] = C
         return self._C[key]
 
     def field(self, y: Array, w: Array | None) -> tuple[Array, Array]:
-        """(x_hat', mode class (N, m)): rate-limited +-3, saturated +-1, else 0."""
+        """(x_hat', mode class (N, m) int8): rate-limited +-3, saturated +-1, else 0.
+
+        Written into one output array (no concatenate); the class comes from
+        comparisons (no sign, abs or where).
+        """
         loop, n = self.loop, self.n
         v = loop.command(y, w)
-        uc = np.minimum(np.maximum(v, -loop.u_max), loop.u_max)  # = np.clip, faster
-        d = self.tau * (uc - y[:, n:])
-        amp = np.sign(v) * (np.abs(v) > loop.u_max)
+        umax = loop.u_max
+        out = np.empty_like(y)
+        d = out[:, n:]
+        np.maximum(v, -umax, out=d)
+        np.minimum(d, umax, out=d)  # = np.clip(v, -u_max, u_max)
+        d -= y[:, n:]
+        d *= self.tau
+        cls = (v > umax).view(np.int8) - (v < -umax).view(np.int8)
         if self.rate is not None:
-            lim = np.abs(d) > self.rate
-            cls = np.where(lim, 3 * np.sign(d), amp)
-            d = np.minimum(np.maximum(d, -self.rate), self.rate)
-        else:
-            cls = amp
-        return np.concatenate([loop.plant_field(y[:, :n], y[:, n:], w), d], axis=1), cls
+            rate = self.rate
+            hi, lo = d > rate, d < -rate
+            cls[hi] = 3
+            cls[lo] = -3
+            np.minimum(d, rate, out=d)
+            np.maximum(d, -rate, out=d)
+        out[:, :n] = loop.plant_field(y[:, :n], y[:, n:], w)
+        return out, cls
 
     def step(self, y, f0, c0, w, h):  # noqa: ANN001, ANN201
         """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo mask)."""
-        kind = np.where(np.abs(c0) == 3, 2, np.abs(c0)).astype(int)
-        code = kind @ (3 ** np.arange(self.m))
-        first = code[0]
-        if np.all(code == first):  # one mode for all rows (the common case)
-            return self._group(y, f0, c0, w, h, tuple(int(k) for k in kind[0]))
+        a = np.abs(c0)
+        if self.m == 1:
+            k0 = int(a[0, 0])
+            if np.all(a[:, 0] == k0):  # one mode for all rows (the common case)
+                return self._group(y, f0, c0, w, h, (2 if k0 == 3 else k0,))
+            kind = np.where(a == 3, 2, a).astype(int)
+            code = kind[:, 0]
+        else:
+            kind = np.where(a == 3, 2, a).astype(int)
+            code = kind @ (3 ** np.arange(self.m))
+            if np.all(code == code[0]):
+                return self._group(y, f0, c0, w, h, tuple(int(k) for k in kind[0]))
         y1 = np.empty_like(y)
         f1 = np.empty_like(y)
         cl1 = np.empty_like(c0)
@@ -428,12 +460,14 @@ class _ExactActuator:
         """The step of rows in one mode ``kinds`` (Hochbruck-Ostermann ETDRK4)."""
         C = self.coeffs(kinds, h)
         LT = C["LT"]
+        one = c0.shape[1] == 1
         bad = np.zeros(len(y), bool)
 
         def rem(z: Array) -> Array:
             fz, cz = self.field(z, w)
-            bad[:] |= np.any(cz != c0, axis=1)
-            return fz - z @ LT
+            bad[:] |= (cz[:, 0] != c0[:, 0]) if one else np.any(cz != c0, axis=1)
+            fz -= z @ LT
+            return fz
 
         N0 = f0 - y @ LT
         yE2 = y @ C["E2"]
@@ -446,9 +480,9 @@ class _ExactActuator:
         yn = yE + N0 @ C["b1"] + Nc @ C["b4"] + Nd @ C["b5"]
         low = yE + N0 @ C["l1"] + Nc @ C["l4"]  # ETD2: the error estimate
         fn, cn = self.field(yn, w)
-        bad |= np.any(cn != c0, axis=1)
-        scale = np.max(np.abs(y), axis=1) + np.max(np.abs(yn), axis=1)
-        bad |= ~(np.max(np.abs(yn - low), axis=1) <= self.etol * scale)
+        bad |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
+        scale = _row_max_abs(y) + _row_max_abs(yn)
+        bad |= ~(_row_max_abs(yn - low) <= self.etol * scale)
         return yn, fn, cn, bad
 
     def advance(self, y, f0, c0, w, h=None, depth=None):  # noqa: ANN001, ANN201
@@ -457,13 +491,14 @@ class _ExactActuator:
         A row with a kink (or a large error estimate) is redone from the step's
         start in ``sub`` sub-steps, recursively down to ``depth`` levels: the
         sub-step that holds the kink is split again, the others are accepted.
+        (A breadth-first order, the rows of one level batched whatever their
+        sub-step, was tried: the rows fall out of step with each other and it
+        made 1.9-3x more ``step`` calls than this depth-first order.)
         """
         h = self.dt if h is None else h
         depth = self.depth if depth is None else depth
         y1, f1, c1, redo = self.step(y, f0, c0, w, h)
-        # a diverging row (non-finite or beyond DIVERGED) has left every claim
-        # already: refining it would cost sub^depth steps per step for nothing
-        redo &= np.max(np.abs(y1), axis=1) < DIVERGED
+        redo &= _row_max_abs(y1) < DIVERGED
         count = 0
         if depth > 0 and redo.any():
             idx = np.flatnonzero(redo)

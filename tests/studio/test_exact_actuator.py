@@ -168,3 +168,59 @@ def test_a_two_input_vertex_loop_with_actuator_feedback():
         got = np.array([s[i] for s in seen])
         V, Vr = np.sum(got**2, axis=1), np.sum(ref**2, axis=1)
         assert np.max(np.abs(V - Vr)) / Vr[0] < 1e-6
+
+
+def _group_reference(ea, y, f0, c0, h, kinds):
+    """The ETDRK4 step written out stage by stage (one matmul per coefficient)."""
+    C = ea.coeffs(kinds, h)
+    LT = C["LT"]
+
+    def rem(z):
+        return ea.field(z, None)[0] - z @ LT
+
+    N0 = f0 - y @ LT
+    Na = rem(y @ C["E2"] + N0 @ C["a21"])
+    Nb = rem(y @ C["E2"] + N0 @ C["a31"] + Na @ C["a32"])
+    Nc = rem(y @ C["E"] + N0 @ C["a41"] + (Na + Nb) @ C["a42"])
+    Nab = Na + Nb
+    Nd = rem(y @ C["E2"] + N0 @ C["a51"] + Nab @ C["a52"] + Nc @ C["a54"])
+    return y @ C["E"] + N0 @ C["b1"] + Nc @ C["b4"] + Nd @ C["b5"]
+
+
+def test_field_is_the_loop_rhs_and_its_mode_classes(exp1):
+    _, loop, _, x0, dt, _, ref = exp1
+    ea = _ExactActuator(loop, dt, None)
+    y = ref.reshape(-1, ref.shape[2])  # every LSODA state of the 7 runs
+    f, c = ea.field(y, None)
+    assert np.array_equal(f, loop.rhs(y))
+    v = loop.command(y)[:, 0]
+    d = loop.tau[0] * (np.clip(v, -16.0, 16.0) - y[:, 4])
+    amp = np.sign(v) * (np.abs(v) > 16.0)
+    want = np.where(np.abs(d) > 1000.0, 3 * np.sign(d), amp)
+    assert np.array_equal(c[:, 0], want)
+    assert c.dtype == np.int8
+    assert {-3, 3} & set(c[:, 0]) and {-1, 1} & set(c[:, 0]) and 0 in c[:, 0]
+
+
+def test_stacked_matmul_step_equals_the_stagewise_formulas(exp1):
+    _, loop, _, _, dt, _, ref = exp1
+    ea = _ExactActuator(loop, dt, None)
+    y = ref[30]  # 7 runs at t = 0.3 s
+    f, c = ea.field(y, None)
+    for kinds in ((0,), (1,), (2,)):  # every actuator mode's L
+        for h in (dt, dt / 16):
+            got = ea._group(y, f, c, None, h, kinds)[0]
+            want = _group_reference(ea, y, f, c, h, kinds)
+            assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
+
+
+def test_pendulum_nonlinearities_equal_their_forms_bit_for_bit():
+    from tsstudio.plants.base import Nonlinearity
+    from tsstudio.plants.pendulum import make_plant
+
+    z = np.random.default_rng(2).uniform(-3.5, 3.5, (2000, 2))
+    z[:3, 0] = (0.0, -0.0, 1e-300)  # sinc's guard at 0
+    for nl in make_plant().nonlinearities:
+        k = len(nl.premises)
+        generic = Nonlinearity.from_form(nl.name, nl.premises, nl.form).fn
+        assert np.array_equal(nl.fn(z[:, :k]), generic(z[:, :k])), nl.name
