@@ -386,6 +386,10 @@ class StudioUI:
             plots.show(self.client.gui, self.plot_panel, data)
             shown = data.active_level if data.active_level is not None else data.mode
             self.active = None if shown is None else shown.astype(int)
+            if self.levels is not None:
+                s = self.session
+                checks = s.trace_checks if trace is s.trace else None
+                self.levels.checks.content = switching.checks_text(checks, trace)
             if self.cars is not None and len(trace.t):
                 self.cars.fit(float(np.max(trace.x[:, 0])))
             self.player.load(trace)

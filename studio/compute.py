@@ -896,14 +896,15 @@ class Compute:
         fps: int,
         progress: Progress,
     ) -> Trace:
-        """The switched loop of a nested / switched design from ``x0``: its own
-        run (``sw.simulate``) if it has one, else the nested switching law of
-        Thm 4.2.1 (the innermost level containing x) over the levels' loops."""
+        """The switched loop of a nested / switched design from ``x0``:
+        experiment III's schedule (``_run_exp3``, x0 and t_end unused), else the
+        nested switching law of Thm 4.2.1 (the innermost level containing x)
+        over the levels' loops; every switch checked against Thm 4.3.1."""
         levels = ratio = None
         if getattr(sw, "lyapunov", None) is not None:  # experiment III
-            tr, levels, ratio = self._run_exp3(sw, fps, progress)
+            tr, levels, ratio, checks = self._run_exp3(sw, fps, progress)
         else:
-            from tsstudio.setpoint.switching import NestedSwitching
+            from tsstudio.setpoint.switching import NestedSwitching, check_switches
             from tsstudio.sim.switched import simulate_switched
 
             rows = level_rows(sw)
@@ -924,27 +925,30 @@ class Compute:
                 record_dt=1.0 / fps,
                 mode_names=tuple(r.name for r in rows),
             )
+            checks = check_switches(tr, P, eta)
         if levels is None:
             tr = thin(tr, int(t_end * fps) + 1)
         progress("done", 1.0)
-        self.session.accept_trace(d, tr, levels, ratio)
+        self.session.accept_trace(d, tr, levels, ratio, checks)
         return tr
 
     def _run_exp3(
         self, sw: Any, fps: int, progress: Progress
-    ) -> tuple[Trace, Array, Array]:
+    ) -> tuple[Trace, Array, Array, list[str]]:
         """Experiment III's run (its set-point schedule, from rest): the trace
-        recorded at the frame rate, the active Lyapunov function and its V/eta."""
+        recorded at the frame rate, the active Lyapunov function, its V/eta and
+        the violations of Thm 4.3.1 per set-point task (``lyapunov_check``)."""
         import dataclasses
 
-        from tsstudio.setpoint.exp3 import Exp3Scenario, run_exp3
+        from tsstudio.setpoint.exp3 import Exp3Scenario, lyapunov_check, run_exp3
 
         sc = self.session.switched_scenario()
         if not isinstance(sc, Exp3Scenario):
             sc = Exp3Scenario()
         sc = dataclasses.replace(sc, record_dt=1.0 / fps)
         run = run_exp3(sw, sc, progress=progress)
-        return run.trace, np.asarray(run.lyapunov, dtype=int), run.da_ratio
+        checks = lyapunov_check(run, sc.schedule)
+        return run.trace, np.asarray(run.lyapunov, dtype=int), run.da_ratio, checks
 
     # -- car distance (Sec. 7.3) -------------------------------------------------------
     def start_acc(

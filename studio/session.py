@@ -181,6 +181,9 @@ class Session:
         """(K,) the active level per sample of ``trace`` (see accept_trace)."""
         self.trace_ratio: Array | None = None
         """(K,) V / eta of the active level along ``trace``."""
+        self.trace_checks: list[str] | None = None
+        """Violations of Thm 4.3.1 / (4.9) at the switches of ``trace`` ([]: all
+        hold; None: not a switched run)."""
         self.stale = False
         self.trace: Trace | None = None
         self.paths: MCPaths | None = None
@@ -384,12 +387,14 @@ class Session:
         trace: Trace,
         levels: Array | None = None,
         ratio: Array | None = None,
+        checks: list[str] | None = None,
     ) -> bool:
         """Keep a run of ``design`` unless another design came meanwhile.
 
         ``levels`` (K,) the active level / Lyapunov function per sample where
         it is not the trace's mode (a switched design whose controllers share
-        Lyapunov functions), ``ratio`` (K,) its V / eta along the run.
+        Lyapunov functions), ``ratio`` (K,) its V / eta along the run,
+        ``checks`` the violations of Thm 4.3.1 at its switches ([]: all hold).
         """
         with self.lock:
             if design is not self.design:
@@ -397,6 +402,7 @@ class Session:
             self.trace = trace
             self.trace_levels = levels
             self.trace_ratio = ratio
+            self.trace_checks = checks
         return True
 
     def equilibria(self) -> Equilibria:

@@ -21,7 +21,13 @@ if TYPE_CHECKING:
     from tsstudio.compute import LevelRow
     from tsstudio.panels.context import StudioContext
 
-__all__ = ["SwitchingHandles", "active_text", "build", "describe_levels"]
+__all__ = [
+    "SwitchingHandles",
+    "active_text",
+    "build",
+    "checks_text",
+    "describe_levels",
+]
 
 NO_LEVELS = "no levels yet: run the synthesis of a nested or switched preset"
 
@@ -32,6 +38,7 @@ class SwitchingHandles:
 
     table: viser.GuiMarkdownHandle
     active: viser.GuiMarkdownHandle
+    checks: viser.GuiMarkdownHandle
 
 
 def describe_levels(
@@ -90,4 +97,20 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SwitchingHandles:
         active = gui.add_markdown(
             active_text(rows, -1) if rows else "active level: —"
         )
-    return SwitchingHandles(table, active)
+        checks = gui.add_markdown(checks_text(s.trace_checks, s.trace))
+    return SwitchingHandles(table, active, checks)
+
+
+def checks_text(checks: list[str] | None, trace: Any | None) -> str:
+    """The switched run's own verdict: Thm 4.3.1 / (4.9) at every switch."""
+    if checks is None or trace is None:
+        return "switches: no switched run yet"
+    n = len(trace.switches)
+    if not checks:
+        return (
+            f"switches: ✔ all {n} hold the multiple-Lyapunov condition "
+            "(Thm 4.3.1, (4.9)) and the DA membership"
+        )
+    shown = "\n".join(f"- {c}" for c in checks[:5])
+    more = f"\n- … {len(checks) - 5} more" if len(checks) > 5 else ""
+    return f"switches: ✘ **{len(checks)} violation(s)** of Thm 4.3.1:\n{shown}{more}"

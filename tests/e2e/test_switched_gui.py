@@ -61,6 +61,8 @@ def test_nested_levels_synthesise_run_and_switch(page, studio):
     tr = ui.session.trace
     assert tr.mode is not None and len(set(tr.mode.tolist())) >= 2
     assert all(b < a for _, a, b in tr.switches)  # nested: only inwards
+    assert ui.session.trace_checks == []
+    page.get_by_text(re.compile(r"^switches: ✔ all \d+ hold")).wait_for()
     texts, levels = _active_seen(page, ui, 20.0)
     assert len(texts) >= 2, texts  # the readout changes as the state moves
     assert len(levels) >= 2, levels  # and the scene highlights another level
@@ -98,6 +100,9 @@ def test_exp3_synthesise_verdicts_run_and_switch(page, studio):
     tr = ui.session.trace
     assert tr.mode is not None and len(set(tr.mode.tolist())) >= 3
     assert len(set(ui.session.trace_levels.tolist())) >= 2
+    # the switched loop's own verdict: Thm 4.3.1 at every switch
+    assert ui.session.trace_checks == []
+    page.get_by_text(re.compile(r"^switches: ✔ all \d+ hold")).wait_for()
     page.get_by_role("combobox", name="Speed").click()
     page.get_by_role("option", name="2x", exact=True).click()
     texts, levels = _active_seen(page, ui, 30.0)

@@ -214,6 +214,11 @@ def test_nested_run_moves_the_active_level_inwards(make_ui):
     ui.player.seek(float(tr.t[-1]))
     assert ui.nested.active == 0 and ui.nested.meshes[0].opacity == ACTIVE_OPACITY
     assert "q = 1 (α = 3)" in ui.levels.active.content
+    # the switched run's own verdict: every switch against Thm 4.3.1
+    assert s.trace_checks == []
+    assert ui.levels.checks.content.startswith(
+        f"switches: ✔ all {len(tr.switches)} hold"
+    )
 
 
 def _rule_base():
