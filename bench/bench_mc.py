@@ -17,10 +17,18 @@ Prints, in one run, the wall time of each integration path and its ratios
 
     python bench/bench_mc.py [--quick]     (--quick: 1e3 runs instead of 1e4)
     python bench/bench_mc.py --accuracy    (only: V along 64 runs vs LSODA)
+    python bench/bench_mc.py --profile [--quick]   (only: where the time goes)
 
 ``--accuracy`` prints max_t |V(x(t)) - V_LSODA(t)| / V(0) of the exact-actuator
 path along 64 runs of 10 s from the DA boundary (4 seeds x 10 random starts and
 the 6 with the largest |F x|), LSODA at rtol 1e-10, atol 1e-12.
+
+``--profile`` integrates the batch on one process with a counting integrator
+and prints, per refinement level (0 = the plant's step, k = dt / 4^k), the
+number of ``step`` groups (numpy batches), the rows in them, their CPU time,
+how many rows asked for a redo, and the CPU time of the field evaluations
+(controller command, actuator, plant) inside them; then the CPU time after
+0.5, 1, 2, 5 and 10 s of simulated time.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from scipy.integrate import solve_ivp
 
 from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
 from tsstudio.presets import get_preset
+from tsstudio.sim import integrate
 from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.synthesis.pipeline import synthesize
 from tsstudio.synthesis.solve import build_loop, solve_da
@@ -85,10 +94,71 @@ def accuracy(loop, P: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # no
     print(f"all 64 runs: {worst:.2e} (test and MC allowance 1e-6)")
 
 
+def profile(loop, x0: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # noqa: ANN001
+    """Where the exact-actuator path spends its time (see the module doc)."""
+    stats: dict[int, list[float]] = {}
+    field_cpu = [0.0]
+
+    class Counting(integrate._ExactActuator):
+        def field(self, y, w):  # noqa: ANN001, ANN202
+            c0 = time.process_time()
+            out = super().field(y, w)
+            field_cpu[0] += time.process_time() - c0
+            return out
+
+        def _group(self, y, f0, c0, w, h, kinds):  # noqa: ANN001, ANN202, PLR0913
+            level = int(round(np.log(self.dt / h) / np.log(self.sub)))
+            t0, f_before = time.process_time(), field_cpu[0]
+            out = super()._group(y, f0, c0, w, h, kinds)
+            s = stats.setdefault(level, [0, 0, 0.0, 0, 0.0])
+            s[0] += 1
+            s[1] += len(y)
+            s[2] += time.process_time() - t0
+            s[3] += int(np.sum(out[3]))
+            s[4] += field_cpu[0] - f_before
+            return out
+
+    ea = Counting(loop, dt, None)
+    x = np.array(x0, dtype=float)
+    steps = int(round(t_end / dt))
+    marks = {int(round(t / dt)): t for t in (0.5, 1.0, 2.0, 5.0, 10.0) if t <= t_end}
+    with np.errstate(over="ignore", invalid="ignore"), integrate.threadpool_limits(
+        1, "blas"
+    ):
+        c0 = time.process_time()
+        f, c = ea.field(x, None)
+        seen = []
+        for k in range(1, steps + 1):
+            x, f, c, _ = ea.advance(x, f, c, None)
+            if k in marks:
+                seen.append(f"{marks[k]:g} s: {time.process_time() - c0:6.2f}")
+    total = time.process_time() - c0
+    print(f"exact-actuator profile, {len(x0)} runs x {t_end:g} s, one process:")
+    print(f"  CPU after simulated time: {', '.join(seen)} s")
+    print(
+        "  level  h          groups      rows  rows/grp  redo rows   CPU s  "
+        "of it field"
+    )
+    for lv in sorted(stats):
+        g, rows, cpu, redo, fcpu = stats[lv]
+        print(
+            f"  {lv:>5}  dt/{ea.sub**lv:<6} {int(g):>7} {int(rows):>9} "
+            f"{rows / g:>9.0f} {int(redo):>10} {cpu:7.2f}  {fcpu:7.2f}"
+        )
+    sub_cpu = sum(v[2] for lv, v in stats.items() if lv > 0)
+    print(
+        f"  total {total:.2f} s CPU: plant-step groups {stats[0][2]:.2f} s, sub-step "
+        f"groups {sub_cpu:.2f} s, field evaluations {field_cpu[0]:.2f} s, "
+        f"the rest (indexing, bookkeeping) "
+        f"{total - stats[0][2] - sub_cpu:.2f} s"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="1e3 runs instead of 1e4")
     ap.add_argument("--accuracy", action="store_true", help="only V vs LSODA")
+    ap.add_argument("--profile", action="store_true", help="only: where the time goes")
     args = ap.parse_args()
     runs = 1000 if args.quick else 10_000
     scale = 10_000 / runs
@@ -103,6 +173,9 @@ def main() -> None:
     dt_ex = plant_step(loop, syn.model.A, syn.model.B)
     if args.accuracy:
         accuracy(loop, P, dt_ex)
+        return
+    if args.profile:
+        profile(loop, x0, dt_ex)
         return
 
     cpu_of: dict[str, float] = {}
