@@ -8,7 +8,9 @@ Version history
 ---------------
 1  the CLI project of issue 2: plant, design, scenario, preset, title, note.
 2  adds stored designs (name, note, Design JSON), stored traces and the GUI
-   layout; ``schema_version`` is required on save.
+   layout; ``schema_version`` is required on save. Issue 11 (still version 2,
+   optional fields only): a stored nested design (Alg. 4.2.1) carries
+   ``levels`` (one record per nested level, innermost first) and ``nested``.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ __all__ = [
     "DesignRecord",
     "GuiLayout",
     "LevelRecord",
+    "NestedLevelRecord",
+    "NestedRecord",
     "SolverRecord",
     "VerificationRecord",
     "Layers",
@@ -156,6 +160,41 @@ class VerificationRecord(_Base):
     bounds_proven: bool | None = None
 
 
+class NestedLevelRecord(_Base):
+    """One level of a nested design (Alg. 4.2.1): a Design JSON without project.
+
+    ``q`` = 1 is the innermost level; ``nesting_margin`` = min eig(P_q/eta_q -
+    P_q+1/eta_q+1) (None for the outermost level).
+    """
+
+    q: int
+    P: Matrix
+    eta: float
+    eta0: float
+    det_Q: float
+    uod: dict[str, Bound]
+    controller_uod: dict[str, Bound]
+    alpha: float
+    gains: list[Matrix]
+    aux_gains: AuxGains
+    level: LevelRecord
+    lmi_families: dict[str, int]
+    solver: SolverRecord
+    notes: list[str] = []
+    nesting_margin: float | None = None
+    verification: VerificationRecord | None = None
+
+
+class NestedRecord(_Base):
+    """The nested set's summary: zeta levels, its verdict and nesting margins."""
+
+    zeta: int
+    verdict: str
+    nesting_margins: list[float | None]
+    reasons: list[str] = []
+    title: str = ""
+
+
 class DesignRecord(_Base):
     """The Design JSON (README, 'Design JSON'), typed: what a project keeps."""
 
@@ -177,6 +216,10 @@ class DesignRecord(_Base):
     notes: list[str] = []
     project: Project | None = None
     verification: VerificationRecord | None = None
+    levels: list[NestedLevelRecord] | None = None
+    """A nested design's levels, innermost (q = 1) first; the record's own
+    fields are the outermost level's."""
+    nested: NestedRecord | None = None
 
 
 class StoredDesign(_Base):

@@ -22,12 +22,14 @@ from tsstudio.setpoint.gina import STRATEGIES
 from tsstudio.setpoint.scenario import Scenario
 from tsstudio.storage.schema import MAX_PROJECT_BYTES, DesignRecord, Project
 from tsstudio.synthesis.design import DesignSpec
+from tsstudio.synthesis.nested import NestedDesign, NestedSpec
 
 __all__ = [
     "design_record",
     "design_to_json",
     "load_project",
     "load_spec",
+    "nested_to_json",
     "project_to_spec",
     "scenario_from_json",
     "scenario_to_json",
@@ -250,8 +252,28 @@ def _bounds_dict(
     return out
 
 
-def spec_from_json(obj: Any) -> DesignSpec:
-    """A DesignSpec from a project JSON object (see README, 'Project JSON')."""
+def spec_from_json(obj: Any) -> DesignSpec | NestedSpec:
+    """A DesignSpec from a project JSON object (see README, 'Project JSON').
+
+    A project on a nested preset (``textbook/table-4.1``) gives its NestedSpec
+    with the ``design`` fields applied to the outermost level (which the inner
+    levels inherit limits, samples and checks from).
+    """
+    top = _dict(obj, "project")
+    name = top.get("preset")
+    if isinstance(name, str) and name in preset_names():
+        nested = get_preset(name).spec
+        if isinstance(nested, NestedSpec):
+            outer = _design_spec_from_json(obj, nested.outer)
+            if outer.plant == nested.outer.plant:
+                return nested.replace(outer=outer)
+            return outer
+    return _design_spec_from_json(obj)
+
+
+def _design_spec_from_json(
+    obj: Any, nested_base: DesignSpec | None = None
+) -> DesignSpec:
     top = _dict(obj, "project")
     _unknown(top, _TOP, "project")
     if "schema_version" in top:
@@ -262,7 +284,7 @@ def spec_from_json(obj: Any) -> DesignSpec:
             raise SpecError(
                 f"preset = {_fmt(name)}: must be one of {', '.join(preset_names())}"
             )
-        base = get_preset(name).spec
+        base = nested_base if nested_base is not None else get_preset(name).spec
     else:
         base = None
     if "plant" in top:
@@ -537,8 +559,44 @@ def _finite_or_none(v: float) -> float | None:
     return float(v) if np.isfinite(v) else None
 
 
+def nested_to_json(nd: NestedDesign) -> dict[str, Any]:
+    """The Design JSON of a nested design (Alg. 4.2.1).
+
+    The outermost level's Design JSON, plus ``levels`` (one Design JSON per
+    level without ``project``, innermost q = 1 first, each with ``q``, its
+    ``nesting_margin`` to the enclosing level and its own ``verification``) and
+    ``nested`` (zeta, the nested verdict, the nesting margins, the reasons).
+    """
+    out = design_to_json(nd.outer)
+    levels = []
+    for q, d in enumerate(nd.levels, start=1):
+        rec = design_to_json(d)
+        for k in ("project", "schema_version", "plant", "state_names"):
+            rec.pop(k, None)
+        rec["q"] = q
+        margins = nd.nesting_margins
+        rec["nesting_margin"] = (
+            _finite_or_none(margins[q - 1]) if q <= len(margins) else None
+        )
+        levels.append(rec)
+    out["levels"] = levels
+    out["nested"] = {
+        "zeta": len(nd.levels),
+        "verdict": nd.verdict,
+        "nesting_margins": [_finite_or_none(m) for m in nd.nesting_margins],
+        "reasons": list(nd.reasons),
+        "title": nd.spec.title,
+    }
+    return out
+
+
 def design_to_json(design: Any) -> dict[str, Any]:
-    """The Design JSON written by ``tsstudio design`` (README, 'Design JSON')."""
+    """The Design JSON written by ``tsstudio design`` (README, 'Design JSON').
+
+    A NestedDesign gives ``nested_to_json``.
+    """
+    if isinstance(design, NestedDesign):
+        return nested_to_json(design)
     ver = design.verification
 
     def bound(v: tuple[float, float]) -> Any:

@@ -41,6 +41,10 @@ if TYPE_CHECKING:
     from tsstudio.synthesis.design import Design as Design
     from tsstudio.synthesis.design import DesignSpec as DesignSpec
     from tsstudio.synthesis.design import Verification as Verification
+    from tsstudio.synthesis.nested import LevelSpec as LevelSpec
+    from tsstudio.synthesis.nested import NestedDesign as NestedDesign
+    from tsstudio.synthesis.nested import NestedSpec as NestedSpec
+    from tsstudio.synthesis.nested import synthesize_nested as synthesize_nested
 
 _LAZY = {
     "Project": "tsstudio.api",
@@ -61,6 +65,10 @@ _LAZY = {
     "Design": "tsstudio.synthesis.design",
     "DesignSpec": "tsstudio.synthesis.design",
     "Verification": "tsstudio.synthesis.design",
+    "LevelSpec": "tsstudio.synthesis.nested",
+    "NestedDesign": "tsstudio.synthesis.nested",
+    "NestedSpec": "tsstudio.synthesis.nested",
+    "synthesize_nested": "tsstudio.synthesis.nested",
 }
 
 __all__ = [
@@ -68,6 +76,9 @@ __all__ = [
     "Design",
     "DesignSpec",
     "InfeasibleError",
+    "LevelSpec",
+    "NestedDesign",
+    "NestedSpec",
     "Project",
     "Scenario",
     "SpecError",
@@ -80,6 +91,7 @@ __all__ = [
     "simulate",
     "summarize",
     "synthesize",
+    "synthesize_nested",
     "verify",
     "verify_bundle",
 ]

@@ -36,6 +36,7 @@ from tsstudio.storage.validate import (
     spec_to_json,
 )
 from tsstudio.synthesis.design import Design, DesignSpec, Progress, Verification
+from tsstudio.synthesis.nested import NestedDesign, NestedSpec, synthesize_nested
 from tsstudio.synthesis.pipeline import synthesize as _synthesize
 from tsstudio.synthesis.solve import build_loop, solve_da
 
@@ -151,11 +152,11 @@ def _checked(spec: DesignSpec, changes: Mapping[str, Any]) -> DesignSpec:
 
 
 def synthesize(
-    spec: DesignSpec | Project,
+    spec: DesignSpec | NestedSpec | Project,
     *,
     progress: Progress | None = None,
     **changes: Any,
-) -> Design:
+) -> Design | NestedDesign:
     """Synthesise a set-point design and verify it independently.
 
     Builds the T-S model on the UoD (SE-NL (2.5)-(2.14), actuator (3.10)-(3.12)),
@@ -167,8 +168,11 @@ def synthesize(
 
     Parameters
     ----------
-    spec : DesignSpec or Project
-        What to synthesise (a Project's ``.spec``).
+    spec : DesignSpec, NestedSpec or Project
+        What to synthesise (a Project's ``.spec``). A NestedSpec (the preset
+        ``textbook/table-4.1``) runs Algorithm 4.2.1 and returns a NestedDesign
+        (``.levels``, innermost first, each a verified Design; ``.verdict``;
+        ``.nesting_margins``); ``changes`` then apply to its outermost level.
     progress : callable (phase: str, fraction: float) -> None, optional
         Called as the pipeline advances.
     **changes
@@ -178,7 +182,7 @@ def synthesize(
 
     Returns
     -------
-    Design
+    Design or NestedDesign
         P, eta (DA = {x : x^T P x <= eta}), ``det_Q`` (det of Q = eta P^-1),
         gains F_j, solver info and ``verification`` (``.verdict``: certified,
         sample-backed or refuted; ``.reasons``, ``.summary()``).
@@ -216,9 +220,14 @@ def synthesize(
     """
     if isinstance(spec, Project):
         spec = spec.spec
+    if isinstance(spec, NestedSpec):
+        return synthesize_nested(
+            spec.replace(outer=_checked(spec.outer, changes)), progress=progress
+        )
     if not isinstance(spec, DesignSpec):
         raise SpecError(
-            f"spec: expected a DesignSpec or a Project, got {type(spec).__name__}"
+            "spec: expected a DesignSpec, a NestedSpec or a Project, got "
+            f"{type(spec).__name__}"
         )
     return _synthesize(_checked(spec, changes), progress=progress)
 

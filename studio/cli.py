@@ -224,19 +224,66 @@ def _cluster(args: argparse.Namespace) -> Iterator[object]:
         cluster.close(client)
 
 
+def _nested_summary(nd: object) -> str:
+    """The per-level table of a nested design (Table 4.1's columns) and its verdict."""
+    from tsstudio.synthesis.nested import NestedDesign
+
+    assert isinstance(nd, NestedDesign)
+    lines = [
+        f"nested       zeta = {len(nd.levels)} levels (Alg. 4.2.1), "
+        f"{nd.spec.title or nd.spec.outer.plant}",
+        f"{'q':>3} {'alpha':>6} {'uod':>22} {'eta':>7} {'det Q':>10} "
+        f"{'nesting margin':>15}  verdict        stop",
+    ]
+    for q, d in enumerate(nd.levels, start=1):
+        uod = ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in d.uod.items())
+        mg = nd.nesting_margins[q - 1] if q <= len(nd.nesting_margins) else None
+        verdict = d.verification.verdict if d.verification is not None else "-"
+        lines.append(
+            f"{q:>3} {d.alpha:>6g} {uod:>22} {d.eta:>7.4g} {d.det_Q:>10.6g} "
+            f"{'-' if mg is None else f'{mg:.3g}':>15}  {verdict:<14} {d.level.stop}"
+        )
+    lines.append(f"verdict      {nd.verdict.upper()} (the nested set)")
+    lines += [f"  because    {r}" for r in nd.reasons]
+    for q, d in enumerate(nd.levels, start=1):
+        if d.verification is not None:
+            lines += [f"  q = {q}: {r}" for r in d.verification.reasons]
+    return "\n".join(lines)
+
+
 def _cmd_design(args: argparse.Namespace) -> int:
     from tsstudio.storage.validate import design_to_json, load_spec
+    from tsstudio.synthesis.nested import NestedSpec, synthesize_nested
     from tsstudio.synthesis.pipeline import synthesize
 
     spec = _overrides(load_spec(args.spec), args)
     with _cluster(args):
         t0 = time.perf_counter()
-        design = synthesize(spec)
+        if isinstance(spec, NestedSpec):
+            design = synthesize_nested(spec)
+        else:
+            design = synthesize(spec)
         elapsed = time.perf_counter() - t0
     out = _write_json(args.out, design_to_json(design))
-    print(_summary(design))
+    if isinstance(spec, NestedSpec):
+        print(_nested_summary(design))
+        ok = design.meets(args.require)  # type: ignore[attr-defined]
+    else:
+        print(_summary(design))
+        ok = _meets(design, args.require)
     print(f"wrote        {out} ({elapsed:.2f} s)")
-    return EXIT_OK if _meets(design, args.require) else EXIT_UNVERIFIED
+    return EXIT_OK if ok else EXIT_UNVERIFIED
+
+
+def _single(spec: object, arg: str, what: str) -> None:
+    """SpecError when ``spec`` is nested and the command takes one design."""
+    from tsstudio.synthesis.nested import NestedSpec
+
+    if isinstance(spec, NestedSpec):
+        raise SpecError(
+            f"SPEC {arg!r}: a nested design (Alg. 4.2.1, {spec.zeta} levels); "
+            f"'{what}' takes a single design (use 'tsstudio design {arg}')"
+        )
 
 
 def _sweep_paths(out: str) -> tuple[Path, Path]:
@@ -254,6 +301,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.sweep import Sweep, parse_param, run_sweep
 
     spec = _overrides(load_spec(args.spec), args)
+    _single(spec, args.spec, "sweep")
     name, values = parse_param(args.param, spec)
     paths = _sweep_paths(args.out) if args.out else None
     with _cluster(args) as client:
@@ -331,6 +379,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
+    _single(spec, args.spec, "simulate")
     if scenario is None:
         raise SpecError(
             f"SPEC {args.spec!r}: has no scenario (add a 'scenario' object)"
@@ -401,6 +450,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
+    _single(spec, args.spec, "export")
     spec = _overrides(spec, args)
     with _cluster(args):
         design = synthesize(spec)

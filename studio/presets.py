@@ -9,6 +9,7 @@ import numpy as np
 from tsstudio.plants.textbook import PDC_GAINS_2_47
 from tsstudio.setpoint.scenario import Scenario
 from tsstudio.synthesis.design import DesignSpec
+from tsstudio.synthesis.nested import LevelSpec, NestedSpec
 
 __all__ = ["PENDULUM_LQR_Q", "PENDULUM_UOD", "Preset", "get_preset", "preset_names"]
 
@@ -23,8 +24,13 @@ class Preset:
     name: str
     title: str
     note: str
-    spec: DesignSpec
+    spec: DesignSpec | NestedSpec
+    """A single design, or nested designs (Alg. 4.2.1)."""
     scenario: Scenario | None = None
+
+    @property
+    def nested(self) -> bool:
+        return isinstance(self.spec, NestedSpec)
 
 
 def _ex223(**kw: object) -> DesignSpec:
@@ -62,6 +68,31 @@ _EX322 = {
     "alpha": 0.0,
     "uod_in_lmi": True,
 }
+
+_ALG_321 = _ex223(
+    **_EX322,
+    controller_uod={"x1": 1.6},
+    uod_search={"x1": (0.8, 1.6)},
+    enlarge=True,
+    samples=200_000,
+)
+
+_TABLE_41 = NestedSpec(
+    # q = 3: Table 3.1 / Table 4.1 row 3 at the thesis's UoD x1max = 1.27 (our
+    # search of Alg. 3.2.1 part 1 lands at 1.257, eta 1.2; the inner levels then
+    # come out smaller: docs/decisions.md §6)
+    outer=_ALG_321.replace(uod={"x1": 1.27}, uod_search={}),
+    inner=(
+        LevelSpec(alpha=1.5, uod={"x1": 1.09}),  # q = 2
+        LevelSpec(alpha=3.0, uod={"x1": 0.81}),  # q = 1
+    ),
+    title="Table 4.1: nested DAs by Algorithm 4.2.1",
+    note="zeta = 3 for system (3.22): q = 3 is Table 3.1's design at x1max = 1.27; "
+    "q = 2: alpha = 1.5, x1max = 1.09; q = 1: alpha = 3, x1max = 0.81 "
+    "(thesis Table 4.1), gains co-designed, Q_q < Q_q+1 (Lemma 4.2.1), each level "
+    "enlarged until the nesting condition stops it (thesis: eta = 1.23, det Q = "
+    "543.55; eta = 1.38, det Q = 181.26).",
+)
 
 _PRESETS = [
     Preset(
@@ -104,13 +135,13 @@ _PRESETS = [
         "UoD optimisation (thesis: x1max = 1.27, det Q = 836.50) then level "
         "enlargement on the nonlinear plant (thesis: eta = 1.28, det Q = 1754.30). "
         "The controller keeps the PDC blending of its own 1.6 UoD.",
-        _ex223(
-            **_EX322,
-            controller_uod={"x1": 1.6},
-            uod_search={"x1": (0.8, 1.6)},
-            enlarge=True,
-            samples=200_000,
-        ),
+        _ALG_321,
+    ),
+    Preset(
+        "textbook/table-4.1",
+        _TABLE_41.title,
+        _TABLE_41.note,
+        _TABLE_41,
     ),
     Preset(
         "pendulum/exp-1",

@@ -22,6 +22,7 @@ from tsstudio.arrays import Array
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
 
 __all__ = [
+    "NESTING_FAMILY",
     "BoxRow",
     "DAData",
     "DASolution",
@@ -29,6 +30,7 @@ __all__ = [
     "branches",
     "da_problem",
     "decode",
+    "nesting_block",
 ]
 
 
@@ -62,6 +64,9 @@ class DAData:
     udot_max : (m,) or None  rate limits
     strict : float  added to alpha in the Lyapunov family (strictness margin)
     box_margin : float  boxes are solved as m^T Q m <= (1 - box_margin) bound^2
+    nest : (n, n) or None  Q_{q+1} of the enclosing DA: the nesting LMI
+        Q < Q_{q+1} of Lemma 4.2.1 (4.2), solved as Q <= (1 - nest_margin) Q_{q+1}
+    nest_margin : float  relative strictness of the nesting LMI
     """
 
     A: Array
@@ -77,6 +82,8 @@ class DAData:
     udot_max: Array | None = None
     strict: float = 1e-3
     box_margin: float = 1e-6
+    nest: Array | None = None
+    nest_margin: float = 1e-6
 
     @property
     def augmented(self) -> bool:
@@ -311,7 +318,36 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
         blocks.append(
             _box_block(n, bx.family, bx.label, data.box_margin, [Term("Q", L, R)])
         )
+    if data.nest is not None:
+        blocks.append(nesting_block(data.nest, W, data.nest_margin))
     return LMIProblem(tuple(variables), tuple(blocks), "Q")
+
+
+NESTING_FAMILY = "nesting (4.2), Lemma 4.2.1"
+
+
+def nesting_block(Q_out: Array, W: Array, margin: float = 1e-6) -> LMIBlock:
+    """The nesting LMI Q < Q_out of Lemma 4.2.1 (4.2) in scaled coordinates.
+
+    With x = W x' (Q = W Q' W^T) and S = Q_out^-1/2 the block is the congruence
+    S (Q_out - Q) S = I - S W Q' W^T S >= margin I, i.e. Q <= (1 - margin) Q_out:
+    coordinate-free and O(1) whatever the scaling W. Q_out = (P_{q+1} /
+    eta_{q+1})^-1 is the enclosing level's DA (Alg. 4.2.1, erratum: line 9 is
+    Q_q < Q_{q+1}); X(Q) lies strictly inside X(Q_out).
+    """
+    Qo = 0.5 * (np.asarray(Q_out, dtype=float) + np.asarray(Q_out, dtype=float).T)
+    lam, U = np.linalg.eigh(Qo)
+    if not lam[0] > 0:
+        raise ValueError("nesting: the enclosing Q_{q+1} must be positive definite")
+    S = (U / np.sqrt(lam)) @ U.T
+    SW = S @ W
+    n = W.shape[0]
+    return LMIBlock(
+        NESTING_FAMILY,
+        "Q_q < Q_{q+1}",
+        (1.0 - margin) * np.eye(n),
+        (Term("Q", -0.5 * SW, SW.T),),
+    )
 
 
 def decode(data: DAData, W: Array, values: dict[str, Array]) -> DASolution:

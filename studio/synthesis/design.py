@@ -57,6 +57,10 @@ class DesignSpec:
         (fixed PDC gains designed on another UoD, Alg. 3.2.1).
     uod_search : premise -> (lo, hi) range for Alg. 3.2.1 part 1, or empty.
     enlarge : run Alg. 3.2.1 part 2 (level enlargement on the nonlinear plant).
+    nest_within : (n, n) or None, P_{q+1} / eta_{q+1} of the enclosing level of
+        a nested design (Alg. 4.2.1): the DA LMIs get Q < (P_{q+1}/eta_{q+1})^-1
+        (Lemma 4.2.1) and the enlargement stops before min eig(P/eta -
+        nest_within) <= 0. Set by ``tsstudio.synthesis.nested``.
     """
 
     plant: str
@@ -86,6 +90,7 @@ class DesignSpec:
     state_names: tuple[str, ...] = ()
     title: str = ""
     note: str = ""
+    nest_within: Array | None = None
 
     def replace(self, **changes: object) -> DesignSpec:
         return dataclasses.replace(self, **changes)

@@ -20,13 +20,20 @@ from tsstudio.sim.loop import ClosedLoop
 from tsstudio.synthesis.design import DesignSpec, Synthesis, state_limits
 from tsstudio.synthesis.solve import Backend, solve_da
 
-__all__ = ["enlarge", "optimize_uod", "vdot"]
+__all__ = ["enlarge", "nesting_margin", "optimize_uod", "vdot"]
 
 
 
 def vdot(loop: ClosedLoop, P: Array, x: Array, w: Array | None = None) -> Array:
     """V'(x) = 2 x^T P f(x) on the nonlinear loop, batched (Alg. 3.2.1 line 9)."""
     return 2.0 * np.einsum("ni,ij,nj->n", x, P, loop.rhs(x, w))
+
+
+def nesting_margin(P_in: Array, eta_in: float, P_out: Array, eta_out: float) -> float:
+    """min eig(P_in/eta_in - P_out/eta_out): > 0 iff X(P_in, eta_in) lies strictly
+    inside X(P_out, eta_out) (Lemma 4.2.1; Table 4.1, last column)."""
+    M = np.asarray(P_in) / eta_in - np.asarray(P_out) / eta_out
+    return float(np.linalg.eigvalsh(0.5 * (M + M.T))[0])
 
 
 def optimize_uod(
@@ -98,8 +105,13 @@ def enlarge(
     step: float,
     rng: np.random.Generator,
     eta_cap: float = 1e3,
+    nest: Array | None = None,
 ) -> tuple[float, str]:
     """Alg. 3.2.1 part 2: the largest eta (steps of ``step``) passing the sampled check.
+
+    ``nest`` (P_{q+1}/eta_{q+1} of an enclosing level, Alg. 4.2.1 line 14) adds
+    the stop condition min eig(P/eta - nest) > 0 that keeps the DA nested in it
+    (Lemma 4.2.1).
 
     Returns
     -------
@@ -122,6 +134,8 @@ def enlarge(
             return eta, f"state limit (3.5a) at eta={cand:.4g}"
         if cand > eta_cap * eta0:
             return eta, f"cap eta={eta_cap * eta0:g}"
+        if nest is not None and not nesting_margin(P, cand, nest, 1.0) > 0:
+            return eta, f"nesting (Lemma 4.2.1) at eta={cand:.4g}"
         x = np.sqrt(cand) * unit
         vd = vdot(loop, P, x, w)
         if not np.all(vd < 0):  # NaN fails too

@@ -71,6 +71,7 @@ def synthesize(
             spec.samples,
             spec.level_step,
             np.random.default_rng(spec.seed),
+            nest=spec.nest_within,
         )
         lvl = dataclasses.replace(lvl, eta=eta, samples=spec.samples, stop=stop)
     design = Design(

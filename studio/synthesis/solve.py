@@ -227,6 +227,22 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
     return diag if model.common_B else every
 
 
+def _nest_Q(spec: DesignSpec, model: TSModel) -> Array | None:
+    """Q_{q+1} = (P_{q+1}/eta_{q+1})^-1 of a nested level's enclosing DA, or None."""
+    if spec.nest_within is None:
+        return None
+    E = np.asarray(spec.nest_within, dtype=float)
+    if E.shape != (model.n, model.n):
+        raise SpecError(
+            f"design.nest_within: shape {E.shape}, need ({model.n}, {model.n}) "
+            f"(the loop states {', '.join(model.state_names)})"
+        )
+    E = 0.5 * (E + E.T)
+    if not np.all(np.isfinite(E)) or np.linalg.eigvalsh(E)[0] <= 0:
+        raise SpecError("design.nest_within: must be symmetric positive definite")
+    return np.linalg.inv(E)
+
+
 def solve_da(
     spec: DesignSpec,
     uod: dict | None = None,
@@ -274,6 +290,7 @@ def solve_da(
         K=None if act is None else act.K,
         tau=None if act is None else act.tau,
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
+        nest=_nest_Q(spec, model),
     )
     W0 = _scaling(model, boxes, data.u_max)
     sol, W, problem, log = _cascade(data, W0, backend)

@@ -49,6 +49,7 @@ __all__ = [
     "exact_level",
     "monte_carlo",
     "needed_pairs",
+    "nesting_checks",
     "verify",
 ]
 
@@ -140,7 +141,48 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
         g[i] = 1.0
         name = design.state_names[i]
         box(g, bound, f"state limit {name} at eta={design.eta:.4g}", Qe)
+    for eta, mg in nesting_checks(design, syn):
+        take(mg, f"nesting Q_q < Q_q+1 (Lemma 4.2.1) at eta={eta:.4g}")
     return worst, label, count
+
+
+def nesting_checks(design: Design, syn: Synthesis) -> list[tuple[float, float]]:
+    """(eta, margin) of the nesting LMI Q < Q_{q+1} of a nested level (Lemma 4.2.1).
+
+    Checked at the LMI level eta0 and at the returned (enlarged) level (Alg.
+    4.2.1 line 14); the margin is 1 - lambda_max(Q_{q+1}^-1/2 Q Q_{q+1}^-1/2)
+    (coordinate-free, > 0 iff the DA lies strictly inside the enclosing one).
+    Empty when the design is not a nested level. NaN reads -inf.
+    """
+    Qo = syn.data.nest
+    if Qo is None:
+        return []
+    So, _ = _inv_sqrt(0.5 * (Qo + Qo.T))
+    Pinv = np.linalg.inv(design.P)
+    out = []
+    for eta in (design.level.eta0, design.eta):
+        M = So @ (eta * Pinv) @ So
+        if np.all(np.isfinite(M)):
+            mg = 1.0 - float(np.linalg.eigvalsh(0.5 * (M + M.T))[-1])
+        else:
+            mg = -np.inf
+        out.append((float(eta), mg))
+    return out
+
+
+def _outside_enclosing(design: Design, syn: Synthesis) -> Array:
+    """A state on the DA's boundary outside the enclosing DA (nesting fails).
+
+    The generalised eigenvector of Q_{q+1}^-1 v = lambda (P/eta) v with the
+    largest lambda (> 1 when the nesting fails), scaled to v^T (P/eta) v = 1.
+    """
+    import scipy.linalg
+
+    E = np.linalg.inv(syn.data.nest)
+    Pe = design.P / design.eta
+    lam, V = scipy.linalg.eigh(0.5 * (E + E.T), 0.5 * (Pe + Pe.T))
+    v = V[:, -1]
+    return v / np.sqrt(float(v @ Pe @ v))
 
 
 def exact_level(design: Design, syn: Synthesis) -> tuple[float, str]:
@@ -347,6 +389,18 @@ def verify(
         if lmi_ok
         else f"LMIs: {binding} fails (margin {margin:.2g})"
     )
+    nest = nesting_checks(design, syn)
+    nest_counter = None
+    if nest:
+        reasons.append(
+            "nesting (Lemma 4.2.1): Q < Q_q+1 "
+            + ", ".join(
+                f"{'holds' if mg > 0 else 'FAILS'} at eta = {eta:.4g} (margin {mg:.3g})"
+                for eta, mg in nest
+            )
+        )
+        if not nest[-1][1] > 0:
+            nest_counter = _outside_enclosing(design, syn)
     proven, why = _bounds_proven(syn)
     reasons.append(f"bounds: {why}")
     exact, why = exact_level(design, syn)
@@ -422,6 +476,12 @@ def verify(
             )
         )
     counter = vd_counter if vd_counter is not None else mc_counter
+    if counter is None and nest_counter is not None:
+        counter = nest_counter
+        reasons.append(
+            "nesting: the DA leaves the enclosing level's at x = "
+            f"{np.round(nest_counter, 6).tolist()}"
+        )
     if counter is not None:
         verdict = "refuted"
     elif certified:
