@@ -914,6 +914,15 @@ class Compute:
                 stable_step(r.design.loop, r.design.model.A, r.design.model.B)
                 for r in rows
             )
+            smoothing = None
+            delta = self.session.smoothing_dt or 0.0
+            if delta > 0:  # a bridge (Thm 5.2.1) per inward switch that needs one
+                from tsstudio.setpoint.switching import bridged_smoothing
+
+                inward = [(q + 1, q) for q in range(len(rows) - 1)]
+                smoothing = bridged_smoothing(
+                    [r.design for r in rows], delta, pairs=inward, strict=False
+                )[0]
             tr = simulate_switched(
                 [r.design.loop for r in rows],
                 NestedSwitching(P, eta),
@@ -921,6 +930,7 @@ class Compute:
                 t_end,
                 dt,
                 d.state_names,
+                smoothing=smoothing,
                 progress=progress,
                 record_dt=1.0 / fps,
                 mode_names=tuple(r.name for r in rows),
@@ -946,6 +956,9 @@ class Compute:
         if not isinstance(sc, Exp3Scenario):
             sc = Exp3Scenario()
         sc = dataclasses.replace(sc, record_dt=1.0 / fps)
+        delta = self.session.smoothing_dt
+        if delta is not None:
+            sc = dataclasses.replace(sc, smoothing=delta if delta > 0 else None)
         run = run_exp3(sw, sc, progress=progress)
         checks = lyapunov_check(run, sc.schedule)
         return run.trace, np.asarray(run.lyapunov, dtype=int), run.da_ratio, checks

@@ -176,6 +176,9 @@ class Session:
         self.switched: Any | None = None
         """The nested / switched design of the last synthesis (its ``levels``),
         or None."""
+        self.smoothing_dt: float | None = None
+        """delta_t (s) of the smoothing (5.1)-(5.4) of a switched run; 0: hard
+        switching; None: the preset's (experiment III's scenario, else hard)."""
         self.design: Design | None = None
         self.trace_levels: Array | None = None
         """(K,) the active level per sample of ``trace`` (see accept_trace)."""

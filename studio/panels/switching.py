@@ -37,6 +37,7 @@ class SwitchingHandles:
     """The Levels panel's widgets."""
 
     table: viser.GuiMarkdownHandle
+    smoothing: viser.GuiNumberHandle
     active: viser.GuiMarkdownHandle
     checks: viser.GuiMarkdownHandle
 
@@ -94,11 +95,34 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SwitchingHandles:
                 "functions, each about the temporary set point."
             )
         table = gui.add_markdown(describe_levels(rows, s.switched, s.stale))
+        smoothing = gui.add_number(
+            "smoothing Δt [s]",
+            initial_value=smoothing_default(s),
+            min=0.0,
+            max=2.0,
+            step=0.01,
+            hint="ramps (5.1)-(5.4) at a switch, bridged where needed "
+            "(Thm 5.2.1); 0: hard switching",
+        )
         active = gui.add_markdown(
             active_text(rows, -1) if rows else "active level: —"
         )
         checks = gui.add_markdown(checks_text(s.trace_checks, s.trace))
-    return SwitchingHandles(table, active, checks)
+
+    @smoothing.on_update
+    def _(_: viser.GuiEvent) -> None:
+        s.smoothing_dt = max(0.0, float(smoothing.value))
+
+    return SwitchingHandles(table, smoothing, active, checks)
+
+
+def smoothing_default(session: Any) -> float:
+    """The smoothing delta_t shown: the session's, else the preset's run's
+    (experiment III's scenario), else 0 (hard switching)."""
+    if session.smoothing_dt is not None:
+        return float(session.smoothing_dt)
+    sc = session.switched_scenario()
+    return float(getattr(sc, "smoothing", None) or 0.0)
 
 
 def checks_text(checks: list[str] | None, trace: Any | None) -> str:

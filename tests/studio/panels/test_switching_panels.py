@@ -219,6 +219,17 @@ def test_nested_run_moves_the_active_level_inwards(make_ui):
     assert ui.levels.checks.content.startswith(
         f"switches: ✔ all {len(tr.switches)} hold"
     )
+    # smoothing on (bridged ramps, Thm 5.2.1): weights between 0 and 1
+    assert ui.levels.smoothing.value == 0.0  # hard switching by default
+    hard = float(np.max(np.abs(np.diff(tr.v[:, 0]))))
+    ui.levels.smoothing.value = 0.3
+    assert s.smoothing_dt == 0.3
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not tr and not ui.compute.jobs.busy(), timeout=120)
+    soft = s.trace
+    assert soft.blend is not None
+    assert np.any((soft.blend > 0.05) & (soft.blend < 0.95))
+    assert float(np.max(np.abs(np.diff(soft.v[:, 0])))) < hard
 
 
 def _rule_base():
