@@ -410,11 +410,12 @@ class StudioUI:
         self.da.show_state(x)
         active = self.active
         if active is not None and k < len(active):
-            self.nested.highlight(int(active[k]))
-            if self.levels is not None:
+            a = int(active[k])
+            if self.levels is not None and a != self.nested.active:  # on a change
                 self.levels.active.content = switching.active_text(
-                    level_rows(self.session.switched), int(active[k])
+                    self.nested.levels, a
                 )
+            self.nested.highlight(a)
         if self.cars is not None:
             names = tr.mode_names
             m = int(tr.mode[k]) if tr.mode is not None else -1
