@@ -226,7 +226,7 @@ def synthesize(
         )
     if not isinstance(spec, DesignSpec):
         raise SpecError(
-            "spec: expected a DesignSpec, a NestedSpec or a Project, got "
+            "spec: expected a DesignSpec or a Project (or a NestedSpec), got "
             f"{type(spec).__name__}"
         )
     return _synthesize(_checked(spec, changes), progress=progress)
