@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import viser
 
 from tsstudio.compute import level_rows
-from tsstudio.panels.synthesis import BADGE
+from tsstudio.panels.verdict import BADGE
 
 if TYPE_CHECKING:
     from tsstudio.compute import LevelRow

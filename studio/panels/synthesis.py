@@ -15,6 +15,7 @@ import viser
 
 from tsstudio.errors import SpecError
 from tsstudio.panels.progress import JobControls, add_job_controls
+from tsstudio.panels.verdict import BADGE, COLOR
 
 if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
@@ -87,9 +88,6 @@ def _numbers(text: str, field: str) -> list[float]:
     return vals
 
 
-BADGE = {"certified": "🟢", "sample-backed": "🟡", "refuted": "🔴"}
-"""The verdict's coloured badge (the word follows it)."""
-COLOR = {"certified": "green", "sample-backed": "yellow", "refuted": "red"}
 
 
 def describe(design: Design, stale: bool = False) -> str:

@@ -10,7 +10,7 @@ from tests.helpers import wait_for
 from tsstudio.compute import LevelRow, TracePlots, level_rows
 from tsstudio.errors import SpecError
 from tsstudio.panels import plots, switching
-from tsstudio.panels.synthesis import BADGE
+from tsstudio.panels.verdict import BADGE
 from tsstudio.scene.cars import ROAD_LENGTH, CarsView, label_text
 from tsstudio.scene.da import DAScene
 from tsstudio.scene.nested import ACTIVE_OPACITY, IDLE_OPACITY, NestedScene
