@@ -416,6 +416,15 @@ class Session:
             spec = self.spec
         return equilibria_of(build_model(spec))
 
+    def acc_start(self) -> tuple[tuple[float, float], float]:
+        """The ACC scene's start [x m, v_r m/s] and t_end (s): the preset's
+        (``AccScene``), else 3750 m from rest for 1200 s (Sec. 7.3)."""
+        sc = None
+        if self.preset in preset_names():
+            sc = get_preset(self.preset).spec
+        x0 = getattr(sc, "x0", (3750.0, 0.0))
+        return (float(x0[0]), float(x0[1])), float(getattr(sc, "t_end", 1200.0))
+
     def switched_scenario(self) -> Any | None:
         """The scenario of the preset's switched run (experiment III), or None."""
         if self.structured is None or self.preset not in preset_names():
@@ -514,8 +523,9 @@ class Session:
             if project.preset:
                 self.preset = project.preset
             self.structured = None
-            if project.preset in preset_names():
-                self.structured = split_spec(preset_spec(project.preset)[0])[1]
+            name = project.preset or ""
+            if name in preset_names() and name not in ACC_PRESETS:
+                self.structured = split_spec(preset_spec(name)[0])[1]
             self.rule_base = self._preset_rules()
             self.acc = ACC_PRESETS.get(project.preset or "")
             if self.acc is not None:

@@ -112,15 +112,16 @@ def result_text(run: AccRun) -> str:
 def build(gui: viser.GuiApi, ctx: StudioContext) -> AccHandles:
     """The ACC Run panel: start, run as a job, play / scrub / speed."""
     kind = ctx.session.acc or "automaton"
+    (x0, v0), t0 = ctx.session.acc_start()
     with gui.add_folder("Car distance run"):
         distance = gui.add_number(
-            "x0 distance [m]", initial_value=3750.0, min=0.0, step=1.0
+            "x0 distance [m]", initial_value=x0, min=0.0, step=1.0
         )
         speed0 = gui.add_number(
-            "v_r0 [km/h]", initial_value=0.0, min=0.0, max=70.0, step=1.0
+            "v_r0 [km/h]", initial_value=v0 / KMH, min=0.0, max=70.0, step=1.0
         )
         t_end = gui.add_number(
-            "run t_end [s]", initial_value=1200.0, min=1.0, max=3600.0, step=10.0
+            "run t_end [s]", initial_value=t0, min=1.0, max=3600.0, step=10.0
         )
         job = add_job_controls(
             gui,
