@@ -53,3 +53,25 @@ def random_vertex_spec(
         x_max={s: 1.0 for s in names},
         **fields,
     )
+
+
+def ex223_actuator_spec(alpha: float, x1: float):  # noqa: ANN201 - a DesignSpec
+    """System (3.22): Ex. 2.2.3 with the actuator, u_max 7, u_dot_max 50, tau 50.
+
+    The co-design on |x1| <= ``x1`` at decay rate ``alpha`` (the levels of the
+    switching and bridge tests).
+    """
+    import numpy as np
+
+    from tsstudio.synthesis.design import DesignSpec
+
+    return DesignSpec(
+        plant="textbook/ex-2.2.3",
+        uod={"x1": x1},
+        u_max=np.array([7.0]),
+        udot_max=np.array([50.0]),
+        tau=np.array([50.0]),
+        gains="co-design",
+        alpha=alpha,
+        uod_in_lmi=True,
+    )

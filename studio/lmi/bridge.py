@@ -17,8 +17,8 @@ F times a constant matrix, the auxiliary gains H_j, J_j of the saturation
 polytope (Lemma 2.2.1/3.2.1) stay free per w (they only have to exist).
 
 The design maximises the common margin t (every block >= t I, t <= cap) and is
-re-checked with numpy eigenvalues (``check_bridge``). When Q_{l-} = Q_{l+}
-(a common P) no bridge is needed, Cor. 5.2.1 (``needs_bridge``).
+re-checked with numpy eigenvalues (``check_bridge``). When Q_{l+} = c Q_{l-}
+(a common P up to scale) no bridge is needed, Cor. 5.2.1 (``needs_bridge``).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
 from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend, get_backend
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
 from tsstudio.lmi.setpoint import DAData, branch_feedback, branches, da_problem
@@ -40,6 +41,7 @@ __all__ = [
     "check_bridge",
     "design_bridge",
     "needs_bridge",
+    "proportional",
 ]
 
 Backend = ClarabelBackend | CvxpyBackend
@@ -89,12 +91,33 @@ class BridgeResult:
         return self.margin > -BLOCK_TOL and self.lyapunov_margin > 0
 
 
+def proportional(A: Array, B: Array, rtol: float = 1e-9) -> bool:
+    """True when B = c A for some c > 0 (one quadratic form up to its scale).
+
+    Both are normalised by their Frobenius norm and compared entrywise
+    (max |A/|A| - B/|B|| <= rtol). The one test behind ``needs_bridge`` and
+    ``tsstudio.setpoint.switching.one_lyapunov_function``: V_B = c V_A is the
+    same Lyapunov function, its DAs are sublevel sets of one V, Cor. 5.2.1.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    if A.shape != B.shape:
+        raise SpecError(f"proportional: shapes differ, {A.shape} vs {B.shape}")
+    na, nb = float(np.linalg.norm(A)), float(np.linalg.norm(B))
+    if not (na > 0 and nb > 0):
+        raise SpecError("proportional: a zero matrix is not a Lyapunov matrix")
+    return bool(np.max(np.abs(A / na - B / nb)) <= rtol)
+
+
 def needs_bridge(Q_minus: Array, Q_plus: Array, rtol: float = 1e-9) -> bool:
-    """False when both Lyapunov matrices are equal (common P), Cor. 5.2.1."""
-    Q_minus = np.asarray(Q_minus, dtype=float)
-    Q_plus = np.asarray(Q_plus, dtype=float)
-    scale = max(float(np.max(np.abs(Q_minus))), 1e-300)
-    return bool(np.max(np.abs(Q_minus - Q_plus)) > rtol * scale)
+    """False when both Lyapunov matrices are scaled copies (one P), Cor. 5.2.1.
+
+    Q_+ = c Q_- (c > 0) is one Lyapunov function V = x^T Q_-^{-1} x with two
+    sublevel sets: a plain ramp (5.4) keeps V decreasing in the smaller one.
+    Agrees with ``tsstudio.setpoint.switching.one_lyapunov_function`` (same
+    ``proportional`` test).
+    """
+    return not proportional(Q_minus, Q_plus, rtol)
 
 
 def _sqrtm(Q: Array) -> Array:
@@ -106,9 +129,9 @@ def _checked_data(name: str, data: DAData, Q: Array) -> Array:
     Q = np.asarray(Q, dtype=float)
     n = data.n
     if Q.shape != (n, n):
-        raise ValueError(f"{name}: Q has shape {Q.shape}, the model needs ({n}, {n})")
+        raise SpecError(f"{name}: Q has shape {Q.shape}, the model needs ({n}, {n})")
     if np.min(np.linalg.eigvalsh(0.5 * (Q + Q.T))) <= 0:
-        raise ValueError(f"{name}: Q must be positive definite")
+        raise SpecError(f"{name}: Q must be positive definite")
     return 0.5 * (Q + Q.T)
 
 
@@ -153,17 +176,17 @@ def bridge_problem(
         F_j = diag(u_max) Z_j W_ref^{-1}), H{j}_w{w}, J{j}_w{w}; and W_ref.
     """
     if minus.n != plus.n or minus.m != plus.m:
-        raise ValueError(
+        raise SpecError(
             f"bridge: the designs differ in size (n_hat {minus.n} vs {plus.n}, "
             f"m {minus.m} vs {plus.m})"
         )
     if minus.A.shape[0] != plus.A.shape[0]:
-        raise ValueError(
+        raise SpecError(
             f"bridge: the designs have {minus.A.shape[0]} and {plus.A.shape[0]} "
             "vertices; (5.3) pairs controller j with the vertices of both models"
         )
     if not np.allclose(minus.u_max, plus.u_max):
-        raise ValueError(
+        raise SpecError(
             "bridge: the designs' u_max differ (the gain scaling is shared)"
         )
     Qs = [
@@ -183,7 +206,7 @@ def bridge_problem(
     else:
         F = np.asarray(gains, dtype=float)
         if F.shape != (r, m, n):
-            raise ValueError(f"gains: expected shape {(r, m, n)}, got {F.shape}")
+            raise SpecError(f"gains: expected shape {(r, m, n)}, got {F.shape}")
         Zfix = np.diag(1.0 / np.asarray(minus.u_max, dtype=float)) @ F @ W_ref
     blocks: list[LMIBlock] = []
     for w, (data, W) in enumerate(zip((minus, plus), Ws, strict=True)):

@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
 from tsstudio.sim.integrate import simulate_batch
 from tsstudio.sim.loop import ClosedLoop
 from tsstudio.sim.trace import Trace
@@ -45,7 +46,7 @@ class _Blend:
 
 def _check_loops(loops: Sequence[ClosedLoop]) -> None:
     if len(loops) < 1:
-        raise ValueError("loops: at least one controller is needed")
+        raise SpecError("loops: at least one controller is needed")
     a = loops[0]
     for k, lp in enumerate(loops):
         same = (
@@ -59,12 +60,12 @@ def _check_loops(loops: Sequence[ClosedLoop]) -> None:
             and (lp.udot_max is None or np.array_equal(lp.udot_max, a.udot_max))
         )
         if not same:
-            raise ValueError(
+            raise SpecError(
                 f"loops[{k}]: differs from loops[0] in n, m, n_hat, u_max, tau or "
                 "udot_max (the switched loops share one plant and actuator)"
             )
         if lp.controller_weights is None and lp.gains.shape[0] > 1:
-            raise ValueError(
+            raise SpecError(
                 f"loops[{k}]: a vertex plant without membership functions has no "
                 "controller blending to switch; build the loops from a Plant"
             )
@@ -141,7 +142,10 @@ def simulate_switched(
         ``weights`` (zeta,), applied as they are.
     x0 : (n_hat,) start; t_end, dt : horizon and integration step
         (``stable_step`` / ``plant_step`` of the loops).
-    smoothing : a ``Smoothing`` (delta_t, bridges) or None (hard switching)
+    smoothing : a ``Smoothing`` (delta_t, bridges, proven) or None (hard
+        switching); its ``proven`` levels are handed to the law
+        (``law.use_bridges``): a bridged switch starts only inside the sets
+        its bridge is proven on (Thm 5.2.1 with the box LMIs).
     x_t : optional set-point hook (t, x, mode) -> (x_t, u_t or None), evaluated
         every ``every`` steps and held in between (a schedule or a governor).
     every : the law's (and the hook's) sample period in steps.
@@ -157,37 +161,38 @@ def simulate_switched(
     """
     zeta = len(loops)
     if every < 1:
-        raise ValueError(f"every = {every}: must be >= 1 step")
+        raise SpecError(f"every = {every}: must be >= 1 step")
     if not dt > 0 or not t_end > 0:
-        raise ValueError(f"dt = {dt}, t_end = {t_end}: both must be > 0")
+        raise SpecError(f"dt = {dt}, t_end = {t_end}: both must be > 0")
     soft = hasattr(law, "weights")
     bridges: dict[tuple[int, int], int] = {}
     comps = list(loops)
     delta = 0.0
     if smoothing is not None:
         if soft:
-            raise ValueError(
+            raise SpecError(
                 "smoothing: an RFS law blends by its own weights; use no smoothing"
             )
         delta = float(smoothing.delta_t)  # type: ignore[attr-defined]
         for (a, b), F in smoothing.bridges.items():  # type: ignore[attr-defined]
             if not (0 <= a < zeta and 0 <= b < zeta):
-                raise ValueError(
-                    f"smoothing.bridges key {(a, b)}: levels 0..{zeta - 1}"
-                )
+                raise SpecError(f"smoothing.bridges key {(a, b)}: levels 0..{zeta - 1}")
             F = np.asarray(F, dtype=float)
             if F.shape != loops[b].gains.shape:
-                raise ValueError(
+                raise SpecError(
                     f"smoothing.bridges[{(a, b)}]: gains must have the shape "
                     f"{loops[b].gains.shape} of level {b + 1}'s (its premise blends "
                     f"the bridge), got {F.shape}"
                 )
             bridges[(a, b)] = len(comps)
             comps.append(dataclasses.replace(loops[b], gains=F))
+        proven = getattr(smoothing, "proven", None)
+        if proven and hasattr(law, "use_bridges"):
+            law.use_bridges(proven)  # bridged switches only inside the proven sets
     loop, state = composite_loop(comps)
     x = np.array(x0, dtype=float).reshape(1, -1)
     if x.shape[1] != loop.n_hat:
-        raise ValueError(f"x0: expected {loop.n_hat} values, got {x.shape[1]}")
+        raise SpecError(f"x0: expected {loop.n_hat} values, got {x.shape[1]}")
     names = (
         mode_names
         or tuple(getattr(law, "mode_names", ()))
@@ -276,7 +281,7 @@ def simulate_switched(
             if ctx["ramp"] is None or soft:
                 new = int(law.select(t, xs[0], int(ctx["active"])))  # type: ignore[attr-defined]
                 if not 0 <= new < zeta:
-                    raise ValueError(f"law.select returned {new}: not in 0..{zeta - 1}")
+                    raise SpecError(f"law.select returned {new}: not in 0..{zeta - 1}")
                 old = int(ctx["active"])
                 if old >= 0 and new != old:
                     switches.append((t, old, new))

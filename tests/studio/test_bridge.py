@@ -5,25 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.helpers import ex223_actuator_spec
+from tsstudio.errors import SpecError
 from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend
 from tsstudio.lmi.bridge import check_bridge, design_bridge, needs_bridge
-from tsstudio.setpoint.switching import bridge_between
+from tsstudio.setpoint.switching import (
+    bridge_between,
+    common_lyapunov,
+    one_lyapunov_function,
+)
 from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.pipeline import synthesize
 
-
-def _spec(alpha: float, x1: float) -> DesignSpec:
-    """System (3.22): Ex. 2.2.3 with the actuator, u_max 7, u_dot_max 50, tau 50."""
-    return DesignSpec(
-        plant="textbook/ex-2.2.3",
-        uod={"x1": x1},
-        u_max=np.array([7.0]),
-        udot_max=np.array([50.0]),
-        tau=np.array([50.0]),
-        gains="co-design",
-        alpha=alpha,
-        uod_in_lmi=True,
-    )
+_spec = ex223_actuator_spec
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +92,17 @@ def test_common_P_needs_no_bridge(designs):
     slow, _ = designs
     _, Q = _data(slow)
     assert not needs_bridge(Q, Q.copy())
+    # a scaled copy is the same Lyapunov function (Cor. 5.2.1): no bridge either,
+    # and the switching side's test agrees (the review's Q vs 2 Q case)
+    assert not needs_bridge(Q, 2.0 * Q)
+    assert one_lyapunov_function(np.stack([np.linalg.inv(Q), 0.5 * np.linalg.inv(Q)]))
+    Q2 = Q.copy()
+    Q2[0, 0] *= 1.01
+    assert needs_bridge(Q, Q2)
+    assert not one_lyapunov_function(np.stack([np.linalg.inv(Q), np.linalg.inv(Q2)]))
+    assert common_lyapunov is one_lyapunov_function  # the old name still imports
+    with pytest.raises(SpecError, match="proportional: shapes differ"):
+        needs_bridge(Q, np.eye(2))
 
 
 def test_bridge_without_actuator():

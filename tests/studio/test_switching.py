@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.helpers import ex223_actuator_spec
+from tsstudio.errors import SpecError
 from tsstudio.model.rfs import Partition, RuleBase
 from tsstudio.setpoint.switching import (
     MultipleLyapunovSwitching,
@@ -23,22 +25,9 @@ from tsstudio.setpoint.switching import (
 from tsstudio.sim.integrate import simulate_batch, stable_step
 from tsstudio.sim.switched import simulate_switched
 from tsstudio.sim.trace import Trace
-from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.pipeline import synthesize
 
-
-def _spec(alpha: float, x1: float) -> DesignSpec:
-    """System (3.22): Ex. 2.2.3 with the actuator, u_max 7, u_dot_max 50, tau 50."""
-    return DesignSpec(
-        plant="textbook/ex-2.2.3",
-        uod={"x1": x1},
-        u_max=np.array([7.0]),
-        udot_max=np.array([50.0]),
-        tau=np.array([50.0]),
-        gains="co-design",
-        alpha=alpha,
-        uod_in_lmi=True,
-    )
+_spec = ex223_actuator_spec
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +93,15 @@ def test_nested_run_switches_only_inwards(nested):
         assert tr.mode[0] == 1 and tr.mode[-1] == 0
         assert len(tr.switches) == 1 and tr.switches[0][1:] == (1, 0)
         assert tr.blend.shape == (len(tr.t), 2)
-        np.testing.assert_array_equal(tr.blend[np.arange(len(tr.t)), tr.mode], 1.0)
+        # independent of the law: the recorded mode is the innermost DA that
+        # holds the recorded x ((4.7) recomputed), and the recorded command is
+        # that level's own controller, F_mode x (no other level mixed in)
+        np.testing.assert_array_equal(innermost(P, eta, tr.x), tr.mode)
+        for q in (0, 1):
+            k = np.flatnonzero(tr.mode == q)
+            np.testing.assert_allclose(
+                tr.v[k], loops[q].command(tr.x[k], None), rtol=1e-12, atol=1e-12
+            )
         V = lyapunov_values(P, tr.x)
         Va = V[np.arange(len(tr.t)), tr.mode]
         for q in (0, 1):  # V of the active level never increases
@@ -243,33 +240,52 @@ def test_smoothing_lowers_the_jump_at_a_switch(nested):
     )
     br = bridge_between(nested["outer"], nested["inner"], level=0.5)
     assert br.ok
+    # the bridge is proven (boxes included) on X(P_w, 0.5 eta_0w) only: the
+    # switch must start inside both sets, phase 2 inside the inner one
+    sm = Smoothing(0.1, {(1, 0): br.gains}, {(1, 0): (0.5, 0.5)})
     bridged = simulate_switched(
-        loops,
-        NestedSwitching(P, eta),
-        x0,
-        6.0,
-        dt,
-        names,
-        smoothing=Smoothing(0.1, {(1, 0): br.gains}),
+        loops, NestedSwitching(P, eta), x0, 8.0, dt, names, smoothing=sm
     )
     j_hard = switch_jumps(hard)[0]
     j_ramp = switch_jumps(ramp, window=0.2)[0]
     j_bridge = switch_jumps(bridged, window=0.2)[0]
     assert j_hard == pytest.approx(1.153, abs=0.01)
     assert j_ramp == pytest.approx(0.136, abs=0.01)
-    assert j_bridge == pytest.approx(0.149, abs=0.01)
+    assert j_bridge == pytest.approx(0.108, abs=0.01)
     assert j_ramp < 0.15 * j_hard and j_bridge < 0.15 * j_hard
-    for tr in (ramp, bridged):
+    for tr, own in ((ramp, Smoothing(0.2)), (bridged, sm)):
         assert len(tr.switches) == 1
-        assert check_switches(tr, P, eta, every_sample=True) == []
+        assert check_switches(tr, P, eta, every_sample=True, smoothing=own) == []
         assert np.max(np.abs(tr.x[-1])) < 5e-3
+    # the gate: the switch waits for V_1 <= 0.5 (hard switching: at V_1 = 1)
+    t_b = bridged.switches[0][0]
+    V = lyapunov_values(P, bridged.x)
+    kb = int(np.argmin(np.abs(bridged.t - t_b)))
+    assert V[kb, 0] <= 0.5 < V[kb - 1, 0] and V[kb, 1] <= 0.5
+    assert t_b > hard.switches[0][0] + 1.0
+    # the same bridge with a law that switches at the full DA (the old gap):
+    # check_switches reports the switch and phase 2 outside the proven set
+    gap = simulate_switched(
+        loops,
+        NestedSwitching(P, eta),
+        x0,
+        3.0,
+        dt,
+        names,
+        smoothing=Smoothing(0.1, {(1, 0): br.gains}),
+    )
+    found = check_switches(gap, P, eta, smoothing=sm)
+    assert len(found) == 2
+    assert "the switch outside the bridge's proven set of level 1" in found[0]
+    assert "phase 2 outside" in found[1]
+    assert check_switches(gap, P, eta) == []  # Thm 4.3.1 alone does not see it
     # the ramp's weights: 1 -> 0 on the outer level over 0.2 s, rows sum to 1
     t_s = ramp.switches[0][0]
     k = np.flatnonzero((ramp.t > t_s) & (ramp.t < t_s + 0.2 - 1e-9))
     assert np.all(np.diff(ramp.blend[k, 0]) > 0)
     np.testing.assert_allclose(ramp.blend.sum(axis=1), 1.0)
     # with the bridge the loops carry 1 - mu_bridge: zero at the phase change
-    kb = np.argmin(np.abs(bridged.t - (bridged.switches[0][0] + 0.1)))
+    kb = np.argmin(np.abs(bridged.t - (t_b + 0.1)))
     assert bridged.blend[kb].sum() == pytest.approx(0.0, abs=1e-9)
 
 
@@ -313,6 +329,44 @@ def test_rfs_switching_blends_the_controllers(nested):
         simulate_switched(
             loops, law, x0, 1.0, dt, ("x1", "x2", "u"), smoothing=Smoothing(0.1)
         )
+
+
+def test_bad_switching_input_is_refused_with_the_field_and_range(nested):
+    """Review item 9: indefinite P, NaN gains, bad proven levels, a trace without
+    a command; every refusal a SpecError naming the field."""
+    x = np.zeros((1, 2))
+    with pytest.raises(SpecError, match=r"P\[0\]: must be positive definite"):
+        innermost(-np.eye(2)[None], np.ones(1), x)  # -I would mark every x inside
+    with pytest.raises(SpecError, match=r"P\[1\]: must be positive definite"):
+        NestedSwitching(np.stack([np.eye(2), np.diag([1.0, 0.0])]), np.ones(2))
+    with pytest.raises(SpecError, match=r"P\[0\]: must be symmetric"):
+        MultipleLyapunovSwitching(np.array([[[1.0, 0.5], [0.0, 1.0]]]), np.ones(1))
+    with pytest.raises(SpecError, match="P: every entry must be finite"):
+        innermost(np.full((1, 2, 2), np.nan), np.ones(1), x)
+    with pytest.raises(SpecError, match="eta: every level value must be finite"):
+        innermost(np.eye(2)[None], np.array([np.inf]), x)
+    F = np.zeros((2, 1, 3))
+    with pytest.raises(SpecError, match=r"smoothing.bridges\[\(1, 0\)\]: every gain"):
+        Smoothing(0.1, {(1, 0): np.full((2, 1, 3), np.nan)})
+    with pytest.raises(SpecError, match="smoothing.delta_t = nan"):
+        Smoothing(float("nan"))
+    with pytest.raises(SpecError, match=r"smoothing.proven key \(0, 1\): no bridge"):
+        Smoothing(0.1, {(1, 0): F}, {(0, 1): (0.5, 0.5)})
+    with pytest.raises(SpecError, match=r"smoothing.proven\[\(1, 0\)\]"):
+        Smoothing(0.1, {(1, 0): F}, {(1, 0): (0.5, -1.0)})
+    with pytest.raises(SpecError, match="proven key"):
+        NestedSwitching(nested["P"], nested["eta"], proven={(0, 5): (0.5, 0.5)})
+    hybrid = Trace(
+        t=np.arange(3.0),
+        x=np.zeros((3, 2)),
+        u=np.zeros((3, 0)),
+        v=np.zeros((3, 0)),
+        state_names=("a", "b"),
+        mode=np.array([0, 1, 1]),
+        switches=((1.0, 0, 1),),
+    )
+    with pytest.raises(SpecError, match="trace.v has no channels"):
+        switch_jumps(hybrid)
 
 
 def test_bad_input_is_named(nested):
@@ -439,6 +493,8 @@ def test_bridged_smoothing_for_the_levels(nested):
     designs = [nested["inner"], nested["outer"]]
     sm, res = bridged_smoothing(designs, 0.1, pairs=[(1, 0)], level=0.5)
     assert set(sm.bridges) == {(1, 0)} and res[(1, 0)].ok
+    # the proven sets: level * eta_0 of each design (eta_0 = 1 here)
+    assert sm.proven == {(1, 0): (0.5, 0.5)}
     with pytest.raises(ValueError, match="no bridge for the switch 2 -> 1"):
         bridged_smoothing(designs, 0.1, pairs=[(1, 0)], level=1.0)
     sm2, res2 = bridged_smoothing(designs, 0.1, pairs=[(1, 0)], level=1.0, strict=False)
