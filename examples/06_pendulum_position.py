@@ -8,7 +8,7 @@ switching work; this is its single-controller design.
 
 **Features:**
 
-* ``ts.synthesize`` of ``pendulum/exp-3`` (200 Monte-Carlo runs instead of
+* ``ts.synthesize`` of ``pendulum/exp-3-single`` (200 Monte-Carlo runs instead of
   1000, 20 000 boundary samples instead of 100 000)
 * ``ts.simulate(design, x0)``: a free run of the nonlinear loop (LSODA)
 * the level V(x) / eta along the run, from ``design.P``
@@ -26,7 +26,7 @@ import tsstudio as ts
 
 def main() -> None:
     design = ts.synthesize(
-        ts.open_project("pendulum/exp-3"), mc_runs=200, samples=20_000
+        ts.open_project("pendulum/exp-3-single"), mc_runs=200, samples=20_000
     )
     print(f"det Q        {design.det_Q:.4f}   (u_max = 12 V)")
     print(f"verification {design.verification.summary()}")

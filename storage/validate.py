@@ -6,6 +6,7 @@ Every bad value raises SpecError naming the field (a JSON path such as
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -262,12 +263,24 @@ def spec_from_json(obj: Any) -> DesignSpec | NestedSpec:
     top = _dict(obj, "project")
     name = top.get("preset")
     if isinstance(name, str) and name in preset_names():
-        nested = get_preset(name).spec
-        if isinstance(nested, NestedSpec):
-            outer = _design_spec_from_json(obj, nested.outer)
-            if outer.plant == nested.outer.plant:
-                return nested.replace(outer=outer)
-            return outer
+        pre = get_preset(name).spec
+        if not isinstance(pre, DesignSpec):
+            # a nested (``outer``) or switched (``base``) spec: the design fields
+            # change its DesignSpec; a scene without a design takes none
+            key = "outer" if isinstance(pre, NestedSpec) else "base"
+            inner = getattr(pre, key, None)
+            if not isinstance(inner, DesignSpec):
+                extra = sorted(set(top) & {"design", "plant", "scenario"})
+                if extra:
+                    raise SpecError(
+                        f"{extra[0]}: preset {name!r} is a scene without an LMI "
+                        "design; it takes no design, plant or scenario"
+                    )
+                return pre
+            spec = _design_spec_from_json(obj, inner)
+            if spec.plant != inner.plant:
+                return spec
+            return dataclasses.replace(pre, **{key: spec})
     return _design_spec_from_json(obj)
 
 

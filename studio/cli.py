@@ -201,7 +201,17 @@ def _overrides(spec: object, args: argparse.Namespace) -> object:
         changes["mc_runs"] = args.mc
     if getattr(args, "backend", None) is not None:
         changes["backend"] = args.backend
-    return spec.replace(**changes) if changes else spec  # type: ignore[attr-defined]
+    if not changes:
+        return spec
+    if hasattr(spec, "replace"):  # a DesignSpec, or a NestedSpec (to its outer level)
+        return spec.replace(**changes)  # type: ignore[attr-defined]
+    base = getattr(spec, "base", None)
+    if base is not None:  # a SwitchedSpec: its base DesignSpec
+        import dataclasses
+
+        return dataclasses.replace(spec, base=base.replace(**changes))  # type: ignore[arg-type]
+    flag = next(iter(changes))
+    raise SpecError(f"--{flag.split('_')[0]}: this preset has no LMI design")
 
 
 @contextlib.contextmanager
@@ -257,6 +267,10 @@ def _cmd_design(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec = _overrides(load_spec(args.spec), args)
+    if _is_scene(spec):
+        return _design_scene(spec, args)
+    if _is_switched(spec):
+        return _design_switched(spec, args)
     with _cluster(args):
         t0 = time.perf_counter()
         if isinstance(spec, NestedSpec):
@@ -273,6 +287,123 @@ def _cmd_design(args: argparse.Namespace) -> int:
         ok = _meets(design, args.require)
     print(f"wrote        {out} ({elapsed:.2f} s)")
     return EXIT_OK if ok else EXIT_UNVERIFIED
+
+
+def _is_switched(spec: object) -> bool:
+    from tsstudio.synthesis.switched import SwitchedSpec
+
+    return isinstance(spec, SwitchedSpec)
+
+
+def _is_scene(spec: object) -> bool:
+    from tsstudio.presets import AccScene
+
+    return isinstance(spec, AccScene)
+
+
+def _switched_json(sd: object) -> dict:
+    """The Design JSON of a switched design (experiment III): ``levels`` holds one
+    Design JSON per (Lyapunov function, member controller), each with its own
+    ``verification``; ``switched`` the Lyapunov functions and the joint check."""
+    from tsstudio.storage.validate import design_to_json
+
+    levels = []
+    for lv in sd.lyapunov:  # type: ignore[attr-defined]
+        for c, d in zip(lv.controllers, lv.designs, strict=True):
+            rec = design_to_json(d)
+            rec.pop("project", None)
+            rec.update(q=len(levels) + 1, lyapunov=lv.name, controller=int(c))
+            levels.append(rec)
+    joint = sd.joint  # type: ignore[attr-defined]
+    return {
+        "schema_version": 1,
+        "kind": "switched",
+        "plant": sd.spec.base.plant,  # type: ignore[attr-defined]
+        "state_names": list(sd.state_names),  # type: ignore[attr-defined]
+        "verdict": sd.verdict,  # type: ignore[attr-defined]
+        "levels": levels,
+        "switched": {
+            "title": sd.spec.title,  # type: ignore[attr-defined]
+            "gains": [g.tolist() for g in sd.gains],  # type: ignore[attr-defined]
+            "lyapunov": [
+                {
+                    "name": lv.name,
+                    "controllers": list(lv.controllers),
+                    "P": lv.P.tolist(),
+                    "eta": float(lv.eta),
+                    "det_Q": lv.det_Q,
+                    "alpha": float(lv.alpha),
+                    "verdict": lv.verdict,
+                }
+                for lv in sd.lyapunov  # type: ignore[attr-defined]
+            ],
+            "joint": None
+            if joint is None
+            else {
+                "status": joint.status,
+                "message": joint.message,
+                "alpha": joint.alpha,
+            },
+            "notes": list(sd.notes),  # type: ignore[attr-defined]
+        },
+    }
+
+
+def _design_switched(spec: object, args: argparse.Namespace) -> int:
+    from tsstudio.synthesis import switched
+
+    with _cluster(args):
+        t0 = time.perf_counter()
+        sd = switched.synthesize_switched(spec)
+        elapsed = time.perf_counter() - t0
+    out = _write_json(args.out, _switched_json(sd))
+    print(f"switched     {spec.title or spec.base.plant}")  # type: ignore[attr-defined]
+    for lv in sd.lyapunov:
+        print(
+            f"  {lv.name}: controllers "
+            f"{', '.join(str(c + 1) for c in lv.controllers)}, "
+            f"alpha {lv.alpha:g}, det Q {lv.det_Q:.4g}, eta {lv.eta:.4g}, {lv.verdict}"
+        )
+        for d in lv.designs:
+            print(f"      {d.verification.summary() if d.verification else '-'}")
+    if sd.joint is not None:
+        print(f"joint        {sd.joint.status}: {sd.joint.message}")
+    print(f"verdict      {sd.verdict.upper()} (the worst Lyapunov function)")
+    print(f"wrote        {out} ({elapsed:.2f} s)")
+    ok = sd.verdict in ("certified", "sample-backed") and (
+        args.require != "certified" or sd.verdict == "certified"
+    )
+    return EXIT_OK if ok else EXIT_UNVERIFIED
+
+
+def _design_scene(scene: object, args: argparse.Namespace) -> int:
+    from tsstudio.plants import acc
+
+    rb = acc.rule_base()
+    lo, hi = acc.epsilon_region()
+    out = _write_json(
+        args.out,
+        {
+            "schema_version": 1,
+            "kind": "acc-scene",
+            "scene": scene.kind,  # type: ignore[attr-defined]
+            "modes": list(acc.MODES),
+            "mode_text": dict(acc.MODE_TEXT),
+            "rule_base": rb.rows(),
+            "epsilon_region": {"lo": lo.tolist(), "hi": hi.tolist()},
+            "note": scene.note,  # type: ignore[attr-defined]
+        },
+    )
+    print(f"scene        {scene.title}")  # type: ignore[attr-defined]
+    print("design       none: a hybrid automaton (no LMI design, no verdict)")
+    print(f"modes        {', '.join(f'{m} {acc.MODE_TEXT[m]}' for m in acc.MODES)}")
+    print(
+        f"epsilon      x in [{lo[0]:.4g}, {hi[0]:.4g}] m, "
+        f"v_r in [{lo[1]:.4g}, {hi[1]:.4g}] m/s"
+    )
+    print(f"note         {scene.note}")  # type: ignore[attr-defined]
+    print(f"wrote        {out}")
+    return EXIT_OK
 
 
 def _single(spec: object, arg: str, what: str) -> None:
@@ -379,6 +510,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
+    if _is_scene(spec):
+        return _simulate_scene(spec, args)
+    if _is_switched(spec):
+        return _simulate_switched(_overrides(spec, args), args)
     _single(spec, args.spec, "simulate")
     if scenario is None:
         raise SpecError(
@@ -441,6 +576,172 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"wrote        {out}")
     good = summ["converged"] and not summ["violations"]
     return EXIT_OK if good and _meets(design, args.require) else EXIT_UNVERIFIED
+
+
+def _trace_json(trace: object) -> dict:
+    """The trace fields every run writes, ``mode`` etc. where the run has them."""
+
+    def lst(a: object) -> object:
+        return None if a is None else np.asarray(a).tolist()
+
+    tr = trace
+    return {
+        "t": lst(tr.t),  # type: ignore[attr-defined]
+        "x": lst(tr.x),  # type: ignore[attr-defined]
+        "u": lst(tr.u),  # type: ignore[attr-defined]
+        "v": lst(tr.v),  # type: ignore[attr-defined]
+        "x_t": lst(tr.x_t),  # type: ignore[attr-defined]
+        "state_names": list(tr.state_names),  # type: ignore[attr-defined]
+        "mode": lst(tr.mode),  # type: ignore[attr-defined]
+        "mode_names": list(tr.mode_names),  # type: ignore[attr-defined]
+        "blend": lst(tr.blend),  # type: ignore[attr-defined]
+        "switches": [list(s) for s in tr.switches],  # type: ignore[attr-defined]
+    }
+
+
+def _shortened(schedule: object, t_end: float) -> object:
+    """The set-point schedule cut at ``t_end`` (a ramp ends where it is then)."""
+    import dataclasses
+
+    segs = []
+    for t0, t1, a, b in schedule.segments:  # type: ignore[attr-defined]
+        if t0 >= t_end:
+            break
+        if t1 > t_end:
+            b = a + (b - a) * (t_end - t0) / (t1 - t0)
+            t1 = t_end
+        segs.append((t0, t1, a, b))
+    return dataclasses.replace(schedule, segments=tuple(segs))  # type: ignore[type-var]
+
+
+def _simulate_switched(spec: object, args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from tsstudio.presets import get_preset, preset_names
+    from tsstudio.setpoint import exp3
+    from tsstudio.synthesis import switched
+
+    scenario = None
+    if args.spec in preset_names():
+        scenario = get_preset(args.spec).switched_scenario
+    scenario = scenario or exp3.Exp3Scenario()
+    if args.governor not in (None, "curve"):
+        raise SpecError(
+            f"--governor = {args.governor}: experiment III runs GINA by Alg. 6.5.1 "
+            "('curve')"
+        )
+    if args.t_end is not None:
+        if not 0 < args.t_end <= 600:
+            raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+        sched = _shortened(scenario.schedule, args.t_end)
+        scenario = dataclasses.replace(scenario, schedule=sched)
+    with _cluster(args):
+        sd = switched.synthesize_switched(spec)
+    if sd.verdict not in ("certified", "sample-backed"):
+        print(
+            f"tsstudio: warning: the switched design is {sd.verdict}", file=sys.stderr
+        )
+    run = exp3.run_exp3(sd, scenario)
+    tr = run.trace
+    problems = exp3.lyapunov_check(run, scenario.schedule)
+    dv, du = exp3.switch_jumps(run, sd)
+    u_max = float(np.max(spec.base.u_max))  # type: ignore[attr-defined]
+    max_u = float(np.max(np.abs(tr.u))) if tr.u.size else 0.0
+    da_max = float(np.max(run.da_ratio))
+    summary = {
+        "lyapunov_check": problems,
+        "max_abs_u": max_u,
+        "u_max": u_max,
+        "max_da_ratio": da_max,
+        "switches": len(tr.switches),
+        "lyapunov_switches": [list(s) for s in run.lyapunov_switches],
+        "switch_jump_dv": dv,
+        "switch_jump_du": du,
+        "final_error": float(abs(tr.x[-1, 1] - run.x_d[-1])),
+    }
+    obj = {
+        **_trace_json(tr),
+        "lyapunov": run.lyapunov.tolist(),
+        "lyapunov_names": list(run.lyapunov_names),
+        "da_ratio": run.da_ratio.tolist(),
+        "x_d": run.x_d.tolist(),
+        "summary": summary,
+        "design": {
+            "verdict": sd.verdict,
+            "lyapunov": [
+                {
+                    "name": lv.name,
+                    "det_Q": lv.det_Q,
+                    "eta": lv.eta,
+                    "verdict": lv.verdict,
+                }
+                for lv in sd.lyapunov
+            ],
+        },
+    }
+    out = _write_json(args.out, obj)
+    names = tr.mode_names
+    used = sorted({names[int(m)] for m in tr.mode}) if tr.mode is not None else []
+    print(
+        f"scenario     experiment III, {scenario.schedule.t_end:g} s, "
+        f"smoothing {scenario.smoothing}"
+    )
+    print(
+        f"design       {sd.verdict}: "
+        + ", ".join(f"{lv.name} {lv.verdict}" for lv in sd.lyapunov)
+    )
+    print(f"modes        {', '.join(used)}; {len(tr.switches)} switches")
+    print(f"max |u|      {max_u:.4g} (u_max {u_max:g})")
+    print(f"valid DA     max V/eta of the active V = {da_max:.4g}")
+    held = "holds at every switch" if not problems else "; ".join(problems)
+    print(f"Thm 4.3.1    {held}")
+    print(f"switch jump  max |dv| {dv:.4g}, |du| {du:.4g}")
+    print(f"final error  {summary['final_error']:.4g} m")
+    print(f"wrote        {out}")
+    good = not problems and max_u <= u_max * (1 + 1e-9) and da_max <= 1 + 1e-6
+    meets = sd.verdict == "certified" or (
+        args.require != "certified" and sd.verdict == "sample-backed"
+    )
+    return EXIT_OK if good and meets else EXIT_UNVERIFIED
+
+
+def _simulate_scene(scene: object, args: argparse.Namespace) -> int:
+    from tsstudio.plants import acc
+
+    if args.governor is not None:
+        raise SpecError("--governor: the ACC scenes have no reference governor")
+    t_end = scene.t_end if args.t_end is None else args.t_end  # type: ignore[attr-defined]
+    if not 0 < t_end <= 7200:
+        raise SpecError(f"--t-end = {t_end:g} s: must be in (0, 7200] s")
+    run = acc.simulate_automaton if scene.kind == "automaton" else acc.simulate_rfs  # type: ignore[attr-defined]
+    tr = run(scene.x0, t_end)  # type: ignore[attr-defined]
+    st = acc.stats(tr)
+    obj = {
+        **_trace_json(tr),
+        "summary": {
+            "max_abs_acc": st.max_acc,
+            "max_jump": st.max_jump,
+            "mean_jump": st.mean_jump,
+            "rms_acc": st.rms_acc,
+            "x_range": list(st.x_range),
+            "v_range": list(st.v_range),
+            "inside_epsilon_region": st.inside,
+            "switches": len(tr.switches),
+            "failure": tr.failure,
+        },
+    }
+    out = _write_json(args.out, obj)
+    print(f"scenario     {scene.title}, {t_end:g} s from x0 = {list(scene.x0)}")  # type: ignore[attr-defined]
+    print(
+        f"max |v_r'|   {st.max_acc:.4g} m/s^2 (largest jump {st.max_jump:.4g}, "
+        f"mean jump {st.mean_jump:.4g}, rms {st.rms_acc:.4g})"
+    )
+    print(f"x range      [{st.x_range[0]:.5g}, {st.x_range[1]:.5g}] m")
+    print(f"v_r range    [{st.v_range[0]:.4g}, {st.v_range[1]:.4g}] m/s")
+    print(f"epsilon      {'inside' if st.inside else 'NOT inside'} the region")
+    print(f"switches     {len(tr.switches)}")
+    print(f"wrote        {out}")
+    return EXIT_OK if not tr.failure else EXIT_UNVERIFIED
 
 
 def _cmd_export(args: argparse.Namespace) -> int:

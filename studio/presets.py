@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -11,7 +12,14 @@ from tsstudio.setpoint.scenario import Scenario
 from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.nested import LevelSpec, NestedSpec
 
-__all__ = ["PENDULUM_LQR_Q", "PENDULUM_UOD", "Preset", "get_preset", "preset_names"]
+__all__ = [
+    "PENDULUM_LQR_Q",
+    "PENDULUM_UOD",
+    "AccScene",
+    "Preset",
+    "get_preset",
+    "preset_names",
+]
 
 PENDULUM_UOD = {"phi": 0.44, "phi_dot": 2 * np.pi}
 """UoD (7.3): phi_max = 0.44 rad, phi_dot_max = 2 pi rad/s."""
@@ -20,13 +28,31 @@ PENDULUM_LQR_Q = np.diag([51467.0, 71162.0, 0.0, 0.0])
 
 
 @dataclass(frozen=True, slots=True)
+class AccScene:
+    """The car-distance scene of Sec. 7.3: no LMI design, a hybrid automaton
+    (``kind`` "automaton") or its switched RFS ("rfs"), ``tsstudio.plants.acc``
+    (mode flows and rule base reconstructed, docs/decisions.md §10)."""
+
+    kind: str
+    x0: tuple[float, float] = (3750.0, 0.0)
+    """Start [x (distance, m), v_r (rear car's speed, m/s)]."""
+    t_end: float = 1200.0
+    plant: str = "acc"
+    title: str = ""
+    note: str = ""
+
+
+@dataclass(frozen=True, slots=True)
 class Preset:
     name: str
     title: str
     note: str
-    spec: DesignSpec | NestedSpec
-    """A single design, or nested designs (Alg. 4.2.1)."""
+    spec: Any
+    """A DesignSpec (one design), a NestedSpec (Alg. 4.2.1), a SwitchedSpec
+    (``tsstudio.synthesis.switched``, experiment III) or an AccScene."""
     scenario: Scenario | None = None
+    switched_scenario: Any = None
+    """The switched run's scenario (an Exp3Scenario), or None."""
 
     @property
     def nested(self) -> bool:
@@ -202,22 +228,70 @@ _PRESETS = [
         ),
     ),
     Preset(
-        "pendulum/exp-3",
-        "Pendulum experiment III: limits (position-oriented controller)",
-        "u_max = 12 V with Q_LQR,1 of Table 7.1 (Sec. 7.1, Fig. 7.4); the switched "
-        "architecture comes with the switching work.",
+        "pendulum/exp-3-single",
+        "Pendulum experiment III: limits (position-oriented controller alone)",
+        "u_max = 12 V with Q_LQR,1 of Table 7.1 (Sec. 7.1, Fig. 7.4): the first "
+        "controller of experiment III as a single design (pendulum/exp-3 is the "
+        "switched experiment).",
         _pendulum(12.0, lqr_Q=np.diag([51470.0, 71160.0, 0.0, 0.0])),
     ),
 ]
 
-_BY_NAME = {p.name: p for p in _PRESETS}
+
+def _exp3() -> Preset:
+    # experiment III (helper H4's tsstudio.setpoint.exp3): imported on first
+    # use, it pulls in the switched simulator and synthesis
+    from tsstudio.setpoint.exp3 import EXP3
+
+    return Preset(
+        EXP3.name, EXP3.title, EXP3.note, EXP3.spec, switched_scenario=EXP3.scenario
+    )
+
+
+_ACC_NOTE = (
+    "Sec. 7.3: the rear car follows a leading car at 50 km/h, v_r in [0, 70] "
+    "km/h, deceleration below 801 m, acceleration above 3750 m. The mode flows "
+    "(a_dec = a_acc = 1 m/s^2) and the rule base of Table 7.2 are "
+    "reconstructions (docs/decisions.md §10). "
+)
+
+
+def _acc(kind: str) -> Preset:
+    if kind == "automaton":
+        title = "Car distance control: the hybrid automaton (Sec. 7.3, Fig. 7.12)"
+        note = _ACC_NOTE + "Four modes f1..f4 switched by guards; region stability."
+    else:
+        title = "Car distance control: the switched RFS (Sec. 7.3, Thm 5.3.1)"
+        note = _ACC_NOTE + (
+            "The automaton smoothed by recurrent-fuzzy switching (5.5)-(5.10), "
+            "checked against the automaton's epsilon-region; tsstudio simulate "
+            "prints max |v_r'|, its largest jump and its rms for both scenes."
+        )
+    return Preset(f"acc/{kind}", title, note, AccScene(kind, title=title, note=note))
+
+
+_LAZY = {
+    "pendulum/exp-3": _exp3,
+    "acc/automaton": lambda: _acc("automaton"),
+    "acc/rfs": lambda: _acc("rfs"),
+}
+"""Presets built on first use (their modules are heavier or optional)."""
+
+_BY_NAME: dict[str, Preset] = {p.name: p for p in _PRESETS}
+_ORDER = [p.name for p in _PRESETS]
+_ORDER[
+    _ORDER.index("pendulum/exp-3-single") : _ORDER.index("pendulum/exp-3-single")
+] = ["pendulum/exp-3"]
+_ORDER += ["acc/automaton", "acc/rfs"]
 
 
 def preset_names() -> list[str]:
-    return [p.name for p in _PRESETS]
+    return list(_ORDER)
 
 
 def get_preset(name: str) -> Preset:
+    if name not in _BY_NAME and name in _LAZY:
+        _BY_NAME[name] = _LAZY[name]()
     try:
         return _BY_NAME[name]
     except KeyError:
