@@ -11,8 +11,12 @@ Then the epsilon-region (derived from the flows) and the RFS's region
 By construction the blend of +a and -a never exceeds a, so over a run that
 starts at or beyond the band edges (x <= 801 or x >= 3750, crisp memberships)
 the RFS's max |v_r'| equals the automaton's (a = 1 m/s^2); smaller are its
-RMS, its max |v_r'| and jump after the first cycle, and both over the whole run
-from states inside the band.
+RMS over the whole run, its max |v_r'| and jump over [T_SMOOTH, T_END] and
+[T_TAIL, T_END], and both over the whole run from states inside the band.
+Per RFS run also: the last time |v_r'| > 0.25 and the last jump > 0.26 (the
+end of its transient), the samples outside the epsilon-region before and
+after t_p, and max |x_rfs - x_aut| before t_p (the RFS acts as the automaton
+beyond the band edges, where its memberships are crisp).
 
     python bench/bench_acc.py
 """
@@ -21,9 +25,12 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from tsstudio.plants import acc
 
 T_END = 2000.0
+T_SMOOTH = 250.0
 T_TAIL = 800.0
 P = acc.AccParams()
 STARTS = [
@@ -56,26 +63,50 @@ def main() -> None:
     ha = acc.automaton(P)
     head = (
         f"{'x0 [m, m/s]':>18} {'loop':>4} | {'max|a|':>7} {'jump':>6} {'rms':>6} | "
-        f"{'tail max|a|':>11} {'jump':>6} | {'tail x range m':>17} "
-        f"{'tail v range':>13} | {'stable':>6} {'t_p s':>7} {'in eps':>6} {'sim s':>6}"
+        f"{'>=250 max|a|':>12} {'jump':>6} | {'>=800 max|a|':>12} {'jump':>6} | "
+        f"{'tail x range m':>17} {'tail v range':>13} | {'stable':>6} {'t_p s':>7} "
+        f"{'out<=tp':>7} {'out>tp':>6} {'dx<tp':>8} | {'t|a|>.25':>8} "
+        f"{'tjump>.26':>9} {'sim s':>6}"
     )
     print(head)
     print("-" * len(head))
     for x0 in STARTS:
+        runs = {}
         for name, fn in (("aut", acc.simulate_automaton), ("rfs", acc.simulate_rfs)):
             t0 = time.perf_counter()
-            tr = fn(x0, T_END, P)
-            wall = time.perf_counter() - t0
+            runs[name] = fn(x0, T_END, P)
+            runs[name + "_wall"] = time.perf_counter() - t0
+        for name in ("aut", "rfs"):
+            tr = runs[name]
             s = acc.stats(tr, P)
+            sw = acc.stats(tr, P, t_from=T_SMOOTH)
             st = acc.stats(tr, P, t_from=T_TAIL)
             ok, t_p = ha.region_stable(tr)
+            ins = np.all((tr.x >= lo - 1e-9) & (tr.x <= hi + 1e-9), axis=1)
+            pre = tr.t <= t_p + 1e-9
+            out_pre = int(np.sum(~ins[pre])) if t_p > 0 else 0
+            out_post = int(np.sum(~ins[~pre]))
+            dx = (
+                float(np.max(np.abs(tr.x[pre] - runs["aut"].x[pre])))
+                if t_p > 0
+                else 0.0
+            )
+            a = tr.u[:, 0]
+            big = np.flatnonzero(np.abs(a) > 0.25)
+            jb = np.flatnonzero(np.abs(np.diff(a)) > 0.26)
+            t_a = float(tr.t[big[-1]]) if big.size else 0.0
+            t_j = float(tr.t[jb[-1] + 1]) if jb.size else 0.0
             print(
                 f"({x0[0]:7.1f}, {x0[1]:6.2f}) {name:>4} | {s.max_acc:7.3f} "
-                f"{s.max_jump:6.3f} {s.rms_acc:6.3f} | {st.max_acc:11.3f} "
-                f"{st.max_jump:6.3f} | [{st.x_range[0]:7.1f}, {st.x_range[1]:7.1f}] "
+                f"{s.max_jump:6.3f} {s.rms_acc:6.3f} | {sw.max_acc:12.3f} "
+                f"{sw.max_jump:6.3f} | {st.max_acc:12.3f} {st.max_jump:6.3f} | "
+                f"[{st.x_range[0]:7.1f}, {st.x_range[1]:7.1f}] "
                 f"[{st.v_range[0]:5.2f}, {st.v_range[1]:5.2f}] | {ok!s:>6} "
-                f"{t_p:7.1f} {st.inside!s:>6} {wall:6.2f}"
+                f"{t_p:7.1f} {out_pre:7d} {out_post:6d} {dx:8.1e} | {t_a:8.1f} "
+                f"{t_j:9.1f} {runs[name + '_wall']:6.2f}"
             )
+        ratio = acc.stats(runs["rfs"], P).rms_acc / acc.stats(runs["aut"], P).rms_acc
+        print(f"{'':>18} rfs/aut: rms {ratio:.3f}")
 
 
 if __name__ == "__main__":

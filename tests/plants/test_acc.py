@@ -58,6 +58,12 @@ def test_automaton_cycles_through_all_modes_and_fills_epsilon(runs):
     assert ta.x[i - 1, 0] > 801.0 >= ta.x[i, 0] - 1.0
 
 
+# t_p (Def. 2.3.1, the last sample outside the epsilon-region) of both loops:
+# 0 from the starts inside the region; from the two starts outside it the RFS
+# acts exactly as the automaton (crisp memberships beyond the band edges)
+T_P = {(5000.0, 0.0): 241.6, (300.0, P.v_max): 48.5}
+
+
 @pytest.mark.parametrize("x0", EDGE_STARTS + BAND_STARTS)
 def test_both_loops_are_region_stable_and_the_rfs_stays_inside(runs, x0):
     ta, tr = runs[x0]
@@ -65,47 +71,63 @@ def test_both_loops_are_region_stable_and_the_rfs_stays_inside(runs, x0):
     ok_a, tp_a = ha.region_stable(ta)
     ok_r, tp_r = ha.region_stable(tr)
     assert ok_a and ok_r
-    assert tp_r <= tp_a + 1e-9 or tp_r < 300.0
-    # Thm 5.3.1: after t_p the RFS run lies in the automaton's epsilon-region, and
+    assert tp_a == pytest.approx(T_P.get(x0, 0.0), abs=1e-6)
+    assert tp_r == pytest.approx(tp_a, abs=1e-9)  # the same entry time
+    # Thm 5.3.1 over the whole run: every sample after t_p lies in the
+    # automaton's epsilon-region; before t_p (only from the starts outside it)
+    # every sample lies outside and the RFS run is the automaton's run
+    lo, hi = acc.epsilon_region(P)
+    inside = np.all((tr.x >= lo - 1e-9) & (tr.x <= hi + 1e-9), axis=1)
+    assert np.all(inside[tr.t > tp_r + 1e-9])
+    before = tr.t <= tp_r + 1e-9
+    if x0 in T_P:
+        assert not np.any(inside[before])
+        np.testing.assert_allclose(tr.x[before], ta.x[before], atol=1e-9)
+    else:
+        assert np.all(inside)  # t_p = 0: the whole run, the first sample included
     # after the first cycle within the (smaller) region derived in rfs_region
-    assert acc.stats(tr, P, t_from=tp_r + P.dt).inside
-    lo, hi = acc.rfs_region(P)
+    r_lo, r_hi = acc.rfs_region(P)
     tail = tr.x[tr.t >= T_TAIL]
-    assert np.all(tail >= lo - [2.0, 0.05]) and np.all(tail <= hi + [2.0, 0.05])
-    e_lo, e_hi = acc.epsilon_region(P)
-    assert hi[0] - lo[0] < 0.2 * (e_hi[0] - e_lo[0])
+    assert np.all(tail >= r_lo - [2.0, 0.05]) and np.all(tail <= r_hi + [2.0, 0.05])
+    assert r_hi[0] - r_lo[0] < 0.2 * (hi[0] - lo[0])
+
+
+T_SMOOTH = 250.0
+"""From every start here the RFS's |v_r'| stays below 0.25 m/s^2 after 232 s
+at the latest, its jumps below 0.26 after 518 s (measured; bench/bench_acc.py
+prints both times per start)."""
 
 
 @pytest.mark.parametrize("x0", EDGE_STARTS + BAND_STARTS)
 def test_rfs_acceleration_is_smoother(runs, x0):
+    """What is smaller, and where: (i) over [T_SMOOTH, T_END] from every start,
+    max |v_r'| (< 0.25) and the largest jump of v_r' (< 0.32; < 0.26 over
+    [T_TAIL, T_END]) against the automaton's 1 and 1 in the same windows;
+    (ii) over the whole run from every start, the RMS of v_r' (< 0.7 times);
+    (iii) over the whole run from the band starts, max |v_r'| and the jump
+    (next test). Over the whole run from the edge starts max |v_r'| is NOT
+    smaller: both are a = 1 m/s^2 (the RFS acts crisply beyond the band)."""
     ta, tr = runs[x0]
     sa, sr = acc.stats(ta, P), acc.stats(tr, P)
-    # by construction the blend of +a and -a never exceeds a: max |v_r'| <= a
-    assert sa.max_acc == pytest.approx(1.0)
-    assert sr.max_acc <= sa.max_acc + 1e-12
-    assert sr.max_jump <= sa.max_jump + 1e-12
     assert sr.rms_acc < 0.7 * sa.rms_acc
-    # after the first cycle strictly smaller, by a factor of about 4
-    ta_tail, tr_tail = acc.stats(ta, P, t_from=T_TAIL), acc.stats(tr, P, t_from=T_TAIL)
-    assert ta_tail.max_acc == pytest.approx(1.0) and ta_tail.max_jump == pytest.approx(
-        1.0
-    )
-    assert tr_tail.max_acc < 0.26 and tr_tail.max_jump < 0.26
+    wa = acc.stats(ta, P, t_from=T_SMOOTH)
+    wr = acc.stats(tr, P, t_from=T_SMOOTH)
+    assert wa.max_acc == pytest.approx(1.0) and wa.max_jump == pytest.approx(1.0)
+    assert wr.max_acc < 0.25 and wr.max_jump < 0.32
+    # after the first automaton cycle the jumps are smaller still
+    assert acc.stats(tr, P, t_from=T_TAIL).max_jump < 0.26
+    assert acc.stats(ta, P, t_from=T_TAIL).max_jump == pytest.approx(1.0)
+    if x0 in EDGE_STARTS:
+        assert sr.max_acc == pytest.approx(sa.max_acc) == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("x0", BAND_STARTS)
 def test_rfs_is_smoother_over_the_whole_run_from_inside_the_band(runs, x0):
     ta, tr = runs[x0]
     sa, sr = acc.stats(ta, P), acc.stats(tr, P)
+    assert sa.max_acc == pytest.approx(1.0)
     assert sr.max_acc < 0.6 * sa.max_acc
     assert sr.max_jump < 0.6 * sa.max_jump
-
-
-def test_from_the_band_edge_the_rfs_first_acts_as_the_automaton(runs):
-    """Outside the band the memberships are crisp: the first cycle's max is a."""
-    _, tr = runs[(3750.0, 0.0)]
-    s = acc.stats(tr, P)
-    assert s.max_acc == pytest.approx(1.0) and s.max_jump == pytest.approx(1.0)
 
 
 def test_rfs_trace_fields(runs):
