@@ -407,13 +407,22 @@ def _design_scene(scene: object, args: argparse.Namespace) -> int:
 
 
 def _single(spec: object, arg: str, what: str) -> None:
-    """SpecError when ``spec`` is nested and the command takes one design."""
+    """SpecError when ``spec`` is not a single design and the command takes one."""
+    from tsstudio.synthesis.design import DesignSpec
     from tsstudio.synthesis.nested import NestedSpec
 
     if isinstance(spec, NestedSpec):
         raise SpecError(
             f"SPEC {arg!r}: a nested design (Alg. 4.2.1, {spec.zeta} levels); "
             f"'{what}' takes a single design (use 'tsstudio design {arg}')"
+        )
+    if not isinstance(spec, DesignSpec):
+        kind = (
+            "a scene without an LMI design" if _is_scene(spec) else "a switched design"
+        )
+        raise SpecError(
+            f"SPEC {arg!r}: {kind}; '{what}' takes a single design "
+            f"(use 'tsstudio design {arg}' or 'tsstudio simulate {arg}')"
         )
 
 
