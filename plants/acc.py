@@ -123,6 +123,11 @@ class AccParams:
             raise SpecError(
                 f"AccParams.v_lead: must be < v_max = {self.v_max}, got {self.v_lead}"
             )
+        if not (math.isfinite(self.x_dec) and self.x_dec > 0):
+            raise SpecError(
+                f"AccParams.x_dec: a distance, must be finite and > 0 m, got "
+                f"{self.x_dec}"
+            )
         if not (math.isfinite(self.x_dec) and self.x_dec < self.x_acc < math.inf):
             raise SpecError(
                 f"AccParams.x_dec/x_acc: need x_dec < x_acc finite, got "
@@ -312,6 +317,10 @@ def _check_start(x0: Sequence[float], p: AccParams) -> tuple[float, float]:
     vals = [float(v) for v in x0]
     if len(vals) != 2 or not all(math.isfinite(v) for v in vals):
         raise SpecError(f"x0: expected [x (m), v_r (m/s)] finite, got {x0}")
+    if not vals[0] >= 0.0:
+        raise SpecError(
+            f"x0: x = {vals[0]} m, the distance to the leading car must be >= 0 m"
+        )
     if not 0.0 <= vals[1] <= p.v_max:
         raise SpecError(
             f"x0: v_r = {vals[1]} m/s outside the car's range [0, {p.v_max:.4g}] m/s"

@@ -84,8 +84,19 @@ class Partition:
     cores: tuple[float, ...]
 
     def __post_init__(self) -> None:
+        if isinstance(self.terms, str):
+            raise SpecError(
+                f"partition {self.name!r}: terms must be a sequence of term names, "
+                f"got the string {self.terms!r} (write ({self.terms!r},) for one term)"
+            )
         object.__setattr__(self, "terms", tuple(str(t) for t in self.terms))
-        object.__setattr__(self, "cores", tuple(float(c) for c in self.cores))
+        try:
+            cores = tuple(float(c) for c in self.cores)
+        except (TypeError, ValueError):
+            raise SpecError(
+                f"partition {self.name!r}: cores must be numbers, got {self.cores!r}"
+            ) from None
+        object.__setattr__(self, "cores", cores)
         k = len(self.terms)
         if k < 1:
             raise SpecError(f"partition {self.name!r}: terms must not be empty")
@@ -330,7 +341,27 @@ class Rule:
     weight: float = 1.0
 
     def __post_init__(self) -> None:
+        if isinstance(self.terms, str):
+            raise SpecError(
+                f"rule {self.mode!r}: terms must be a sequence of input terms, got "
+                f"the string {self.terms!r} (write ({self.terms!r},) for one input)"
+            )
         object.__setattr__(self, "terms", tuple(self.terms))
+        w = self.weight
+        try:
+            wf = float(w)
+        except (TypeError, ValueError):
+            raise SpecError(
+                f"rule ({self.mode} with [{', '.join(self.terms)}] -> {self.then}): "
+                f"weight {w!r} is not a number "
+                "(range: finite and > 0, (5.9))"
+            ) from None
+        if isinstance(w, bool) or not (math.isfinite(wf) and wf > 0):
+            raise SpecError(
+                f"rule ({self.mode} with [{', '.join(self.terms)}] -> {self.then}): "
+                f"weight {w!r} outside the range finite and > 0 (5.9)"
+            )
+        object.__setattr__(self, "weight", wf)
 
 
 @dataclass(frozen=True)

@@ -171,3 +171,10 @@ def test_bad_inputs_are_refused():
         acc.AccParams(a_dec=0.0)
     with pytest.raises(SpecError, match="AccParams.x_dec/x_acc"):
         acc.AccParams(x_dec=4000.0)
+    # review item 9: a negative distance is refused (start and threshold)
+    with pytest.raises(SpecError, match="x0: x = -5.0 m, the distance .* >= 0 m"):
+        acc.simulate_automaton((-5.0, 10.0))
+    with pytest.raises(SpecError, match="x0: x = -5.0 m"):
+        acc.simulate_rfs((-5.0, 10.0))
+    with pytest.raises(SpecError, match="AccParams.x_dec: a distance, must be finite"):
+        acc.AccParams(x_dec=-10.0)

@@ -13,6 +13,7 @@ from tsstudio.errors import SpecError
 from tsstudio.model.rfs import (
     Condition,
     Partition,
+    Rule,
     RuleBase,
     check_conditions,
     example_2_1_1,
@@ -241,11 +242,27 @@ def test_bad_rows_name_row_and_cell(edit, message):
 def test_bad_rule_objects_name_the_rule():
     rb = small_base()
     rules = list(rb.rules)
-    rules[3] = type(rules[3])("f1", ("S", "L"), "f3", weight=0.0)
-    with pytest.raises(
-        SpecError, match="rule 4 \\(f1 with \\[S, L\\] -> f3\\): weight"
-    ):
+    rules[3] = type(rules[3])("f1", ("S", "L"), "f3", weight=2.0)
+    rules[4] = rules[3]
+    with pytest.raises(SpecError, match="rule 5 \\(f1 with \\[S, L\\] -> f3\\)"):
         RuleBase(MODES, (V, X), tuple(rules))
+    # the Rule itself refuses a bad weight (review item 9: no bare ValueError)
+    with pytest.raises(
+        SpecError, match="rule \\(f1 with \\[S, L\\] -> f3\\): weight 0.0 outside"
+    ):
+        Rule("f1", ("S", "L"), "f3", weight=0.0)
+    with pytest.raises(SpecError, match="weight 'x' is not a number"):
+        Rule("f1", ("S", "L"), "f3", weight="x")  # type: ignore[arg-type]
+    with pytest.raises(SpecError, match="terms must be a sequence of input terms"):
+        Rule("f1", "SL", "f3")  # type: ignore[arg-type]
+
+
+def test_a_string_of_terms_is_refused_not_split():
+    """Review item 9: Partition("u", "SL", ...) used to become terms S and L."""
+    with pytest.raises(SpecError, match="partition 'u': terms must be a sequence"):
+        Partition("u", "SL", (0.0, 1.0))  # type: ignore[arg-type]
+    with pytest.raises(SpecError, match="partition 'u': cores must be numbers"):
+        Partition("u", ("S", "L"), ("a", 1.0))  # type: ignore[arg-type]
 
 
 def test_check_conditions_acc_partitions_hold():
