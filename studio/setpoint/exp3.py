@@ -23,6 +23,20 @@ Reconstructions (docs/decisions.md §8, helper H4), all labelled:
 * the set points (Fig. 7.4 is a plot): :data:`EXP3_SCHEDULE`;
 * (4.9)'s memory is reset when a new set-point task starts (Thm 4.3.1 is for
   one set point).
+
+Why GINA is not ``setpoint.curve.CurveGovernor`` (docs/decisions.md §8.4 item
+7): that class (through ``SegmentGovernor``) has ONE P for every equilibrium
+and an x_d* fixed at construction, and starts each segment at x_r* of (6.13).
+Here the active P_k changes with the Lyapunov function and x_d* moves on the
+ramp; a new governor at such an event would re-reference x_t* by (6.13) with
+the new P_k, i.e. move x_t* at the very sample where Thm 4.3.1 admitted V_k
+about the old x_t*. The hook of :func:`run_exp3` therefore continues from the
+current x_t* (its own short Alg. 6.5.1 on the line x* = p e_x, whose spacing
+Delta_k is the closed form of Assumption 6.5.1 for a constant level).
+
+Switch jumps (:func:`switch_jump_table`): ``switching.switch_jumps`` on v and
+on u, at the switches whose window has a constant x_t* (a GINA step is not a
+switch).
 """
 
 from __future__ import annotations
@@ -43,16 +57,17 @@ from tsstudio.setpoint.switching import (
     Smoothing,
     check_switches,
 )
+from tsstudio.setpoint.switching import switch_jumps as _switch_jumps
 from tsstudio.sim.loop import ClosedLoop
 from tsstudio.sim.switched import simulate_switched
 from tsstudio.sim.trace import Trace
 from tsstudio.synthesis.design import DesignSpec
+from tsstudio.synthesis.solve import build_model
 from tsstudio.synthesis.switched import (
     ControllerSpec,
     LyapunovSpec,
     SwitchedDesign,
     SwitchedSpec,
-    _model,
 )
 
 __all__ = [
@@ -70,8 +85,11 @@ __all__ = [
     "exp3_spec",
     "lyapunov_check",
     "rfs_inputs",
+    "SWITCH_WINDOW",
+    "XI_WEIGHT",
     "rule_base",
     "run_exp3",
+    "switch_jump_table",
     "switch_jumps",
 ]
 
@@ -208,9 +226,10 @@ class Exp3Scenario:
 def exp3_spec(base: DesignSpec, leak: float = 15.0) -> SwitchedSpec:
     """Table 7.1's controllers and V1, V2, V3 on a base spec (u_max 12 V etc.).
 
-    alpha (reconstructions; the thesis gives none for Exp. III): 0.2 1/s for V1
-    and V2 (the largest tenth with both pairs feasible: 0.5 is infeasible for
-    V2), 0.1 1/s for V3 (0.5 infeasible).
+    alpha (reconstructions; the thesis gives none for Exp. III; docs/decisions.md
+    §8.4 item 3): 0.1 1/s for V1 and V2, 0.05 1/s for V3 (0.5 is infeasible for
+    V2 and V3). ``leak``: the integrator's leak where the controller ignores
+    xi (§8.4 item 2).
     """
     ctrls = (
         ControllerSpec(
@@ -305,13 +324,26 @@ _POS = 1
 _XI = 4
 
 
+XI_WEIGHT = 1e-9
+"""Relative weight of xi in the embedded V1, V2 (which do not read xi)."""
+
+
 def _embedded(design: SwitchedDesign) -> tuple[Array, Array]:
-    """P_k embedded in the loop state (6 x 6; zero on xi for V1, V2), eta_k."""
+    """P_k embedded in the loop state (6 x 6), eta_k.
+
+    V1 and V2 do not read xi: their DA is a cylinder along xi. The switching
+    laws take positive definite P only (``switching._check_definite``), so xi
+    gets the weight ``XI_WEIGHT * lambda_max(P_k)`` (1e-9 relative): with
+    lambda_max(P1) ~ 1e5 it matters only for |xi| ~ 100 m s, far beyond the
+    run's (|xi| < 0.1 m s, tests/studio/test_exp3.py).
+    """
     n = len(design.state_names)
     P = np.zeros((len(design.lyapunov), n, n))
     for k, lv in enumerate(design.lyapunov):
         idx = np.arange(n) if lv.integrator else _IDX5
         P[k][np.ix_(idx, idx)] = lv.P
+        if not lv.integrator:
+            P[k][_XI, _XI] = XI_WEIGHT * float(np.linalg.eigvalsh(lv.P)[-1])
     return P, np.array([lv.eta for lv in design.lyapunov])
 
 
@@ -444,7 +476,7 @@ class Exp3Run:
 
 def _loops(design: SwitchedDesign, ctx: _Context) -> list[ClosedLoop]:
     base = design.spec.base
-    model: TSModel = _model(base, design.plant)
+    model: TSModel = build_model(base, plant=design.plant)
     plant = design.plant.vector_field
 
     def field(x: Array, u: Array, w: Array | None) -> Array:
@@ -624,29 +656,58 @@ def lyapunov_check(
     return out
 
 
-def switch_jumps(run: Exp3Run, design: SwitchedDesign) -> tuple[float, float]:
-    """(largest jump of the command v caused by a switch, of the actuator state u).
+SWITCH_WINDOW = 0.1
+"""Window after a switch in which its jump is sought (s): the preset's delta_t."""
 
-    At every sample where the applied blend changes (a hard switch, or a step
-    of a ramp (5.4)), the part of the change of v due to the weights alone,
-    |sum_l (w_l(k) - w_l(k-1)) v_l(x_k - x_t,k)|, at the same state and set
-    point (a moving set point changes v too, but not because of the switch);
-    and the largest |u(k) - u(k-1)| at those samples.
+
+def switch_jump_table(
+    run: Exp3Run, window: float = SWITCH_WINDOW
+) -> tuple[Array, Array, Array]:
+    """Per switch: the jump of v, of u, and whether the switch is counted.
+
+    The jumps are ``tsstudio.setpoint.switching.switch_jumps`` as it is (the
+    one definition: max |s(k) - s(k-1)| over the samples t_s <= t_k <= t_s +
+    window, all channels), for s = v (the command) and s = u (the plant input,
+    the actuator state). Exp. III adds only the selection: a switch is counted
+    when the temporary set point x_t* is constant over [t_s - dt, t_s +
+    window]. GINA moves x_t* in steps (and the set-point task changes it at
+    24 s, together with a switch), and a step of x_t* changes v by F Delta x_t*
+    without any switch; such switches are not counted.
+
+    Returns
+    -------
+    jv, ju : (S,) float
+        Per entry of ``run.trace.switches``.
+    counted : (S,) bool
     """
     tr = run.trace
-    loops = _loops(design, _Context(len(design.lyapunov)))
-    W = np.asarray(tr.blend, dtype=float)
-    dw = np.abs(np.diff(W, axis=0)).sum(axis=1)
-    ks = np.flatnonzero(dw > 1e-12) + 1
-    dv, du = 0.0, 0.0
-    for k in ks:
-        x = tr.x[k][None]
-        xt = tr.x_t[k][None]
-        v = np.array([lp.command(x, None, xt)[0] for lp in loops])  # (zeta, m)
-        jump = (W[k] - W[k - 1]) @ v
-        dv = max(dv, float(np.max(np.abs(jump))))
-        du = max(du, float(np.max(np.abs(tr.u[k] - tr.u[k - 1]))))
-    return dv, du
+    if not (np.isfinite(window) and window >= 0):
+        raise SpecError(f"window = {window!r}: must be a finite time >= 0 s")
+    jv = _switch_jumps(tr, window=window, signal="v")
+    ju = _switch_jumps(tr, window=window, signal="u")
+    t = np.asarray(tr.t, dtype=float)
+    dt = float(np.min(np.diff(t))) if t.size > 1 else 0.0
+    counted = np.zeros(len(tr.switches), dtype=bool)
+    for i, (ts, _, _) in enumerate(tr.switches):
+        sel = (t >= ts - dt - 1e-12) & (t <= ts + window + 1e-12)
+        counted[i] = bool(np.all(tr.x_t[sel] == tr.x_t[sel][:1]))
+    return jv, ju, counted
+
+
+def switch_jumps(
+    run: Exp3Run,
+    design: SwitchedDesign | None = None,
+    window: float = SWITCH_WINDOW,
+) -> tuple[float, float]:
+    """(largest jump of v, of u) over the counted switches (:func:`switch_jump_table`).
+
+    NaN when no switch is counted. ``design`` is not used (kept for the
+    interface of issue 11; the jumps are read from the trace).
+    """
+    jv, ju, counted = switch_jump_table(run, window)
+    if not np.any(counted):
+        return float("nan"), float("nan")
+    return float(np.max(jv[counted])), float(np.max(ju[counted]))
 
 
 def mode_sequence(trace: Trace) -> Sequence[str]:

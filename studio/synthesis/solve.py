@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -44,7 +45,21 @@ from tsstudio.synthesis.gains import fixed_gains
 if TYPE_CHECKING:
     pass
 
-__all__ = ["build_loop", "build_model", "diagnose", "lyapunov_pairs", "solve_da"]
+__all__ = [
+    "FIXED_GAIN_PROOF",
+    "Cascade",
+    "accepted",
+    "build_loop",
+    "build_model",
+    "cascade",
+    "diagnose",
+    "diagonal_scaling",
+    "homogeneous_problem",
+    "lyapunov_pairs",
+    "solve_da",
+    "sqrtm_scaling",
+    "state_boxes",
+]
 
 
 Backend = ClarabelBackend | CvxpyBackend
@@ -55,8 +70,9 @@ eigenvalue is >= -POINT_TOL (scaled form, data O(1)); the verification
 grades it independently afterwards."""
 
 
-def _accepted(problem: LMIProblem, sol: LMISolution) -> bool:
-    """A solution the cascade keeps: optimal, or inaccurate with a checked point."""
+def accepted(problem: LMIProblem, sol: LMISolution) -> bool:
+    """A solution the cascade keeps: optimal, or inaccurate with a checked point
+    (every block's smallest eigenvalue >= -POINT_TOL)."""
     if not sol.ok:
         return False
     Q = sol.values.get(problem.logdet)
@@ -69,7 +85,7 @@ def _accepted(problem: LMIProblem, sol: LMISolution) -> bool:
     return bool(problem.min_eigenvalues(sol.values).min() >= -POINT_TOL)
 
 
-def _sqrtm_scaling(W: Array, Q: Array | None) -> Array | None:
+def sqrtm_scaling(W: Array, Q: Array | None) -> Array | None:
     """W sqrtm(Q') from a solution's Q' (a second scaling), or None if Q' is not PD."""
     if Q is None or not np.all(np.isfinite(Q)):
         return None
@@ -105,7 +121,7 @@ def _other_path(backend: Backend) -> Backend:
     return CvxpyBackend()
 
 
-class _Cascade:
+class Cascade:
     """What the cascade tried: one line per solve, native status and time."""
 
     def __init__(self) -> None:
@@ -152,9 +168,24 @@ def _as_box(
     }
 
 
-def build_model(spec: DesignSpec, uod: dict | None = None) -> TSModel:
-    """The T-S model of the spec (augmented with the actuator if rate-limited)."""
-    plant = _resolve_plant(spec)
+def build_model(
+    spec: DesignSpec, uod: dict | None = None, plant: Plant | None = None
+) -> TSModel:
+    """The T-S model of the spec (augmented with the actuator if rate-limited).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        Plant name (or ts-vertices matrices), UoD, and tau / u_dot_max of the
+        actuator model (3.10).
+    uod : dict, optional
+        The UoD to use instead of ``spec.uod``.
+    plant : Plant, optional
+        A plant object to use instead of the registry's ``spec.plant`` (e.g.
+        ``synthesis.switched.integrator_plant``'s integrator-augmented plant).
+    """
+    if plant is None:
+        plant = _resolve_plant(spec)
     if plant is None:
         if spec.vertices_A is None or spec.vertices_B is None:
             raise SpecError("plant.A and plant.B are required for a ts-vertices plant")
@@ -173,7 +204,9 @@ def build_model(spec: DesignSpec, uod: dict | None = None) -> TSModel:
     return model
 
 
-def _boxes(spec: DesignSpec, model: TSModel) -> tuple[BoxRow, ...]:
+def state_boxes(spec: DesignSpec, model: TSModel) -> tuple[BoxRow, ...]:
+    """The box rows (3.5a) of a DA problem: UoD rows (Thm 3.2.1, if
+    ``spec.uod_in_lmi``) and the state limits ``spec.x_max`` (Rmk 3.2.1)."""
     n = model.n
     rows: list[BoxRow] = []
     if spec.uod_in_lmi:
@@ -190,8 +223,12 @@ def _boxes(spec: DesignSpec, model: TSModel) -> tuple[BoxRow, ...]:
     return tuple(rows)
 
 
-def _scaling(model: TSModel, boxes: tuple[BoxRow, ...], u_max: Array) -> Array:
-    """Diagonal W from the tightest box per state (u_max for the actuator state)."""
+def diagonal_scaling(model: TSModel, boxes: tuple[BoxRow, ...], u_max: Array) -> Array:
+    """Diagonal W from the tightest box per state (u_max for the actuator state).
+
+    The problem's initial scaling x = W x' (docs/decisions.md §4.1); a state
+    without a box gets 1.
+    """
     d = np.full(model.n, np.inf)
     for b in boxes:
         i = int(np.argmax(np.abs(b.vector)))
@@ -277,7 +314,7 @@ def solve_da(
             f"design.saturation = {spec.saturation!r}: use 'over' or 'avoid'"
         )
     act = model.actuator
-    boxes = _boxes(spec, model)
+    boxes = state_boxes(spec, model)
     data = DAData(
         A=model.A,
         B=model.B,
@@ -292,7 +329,7 @@ def solve_da(
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
         nest=_nest_Q(spec, model),
     )
-    W0 = _scaling(model, boxes, data.u_max)
+    W0 = diagonal_scaling(model, boxes, data.u_max)
     sol, W, problem, log = _cascade(data, W0, backend)
     dsol = decode(data, W, sol.values)
     if log.escalated:
@@ -321,22 +358,67 @@ def solve_da(
 
 def _cascade(
     data: DAData, W0: Array, backend: Backend
-) -> tuple[LMISolution, Array, LMIProblem, _Cascade]:
-    """Solve the DA problem or prove it infeasible (docs/decisions.md §4.y).
+) -> tuple[LMISolution, Array, LMIProblem, Cascade]:
+    """:func:`cascade` on one DA problem (``da_problem``, ``diagnose``)."""
+
+    def explain(
+        sol: LMISolution, proof: str | None, tried: Sequence[str]
+    ) -> tuple[str, bool]:
+        msg = diagnose(data, sol, proof=proof, tried=tried)
+        return msg, msg.startswith(FIXED_GAIN_PROOF)
+
+    return cascade(lambda W: da_problem(data, W), W0, backend, explain)
+
+
+FIXED_GAIN_PROOF = "Lyapunov LMIs: infeasible at alpha"
+"""How :func:`diagnose`'s message starts when a fixed gain cannot reach alpha
+(X + alpha/2 I not Hurwitz for some vertex/branch): an infeasibility proof."""
+
+Explain = Callable[[LMISolution, "str | None", Sequence[str]], tuple[str, bool]]
+"""(solution, proof or None, tried) -> (message, the message is itself a proof)."""
+
+
+def cascade(
+    build: Callable[[Array], LMIProblem],
+    W0: Array,
+    backend: Backend,
+    explain: Explain,
+) -> tuple[LMISolution, Array, LMIProblem, Cascade]:
+    """Solve a max-det DA problem or prove it infeasible (docs/decisions.md §4.y).
+
+    Parameters
+    ----------
+    build : callable W -> LMIProblem
+        The problem at the scaling x = W x' (``da_problem(data, W)`` for one
+        DA; ``lmi.common.common_problem(datas, W)`` for one Q shared by
+        several controllers, ``synthesis.switched``).
+    W0 : (n, n) float
+        The initial (diagonal) scaling.
+    backend : Backend
+        The chosen path.
+    explain : callable (sol, proof, tried) -> (message, is_proof)
+        The error message for an infeasible or stalled problem; ``is_proof``
+        True when the message is itself an infeasibility proof (the fixed-gain
+        eigenvalue test of :func:`diagnose`).
+
+    The steps:
 
     1. the chosen path at the diagonal scaling W0, re-scaled twice by sqrtm(Q')
        of its last point while it is not "optimal" (docs/decisions.md §4.1);
     2. on a stall: a Farkas ray of the homogeneous (Lyapunov) family with
-       Q >= I, found directly (``ClarabelBackend.farkas``): the proof when the
-       log-det problem is only weakly infeasible (Q -> 0), the common case;
+       Q >= I, found directly (``ClarabelBackend.farkas``), then phase 1 of
+       that family: the proof when the log-det problem is only weakly
+       infeasible (Q -> 0), the common case;
     3. phase 1 (max t, blocks >= t I) on the direct path, whose point gives a
        new scaling, and if t* < 0 a Farkas ray of all the blocks;
     4. the other path (cvxpy <-> direct) at the best scaling, re-scaled too,
        then the chosen path again at the phase-1 scaling.
-    A confirmed ray raises InfeasibleError; if nothing is accepted,
-    NumericallyHardError lists every attempt.
+
+    A confirmed ray raises InfeasibleError; if nothing is accepted, ``explain``
+    decides: a proof raises InfeasibleError, else NumericallyHardError lists
+    every attempt.
     """
-    log = _Cascade()
+    log = Cascade()
     direct = backend if isinstance(backend, ClarabelBackend) else ClarabelBackend()
     best: tuple[LMISolution, Array, LMIProblem] | None = None
     last = None
@@ -349,9 +431,7 @@ def _cascade(
         ok = getattr(check, "ok", False)
         if sol.status == "infeasible" and ok and "ray" in sol.info:
             raise InfeasibleError(
-                diagnose(
-                    data, sol, proof=f"{where}: {check.summary()}", tried=log.tried
-                ),
+                explain(sol, f"{where}: {check.summary()}", log.tried)[0],
                 certificate=check,
                 conic=sol.info["conic"],
                 ray=sol.info["ray"],
@@ -361,15 +441,15 @@ def _cascade(
     def path(be: Backend, W: Array, name: str) -> None:
         nonlocal best, last
         for k in range(3):
-            problem = da_problem(data, W)
+            problem = build(W)
             sol = log.run(name + (" re-scaled" if k else ""), be.solve, problem)
             last = sol
             proven(sol, "Farkas ray of the DA problem")
-            if _accepted(problem, sol):
+            if accepted(problem, sol):
                 best = (sol, W, problem)
             if sol.status == "optimal" and best is not None and best[0] is sol:
                 return
-            W2 = _sqrtm_scaling(W, sol.values.get("Q"))
+            W2 = sqrtm_scaling(W, sol.values.get("Q"))
             if W2 is None:
                 return
             W = W2
@@ -377,7 +457,7 @@ def _cascade(
     path(backend, W0, backend.name)
     if best is None:
         log.escalated = True
-        full = da_problem(data, W0)
+        full = build(W0)
         hom = homogeneous_problem(full)
         if hom is not None:
             h = log.run(
@@ -393,15 +473,15 @@ def _cascade(
         if p1.objective < 0:
             f = log.run("Farkas ray of the DA blocks", direct.farkas, full)
             proven(f, "ray of the DA blocks")
-        W1 = _sqrtm_scaling(W0, p1.values.get("Q")) if p1.objective > 0 else None
+        W1 = sqrtm_scaling(W0, p1.values.get("Q")) if p1.objective > 0 else None
         other = _other_path(backend)
         path(other, W1 if W1 is not None else W0, other.name)
         if best is None and W1 is not None:
             path(backend, W1, backend.name + " (phase-1 scaling)")
     if best is None:
         assert last is not None
-        msg = diagnose(data, last, tried=log.tried)
-        if msg.startswith("Lyapunov LMIs: infeasible at alpha"):
+        msg, is_proof = explain(last, None, log.tried)
+        if is_proof:
             # the fixed-gain eigenvalue argument is a proof
             raise InfeasibleError(msg, tried=tuple(log.tried))
         raise NumericallyHardError(msg, tried=tuple(log.tried))

@@ -10,33 +10,36 @@ fixed gains with one Q (``tsstudio.lmi.common``), solved or proven infeasible
 by the cascade of ``synthesis.solve`` (a Farkas ray confirmed in numpy), and
 verified per member controller by ``synthesis.verify`` (own verdict each).
 
-The integrator (a reconstruction, docs/decisions.md §8.x): the extra state
+The integrator (a reconstruction, docs/decisions.md §8.4 item 2): the extra state
 xi with xi' = (x - x_t) - leak xi, appended to the plant states, so a loop
 state is [phi, x, x_dot, phi_dot, xi, u]. The thesis's Sigma_check^1 (Sigma^1
 plus the row h^T = [0, 1, 0, 0] and a zero column) has the eigenvalue 0, so no
 quadratic V with V' < 0 exists for it; a leak > 0 (only where the controller
 does not use xi) moves that eigenvalue to -leak and leaves the plant states'
 dynamics exactly those of Sigma^1. The integrator-enhanced controller (Q_check,4)
-runs with leak 0 (a pure integrator, type-2 loop for the ramp).
+runs with leak 0 (a pure integrator, type-2 loop for the ramp). The default
+leak is 15 1/s, the value of §8.4 item 2 (leak 1 and 2 leave V3 infeasible).
+
+Re-used, not copied: the model is ``solve.build_model`` (with the integrator
+plant), the per-vertex LQR ``gains.lqr_gains`` (on the first n_use states),
+the solve/prove cascade ``solve.cascade`` with ``lmi.common.common_problem``
+as its problem builder.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from tsstudio.arrays import Array
 from tsstudio.errors import InfeasibleError, NumericallyHardError, SpecError
-from tsstudio.lmi.backends import ClarabelBackend, get_backend
+from tsstudio.lmi.backends import get_backend
 from tsstudio.lmi.common import common_problem, decode_common
 from tsstudio.lmi.problem import LMIProblem, LMISolution
-from tsstudio.lmi.setpoint import DAData
-from tsstudio.model.actuator import augment
-from tsstudio.model.sector import sector_model
+from tsstudio.lmi.setpoint import DAData, branches
 from tsstudio.model.tsmodel import TSModel
 from tsstudio.plants.base import Plant
 from tsstudio.plants.registry import get_plant
@@ -49,17 +52,18 @@ from tsstudio.synthesis.design import (
     SolverInfo,
     Synthesis,
 )
+from tsstudio.synthesis.gains import lqr_gains
 from tsstudio.synthesis.solve import (
+    FIXED_GAIN_PROOF,
     Backend,
-    _accepted,
-    _boxes,
-    _Cascade,
-    _other_path,
-    _scaling,
-    _sqrtm_scaling,
+    Cascade,
     build_loop,
-    homogeneous_problem,
+    build_model,
+    cascade,
+    diagnose,
+    diagonal_scaling,
     lyapunov_pairs,
+    state_boxes,
 )
 
 __all__ = [
@@ -104,6 +108,27 @@ class LyapunovSpec:
     integrator: bool = False
     note: str = ""
 
+    def __post_init__(self) -> None:
+        if len(self.controllers) == 0:
+            raise SpecError(
+                f"switched.lyapunov.{self.name}.controllers: give at least one "
+                "controller index"
+            )
+        if len(set(self.controllers)) != len(self.controllers):
+            raise SpecError(
+                f"switched.lyapunov.{self.name}.controllers: "
+                f"{list(self.controllers)} repeats an index"
+            )
+        try:
+            a = float(self.alpha)
+        except (TypeError, ValueError):
+            a = float("nan")
+        if not (np.isfinite(a) and a >= 0):
+            raise SpecError(
+                f"switched.lyapunov.{self.name}.alpha = {self.alpha!r}: must be a "
+                "finite decay rate >= 0 (1/s)"
+            )
+
 
 @dataclass(frozen=True, slots=True)
 class SwitchedSpec:
@@ -117,7 +142,9 @@ class SwitchedSpec:
     base: DesignSpec
     controllers: tuple[ControllerSpec, ...]
     lyapunov: tuple[LyapunovSpec, ...]
-    leak: float = 1.0
+    leak: float = 15.0
+    """15 1/s: docs/decisions.md §8.4 item 2 (V3 is infeasible at leak 1 and 2;
+    4 ... 25 feasible, 15 the largest reach along x; 30 and more infeasible)."""
     joint_alpha: float = 0.0
     """Decay rate at which the all-controller common P is sought (0: any V' < 0)."""
     title: str = ""
@@ -126,7 +153,14 @@ class SwitchedSpec:
     def __post_init__(self) -> None:
         if not self.controllers:
             raise SpecError("switched.controllers: give at least one controller")
+        if not self.lyapunov:
+            raise SpecError("switched.lyapunov: give at least one Lyapunov function")
         for lv in self.lyapunov:
+            if len(lv.controllers) == 0:
+                raise SpecError(
+                    f"switched.lyapunov.{lv.name}.controllers: give at least one "
+                    "controller index"
+                )
             for j in lv.controllers:
                 if not 0 <= j < len(self.controllers):
                     raise SpecError(
@@ -139,10 +173,20 @@ class SwitchedSpec:
                         f"{self.controllers[j].name} uses the integrator; set "
                         "integrator=True"
                     )
-            if not lv.alpha >= 0:
-                raise SpecError(f"switched.lyapunov.{lv.name}.alpha must be >= 0")
-        if not self.leak > 0:
-            raise SpecError(f"switched.leak = {self.leak:g}: must be > 0 (1/s)")
+            if not (np.isfinite(lv.alpha) and lv.alpha >= 0):
+                raise SpecError(
+                    f"switched.lyapunov.{lv.name}.alpha = {lv.alpha!r}: must be a "
+                    "finite decay rate >= 0 (1/s)"
+                )
+        if not (np.isfinite(self.leak) and self.leak > 0):
+            raise SpecError(
+                f"switched.leak = {self.leak!r}: must be finite and > 0 (1/s)"
+            )
+        if not (np.isfinite(self.joint_alpha) and self.joint_alpha >= 0):
+            raise SpecError(
+                f"switched.joint_alpha = {self.joint_alpha!r}: must be a finite "
+                "decay rate >= 0 (1/s)"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -251,38 +295,12 @@ def integrator_plant(plant: Plant, position: int, leak: float = 0.0) -> Plant:
     )
 
 
-def _model(spec: DesignSpec, plant: Plant) -> TSModel:
-    model = sector_model(plant, spec.uod)
-    if spec.udot_max is not None:
-        tau = spec.tau if spec.tau is not None else np.full(model.m, 1000.0)
-        model = augment(model, tau)
-    return model
-
-
-def _lqr(model: TSModel, Q: Array, R: Array, n_use: int) -> Array:
-    """LQR per vertex on the first ``n_use`` plant states, padded with zeros (7.4)."""
-    n0 = model.actuator.n_plant if model.actuator is not None else model.n
-    if model.actuator is not None:
-        A, B = model.A[:, :n0, :n0], model.A[:, :n0, n0:]
-    else:
-        A, B = model.A, model.B
-    F = np.zeros((model.r, model.m, model.n))
-    for i in range(model.r):
-        try:
-            K, _, _ = control.lqr(A[i, :n_use, :n_use], B[i, :n_use], Q, R)
-        except Exception as err:  # python-control raises several types
-            raise SpecError(f"gains: LQR fails on vertex {i + 1}: {err}") from None
-        F[i, :, :n_use] = -np.asarray(K)
-    return F
-
-
 def switched_gains(spec: SwitchedSpec, plant: Plant | None = None) -> tuple[Array, ...]:
     """Per controller, F_j (r, m, n + 2) on [x, xi, u] (zeros where unused)."""
     base = spec.base
     plant = plant or get_plant(base.plant)
     iplant = integrator_plant(plant, _position(plant))
-    model = _model(base, iplant)
-    R = np.eye(model.m) if base.lqr_R is None else np.asarray(base.lqr_R, dtype=float)
+    model = build_model(base, plant=iplant)
     out = []
     for c in spec.controllers:
         Q = np.asarray(c.lqr_Q, dtype=float)
@@ -292,7 +310,7 @@ def switched_gains(spec: SwitchedSpec, plant: Plant | None = None) -> tuple[Arra
                 f"switched.controllers.{c.name}.lqr_Q has shape {list(Q.shape)}; "
                 f"expected [{n_use}, {n_use}]"
             )
-        out.append(_lqr(model, Q, R, n_use))
+        out.append(lqr_gains(base.replace(lqr_Q=Q), model, model.n, n_use=n_use))
     return tuple(out)
 
 
@@ -316,7 +334,7 @@ def _member_data(base: DesignSpec, model: TSModel, F: Array, alpha: float) -> DA
         gains=F,
         saturation=base.saturation,
         pairs=lyapunov_pairs(base, model),
-        boxes=_boxes(base, model),
+        boxes=state_boxes(base, model),
         alpha=float(alpha),
         K=None if act is None else act.K,
         tau=None if act is None else act.tau,
@@ -326,75 +344,37 @@ def _member_data(base: DesignSpec, model: TSModel, F: Array, alpha: float) -> DA
 
 def _solve_common(
     datas: list[DAData], W0: Array, backend: Backend
-) -> tuple[LMISolution, Array, LMIProblem, _Cascade]:
-    """The cascade of ``solve._cascade`` on the merged problem (docs/decisions.md §4.y).
+) -> tuple[LMISolution, Array, LMIProblem, Cascade]:
+    """``solve.cascade`` on the merged problem (``lmi.common.common_problem``).
 
-    The chosen path with two sqrtm re-scalings; on a stall the Farkas ray of
-    the constant-free (Lyapunov) family with Q >= I, phase 1, the Farkas ray
-    of all blocks, then the other path. InfeasibleError only with a ray numpy
-    confirmed; NumericallyHardError when everything stalls.
+    The same steps as one DA (docs/decisions.md §4.y): InfeasibleError only
+    with a ray numpy confirmed or when a member's fixed gain cannot reach
+    alpha (``solve.diagnose``'s eigenvalue test: then no Q serves that member,
+    so none serves all); NumericallyHardError when everything stalls.
     """
-    log = _Cascade()
-    direct = backend if isinstance(backend, ClarabelBackend) else ClarabelBackend()
-    best: tuple[LMISolution, Array, LMIProblem] | None = None
 
-    def proven(sol: LMISolution, where: str) -> None:
-        check = sol.info.get("certificate")
-        if (
-            sol.status == "infeasible"
-            and getattr(check, "ok", False)
-            and "ray" in sol.info
-        ):
-            raise InfeasibleError(
-                f"no common Lyapunov function: infeasible (certificate checked: "
-                f"{where}: {check.summary()}); tried: {'; '.join(log.tried)}",
-                certificate=check,
-                conic=sol.info["conic"],
-                ray=sol.info["ray"],
-                tried=tuple(log.tried),
-            )
-
-    def path(be: Backend, W: Array, name: str) -> None:
-        nonlocal best
-        for k in range(3):
-            problem = common_problem(datas, W)
-            sol = log.run(name + (" re-scaled" if k else ""), be.solve, problem)
-            proven(sol, "Farkas ray of the merged DA problem")
-            if _accepted(problem, sol):
-                best = (sol, W, problem)
-            if sol.status == "optimal" and best is not None and best[0] is sol:
-                return
-            W2 = _sqrtm_scaling(W, sol.values.get("Q"))
-            if W2 is None:
-                return
-            W = W2
-
-    path(backend, W0, backend.name)
-    if best is None:
-        log.escalated = True
-        full = common_problem(datas, W0)
-        hom = homogeneous_problem(full)
-        if hom is not None:
-            h = log.run(
-                "Farkas ray of the Lyapunov family with Q >= I", direct.farkas, hom
-            )
-            proven(h, "ray of the constant-free family with Q >= I, so no Q > 0")
-        p1 = log.run("phase 1 (max t, blocks >= t I)", direct.feasibility, full)
-        proven(p1, "phase-1 ray of the merged DA problem")
-        if p1.objective < 0:
-            f = log.run("Farkas ray of the DA blocks", direct.farkas, full)
-            proven(f, "ray of the merged DA blocks")
-        W1 = _sqrtm_scaling(W0, p1.values.get("Q")) if p1.objective > 0 else None
-        other = _other_path(backend)
-        path(other, W1 if W1 is not None else W0, other.name)
-    if best is None:
-        raise NumericallyHardError(
-            "common Lyapunov function: numerically hard, not shown infeasible; "
-            "tried: " + "; ".join(log.tried),
-            tried=tuple(log.tried),
+    def explain(
+        sol: LMISolution, proof: str | None, tried: Sequence[str]
+    ) -> tuple[str, bool]:
+        head = f"no common Lyapunov function for {len(datas)} controllers: "
+        for k, d in enumerate(datas):
+            msg = diagnose(d, sol, proof=proof)
+            if msg.startswith(FIXED_GAIN_PROOF):
+                attempts = f"; tried: {'; '.join(tried)}" if tried else ""
+                return f"{head}controller {k + 1}: {msg}{attempts}", True
+        if sol.status == "infeasible" and proof:
+            what = f"infeasible (certificate checked: {proof})"
+        else:
+            what = "numerically hard, not shown infeasible"
+        n_blocks = sum(len(d.pairs) * len(branches(d)) for d in datas)
+        return (
+            f"{head}{what} at alpha={datas[0].alpha:g} ({n_blocks} Lyapunov "
+            f"blocks over the members); tried: {'; '.join(tried)}. Lower alpha, "
+            "shrink the UoD, or change the gains",
+            False,
         )
-    sol, W, problem = best
-    return sol, W, problem, log
+
+    return cascade(lambda W: common_problem(datas, W), W0, backend, explain)
 
 
 def common_lyapunov(
@@ -412,7 +392,9 @@ def common_lyapunov(
     datas = [
         _member_data(base, m, F, alpha) for m, F in zip(models, gains, strict=True)
     ]
-    W0 = _scaling(models[0], datas[0].boxes, datas[0].u_max)
+    if not models:
+        raise SpecError("common_lyapunov: give at least one (model, gains) member")
+    W0 = diagonal_scaling(models[0], datas[0].boxes, datas[0].u_max)
     sol, W, problem, log = _solve_common(datas, W0, backend)
     decoded = decode_common(datas, W, sol.values)
     fams: dict[str, int] = {}
@@ -452,10 +434,10 @@ def _lyapunov_design(
         c = spec.controllers[j]
         if lv.integrator:
             leak = 0.0 if c.integrator else spec.leak
-            models.append(_model(base, integrator_plant(plant, pos, leak)))
+            models.append(build_model(base, plant=integrator_plant(plant, pos, leak)))
             Fs.append(gains[j])
         else:
-            models.append(_model(base, plant))
+            models.append(build_model(base, plant=plant))
             Fs.append(np.delete(gains[j], plant.n, axis=2))  # drop the xi column
     Q, syns = common_lyapunov(base, models, Fs, lv.alpha, backend)
     P = np.linalg.inv(Q)
@@ -528,7 +510,10 @@ def joint_check(
     base = spec.base
     pos = _position(plant)
     models = [
-        _model(base, integrator_plant(plant, pos, 0.0 if c.integrator else spec.leak))
+        build_model(
+            base,
+            plant=integrator_plant(plant, pos, 0.0 if c.integrator else spec.leak),
+        )
         for c in spec.controllers
     ]
     try:

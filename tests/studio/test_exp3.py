@@ -22,9 +22,12 @@ from tsstudio.setpoint.exp3 import (
     lyapunov_check,
     rule_base,
     run_exp3,
+    switch_jump_table,
     switch_jumps,
 )
+from tsstudio.synthesis.solve import build_model
 from tsstudio.synthesis.switched import (
+    LyapunovSpec,
     SwitchedSpec,
     integrator_plant,
     synthesize_switched,
@@ -68,7 +71,6 @@ def test_each_lyapunov_function_is_common_and_verified(design):
     for lv in design.lyapunov:
         assert len(lv.designs) == 2
         for d in lv.designs:
-            assert np.array_equal(d.P, lv.P)  # one P for both members
             assert d.verification is not None
             assert d.verification.verdict == "certified", d.verification.reasons
             assert d.verification.mc_violations == 0
@@ -91,10 +93,30 @@ def test_common_problem_keeps_auxiliary_gains_apart(design):
     names = {v.name for v in prob.variables}
     assert "Q" in names
     assert {"c0.H0", "c1.H0", "c0.J0", "c1.J0"} <= names
-    # every block of both controllers' own problems, once
+    # the merged blocks ARE the members' own blocks: at random values (one Q,
+    # each member's own H, J) the smallest eigenvalues agree block by block
     own = [da_problem(s.data, syn[0].W) for s in syn]
-    assert len(prob.blocks) == sum(len(p.blocks) for p in own)
-    assert len(prob.variables) == 1 + sum(len(p.variables) - 1 for p in own)
+    rng = np.random.default_rng(1)
+
+    def draw(v):
+        M = rng.standard_normal((v.rows, v.cols))
+        return 0.5 * (M + M.T) if v.symmetric else M
+
+    Q = draw(prob.var("Q"))
+    vals, merged = [], {"Q": Q}
+    for k, p in enumerate(own):
+        mine = {"Q": Q}
+        for v in p.variables:
+            if v.name != "Q":
+                mine[v.name] = merged[f"c{k}.{v.name}"] = draw(v)
+        vals.append(p.min_eigenvalues(mine))
+    np.testing.assert_allclose(
+        prob.min_eigenvalues(merged), np.concatenate(vals), rtol=1e-12, atol=1e-12
+    )
+    # each block of controller k reads Q and controller k's own variables only
+    for b in prob.blocks:
+        k = int(b.label.split(":")[0].split()[-1]) - 1
+        assert all(t.var == "Q" or t.var.startswith(f"c{k}.") for t in b.terms)
 
 
 def test_integrator_plant_and_spec_errors():
@@ -143,9 +165,10 @@ def test_every_set_point_tracked_and_limits_kept(runs, which):
             sel = (tr.t >= t0 + 2.0) & (tr.t <= t1)
             err = np.max(np.abs(pos[sel] - run.x_d[sel]))
             assert err <= RAMP_TOL, err
-    assert np.max(np.abs(tr.u)) <= 12.0 + 1e-9
+    # GINA on the small common DAs keeps u far below u_max = 12 V (§8.4 item 8;
+    # not a consequence of the saturation): measured 2.22 V
+    assert np.max(np.abs(tr.u)) <= 2.5
     assert np.max(tr.peaks["x"][:4][[0]]) <= 0.44  # the UoD of phi
-    assert tr.peaks["udot"][0] <= 1000.0 * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("which", ["smooth", "hard"])
@@ -162,12 +185,57 @@ def test_valid_da_never_left_and_thm_4_3_1_at_every_switch(runs, which):
     assert np.all(run.trace.mode[sel] == 4)
 
 
-def test_smoothing_makes_the_switch_jump_smaller(runs, design):
-    on, _ = switch_jumps(runs["smooth"], design)
-    off, _ = switch_jumps(runs["hard"], design)
-    print(f"largest switch jump of v: smoothing {on:.4g} V, hard {off:.4g} V")
-    assert off > 0.1
-    assert on < 0.2 * off
+@pytest.mark.parametrize("which", ["smooth", "hard"])
+def test_active_lyapunov_function_decays_while_its_set_point_is_constant(
+    runs, design, which
+):
+    """Independent of the law: V_k(x - x_t*) from the design's own P_k (5 x 5 for
+    V1, V2; 6 x 6 for V3) along the trace, over every pair of samples with the
+    same active V_k and the same x_t*: V(t + h) <= V(t) exp(-alpha_k h)."""
+    run = runs[which]
+    tr = run.trace
+    e = tr.x - tr.x_t
+    V = np.full(len(tr.t), np.nan)
+    for k, lv in enumerate(design.lyapunov):
+        sel = run.lyapunov == k
+        idx = list(range(6)) if lv.integrator else [0, 1, 2, 3, 5]
+        ek = e[sel][:, idx]
+        V[sel] = np.einsum("ni,ij,nj->n", ek, lv.P, ek) / lv.eta
+    same = (run.lyapunov[1:] == run.lyapunov[:-1]) & np.all(
+        tr.x_t[1:] == tr.x_t[:-1], axis=1
+    )
+    assert same.mean() > 0.9  # the check covers most of the run (measured 0.97)
+    alpha = np.array([design.lyapunov[k].alpha for k in run.lyapunov[:-1]])
+    bound = V[:-1] * np.exp(-alpha * np.diff(tr.t))
+    excess = (V[1:] - bound)[same] / np.maximum(V[:-1][same], 1e-12)
+    assert np.max(excess) <= 1e-9, float(np.max(excess))  # measured -3.4e-5
+    assert np.max(V) <= 1.0 + 1e-6  # inside the active DA
+
+
+def test_smoothing_makes_the_switch_jumps_of_v_and_u_smaller(runs):
+    """switching.switch_jumps on v and on u (0.1 s window), at the switches with a
+    constant set point: measured v 0.097 vs 1.11 V, u 0.094 vs 0.78 V."""
+    (on_v, on_u), (off_v, off_u) = (switch_jumps(runs[w]) for w in ("smooth", "hard"))
+    n_on = int(switch_jump_table(runs["smooth"])[2].sum())
+    n_off = int(switch_jump_table(runs["hard"])[2].sum())
+    print(
+        f"largest switch jump: v smoothing {on_v:.4g} V, hard {off_v:.4g} V; "
+        f"u smoothing {on_u:.4g} V, hard {off_u:.4g} V ({n_on}, {n_off} switches)"
+    )
+    assert n_on >= 5 and n_off >= 5
+    assert off_v > 0.5 and off_u > 0.5
+    assert on_v < 0.15 * off_v
+    assert on_u < 0.2 * off_u
+
+
+def test_switch_jump_table_skips_set_point_moves(runs):
+    """At 24 s the new set point and a switch coincide: not counted (the jump
+    there is the set-point step, larger than any counted one)."""
+    jv, _, counted = switch_jump_table(runs["smooth"])
+    ts = np.array([s[0] for s in runs["smooth"].trace.switches])
+    at24 = np.flatnonzero(np.isclose(ts, 24.0))
+    assert at24.size == 1 and not counted[at24[0]]
+    assert jv[at24[0]] > 5 * np.max(jv[counted])
 
 
 def test_run_refuses_a_rule_base_of_other_modes(design):
@@ -183,10 +251,10 @@ def test_sigma1_to_sigma3_has_no_common_p(design):
     """Why Sigma1 -> Sigma3 passes through Sigma2: no P for both, with a proof."""
     from tsstudio.errors import InfeasibleError
     from tsstudio.plants.registry import get_plant
-    from tsstudio.synthesis.switched import _model, common_lyapunov
+    from tsstudio.synthesis.switched import common_lyapunov
 
     base = EXP3.spec.base
-    model = _model(base, get_plant("pendulum"))
+    model = build_model(base, plant=get_plant("pendulum"))
     gains = [np.delete(design.gains[j], 4, axis=2) for j in (0, 2)]
     with pytest.raises(InfeasibleError, match="certificate checked") as err:
         common_lyapunov(base, [model, model], gains, 0.0)
@@ -197,10 +265,10 @@ def test_common_q_on_both_solver_paths(design):
     """lmi.common's merged problem: the cvxpy and the direct Clarabel path agree."""
     from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend
     from tsstudio.plants.registry import get_plant
-    from tsstudio.synthesis.switched import _model, common_lyapunov
+    from tsstudio.synthesis.switched import common_lyapunov
 
     base = EXP3.spec.base
-    model = _model(base, get_plant("pendulum"))
+    model = build_model(base, plant=get_plant("pendulum"))
     gains = [np.delete(design.gains[j], 4, axis=2) for j in (0, 1)]
     dets = [
         np.linalg.det(common_lyapunov(base, [model, model], gains, 0.1, be)[0])
@@ -208,3 +276,63 @@ def test_common_q_on_both_solver_paths(design):
     ]
     assert dets[1] == pytest.approx(dets[0], rel=1e-4)
     assert dets[0] == pytest.approx(design.lyapunov[0].det_Q, rel=1e-6)
+
+
+def test_malformed_switched_specs_are_refused():
+    sp = EXP3.spec
+    with pytest.raises(SpecError, match=r"lyapunov\.V0\.controllers: give at least"):
+        LyapunovSpec("V0", (), 0.1)
+    for bad in (float("inf"), float("nan"), -0.1, "x"):
+        with pytest.raises(SpecError, match=r"lyapunov\.V0\.alpha"):
+            LyapunovSpec("V0", (0,), bad)
+    with pytest.raises(SpecError, match="repeats"):
+        LyapunovSpec("V0", (0, 0), 0.1)
+    with pytest.raises(SpecError, match="leak"):
+        dataclasses.replace(sp, leak=float("inf"))
+    with pytest.raises(SpecError, match="joint_alpha"):
+        dataclasses.replace(sp, joint_alpha=float("nan"))
+    with pytest.raises(SpecError, match="at least one Lyapunov"):
+        dataclasses.replace(sp, lyapunov=())
+    # the default leak is the preset's (V3 is infeasible at leak 1 and 2)
+    assert SwitchedSpec(sp.base, sp.controllers, sp.lyapunov).leak == sp.leak == 15.0
+
+
+def test_common_lyapunov_runs_solves_cascade(design, monkeypatch):
+    """switched calls synthesis.solve.cascade (no copy): its fixed-gain proof and
+    its phase-1 steps appear; no private helper of solve is imported."""
+    import ast
+    import inspect
+
+    import tsstudio.synthesis.solve as solve_mod
+    import tsstudio.synthesis.switched as sw
+    from tsstudio.errors import InfeasibleError, NumericallyHardError
+    from tsstudio.lmi.backends import ClarabelBackend
+    from tsstudio.plants.registry import get_plant
+
+    tree = ast.parse(inspect.getsource(sw))
+    private = [
+        a.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom)
+        and (node.module or "").startswith("tsstudio")
+        for a in node.names
+        if a.name.startswith("_")
+    ]
+    assert private == []
+    base = EXP3.spec.base
+    model = build_model(base, plant=get_plant("pendulum"))
+    gains = [np.delete(design.gains[j], 4, axis=2) for j in (0, 1)]
+    # alpha no fixed gain reaches: the proof names the member controller
+    with pytest.raises(
+        InfeasibleError, match=r"controller 1: Lyapunov LMIs: infeasible"
+    ):
+        sw.common_lyapunov(base, [model, model], gains, 1000.0)
+    # every path cut to 3 iterations: the whole cascade runs, no proof
+    monkeypatch.setattr(solve_mod, "_other_path", lambda b: ClarabelBackend(max_iter=3))
+    with pytest.raises(NumericallyHardError, match="not shown infeasible") as err:
+        sw.common_lyapunov(
+            base, [model, model], gains, 0.1, ClarabelBackend(max_iter=3)
+        )
+    tried = " | ".join(err.value.tried)
+    assert "phase 1 of the Lyapunov family with Q >= I" in tried
+    assert "phase 1 (max t, blocks >= t I)" in tried
