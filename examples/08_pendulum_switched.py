@@ -17,7 +17,9 @@ from Fig. 7.4), once with smoothing (5.4) and once with hard switching.
   verified; the all-four problem with a numpy-checked Farkas ray
 * ``run_exp3``: the nonlinear pendulum under ``simulate_switched``
 * ``lyapunov_check``: ``check_switches`` on every set-point task
-* ``switch_jumps``: the largest jump of the command a switch causes
+* ``switch_jumps``: the largest jump of the command v and of the plant input u
+  at a switch (``switching.switch_jumps``, 0.1 s window, switches with a
+  constant set point)
 
 Thesis: no numbers for this experiment (Fig. 7.4 only); reconstructions are
 listed in docs/decisions.md §8 (helper H4).
@@ -36,6 +38,7 @@ from tsstudio.setpoint.exp3 import (
     MODES,
     lyapunov_check,
     run_exp3,
+    switch_jump_table,
     switch_jumps,
 )
 from tsstudio.synthesis.switched import synthesize_switched
@@ -71,11 +74,17 @@ def main() -> None:
         print(f"  max |u|      {np.max(np.abs(tr.u)):.3f} V (u_max 12)")
         print(f"  max V/eta    {np.max(run.da_ratio):.4f} (active DA, <= 1)")
         print(f"  Thm 4.3.1    {lyapunov_check(run) or 'holds at every switch'}")
-        jumps[label] = switch_jumps(run, design)[0]
-    print(
-        f"switch jump  smoothing {jumps['smooth']:.4f} V, hard {jumps['hard']:.4f} V "
-        "(largest change of v a switch causes)"
-    )
+        jumps[label] = switch_jumps(run)
+        counted = switch_jump_table(run)[2]
+        print(
+            f"  switches     {int(counted.sum())} of {counted.size} with constant x_t*"
+        )
+    for k, sig in enumerate(("v", "u")):
+        print(
+            f"switch jump {sig}  smoothing {jumps['smooth'][k]:.4f} V, "
+            f"hard {jumps['hard'][k]:.4f} V (largest |{sig}(k) - {sig}(k-1)| within "
+            "0.1 s of a switch)"
+        )
 
 
 if __name__ == "__main__":

@@ -164,9 +164,13 @@ def test_pendulum_switched(runs):
     for label in ("smooth", "hard"):
         block = re.split(rf"^{label} +run", out, flags=re.M)[1]
         assert _number(block, r"ramp error +([\d.]+) m") <= 5e-3
-        assert _number(block, r"max \|u\| +([\d.]+) V") <= 12.0
+        # GINA keeps u far below u_max = 12 V (not by construction; 2.22 V)
+        assert _number(block, r"max \|u\| +([\d.]+) V") <= 2.5
         assert _number(block, r"max V/eta +([\d.]+)") <= 1.0 + 1e-4
         assert re.search(r"Thm 4.3.1 +holds at every switch", block)
-    on = _number(out, r"switch jump +smoothing ([\d.]+) V")
-    off = _number(out, r"switch jump .* hard ([\d.]+) V")
-    assert on < 0.2 * off
+    # the jump of the command v and of the plant input u at a switch (measured
+    # v 0.097 vs 1.11 V, u 0.094 vs 0.78 V)
+    for sig, ratio in (("v", 0.15), ("u", 0.2)):
+        on = _number(out, rf"^switch jump {sig} +smoothing ([\d.]+) V")
+        off = _number(out, rf"^switch jump {sig} .* hard ([\d.]+) V")
+        assert off > 0.5 and on < ratio * off, (sig, on, off)
