@@ -43,6 +43,7 @@ __all__ = [
     "Rule",
     "RuleBase",
     "check_conditions",
+    "interpolation_order",
     "example_2_1_1",
 ]
 
@@ -269,9 +270,11 @@ def check_conditions(
 
     Each message names the definition and rule, the term and the offending
     values. Rule 3 of Def. 5.3.1 (an interpolation towards a subsystem ends
-    before one away from it starts) holds for every ``Partition`` by
-    construction: its core points are nondecreasing, so the ramps of
-    neighbouring edges never overlap and every term reaches 1.
+    before one away from it starts) is not checked here: a Partition only
+    guarantees that within one input the ramps of neighbouring edges never
+    overlap and every term reaches 1, but rule 3 is about interpolations
+    between modes, i.e. about the rule base and how the inputs move together
+    in a run. ``interpolation_order`` checks it on a recorded run.
     """
     out: list[str] = []
     for cond in conditions:
@@ -513,6 +516,31 @@ class RuleBase:
             raise SpecError("rule base weights w: must not be all zero")
         return num / den
 
+    def flows(self, w: Array, u: Array) -> Array:
+        """(N, zeta, zeta): the weight moved from mode j to mode p by one step.
+
+        F[n, j, p] = w_j mu_c(u) pbar_C / den over the rules (j, c) -> p, so
+        ``flows(w, u).sum(axis=1)`` is ``step(w, u)``; F[n, j, p] > 0 for j != p
+        is an interpolation from j towards p (Def. 5.3.1 rule 3).
+        """
+        wb = _as_batch(w, self.zeta, "rule base weights w")
+        mu = self.input_memberships(u)
+        if wb.shape[0] != mu.shape[0]:
+            if wb.shape[0] == 1:
+                wb = np.broadcast_to(wb, (mu.shape[0], self.zeta))
+            elif mu.shape[0] == 1:
+                mu = np.broadcast_to(mu, (wb.shape[0], mu.shape[1]))
+            else:
+                raise SpecError(
+                    f"rule base: batch sizes differ, w has {wb.shape[0]} rows and u "
+                    f"has {mu.shape[0]}"
+                )
+        F = np.einsum("nj,nq,jqp->njp", wb, mu, self._table)
+        den = F.sum(axis=(1, 2))[:, None, None]
+        if np.any(den <= 0):
+            raise SpecError("rule base weights w: must not be all zero")
+        return F / den
+
     def conclusion(self, mode: str, terms: Sequence[str]) -> str:
         """The linguistic step (5.7): the conclusion of the rule (mode, terms)."""
         for rule in self.rules:
@@ -616,6 +644,70 @@ class RuleBase:
     def header(self) -> list[str]:
         """Column names matching ``rows``."""
         return ["mode", *(p.name for p in self.inputs), "then", "weight"]
+
+
+def interpolation_order(
+    rule_base: RuleBase,
+    w: Array,
+    u: Array,
+    times: Array | None = None,
+    tol: float = 1e-9,
+    strict: bool = False,
+) -> list[str]:
+    """Def. 5.3.1 rule 3 on a run: every sample where it fails; [] = holds.
+
+    Rule 3 ("an interpolation towards a subsystem has to be done before
+    interpolating from that subsystem towards another one is allowed") is a
+    condition on the *run*: whether the interpolation towards p has ended
+    depends on how the inputs move, i.e. on the loop, not on a Partition or
+    the rule base alone (a static test would have to know which input
+    combinations follow which). It is therefore checked on a recorded run:
+    ``w`` (K, zeta) the weights w(k) (row k the result of step k), ``u`` (K, m)
+    the RFS inputs u(k) that produced row k from row k - 1.
+
+    Flows are net (F[j, p] - F[p, j]): an exchange between two modes in a fuzzy
+    zone is one interpolation, in the direction of its net flow. Two readings:
+    default, no mode p gets net weight from some s and gives net weight to
+    some q in the same step (an interpolation from p while one towards p
+    runs); ``strict``: a net outflow from p is allowed only after w_p has
+    reached 1 (within ``tol``) since the last net inflow into p ("done").
+
+    Returns one message per mode with the count of failing samples and the
+    first one (t = ``times`` or the sample index).
+    """
+    W = np.asarray(w, dtype=float)
+    U = np.atleast_2d(np.asarray(u, dtype=float))
+    if W.ndim != 2 or W.shape[1] != rule_base.zeta:
+        raise SpecError(f"w: expected (K, {rule_base.zeta}) weights, got {W.shape}")
+    if U.shape[0] != W.shape[0]:
+        raise SpecError(
+            f"u: expected {W.shape[0]} rows (one per w row), got {U.shape[0]}"
+        )
+    t = np.arange(W.shape[0], dtype=float) if times is None else np.asarray(times)
+    F = rule_base.flows(W[:-1], U[1:])  # step k: w(k-1), u(k) -> w(k)
+    z = rule_base.zeta
+    N = F - np.transpose(F, (0, 2, 1))  # net flow j -> p (an exchange cancels)
+    inflow = (tol < N).any(axis=1)  # (K-1, zeta): some s moves weight to p
+    outflow = (tol < N).any(axis=2)  # p moves weight to some q
+    if strict:
+        bad = np.zeros_like(outflow)
+        pending = np.zeros(z, dtype=bool)
+        for k in range(F.shape[0]):
+            bad[k] = outflow[k] & (pending | inflow[k])
+            pending = (pending | inflow[k]) & ~(W[k + 1] >= 1.0 - tol)
+    else:
+        bad = inflow & outflow
+    out: list[str] = []
+    for p in range(z):
+        ks = np.flatnonzero(bad[:, p])
+        if ks.size:
+            out.append(
+                f"Def. 5.3.1 rule 3: mode {rule_base.modes[p]!r} gives weight away "
+                f"while an interpolation towards it "
+                f"{'is not done' if strict else 'runs'} at {ks.size} samples, the "
+                f"first at t = {float(t[ks[0] + 1]):.6g}"
+            )
+    return out
 
 
 def _rule_text(rule: Rule) -> str:

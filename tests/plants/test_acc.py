@@ -178,3 +178,31 @@ def test_bad_inputs_are_refused():
         acc.simulate_rfs((-5.0, 10.0))
     with pytest.raises(SpecError, match="AccParams.x_dec: a distance, must be finite"):
         acc.AccParams(x_dec=-10.0)
+
+
+def test_def_5_3_1_rule_3_fails_where_the_small_jumps_are(runs):
+    """Rule 3 (an interpolation towards a mode is done before one from it) is a
+    property of a run, checked by ``interpolation_order`` on the net flows of
+    the rule base. The ACC reconstruction breaks it: at samples where a mode
+    gets net weight and gives net weight in the same step (f1, f2, f3; the
+    largest jumps are at v_r = v_max, the crisp edge of the speed term L). Every jump of v_r' above 1e-3 m/s^2 in this run is followed by such
+    a sample (measured: up to 0.31 there, below 1e-3 elsewhere)."""
+    from tsstudio.model.rfs import interpolation_order
+
+    _, tr = runs[(2000.0, P.v_lead)]
+    rb = acc.rule_base(P)
+    U = tr.x[:, ::-1]  # the RFS inputs [v_r, x]
+    np.testing.assert_allclose(rb.flows(tr.blend[:-1], U[1:]).sum(axis=1), tr.blend[1:])
+    msgs = interpolation_order(rb, tr.blend, U, tr.t)
+    assert [m.split("'")[1] for m in msgs] == ["f1", "f2", "f3"]
+    assert "at 280 samples, the first at t = 154.7" in msgs[1]
+    F = rb.flows(tr.blend[:-1], U[1:])
+    N = F - np.transpose(F, (0, 2, 1))
+    bad = ((N > 1e-9).any(axis=1) & (N > 1e-9).any(axis=2)).any(axis=1)
+    jump = np.abs(np.diff(tr.u[:, 0]))  # jump[k] = |v_r'(k+1) - v_r'(k)|
+    # bad[k]: step k + 1 (w(k) -> w(k+1)) fails; the jump into sample k + 1
+    # is followed by that failure at the next step
+    followed = np.zeros_like(bad)
+    followed[:-1] = bad[1:]
+    assert jump[followed].max() > 0.3
+    assert jump[~followed].max() < 1e-3  # the smooth band motion: ~3e-4 per sample

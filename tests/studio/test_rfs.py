@@ -17,6 +17,7 @@ from tsstudio.model.rfs import (
     RuleBase,
     check_conditions,
     example_2_1_1,
+    interpolation_order,
 )
 
 V = Partition.rectangular("v", ("Z", "S", "L"), (0.0, 70.0))
@@ -297,3 +298,50 @@ def test_check_conditions_reports_each_rule():
     assert check_conditions(X, [Condition("Q", allowed=(0.0, 1.0))])[0].endswith(
         "known terms: S, L"
     )
+
+
+def test_rule_3_interpolation_order_on_a_run():
+    """Def. 5.3.1 rule 3 checked on a run (it depends on how the inputs move, not
+    on one Partition): a two-mode exchange passes, a chain a -> b -> c in one
+    step is reported, both readings."""
+    s = Partition("s", ("lo", "hi"), (0.0, 1.0))
+    two = RuleBase.from_rows(
+        ("a", "b"),
+        (s,),
+        [["a", "lo", "a"], ["a", "hi", "b"], ["b", "lo", "a"], ["b", "hi", "b"]],
+    )
+    u = np.linspace(0.0, 1.2, 13)[:, None]  # s rises through the fuzzy zone
+    w = [np.array([1.0, 0.0])]
+    for k in range(1, len(u)):
+        w.append(two.step(w[-1], u[k])[0])
+    W = np.array(w)
+    assert 0.0 < W[5, 1] < 1.0 and W[-1, 1] == pytest.approx(1.0)
+    assert interpolation_order(two, W, u) == []
+    assert interpolation_order(two, W, u, strict=True) == []
+    # flows sum to the step
+    np.testing.assert_allclose(two.flows(W[:-1], u[1:]).sum(axis=1), W[1:])
+    three = RuleBase.from_rows(
+        ("a", "b", "c"),
+        (s,),
+        [
+            ["a", "lo", "a"],
+            ["a", "hi", "b"],
+            ["b", "lo", "b"],
+            ["b", "hi", "c"],
+            ["c", "lo", "c"],
+            ["c", "hi", "c"],
+        ],
+    )
+    W3 = np.array([[1.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.25, 0.5, 0.25]])
+    U3 = np.array([[0.5], [0.5], [0.5]])
+    np.testing.assert_allclose(three.step(W3[0], U3[1])[0], W3[1])
+    np.testing.assert_allclose(three.step(W3[1], U3[2])[0], W3[2])
+    msgs = interpolation_order(three, W3, U3, times=np.array([0.0, 0.1, 0.2]))
+    assert msgs == [
+        "Def. 5.3.1 rule 3: mode 'b' gives weight away while an interpolation "
+        "towards it runs at 1 samples, the first at t = 0.2"
+    ]
+    with pytest.raises(SpecError, match=r"w: expected \(K, 3\) weights"):
+        interpolation_order(three, W3[:, :2], U3)
+    with pytest.raises(SpecError, match="u: expected 3 rows"):
+        interpolation_order(three, W3, U3[:2])
