@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
 from tsstudio.lmi.setpoint import DAData, DASolution, da_problem, decode
 
@@ -50,11 +51,11 @@ def common_problem(datas: Sequence[DAData], W: Array) -> LMIProblem:
         than Q renamed ``c{k}.<name>``; block labels prefixed ``controller k+1:``.
     """
     if not datas:
-        raise ValueError("common_problem: give at least one controller")
+        raise SpecError("common_problem: give at least one controller")
     n = datas[0].n
     for k, d in enumerate(datas):
         if d.n != n:
-            raise ValueError(
+            raise SpecError(
                 f"common_problem: controller {k + 1} has {d.n} states, "
                 f"controller 1 has {n}; one Q needs one state dimension"
             )

@@ -336,3 +336,12 @@ def test_common_lyapunov_runs_solves_cascade(design, monkeypatch):
     tried = " | ".join(err.value.tried)
     assert "phase 1 of the Lyapunov family with Q >= I" in tried
     assert "phase 1 (max t, blocks >= t I)" in tried
+
+
+def test_common_problem_refuses_bad_members_with_spec_error(design):
+    syn = [d.synthesis for d in design.lyapunov[0].designs]
+    other = design.lyapunov[2].designs[0].synthesis  # 6 states, V1 has 5
+    with pytest.raises(SpecError, match="at least one controller"):
+        common_problem([], syn[0].W)
+    with pytest.raises(SpecError, match="controller 2 has 6 states"):
+        common_problem([syn[0].data, other.data], syn[0].W)
