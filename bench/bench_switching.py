@@ -3,8 +3,10 @@
 Prints the nesting margin (Lemma 4.2.1), the bridge of Thm 5.2.1 (status,
 margins, at the full LMI level and at half of it), and for 5 starts on the
 outer DA's boundary: the switch, the largest command jump at the switch for
-hard switching, a (5.4) ramp of 0.2 s and a (5.1) bridge of 2 x 0.1 s, and
-``check_switches``. Then the wall time of a switched run against one
+hard switching, a (5.4) ramp of 0.2 s and a (5.1) bridge of 2 x 0.1 s (the
+law gated to the bridge's proven sets X(P_w, 0.5 eta_0w), and, for contrast,
+ungated at the full DA with the count of ``check_switches(smoothing=)``
+reports), and ``check_switches``. Then the wall time of a switched run against one
 ``simulate_batch`` run of one loop (ratio; overhead of the law and recording).
 Run: .venv/bin/python bench/bench_switching.py
 """
@@ -63,13 +65,22 @@ def main() -> None:
     d[:, 2] = 0.0
     starts = 0.99 * d / np.sqrt(np.einsum("ni,ij,nj->n", d, P[1], d))[:, None]
     names = ("x1", "x2", "u")
-    print("start | switch t | jump hard | ramp 0.2 s | bridge 2x0.1 s | violations")
+    sm = Smoothing(0.1, {(1, 0): br.gains}, {(1, 0): (0.5, 0.5)})
+    print(
+        "start | switch t hard | jump hard | ramp 0.2 s | bridge 2x0.1 s gated: "
+        "switch t, jump | violations (Thm 4.3.1 + bridge sets) | ungated bridge: "
+        "jump, reports outside the proven set"
+    )
     for x0 in starts:
         hard = simulate_switched(loops, NestedSwitching(P, eta), x0, 6.0, dt, names)
         ramp = simulate_switched(
             loops, NestedSwitching(P, eta), x0, 6.0, dt, names, smoothing=Smoothing(0.2)
         )
+        # the bridge is proven on X(P_w, 0.5 eta_0w): the gated law switches there
         brd = simulate_switched(
+            loops, NestedSwitching(P, eta), x0, 8.0, dt, names, smoothing=sm
+        )
+        ungated = simulate_switched(
             loops,
             NestedSwitching(P, eta),
             x0,
@@ -79,13 +90,15 @@ def main() -> None:
             smoothing=Smoothing(0.1, {(1, 0): br.gains}),
         )
         bad = sum(
-            len(check_switches(tr, P, eta, every_sample=True))
-            for tr in (hard, ramp, brd)
+            len(check_switches(tr, P, eta, every_sample=True, smoothing=own))
+            for tr, own in ((hard, None), (ramp, Smoothing(0.2)), (brd, sm))
         )
+        gap = len(check_switches(ungated, P, eta, smoothing=sm))
         print(
             f"{np.round(x0, 3)} | {hard.switches[0][0]:.2f} | "
             f"{switch_jumps(hard)[0]:.3f} | {switch_jumps(ramp, 0.2)[0]:.3f} | "
-            f"{switch_jumps(brd, 0.2)[0]:.3f} | {bad}"
+            f"{brd.switches[0][0]:.2f}, {switch_jumps(brd, 0.2)[0]:.3f} | {bad} | "
+            f"{switch_jumps(ungated, 0.2)[0]:.3f}, {gap}"
         )
     x0 = starts[0]
     reps = 5
