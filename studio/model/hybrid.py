@@ -13,6 +13,18 @@ happens at its boundary, not at the next sample. Runs are one initial state at
 a time (the event location is per run; a batch would need per-row step
 splitting, not worth it for these two- and four-mode examples).
 
+Why its own RK4 step (``HybridAutomaton._rk4``) and not the project's
+integrator (review R1 item 7): ``tsstudio.sim.integrate.simulate_batch``
+integrates a ``ClosedLoop`` (plant, controller, actuator, saturation) over a
+whole number of fixed steps from t = 0; the event location here needs one
+step of arbitrary length h (the bisection's trial steps and the rest of a
+step after a switch) of a bare mode flow f(x) with no controller. Wrapping a
+flow as a ClosedLoop (a zero-input plant with a dummy gain) and calling it once
+per bisection trial would add a controller evaluation and the batch set-up to
+every trial step for the same classical RK4 formula; so the six-line step is
+kept: the same classical RK4 formula (test_hybrid.py checks it against
+expm on a linear flow: error / 16 when h halves).
+
 ``region_stable`` checks Def. 2.3.1 on a finite run. ``temperature_controller``
 builds Example 2.3.1 (the flows are only in Fig. 2.6, so they are authored here:
 a reconstruction).

@@ -131,3 +131,27 @@ def test_bad_automata_are_refused():
         a.run([0.0, 1.0], "up", 1.0, 0.1)
     with pytest.raises(SpecError, match="dt: must be finite and > 0"):
         a.run([0.0], "up", 1.0, 0.0)
+
+
+def test_the_mode_flow_step_is_classical_rk4():
+    """hybrid.py keeps its own RK4 step (the event bisection needs single steps
+    of any length h of a bare flow; see the module docstring): on a linear flow
+    it meets the exact solution expm(A t) x0 to RK4's order (error ~ h^4)."""
+    import scipy.linalg
+
+    A = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    a = HybridAutomaton(
+        modes=(Mode("m", lambda x: A @ x, None),),
+        edges=(),
+        state_names=("p", "q"),
+        epsilon_lo=(-10.0, -10.0),
+        epsilon_hi=(10.0, 10.0),
+    )
+    x0 = np.array([1.0, 0.0])
+    exact = scipy.linalg.expm(A * 2.0) @ x0
+    errs = []
+    for dt in (0.02, 0.01):
+        r = a.run(x0, "m", 2.0, dt)
+        errs.append(float(np.max(np.abs(r.x[-1] - exact))))
+    assert errs[0] < 1e-6
+    assert 12.0 < errs[0] / errs[1] < 20.0  # halving h: error / 16
