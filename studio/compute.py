@@ -935,7 +935,7 @@ class Compute:
                 record_dt=1.0 / fps,
                 mode_names=tuple(r.name for r in rows),
             )
-            checks = check_switches(tr, P, eta)
+            checks = check_switches(tr, P, eta, smoothing=smoothing)
         if levels is None:
             tr = thin(tr, int(t_end * fps) + 1)
         progress("done", 1.0)
