@@ -16,7 +16,10 @@ RMS over the whole run, its max |v_r'| and jump over [T_SMOOTH, T_END] and
 Per RFS run also: the last time |v_r'| > 0.25 and the last jump > 0.26 (the
 end of its transient), the samples outside the epsilon-region before and
 after t_p, and max |x_rfs - x_aut| before t_p (the RFS acts as the automaton
-beyond the band edges, where its memberships are crisp).
+beyond the band edges, where its memberships are crisp). Per start also the
+samples where Def. 5.3.1 rule 3 fails on the run (net flows of the rule base,
+``tsstudio.model.rfs.interpolation_order``) and the largest jump of v_r'
+followed by such a sample against the largest other jump.
 
     python bench/bench_acc.py
 """
@@ -61,6 +64,7 @@ def main() -> None:
         f"v_r [{rlo[1]:.2f}, {rhi[1]:.2f}] m/s"
     )
     ha = acc.automaton(P)
+    rb = acc.rule_base(P)
     head = (
         f"{'x0 [m, m/s]':>18} {'loop':>4} | {'max|a|':>7} {'jump':>6} {'rms':>6} | "
         f"{'>=250 max|a|':>12} {'jump':>6} | {'>=800 max|a|':>12} {'jump':>6} | "
@@ -106,7 +110,21 @@ def main() -> None:
                 f"{t_j:9.1f} {runs[name + '_wall']:6.2f}"
             )
         ratio = acc.stats(runs["rfs"], P).rms_acc / acc.stats(runs["aut"], P).rms_acc
-        print(f"{'':>18} rfs/aut: rms {ratio:.3f}")
+        tr = runs["rfs"]
+        U = tr.x[:, ::-1]  # the RFS inputs [v_r, x]
+        F = rb.flows(tr.blend[:-1], U[1:])
+        N = F - np.transpose(F, (0, 2, 1))
+        bad = ((N > 1e-9).any(axis=1) & (N > 1e-9).any(axis=2)).any(axis=1)
+        jump = np.abs(np.diff(tr.u[:, 0]))
+        followed = np.zeros_like(bad)
+        followed[:-1] = bad[1:]
+        off = float(jump[~followed].max()) if (~followed).any() else 0.0
+        on = float(jump[followed].max()) if followed.any() else 0.0
+        print(
+            f"{'':>18} rfs/aut: rms {ratio:.3f}; Def. 5.3.1 rule 3 fails at "
+            f"{int(bad.sum())} samples; largest jump of v_r' followed by a failure "
+            f"{on:.3f}, otherwise {off:.1e}"
+        )
 
 
 if __name__ == "__main__":
