@@ -37,6 +37,9 @@ bench: $(TSTAMP) chromium
 	PYTHONPATH=. $(BIN)/python bench/bench_gina.py
 	PYTHONPATH=. $(BIN)/python bench/bench_studio.py
 	PYTHONPATH=. $(BIN)/python bench/bench_load.py
+	PYTHONPATH=. $(BIN)/python bench/bench_nested.py
+	PYTHONPATH=. $(BIN)/python bench/bench_switching.py
+	PYTHONPATH=. $(BIN)/python bench/bench_acc.py
 
 screenshot: $(TSTAMP) chromium
 	$(BIN)/python docs/screenshot.py docs/studio.png
