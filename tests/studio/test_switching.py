@@ -372,14 +372,24 @@ def test_bad_switching_input_is_refused_with_the_field_and_range(nested):
 def test_bad_input_is_named(nested):
     loops, dt = nested["loops"], nested["dt"]
     P, eta = nested["P"], nested["eta"]
-    with pytest.raises(ValueError, match="delta_t"):
+    # SpecError (a ValueError) from switching.py, sim/switched.py, lmi/bridge.py
+    with pytest.raises(SpecError, match="delta_t = 0.0: must be finite and > 0 s"):
         Smoothing(0.0)
-    with pytest.raises(ValueError, match="x0"):
+    with pytest.raises(SpecError, match="x0: expected 3 values, got 2"):
         simulate_switched(loops, NestedSwitching(P, eta), np.zeros(2), 1.0, dt, ())
-    with pytest.raises(ValueError, match="every"):
+    with pytest.raises(SpecError, match="every = 0: must be >= 1 step"):
         simulate_switched(
             loops, NestedSwitching(P, eta), np.zeros(3), 1.0, dt, (), every=0
         )
+    with pytest.raises(SpecError, match="priority: must be a permutation of 0..1"):
+        MultipleLyapunovSwitching(P, eta, priority=(1, 1))
+    with pytest.raises(SpecError, match=r"pairs: \(0, 0\) is not a switch"):
+        bridged_smoothing([nested["inner"], nested["outer"]], 0.1, pairs=[(0, 0)])
+    with pytest.raises(SpecError, match="Q_minus: Q must be positive definite"):
+        from tsstudio.lmi.bridge import design_bridge
+
+        d = nested["inner"].synthesis.data
+        design_bridge(d, -np.eye(3), d, np.eye(3))
 
 
 def test_multiple_lyapunov_run_on_non_nested_das(nested):
