@@ -185,8 +185,9 @@ def test_def_5_3_1_rule_3_fails_where_the_small_jumps_are(runs):
     property of a run, checked by ``interpolation_order`` on the net flows of
     the rule base. The ACC reconstruction breaks it: at samples where a mode
     gets net weight and gives net weight in the same step (f1, f2, f3; the
-    largest jumps are at v_r = v_max, the crisp edge of the speed term L). Every jump of v_r' above 1e-3 m/s^2 in this run is followed by such
-    a sample (measured: up to 0.31 there, below 1e-3 elsewhere)."""
+    largest jumps are at v_r = v_max, the crisp edge of the speed term L).
+    Every jump of v_r' above 1e-3 m/s^2 in this run is followed by such a
+    sample (measured: up to 0.31 there, below 1e-3 elsewhere)."""
     from tsstudio.model.rfs import interpolation_order
 
     _, tr = runs[(2000.0, P.v_lead)]
