@@ -1,4 +1,4 @@
-"""Switched runs on two nested co-designs of (3.22) (issue 11, helper H2).
+"""Switched runs on two nested co-designs of (3.22) (issue 11).
 
 Prints the nesting margin (Lemma 4.2.1), the bridge of Thm 5.2.1 (status,
 margins, at the full LMI level and at half of it), and for 5 starts on the

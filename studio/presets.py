@@ -239,7 +239,7 @@ _PRESETS = [
 
 
 def _exp3() -> Preset:
-    # experiment III (helper H4's tsstudio.setpoint.exp3): imported on first
+    # experiment III (tsstudio.setpoint.exp3): imported on first
     # use, it pulls in the switched simulator and synthesis
     from tsstudio.setpoint.exp3 import EXP3
 

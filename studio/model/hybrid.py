@@ -14,7 +14,7 @@ a time (the event location is per run; a batch would need per-row step
 splitting, not worth it for these two- and four-mode examples).
 
 Why its own RK4 step (``HybridAutomaton._rk4``) and not the project's
-integrator (review R1 item 7): ``tsstudio.sim.integrate.simulate_batch``
+integrator: ``tsstudio.sim.integrate.simulate_batch``
 integrates a ``ClosedLoop`` (plant, controller, actuator, saturation) over a
 whole number of fixed steps from t = 0; the event location here needs one
 step of arbitrary length h (the bisection's trial steps and the rest of a

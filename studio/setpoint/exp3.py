@@ -13,7 +13,7 @@ along the sampled equilibrium line x* = [0, p, 0, 0] on the ACTIVE Lyapunov
 function's DA. Every allowed switch is between two modes with a common P, so
 smoothing needs no bridge (Cor. 5.2.1, (5.4)).
 
-Reconstructions (docs/decisions.md §8, helper H4), all labelled:
+Reconstructions (docs/decisions.md §8.4), all labelled:
 
 * the rule base: Table D.1's body is OCR-damaged; rebuilt from its readable
   structure (columns Sigma_check^4 .. Sigma^1, rows the 12 input combinations,
@@ -138,7 +138,7 @@ def rule_base() -> RuleBase:
         TABLE_D1,
         title="Table D.1 (rebuilt)",
         note="A reconstruction: the body of Table D.1 is OCR-damaged; rebuilt from "
-        "its structure (docs/decisions.md §8, helper H4).",
+        "its structure (docs/decisions.md §8.4).",
     )
 
 
@@ -192,7 +192,7 @@ EXP3_SCHEDULE = SetPointSchedule(
 0.15 m during 12-18 s (-1/60 m/s, the moving second set point), -0.3 m at 24 s
 (the third: a 0.45 m step, large enough for u3 = L and so Sigma^3 / V2), end at
 44 s. The thesis's third set point saturates the input; here GINA on the small
-common DAs keeps |u| near 2.2 V (docs/decisions.md §8, helper H4)."""
+common DAs keeps |u| near 2.2 V (docs/decisions.md §8.4)."""
 
 
 @dataclass(frozen=True, slots=True)
