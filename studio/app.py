@@ -388,8 +388,12 @@ class StudioUI:
             self.active = None if shown is None else shown.astype(int)
             if self.levels is not None:
                 s = self.session
-                checks = s.trace_checks if trace is s.trace else None
-                self.levels.checks.content = switching.checks_text(checks, trace)
+                own = trace is s.trace
+                checks = s.trace_checks if own else None
+                ramps = s.trace_ramps if own else ()
+                self.levels.checks.content = switching.checks_text(
+                    checks, trace, ramps
+                )
             if self.cars is not None and len(trace.t):
                 self.cars.fit(float(np.max(trace.x[:, 0])))
             self.player.load(trace)

@@ -42,7 +42,7 @@ from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.errors import SpecError
 from tsstudio.jobs import Cancelled, FairGate, Job, JobRunner, Progress
 from tsstudio.presets import get_preset
-from tsstudio.session import MCPaths, Session
+from tsstudio.session import MCPaths, Session, synthesis_takes_rules
 from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
 from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
 from tsstudio.sim.trace import Trace
@@ -59,6 +59,7 @@ __all__ = [
     "active_levels",
     "columns",
     "level_rows",
+    "unbridged_switches",
     "representative",
     "synthesize_any",
     "thin",
@@ -125,6 +126,19 @@ class LevelRow:
 
 def _verdict(d: Design) -> str | None:
     return None if d.verification is None else d.verification.verdict
+
+
+def unbridged_switches(results: dict[tuple[int, int], Any], names: Any) -> list[str]:
+    """The switches of a smoothed nested run whose bridge (Thm 5.2.1) was not
+    found (``bridged_smoothing(strict=False)``'s results): each a plain ramp
+    (5.4) without the guarantee, named "q = 2 → q = 1 (status, margin)"."""
+    out = []
+    for (a, b), res in sorted(results.items()):
+        if not res.ok:
+            out.append(
+                f"{names[a]} → {names[b]} ({res.status}, margin {res.margin:.3g})"
+            )
+    return out
 
 
 def level_rows(switched: Any) -> tuple[LevelRow, ...]:
@@ -585,7 +599,7 @@ class Compute:
             spec = self.session.spec
             structured = self.session.structured
             rules = self.session.rule_base
-        if structured is not None and rules is not None:
+        if rules is not None and synthesis_takes_rules(structured):
             import dataclasses
 
             structured = dataclasses.replace(structured, rule_base=rules)
@@ -901,6 +915,7 @@ class Compute:
         nested switching law of Thm 4.2.1 (the innermost level containing x)
         over the levels' loops; every switch checked against Thm 4.3.1."""
         levels = ratio = None
+        ramps: list[str] = []
         if getattr(sw, "lyapunov", None) is not None:  # experiment III
             tr, levels, ratio, checks = self._run_exp3(sw, fps, progress)
         else:
@@ -915,14 +930,16 @@ class Compute:
                 for r in rows
             )
             smoothing = None
+            ramps = []
             delta = self.session.smoothing_dt or 0.0
             if delta > 0:  # a bridge (Thm 5.2.1) per inward switch that needs one
                 from tsstudio.setpoint.switching import bridged_smoothing
 
                 inward = [(q + 1, q) for q in range(len(rows) - 1)]
-                smoothing = bridged_smoothing(
+                smoothing, found = bridged_smoothing(
                     [r.design for r in rows], delta, pairs=inward, strict=False
-                )[0]
+                )
+                ramps = unbridged_switches(found, [r.name for r in rows])
             tr = simulate_switched(
                 [r.design.loop for r in rows],
                 NestedSwitching(P, eta),
@@ -939,7 +956,7 @@ class Compute:
         if levels is None:
             tr = thin(tr, int(t_end * fps) + 1)
         progress("done", 1.0)
-        self.session.accept_trace(d, tr, levels, ratio, checks)
+        self.session.accept_trace(d, tr, levels, ratio, checks, ramps)
         return tr
 
     def _run_exp3(
@@ -959,7 +976,9 @@ class Compute:
         delta = self.session.smoothing_dt
         if delta is not None:
             sc = dataclasses.replace(sc, smoothing=delta if delta > 0 else None)
-        run = run_exp3(sw, sc, progress=progress)
+        with self.session.lock:
+            rules = self.session.rule_base  # the Rules panel's (Table D.1 by default)
+        run = run_exp3(sw, sc, progress=progress, rules=rules)
         checks = lyapunov_check(run, sc.schedule)
         return run.trace, np.asarray(run.lyapunov, dtype=int), run.da_ratio, checks
 

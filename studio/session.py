@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
-from tsstudio.presets import get_preset, preset_names
+from tsstudio.presets import AccScene, get_preset, preset_names
 from tsstudio.setpoint.scenario import Scenario
 from tsstudio.sim.trace import Trace
 from tsstudio.storage.schema import (
@@ -44,20 +44,17 @@ if TYPE_CHECKING:
     from tsstudio.setpoint import Equilibria
 
 __all__ = [
-    "ACC_PRESETS",
     "MCPaths",
     "PlantInfo",
     "Session",
+    "acc_kind",
     "preset_spec",
     "rules_rows",
     "split_spec",
+    "synthesis_takes_rules",
 ]
 
 log = logging.getLogger(__name__)
-
-ACC_PRESETS = {"acc/automaton": "automaton", "acc/rfs": "rfs"}
-"""The car-distance scenes of Sec. 7.3 (no LMI design: a hybrid automaton and
-its switched RFS, ``tsstudio.plants.acc``), offered beside the presets."""
 
 ABSENT_WHEN_NONE = frozenset({"tau", "controller_uod"})
 """Design fields the project JSON leaves out when unset (``update(tau=None)``
@@ -93,18 +90,19 @@ class MCPaths:
 
 
 def preset_spec(name: str) -> tuple[Any, Any | None]:
-    """A preset's spec and the scenario of its switched run (or None).
-
-    ``pendulum/exp-3`` is experiment III's switched design
-    (``tsstudio.setpoint.exp3.EXP3``: a SwitchedSpec and its Exp3Scenario)
-    while the preset registry still lists it as a single design.
-    """
+    """A preset's spec and the scenario of its switched run (or None), from
+    the preset registry (``tsstudio.presets``)."""
     pre = get_preset(name)
-    if isinstance(pre.spec, DesignSpec) and name == "pendulum/exp-3":
-        from tsstudio.setpoint.exp3 import EXP3
+    return pre.spec, pre.switched_scenario
 
-        return EXP3.spec, EXP3.scenario
-    return pre.spec, getattr(pre, "switched_scenario", None)
+
+def acc_kind(name: str | None) -> str | None:
+    """The scene's kind, "automaton" or "rfs", if preset ``name`` is a
+    car-distance scene of Sec. 7.3 (an ``AccScene`` in the registry), else None."""
+    if name is None or name not in preset_names():
+        return None
+    spec = get_preset(name).spec
+    return spec.kind if isinstance(spec, AccScene) else None
 
 
 def split_spec(spec: Any) -> tuple[DesignSpec, Any | None]:
@@ -156,9 +154,9 @@ class Session:
         """Called (on the autosaver's thread) with the error of a failed autosave
         (a full disk, a read-only store); the Autosaver keeps it too."""
         self.acc: str | None = None
-        """"automaton" or "rfs" while an ACC scene is loaded (``ACC_PRESETS``)."""
-        if preset in ACC_PRESETS:
-            self.acc = ACC_PRESETS[preset]
+        """"automaton" or "rfs" while an ACC scene is loaded (``acc_kind``)."""
+        if acc_kind(preset) is not None:
+            self.acc = acc_kind(preset)
             if spec is None:
                 spec = get_preset("pendulum/exp-1").spec  # kept, not shown
         self.preset = preset
@@ -187,6 +185,9 @@ class Session:
         self.trace_checks: list[str] | None = None
         """Violations of Thm 4.3.1 / (4.9) at the switches of ``trace`` ([]: all
         hold; None: not a switched run)."""
+        self.trace_ramps: list[str] = []
+        """The smoothed switches of ``trace`` without a bridge (Thm 5.2.1), each
+        a plain ramp (5.4) without its guarantee; []: none."""
         self.stale = False
         self.trace: Trace | None = None
         self.paths: MCPaths | None = None
@@ -196,9 +197,8 @@ class Session:
     @staticmethod
     def presets() -> list[str]:
         """The preset names, one per thesis example or experiment, and the
-        ACC scenes (``ACC_PRESETS``)."""
-        names = preset_names()
-        return names + [n for n in ACC_PRESETS if n not in names]
+        ACC scenes (the registry's ``AccScene`` presets)."""
+        return preset_names()
 
     def choose(self, preset: str) -> None:
         """Load a preset (plant, limits, design settings) or an ACC scene."""
@@ -209,8 +209,9 @@ class Session:
         with self.lock:
             self._push()
             self.preset = preset
-            if preset in ACC_PRESETS:  # the settings stay, the ACC scene shows
-                self.acc = ACC_PRESETS[preset]
+            kind = acc_kind(preset)
+            if kind is not None:  # the settings stay, the ACC scene shows
+                self.acc = kind
                 self.structured = None
                 self.rule_base = _acc_rules(self.acc)
             else:
@@ -222,8 +223,15 @@ class Session:
         self.changed()
 
     def _preset_rules(self) -> Any | None:
-        """The rule base of the structured spec (``rule_base``), if it has one."""
-        return getattr(self.structured, "rule_base", None)
+        """The rule base of the structured spec (``rule_base``), if it has one;
+        experiment III's switched RFS (``tsstudio.setpoint.exp3.rule_base``, Table
+        D.1 rebuilt) for its switched spec (the run takes it, not the synthesis)."""
+        rb = getattr(self.structured, "rule_base", None)
+        if rb is None and hasattr(self.structured, "lyapunov"):  # experiment III
+            from tsstudio.setpoint.exp3 import rule_base
+
+            rb = rule_base()
+        return rb
 
     def set_rule_base(self, text: str) -> Any:
         """Replace the rule base by ``text``: one rule a line, "mode | terms -> then
@@ -251,7 +259,7 @@ class Session:
                         raise SpecError(msg) from err
                 raise
             self.rule_base = new
-            if self.switched is not None:
+            if self.switched is not None and synthesis_takes_rules(self.structured):
                 self.stale = True
         self.changed()
         return new
@@ -391,13 +399,16 @@ class Session:
         levels: Array | None = None,
         ratio: Array | None = None,
         checks: list[str] | None = None,
+        ramps: list[str] | None = None,
     ) -> bool:
         """Keep a run of ``design`` unless another design came meanwhile.
 
         ``levels`` (K,) the active level / Lyapunov function per sample where
         it is not the trace's mode (a switched design whose controllers share
         Lyapunov functions), ``ratio`` (K,) its V / eta along the run,
-        ``checks`` the violations of Thm 4.3.1 at its switches ([]: all hold).
+        ``checks`` the violations of Thm 4.3.1 at its switches ([]: all hold),
+        ``ramps`` the smoothed switches left without a bridge (Thm 5.2.1): plain
+        ramps (5.4) without the guarantee (``compute.unbridged_switches``).
         """
         with self.lock:
             if design is not self.design:
@@ -406,6 +417,7 @@ class Session:
             self.trace_levels = levels
             self.trace_ratio = ratio
             self.trace_checks = checks
+            self.trace_ramps = list(ramps or [])
         return True
 
     def equilibria(self) -> Equilibria:
@@ -524,10 +536,10 @@ class Session:
                 self.preset = project.preset
             self.structured = None
             name = project.preset or ""
-            if name in preset_names() and name not in ACC_PRESETS:
+            self.acc = acc_kind(name)
+            if name in preset_names() and self.acc is None:
                 self.structured = split_spec(preset_spec(name)[0])[1]
             self.rule_base = self._preset_rules()
-            self.acc = ACC_PRESETS.get(project.preset or "")
             if self.acc is not None:
                 self.rule_base = _acc_rules(self.acc)
             self.spec = spec
@@ -652,6 +664,16 @@ class Session:
     def close(self) -> None:
         """Write a pending autosave."""
         self.autosaver.flush()
+
+
+def synthesis_takes_rules(structured: Any) -> bool:
+    """Whether the structured spec carries its rule base into the synthesis (a
+    dataclass field ``rule_base``); experiment III's run takes it instead."""
+    import dataclasses
+
+    return dataclasses.is_dataclass(structured) and any(
+        f.name == "rule_base" for f in dataclasses.fields(structured)
+    )
 
 
 def _acc_rules(kind: str) -> Any | None:

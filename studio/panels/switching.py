@@ -107,7 +107,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SwitchingHandles:
         active = gui.add_markdown(
             active_text(rows, -1) if rows else "active level: —"
         )
-        checks = gui.add_markdown(checks_text(s.trace_checks, s.trace))
+        checks = gui.add_markdown(checks_text(s.trace_checks, s.trace, s.trace_ramps))
 
     @smoothing.on_update
     def _(_: viser.GuiEvent) -> None:
@@ -125,16 +125,32 @@ def smoothing_default(session: Any) -> float:
     return float(getattr(sc, "smoothing", None) or 0.0)
 
 
-def checks_text(checks: list[str] | None, trace: Any | None) -> str:
-    """The switched run's own verdict: Thm 4.3.1 / (4.9) at every switch."""
+def checks_text(
+    checks: list[str] | None, trace: Any | None, ramps: Sequence[str] = ()
+) -> str:
+    """The switched run's own verdict: Thm 4.3.1 / (4.9) at every switch, and
+    the smoothed switches left without a bridge (``ramps``: a plain ramp (5.4)
+    without the guarantee of Thm 5.2.1, see ``compute.unbridged_switches``)."""
     if checks is None or trace is None:
         return "switches: no switched run yet"
     n = len(trace.switches)
     if not checks:
-        return (
+        text = (
             f"switches: ✔ all {n} hold the multiple-Lyapunov condition "
             "(Thm 4.3.1, (4.9)) and the DA membership"
         )
-    shown = "\n".join(f"- {c}" for c in checks[:5])
-    more = f"\n- … {len(checks) - 5} more" if len(checks) > 5 else ""
-    return f"switches: ✘ **{len(checks)} violation(s)** of Thm 4.3.1:\n{shown}{more}"
+    else:
+        shown = "\n".join(f"- {c}" for c in checks[:5])
+        more = f"\n- … {len(checks) - 5} more" if len(checks) > 5 else ""
+        text = (
+            f"switches: ✘ **{len(checks)} violation(s)** of Thm 4.3.1:\n"
+            f"{shown}{more}"
+        )
+    if ramps:
+        text += (
+            "\n\n⚠ **no bridge (Thm 5.2.1)** for the smoothed switch(es) "
+            + "; ".join(ramps)
+            + ": a plain ramp (5.4) is used there, without the bridge's guarantee "
+            "(V' < 0 during the ramp is not proven)"
+        )
+    return text

@@ -19,9 +19,50 @@ from tsstudio.panels.units import display_name, display_unit, to_display
 from tsstudio.session import MCPaths
 from tsstudio.synthesis.design import Design
 
-__all__ = ["DAScene", "ViewOptions", "axis_label", "ellipsoid_mesh"]
+__all__ = [
+    "DAScene",
+    "ViewOptions",
+    "axis_label",
+    "ellipsoid_mesh",
+    "pad_point",
+    "pad_shape",
+    "view_axes",
+]
 
 ROOT = "/da"
+
+FLAT = 1e-12
+"""Shape entry of a view axis without a state (a design of fewer than three
+states): the mesh is flat along it (a 2-D view in the 3-D scene)."""
+
+
+def view_axes(axes: tuple[int, ...], n: int) -> tuple[int, ...]:
+    """The state indices a view of ``axes`` shows for an n-state design.
+
+    Axes beyond the design's states are replaced by its unused states in order;
+    with fewer than three states the view has n axes (the others stay flat,
+    ``pad_shape`` / ``pad_point``).
+    """
+    shown = [i for i in dict.fromkeys(int(a) for a in axes) if 0 <= i < n]
+    spare = [i for i in range(n) if i not in shown]
+    while len(shown) < min(3, n) and spare:
+        shown.append(spare.pop(0))
+    return tuple(shown[:3])
+
+
+def pad_shape(S: Array) -> Array:
+    """A k x k shape matrix (k <= 3) in the 3-D view: FLAT along the missing axes."""
+    out = FLAT * np.eye(3)
+    k = S.shape[0]
+    out[:k, :k] = S
+    return out
+
+
+def pad_point(y: Array) -> Array:
+    """A point of k <= 3 view coordinates in the 3-D view (0 on the missing axes)."""
+    out = np.zeros(3)
+    out[: len(y)] = y
+    return out
 
 
 def ellipsoid_mesh(S: Array, subdivisions: int = 3) -> trimesh.Trimesh:
@@ -110,10 +151,22 @@ class DAScene:
             h.remove()
         self.handles.clear()
 
+    @property
+    def axes(self) -> tuple[int, ...]:
+        """The state indices shown (``view_axes`` of the options' axes for the
+        drawn design: fewer than three for a design of fewer states)."""
+        if self.scale is None:
+            return tuple(self.options.axes)
+        return view_axes(self.options.axes, len(self.scale))
+
     def draw(self, design: Design, paths: MCPaths | None, stale: bool = False) -> None:
-        """(Re)draw the DA, UoD box, slabs and paths of ``design``."""
+        """(Re)draw the DA, UoD box, slabs and paths of ``design``.
+
+        A design of fewer than three states (no actuator, e.g. Example 2.2.3)
+        is shown on its own states, flat along the missing axis.
+        """
         opt = self.options
-        ax = opt.axes
+        ax = view_axes(opt.axes, design.P.shape[0])
         idx = np.asarray(ax)
         Q = design.Q
         s = np.sqrt(np.diag(Q))  # display scale: DA half-extent per state
@@ -124,7 +177,7 @@ class DAScene:
         self.clear()
         color = (150, 150, 150) if stale else (80, 170, 255)
         if opt.projection:
-            S = D @ projection_shape(design.P, design.eta, ax) @ D
+            S = pad_shape(D @ projection_shape(design.P, design.eta, ax) @ D)
             m = ellipsoid_mesh(S)
             self._drop("projection")
             self.handles["projection"] = self.scene.add_mesh_simple(
@@ -136,7 +189,7 @@ class DAScene:
                 side="double",
             )
         if opt.section:
-            S = D @ section_shape(design.P, design.eta, ax) @ D
+            S = pad_shape(D @ section_shape(design.P, design.eta, ax) @ D)
             m = ellipsoid_mesh(S)
             self._drop("section")
             self.handles["section"] = self.scene.add_mesh_simple(
@@ -147,7 +200,9 @@ class DAScene:
             i = names.index(name)
             uod[i] = min(uod.get(i, np.inf), float(b))
         if opt.uod:
-            half = np.array([uod[i] / s[i] if i in uod else 1.5 for i in ax])
+            half = pad_point(
+                np.array([uod[i] / s[i] if i in uod else 1.5 for i in ax])
+            )
             self._drop("uod")
             self.handles["uod"] = self.scene.add_line_segments(
                 f"{ROOT}/uod",
@@ -186,7 +241,7 @@ class DAScene:
             if design.model.plant is not None
             else design.gains[:, 0, :].mean(axis=0)
         )
-        a = f[list(ax)] * s[list(ax)]
+        a = pad_point(f[list(ax)] * s[list(ax)])
         norm = np.linalg.norm(a)
         if norm < 1e-9:
             return
@@ -218,7 +273,9 @@ class DAScene:
             )
 
     def _paths(self, paths: MCPaths, idx: Array, s: Array) -> None:
-        X = paths.x[:, :, idx] / s[idx]  # (K, N, 3)
+        X = paths.x[:, :, idx] / s[idx]  # (K, N, <= 3)
+        if X.shape[2] < 3:  # a design of fewer states: flat along the rest
+            X = np.concatenate([X, np.zeros((*X.shape[:2], 3 - X.shape[2]))], axis=2)
         seg = np.stack([X[:-1], X[1:]], axis=2).transpose(1, 0, 2, 3).reshape(-1, 2, 3)
         ok = np.repeat(paths.ok, X.shape[0] - 1)
         col = np.where(
@@ -248,9 +305,9 @@ class DAScene:
         P = None if P is None else np.asarray(P, dtype=float)
         if P is None or self.scale is None or P.shape[0] != len(self.scale):
             return
-        idx = np.asarray(self.options.axes)
-        D = np.diag(1.0 / self.scale[idx])
-        m = ellipsoid_mesh(D @ projection_shape(P, eta, self.options.axes) @ D)
+        ax = self.axes
+        D = np.diag(1.0 / self.scale[np.asarray(ax)])
+        m = ellipsoid_mesh(pad_shape(D @ projection_shape(P, eta, ax) @ D))
         color = (150, 60, 220) if slot == "A" else (255, 140, 0)
         self.handles[key] = self.scene.add_mesh_simple(
             f"{ROOT}/{key}",
@@ -266,8 +323,8 @@ class DAScene:
         )
 
     def _scaled(self, x: Array) -> tuple[float, float, float]:
-        idx = np.asarray(self.options.axes)
-        return tuple(float(v) for v in x[idx] / self.scale[idx])
+        idx = np.asarray(self.axes)
+        return tuple(float(v) for v in pad_point(x[idx] / self.scale[idx]))
 
     def move_to(self, x_t: Array) -> None:
         """Move the DA (projection and section) to the temporary set point x_t*."""

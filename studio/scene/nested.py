@@ -20,7 +20,7 @@ import viser
 
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import projection_shape
-from tsstudio.scene.da import ROOT, DAScene, ellipsoid_mesh
+from tsstudio.scene.da import ROOT, DAScene, ellipsoid_mesh, pad_point, pad_shape
 
 __all__ = [
     "ACTIVE_OPACITY",
@@ -122,7 +122,7 @@ class NestedScene:
         if scale is None or not levels:
             return
         self.levels = tuple(_as_level(x) for x in levels)
-        ax = self.da.options.axes
+        ax = self.da.axes
         idx = np.asarray(ax)
         D = np.diag(1.0 / scale[idx])
         for key in ("projection", "section"):  # the levels replace the DA's own
@@ -139,11 +139,11 @@ class NestedScene:
                         f"among its states {lv.names}"
                     )
                 own = tuple(lv.names.index(n) for n in shown)
-            S = D @ projection_shape(lv.P, lv.eta, own) @ D
+            S = pad_shape(D @ projection_shape(lv.P, lv.eta, own) @ D)
             m = ellipsoid_mesh(S)
             pos = (0.0, 0.0, 0.0)
             if lv.centre is not None:
-                pos = tuple(float(v) for v in lv.centre[idx] / scale[idx])
+                pos = tuple(float(v) for v in pad_point(lv.centre[idx] / scale[idx]))
             color = VERDICT_COLORS.get(lv.verdict, VERDICT_COLORS[None])
             self.meshes.append(
                 self.scene.add_mesh_simple(
@@ -180,8 +180,8 @@ class NestedScene:
         """Move every level to the temporary set point x_t* (the view's states)."""
         if self.da.scale is None or not self.meshes:
             return
-        idx = np.asarray(self.da.options.axes)
-        d = x_t[idx] / self.da.scale[idx]
+        idx = np.asarray(self.da.axes)
+        d = pad_point(x_t[idx] / self.da.scale[idx])
         for mesh, line, label, (pos, at) in zip(
             self.meshes, self.outlines, self.labels, self._at, strict=True
         ):

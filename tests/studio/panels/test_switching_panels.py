@@ -317,3 +317,137 @@ def test_acc_scenes_run_and_play_in_the_car_scene(make_ui):
     # back to a design preset: the cars go, the pendulum returns
     ui.plant.preset.value = "pendulum/exp-1"
     assert s.acc is None and ui.cars is None and ui.pendulum is not None
+
+
+def test_da_scene_draws_a_two_state_design_flat(server):
+    """Example 2.2.3 (no actuator, n = 2): the default axes (0, 1, 2) fall back to
+    (x1, x2), the third axis flat; projection, section, UoD box, slabs, paths,
+    overlay and markers are drawn without an IndexError."""
+    from tsstudio.presets import get_preset
+    from tsstudio.session import MCPaths
+    from tsstudio.synthesis.pipeline import synthesize
+
+    d = synthesize(get_preset("textbook/ex-2.2.3").spec.replace(mc_runs=20, samples=2000))
+    assert d.P.shape == (2, 2)
+    da = DAScene(server.scene)
+    assert da.options.axes == (0, 1, 2)
+    x = np.zeros((5, 3, 2))
+    x[:, :, 0] = np.linspace(1.0, 0.0, 5)[:, None]
+    da.draw(d, MCPaths(x=x, ok=np.array([True, True, False])))
+    assert da.axes == (0, 1)
+    v = np.asarray(da.handles["projection"].vertices)
+    # on the DA's scale the shadow's half-extents are 1 in x1 and x2, 0 in z
+    np.testing.assert_allclose(np.max(np.abs(v[:, :2]), axis=0), 1.0, rtol=0.02)
+    assert float(np.max(np.abs(v[:, 2]))) < 1e-5
+    seg = np.asarray(da.handles["paths"].points)
+    assert seg.shape[1:] == (2, 3) and float(np.max(np.abs(seg[:, :, 2]))) == 0.0
+    assert "label2" not in da.handles  # two axis labels: x1, x2
+    assert da.handles["label0"].text.startswith("x1")
+    da.show_state(np.array([0.5, -0.2]))
+    s = np.sqrt(np.diag(d.Q))
+    np.testing.assert_allclose(da.marker.position, (0.5 / s[0], -0.2 / s[1], 0.0))
+    da.overlay("A", d.P, d.eta, "same")
+    assert "overlayA" in da.handles
+    # a three-state view of another design on the same scene still gets 3 axes
+    from tsstudio.scene.da import view_axes
+
+    assert view_axes((0, 1, 2), 5) == (0, 1, 2)
+    assert view_axes((3, 4, 9), 5) == (3, 4, 0)
+    assert view_axes((0, 0, 1), 2) == (0, 1)
+
+
+def _exp3_rows_without_sigma2(text: str) -> str:
+    """Every rule of Sigma1 that leads to Sigma2 made to stay in Sigma1."""
+    out = []
+    for line in text.splitlines():
+        mode, rest = line.split("|", 1)
+        if mode.strip() == "Sigma1" and "-> Sigma2 |" in rest:
+            rest = rest.replace("-> Sigma2 |", "-> Sigma1 |")
+        out.append(f"{mode}|{rest}")
+    return "\n".join(out)
+
+
+def test_exp3_rule_base_edited_in_the_rules_panel_changes_the_run(make_ui):
+    """pendulum/exp-3: the Rules panel shows Table D.1 (rebuilt, exp3.rule_base),
+    Apply goes through RuleBase.from_rows, Simulate runs run_exp3 with the edited
+    rule base; a malformed rule is refused with the engine's message."""
+    from tsstudio.setpoint.exp3 import MODES, mode_sequence, rule_base
+
+    ui = make_ui("pendulum/exp-3")
+    s = ui.session
+    h = ui.rules
+    default = rule_base()
+    assert h is not None and s.rule_base is not None
+    assert s.rule_base.rows() == default.rows()
+    assert len(default.rules) == 60 and h.status.content == "60 rules active"
+    assert h.table.content.splitlines()[0].startswith("| mode | u1 = |x_d'|")
+    first = h.text.value.splitlines()[0]
+    assert first == "Sigma1 | S S S -> Sigma1_check | 1"
+    ui.synthesis.run.value = True
+    wait_for(lambda: s.switched is not None and not ui.compute.jobs.busy(), timeout=240)
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not None and not ui.compute.jobs.busy(), timeout=240)
+    base = list(mode_sequence(s.trace))
+    assert base[:2] == ["Sigma1", "Sigma2"] and "Sigma3" in base
+    # the edit: Sigma1 never goes on to Sigma2 (so neither to Sigma3)
+    h.text.value = _exp3_rows_without_sigma2(h.text.value)
+    h.apply.value = True
+    assert h.status.content == "60 rules applied"
+    rb = s.rule_base
+    assert rb.conclusion("Sigma1", ("S", "S", "M")) == "Sigma1"
+    assert tuple(rb.modes) == MODES and not s.stale  # the design stays valid
+    old = s.trace
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not old and not ui.compute.jobs.busy(), timeout=240)
+    edited = list(mode_sequence(s.trace))
+    assert edited != base
+    assert "Sigma2" not in edited and "Sigma3" not in edited
+    # a malformed rule: an unknown term; the edited rule base stays active
+    bad = h.text.value.replace("Sigma1 | S S S ->", "Sigma1 | S S X ->", 1)
+    h.text.value = bad
+    h.apply.value = True
+    assert s.rule_base is rb and h.text.value == bad
+    assert "row 1" in h.status.content and "X" in h.status.content
+    assert "previous rule base stays active" in h.status.content
+    assert ui.client.notes[-1][0] == "Invalid rule"
+
+
+def test_nested_run_says_when_a_switch_has_no_bridge(make_ui, monkeypatch):
+    """Smoothing with strict=False: a switch whose bridge (Thm 5.2.1) is not found
+    runs a plain ramp (5.4); the Levels panel says so beside the run's verdict."""
+    from tsstudio.setpoint import switching as sw_mod
+    from tsstudio.synthesis.nested import LevelSpec, NestedSpec
+
+    real = sw_mod.bridge_between
+
+    def no_bridge(minus, plus, level=1.0, alpha=0.0, **kw):
+        # a decay rate no bridge reaches: the LMIs are infeasible (a real result)
+        return real(minus, plus, level=level, alpha=1e3, **kw)
+
+    monkeypatch.setattr(sw_mod, "bridge_between", no_bridge)
+    ui = make_ui("textbook/alg-3.2.1", mc_runs=20, samples=2000)
+    s = ui.session
+    s.structured = NestedSpec(outer=s.spec, inner=(LevelSpec(alpha=3.0),))
+    ui.build()
+    ui.synthesis.run.value = True
+    wait_for(lambda: s.design is not None and not ui.compute.jobs.busy(), timeout=120)
+    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
+    ui.sim.start.value = "inside the DA"
+    ui.sim.t_end.value = 4.0
+    ui.levels.smoothing.value = 0.3
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not None and not ui.compute.jobs.busy(), timeout=120)
+    assert s.trace.switches and s.trace.blend is not None
+    assert len(s.trace_ramps) == 1
+    assert s.trace_ramps[0].startswith("q = 2 (α = 0) → q = 1 (α = 3) (")
+    wait_for(lambda: "no bridge" in ui.levels.checks.content)
+    text = ui.levels.checks.content
+    assert text.startswith("switches: ")  # the verdict, then the warning
+    assert s.trace_ramps[0] in text and "plain ramp (5.4)" in text
+    # hard switching again: no ramp, no warning
+    ui.levels.smoothing.value = 0.0
+    old = s.trace
+    ui.sim.run.value = True
+    wait_for(lambda: s.trace is not old and not ui.compute.jobs.busy(), timeout=120)
+    assert s.trace_ramps == []
+    wait_for(lambda: "no bridge" not in ui.levels.checks.content)
