@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 
 import viser
 
+from tsstudio.scene.da import view_axes
+
 if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
 
@@ -30,7 +32,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> ViewHandles:
     if (
         saved.get("axes")
         and all(a in names for a in saved["axes"])
-        and len(set(saved["axes"])) == 3
+        and len(set(saved["axes"])) == min(3, len(names))
     ):
         opt.axes = tuple(names.index(a) for a in saved["axes"])  # type: ignore[assignment]
     for key, on in (saved.get("layers") or {}).items():
@@ -41,9 +43,9 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> ViewHandles:
             gui.add_dropdown(
                 f"{label} axis",
                 options=names,
-                initial_value=names[opt.axes[k]],
+                initial_value=names[view_axes(opt.axes, len(names))[k]],
             )
-            for k, label in enumerate(("X", "Y", "Z"))
+            for k, label in enumerate(("X", "Y", "Z")[: len(names)])
         )
         layers = {
             key: gui.add_checkbox(label, initial_value=getattr(opt, key))
@@ -59,8 +61,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> ViewHandles:
 
     def changed(_: viser.GuiEvent) -> None:
         picked = tuple(names.index(a.value) for a in axes)
-        if len(set(picked)) < 3:
-            ctx.notify("Axes", "pick three different coordinates", "yellow")
+        if len(set(picked)) < len(axes):
+            ctx.notify("Axes", f"pick {len(axes)} different coordinates", "yellow")
             return
         opt.axes = picked  # type: ignore[assignment]
         for key, box in layers.items():

@@ -327,7 +327,8 @@ def test_da_scene_draws_a_two_state_design_flat(server):
     from tsstudio.session import MCPaths
     from tsstudio.synthesis.pipeline import synthesize
 
-    d = synthesize(get_preset("textbook/ex-2.2.3").spec.replace(mc_runs=20, samples=2000))
+    spec = get_preset("textbook/ex-2.2.3").spec
+    d = synthesize(spec.replace(mc_runs=20, samples=2000))
     assert d.P.shape == (2, 2)
     da = DAScene(server.scene)
     assert da.options.axes == (0, 1, 2)
@@ -354,6 +355,23 @@ def test_da_scene_draws_a_two_state_design_flat(server):
     assert view_axes((0, 1, 2), 5) == (0, 1, 2)
     assert view_axes((3, 4, 9), 5) == (3, 4, 0)
     assert view_axes((0, 0, 1), 2) == (0, 1)
+
+
+def test_two_state_preset_opens_synthesises_and_draws(make_ui):
+    """The studio on Example 2.2.3 (n = 2): the View panel offers two axes, the
+    synthesised design is drawn flat along the third, the marker follows."""
+    ui = make_ui("textbook/ex-2.2.3", mc_runs=20, samples=2000)
+    assert [a.value for a in ui.view.axes] == ["x1", "x2"]
+    ui.synthesis.run.value = True
+    s = ui.session
+    wait_for(lambda: s.design is not None and not ui.compute.jobs.busy(), timeout=60)
+    wait_for(lambda: ui.da.scale is not None and "projection" in ui.da.handles)
+    assert ui.da.axes == (0, 1)
+    v = np.asarray(ui.da.handles["projection"].vertices)
+    assert float(np.max(np.abs(v[:, 2]))) < 1e-5
+    # swapping the two axes is a valid pick (two different coordinates)
+    ui.view.axes[0].value, ui.view.axes[1].value = "x2", "x1"
+    assert ui.da.options.axes == (1, 0) and s.layout["axes"] == ["x2", "x1"]
 
 
 def _exp3_rows_without_sigma2(text: str) -> str:
