@@ -509,13 +509,14 @@ class Session:
         import msgspec
 
         with self.lock:
-            obj = spec_to_json(self.spec)
+            # an ACC scene takes no design, plant or scenario (storage.validate)
+            obj = spec_to_json(self.spec) if self.acc is None else {}
             obj["schema_version"] = 2
             obj["name"] = self.name or ""
             if self.preset:
                 obj["preset"] = self.preset
             sc = self._scenario
-            if sc is not None:
+            if sc is not None and self.acc is None:
                 obj["scenario"] = scenario_to_json(
                     sc, build_model(self.spec).state_names
                 )
@@ -534,15 +535,14 @@ class Session:
             self._push()
             if project.preset:
                 self.preset = project.preset
-            self.structured = None
-            name = project.preset or ""
-            self.acc = acc_kind(name)
-            if name in preset_names() and self.acc is None:
-                self.structured = split_spec(preset_spec(name)[0])[1]
+            self.acc = acc_kind(project.preset)
+            if self.acc is None:  # the project's (nested / switched) spec
+                self.spec, self.structured = split_spec(spec)
+            else:  # an ACC scene has no design: the settings stay, unshown
+                self.structured = None
             self.rule_base = self._preset_rules()
             if self.acc is not None:
                 self.rule_base = _acc_rules(self.acc)
-            self.spec = spec
             self._scenario = scenario
             self.stored = list(project.designs)
             self.traces = list(project.traces)

@@ -469,3 +469,35 @@ def test_nested_run_says_when_a_switch_has_no_bridge(make_ui, monkeypatch):
     wait_for(lambda: s.trace is not old and not ui.compute.jobs.busy(), timeout=120)
     assert s.trace_ramps == []
     wait_for(lambda: "no bridge" not in ui.levels.checks.content)
+
+
+def test_switched_and_acc_projects_reopen_by_their_name(store):
+    """A saved project of pendulum/exp-3 / acc/rfs reopens under its own name with
+    the preset's structure from the registry (SwitchedSpec and exp-3's rule base;
+    the ACC scene's kind and rule base)."""
+    from tsstudio.session import Session, acc_kind
+    from tsstudio.synthesis.design import DesignSpec
+
+    assert acc_kind("acc/rfs") == "rfs" and acc_kind("acc/automaton") == "automaton"
+    assert acc_kind("pendulum/exp-3") is None and acc_kind("no/such") is None
+    s = Session("pendulum/exp-3", store=store)
+    assert hasattr(s.structured, "lyapunov") and len(s.rule_base.rules) == 60
+    s.save("exp3 project")
+    a = Session("acc/rfs", store=store)
+    a.save("car project")
+    other = Session(store=store)
+    other.open("exp3 project")
+    assert other.name == "exp3 project" and other.preset == "pendulum/exp-3"
+    assert hasattr(other.structured, "lyapunov") and other.acc is None
+    assert len(other.rule_base.rules) == 60
+    assert isinstance(other.spec, DesignSpec)  # the panels edit the base level
+    assert other.structured.base == other.spec
+    n = Session("textbook/table-4.1", store=store)
+    n.update(samples=3000)
+    n.save("nested project")
+    other.open("nested project")
+    assert isinstance(other.spec, DesignSpec) and other.spec.samples == 3000
+    assert len(other.structured.inner) == 2 and other.structured.outer == other.spec
+    other.open("car project")
+    assert other.name == "car project" and other.acc == "rfs"
+    assert other.structured is None and len(other.rule_base.rules) == 24
