@@ -456,8 +456,8 @@ def test_nested_run_says_when_a_switch_has_no_bridge(make_ui, monkeypatch):
     ui.sim.run.value = True
     wait_for(lambda: s.trace is not None and not ui.compute.jobs.busy(), timeout=120)
     assert s.trace.switches and s.trace.blend is not None
-    assert len(s.trace_ramps) == 1
-    assert s.trace_ramps[0].startswith("q = 2 (α = 0) → q = 1 (α = 3) (")
+    assert len(s.trace_ramps) == 1, s.trace_ramps
+    assert s.trace_ramps[0].startswith("q = 2 (α = 0) → q = 1 (α = 3) (infeasible,")
     wait_for(lambda: "no bridge" in ui.levels.checks.content)
     text = ui.levels.checks.content
     assert text.startswith("switches: ")  # the verdict, then the warning
