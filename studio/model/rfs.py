@@ -193,7 +193,8 @@ class Partition:
             if a == b:
                 out[:, e] = (v >= a) if e == k - 2 else (v > a)
             else:
-                out[:, e] = np.minimum(np.maximum((v - a) / (b - a), 0.0), 1.0)
+                # clip before dividing: no overflow on a nearly crisp edge
+                out[:, e] = np.minimum(np.maximum(v - a, 0.0), b - a) / (b - a)
         return out
 
     def memberships(self, v: Array) -> Array:
