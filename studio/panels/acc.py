@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import viser
 
 from tsstudio.errors import SpecError
+from tsstudio.panels.playback import add_player_controls
 from tsstudio.panels.progress import JobControls, add_job_controls
 
 if TYPE_CHECKING:
@@ -128,18 +129,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> AccHandles:
             "Run automaton" if kind == "automaton" else "Run RFS-switched loop",
             "Cancel run",
         )
-        shown = ctx.player.trace
-        play = gui.add_button("Play / Pause", disabled=shown is None)
-        time = gui.add_slider(
-            "t [s]",
-            min=0.0,
-            max=float(shown.t[-1]) if shown is not None else 1200.0,
-            step=0.1,
-            initial_value=0.0,
-            disabled=shown is None,
-        )
-        speed = gui.add_dropdown("Speed", options=SPEEDS, initial_value="40x")
-        clock = gui.add_markdown("frame 0, t = 0.000 s")
+        pc = add_player_controls(gui, ctx, 1200.0, 0.1, SPEEDS, "40x")
+        play, time, speed, clock = pc.play, pc.time, pc.speed, pc.clock
     h = AccHandles(
         distance,
         speed0,
@@ -183,18 +174,5 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> AccHandles:
     @job.cancel.on_click
     def _(_: viser.GuiEvent) -> None:
         view.cancel()
-
-    @play.on_click
-    def _(_: viser.GuiEvent) -> None:
-        ctx.player.toggle()
-
-    @time.on_update
-    def _(_: viser.GuiEvent) -> None:
-        if not ctx.player.playing:
-            ctx.player.seek(time.value)
-
-    @speed.on_update
-    def _(_: viser.GuiEvent) -> None:
-        ctx.player.speed = float(speed.value.rstrip("x"))
 
     return h

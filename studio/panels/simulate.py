@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import viser
 
 from tsstudio.errors import SpecError
+from tsstudio.panels.playback import add_player_controls
 from tsstudio.panels.progress import JobControls, add_job_controls
 from tsstudio.panels.units import from_display
 
@@ -83,20 +84,10 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SimulateHandles:
             "t_end [s]", initial_value=5.0, min=0.1, max=120.0, step=0.1
         )
         job = add_job_controls(gui, "Simulate", "Cancel simulation")
-        shown = ctx.player.trace
-        play = gui.add_button("Play / Pause", disabled=shown is None)
-        time = gui.add_slider(
-            "t [s]",
-            min=0.0,
-            max=float(shown.t[-1]) if shown is not None else 5.0,
-            step=1 / 30,
-            initial_value=0.0,
-            disabled=shown is None,
+        pc = add_player_controls(
+            gui, ctx, 5.0, 1 / 30, ("0.25x", "0.5x", "1x", "2x"), "1x"
         )
-        speed = gui.add_dropdown(
-            "Speed", options=("0.25x", "0.5x", "1x", "2x"), initial_value="1x"
-        )
-        clock = gui.add_markdown("frame 0, t = 0.000 s")
+        play, time, speed, clock = pc.play, pc.time, pc.speed, pc.clock
 
     h = SimulateHandles(
         start,
@@ -151,18 +142,5 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SimulateHandles:
     @job.cancel.on_click
     def _(_: viser.GuiEvent) -> None:
         view.cancel()
-
-    @play.on_click
-    def _(_: viser.GuiEvent) -> None:
-        ctx.player.toggle()
-
-    @time.on_update
-    def _(_: viser.GuiEvent) -> None:
-        if not ctx.player.playing:
-            ctx.player.seek(time.value)
-
-    @speed.on_update
-    def _(_: viser.GuiEvent) -> None:
-        ctx.player.speed = float(speed.value.rstrip("x"))
 
     return h
