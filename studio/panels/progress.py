@@ -206,19 +206,17 @@ class JobView:
             self.running = False
             if isinstance(err, Cancelled):
                 self.phase = "cancelled"
-                self._draw()
-                self.notify(f"{self.title} cancelled", "nothing changed", "yellow")
-                return
-            if isinstance(err, InfeasibleError):
+                note = (f"{self.title} cancelled", "nothing changed", "yellow")
+            elif isinstance(err, InfeasibleError):
                 self.phase = f"⚠ {err.label}: {err}"
-                self._draw()
-                self.notify(err.label.capitalize(), str(err), "red")
+                note = (err.label.capitalize(), str(err), "red")
             elif isinstance(err, TSStudioError):
                 self.phase = f"⚠ {err}"
-                self._draw()
-                self.notify(f"{self.title} failed", str(err), "red")
+                note = (f"{self.title} failed", str(err), "red")
             else:
                 log.error("%s failed", self.title, exc_info=err)
                 self.phase = f"⚠ internal error: {type(err).__name__}: {err}"
-                self._draw()
-                self.notify("Internal error", f"{type(err).__name__}: {err}", "red")
+                note = ("Internal error", f"{type(err).__name__}: {err}", "red")
+            # the notification first: whoever sees the phase sees the note too
+            self.notify(*note)
+            self._draw()
