@@ -8,7 +8,7 @@ law gated to the bridge's proven sets X(P_w, 0.5 eta_0w), and, for contrast,
 ungated at the full DA with the count of ``check_switches(smoothing=)``
 reports), and ``check_switches``. Then the wall time of a switched run against one
 ``simulate_batch`` run of one loop (ratio; overhead of the law and recording).
-Run: .venv/bin/python bench/bench_switching.py
+Run: PYTHONPATH=. .venv/bin/python bench/bench_switching.py (it imports tests/helpers)
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from tests.helpers import ex223_actuator_spec
 from tsstudio.setpoint.switching import (
     NestedSwitching,
     Smoothing,
@@ -26,26 +27,12 @@ from tsstudio.setpoint.switching import (
 )
 from tsstudio.sim.integrate import simulate_batch, stable_step
 from tsstudio.sim.switched import simulate_switched
-from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.pipeline import synthesize
 
 
-def _spec(alpha: float, x1: float) -> DesignSpec:
-    return DesignSpec(
-        plant="textbook/ex-2.2.3",
-        uod={"x1": x1},
-        u_max=np.array([7.0]),
-        udot_max=np.array([50.0]),
-        tau=np.array([50.0]),
-        gains="co-design",
-        alpha=alpha,
-        uod_in_lmi=True,
-    )
-
-
 def main() -> None:
-    outer = synthesize(_spec(0.0, 1.27), verify=False)
-    inner = synthesize(_spec(3.0, 0.81), verify=False)
+    outer = synthesize(ex223_actuator_spec(0.0, 1.27), verify=False)
+    inner = synthesize(ex223_actuator_spec(3.0, 0.81), verify=False)
     P = np.stack([inner.P, outer.P])
     eta = np.array([inner.level.eta0, outer.level.eta0])
     loops = [inner.loop, outer.loop]
