@@ -195,14 +195,26 @@ class ClarabelBackend:
             "t_off": t_off,
             "block_rows": sum(bk.size * (bk.size + 1) // 2 for bk in problem.blocks),
             "var_cols": z_off,
+            "expand": None,
         }
+        if problem.subspace:
+            # a restricted variable V = unpack(U y): substitute its columns, so
+            # solve, feasibility and farkas all see only the unknowns y
+            Tv = _subspace_map(problem, offsets, z_off)
+            nv = Tv.shape[1]
+            T = sp.block_diag([Tv, sp.identity(nz - z_off)], format="csc")
+            A = (A @ T).tocsc()
+            A.eliminate_zeros()
+            layout["expand"] = Tv.tocsr()
+            layout["var_cols"] = nv
+            layout["t_off"] = t_off - (z_off - nv)
         return ConicData(A, b, tuple(kinds)), cones, layout
 
     def solve(self, problem: LMIProblem) -> LMISolution:
         t0 = time.perf_counter()
         conic, cones, layout = self.assemble(problem)
         A, b = conic.A, conic.b
-        offsets, t_off = layout["offsets"], layout["t_off"]
+        t_off = layout["t_off"]
         row0, nz = A.shape
         q = np.zeros(nz)
         q[t_off:] = -1.0
@@ -222,9 +234,7 @@ class ClarabelBackend:
             if native == "PrimalInfeasible" and check.ok:
                 status = "infeasible"
         x = np.asarray(sol.x)
-        values = {}
-        for v in problem.variables:
-            values[v.name] = _unpack(v, x[offsets[v.name] : offsets[v.name] + v.size])
+        values = _values(problem, layout, x)
         return LMISolution(
             values=values,
             status=status,
@@ -300,11 +310,7 @@ class ClarabelBackend:
                 status = "infeasible"
         if x.size == 0:
             x = np.full(nv + 1, np.nan)
-        off = layout["offsets"]
-        values = {
-            v.name: _unpack(v, x[off[v.name] : off[v.name] + v.size])
-            for v in problem.variables
-        }
+        values = _values(problem, layout, x)
         return LMISolution(
             values=values,
             status=status,
@@ -415,6 +421,36 @@ def _checked_ray(conic: ConicData, ray: Array) -> tuple[Array, RayCheck]:
     return ray, check
 
 
+def _subspace_map(
+    problem: LMIProblem, offsets: dict[str, int], nv: int
+) -> sp.csc_matrix:
+    """Full variable columns = T y: identity, a basis U for restricted variables."""
+    parts = []
+    for v in problem.variables:
+        U = problem.subspace.get(v.name)
+        parts.append(
+            sp.identity(v.size, format="csc")
+            if U is None
+            else sp.csc_matrix(np.asarray(U, dtype=float))
+        )
+    T = sp.block_diag(parts, format="csc")
+    assert T.shape[0] == nv
+    return T
+
+
+def _values(problem: LMIProblem, layout: dict, x: Array) -> dict[str, Array]:
+    """Full variable values from the solver's unknowns (expanded if restricted)."""
+    nv = layout["var_cols"]
+    xv = np.asarray(x, dtype=float)[:nv]
+    if layout.get("expand") is not None:
+        xv = layout["expand"] @ xv
+    off = layout["offsets"]
+    return {
+        v.name: _unpack(v, xv[off[v.name] : off[v.name] + v.size])
+        for v in problem.variables
+    }
+
+
 def _unpack(v: MatrixVar, x: Array) -> Array:
     if v.symmetric:
         M = np.zeros((v.rows, v.rows))
@@ -443,10 +479,23 @@ class CvxpyBackend:
     def _build(
         self, problem: LMIProblem
     ) -> tuple[cp.Problem, list[cp.Parameter], dict]:
-        cvars = {
-            v.name: cp.Variable((v.rows, v.cols), symmetric=v.symmetric, name=v.name)
-            for v in problem.variables
-        }
+        cvars: dict[str, Any] = {}
+        for v in problem.variables:
+            U = problem.subspace.get(v.name)
+            if U is None:
+                cvars[v.name] = cp.Variable(
+                    (v.rows, v.cols), symmetric=v.symmetric, name=v.name
+                )
+                continue
+            # restricted: V = unpack(U y), vec(V) = M y with M constant
+            U = np.asarray(U, dtype=float)
+            y = cp.Variable(U.shape[1], name=f"{v.name}.y")
+            a, b = np.tril_indices(v.rows)
+            M = np.zeros((v.rows, v.rows, U.shape[1]))
+            M[a, b] = U
+            M[b, a] = U
+            vec = M.reshape(v.rows * v.rows, -1)
+            cvars[v.name] = cp.reshape(vec @ y, (v.rows, v.rows), order="C")
         params: list[cp.Parameter] = []
         cons = []
         for blk in problem.blocks:
@@ -461,7 +510,10 @@ class CvxpyBackend:
                 X = L @ cvars[t.var] @ t.right
                 expr = expr + X + X.T
             cons.append((expr + expr.T) / 2 >> 0)
-        prob = cp.Problem(cp.Maximize(cp.log_det(cvars[problem.logdet])), cons)
+        Qx = cvars[problem.logdet]
+        if problem.logdet in problem.subspace:
+            Qx = (Qx + Qx.T) / 2  # symmetric by construction; cvxpy cannot tell
+        prob = cp.Problem(cp.Maximize(cp.log_det(Qx)), cons)
         return prob, params, cvars
 
     def solve(self, problem: LMIProblem) -> LMISolution:

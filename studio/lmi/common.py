@@ -54,6 +54,12 @@ def common_problem(datas: Sequence[DAData], W: Array) -> LMIProblem:
         raise SpecError("common_problem: give at least one controller")
     n = datas[0].n
     for k, d in enumerate(datas):
+        if d.symmetry is not None:
+            raise ValueError(
+                f"common_problem: controller {k + 1} has DAData.symmetry set; a "
+                "symmetry reduction of a shared Q is not supported (its "
+                "LMIProblem.subspace would be dropped): set symmetry=None"
+            )
         if d.n != n:
             raise SpecError(
                 f"common_problem: controller {k + 1} has {d.n} states, "

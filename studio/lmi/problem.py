@@ -76,11 +76,35 @@ class LMIBlock:
 
 @dataclass(frozen=True, slots=True)
 class LMIProblem:
-    """Maximise log det of ``logdet`` subject to every block >= 0."""
+    """Maximise log det of ``logdet`` subject to every block >= 0.
+
+    ``subspace`` maps a symmetric variable's name to a basis U (size x k) of its
+    packed coordinates (``pack``): the variable is restricted to ``unpack(U y)``
+    with k unknowns y (the G-invariant Q of a symmetric family,
+    ``tsstudio.lmi.symmetry``). Empty: every variable is free. Values (given
+    to ``evaluate``, returned by a backend) are always the full matrices.
+    """
 
     variables: tuple[MatrixVar, ...]
     blocks: tuple[LMIBlock, ...]
     logdet: str
+    subspace: dict[str, Array] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        names = {v.name: v for v in self.variables}
+        for name, U in self.subspace.items():
+            v = names.get(name)
+            if v is None:
+                raise ValueError(f"LMIProblem.subspace[{name!r}]: no such variable")
+            if not v.symmetric:
+                raise ValueError(
+                    f"LMIProblem.subspace[{name!r}]: not a symmetric variable"
+                )
+            if np.ndim(U) != 2 or np.shape(U)[0] != v.size:
+                raise ValueError(
+                    f"LMIProblem.subspace[{name!r}]: basis of shape {np.shape(U)}, "
+                    f"need ({v.size}, k)"
+                )
 
     def var(self, name: str) -> MatrixVar:
         for v in self.variables:
@@ -110,7 +134,7 @@ class LMIProblem:
 
     def structure_key(self) -> tuple:
         """What a compiled cvxpy problem depends on, apart from the L data."""
-        return (
+        key = (
             tuple((v.name, v.rows, v.cols, v.symmetric) for v in self.variables),
             self.logdet,
             tuple(
@@ -122,6 +146,13 @@ class LMIProblem:
                 for b in self.blocks
             ),
         )
+        if not self.subspace:
+            return key
+        sub = tuple(
+            (k, np.shape(U), np.asarray(U, dtype=float).tobytes())
+            for k, U in sorted(self.subspace.items())
+        )
+        return (*key, sub)
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,6 +20,13 @@ import numpy as np
 
 from tsstudio.arrays import Array
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
+from tsstudio.lmi.symmetry import (
+    Symmetry,
+    controller_orbits,
+    invariant_basis,
+    orbit_representatives,
+    to_packed_basis,
+)
 
 __all__ = [
     "NESTING_FAMILY",
@@ -31,6 +38,7 @@ __all__ = [
     "da_problem",
     "decode",
     "nesting_block",
+    "reduction",
 ]
 
 
@@ -67,6 +75,12 @@ class DAData:
     nest : (n, n) or None  Q_{q+1} of the enclosing DA: the nesting LMI
         Q < Q_{q+1} of Lemma 4.2.1 (4.2), solved as Q <= (1 - nest_margin) Q_{q+1}
     nest_margin : float  relative strictness of the nesting LMI
+    symmetry : Symmetry or None  an invariance of the family (checked by the
+        caller, ``tsstudio.lmi.symmetry.check_symmetry``): ``da_problem`` then
+        builds one pair per orbit and one controller per orbit, with Q restricted
+        to the G-invariant subspace (an exact reduction, the averaging argument
+        of ``tsstudio.lmi.symmetry``); ``decode`` transports the auxiliary or
+        co-designed gains to the other controllers, G_sigma^k(c) = G_c G^-k
     """
 
     A: Array
@@ -84,6 +98,7 @@ class DAData:
     box_margin: float = 1e-6
     nest: Array | None = None
     nest_margin: float = 1e-6
+    symmetry: Symmetry | None = None
 
     @property
     def augmented(self) -> bool:
@@ -215,6 +230,10 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
     data : DAData
     W : (n, n) float
         Scaling, x = W x'; Q = W Q' W^T.
+
+    With ``data.symmetry`` set only the orbit representatives of the pairs
+    and of the controllers are built, and ``subspace`` restricts Q' to
+    {Q' : G' Q' G'^T = Q'}, G' = W^-1 G W (``reduction``).
     """
     n, m = data.n, data.m
     Wi = np.linalg.inv(W)
@@ -225,14 +244,15 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
     var_kinds = [k for k in ("F", "H", "J") if k != "F" or codesign]
     used = {k for br in branches(data) for k in br}
     var_kinds = [k for k in var_kinds if k in used]
+    pairs, controllers = reduction(data)
     variables = [MatrixVar("Q", n, n, symmetric=True)]
-    for j in data.controllers:
+    for j in controllers:
         variables += [MatrixVar(f"{k}{j}", m, n) for k in var_kinds]
 
     blocks: list[LMIBlock] = []
     Kc = data.K if data.augmented else np.zeros((m, n))
     T = np.asarray(data.tau, dtype=float) if data.augmented else np.ones(m)
-    for i, j in data.pairs:
+    for i, j in pairs:
         Bi = data.B[i]
         for br in branches(data):
             Cb = np.zeros((m, n))
@@ -261,7 +281,7 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
             )
 
     R = _row_selector(n)
-    for j in data.controllers:
+    for j in controllers:
         for kind in var_kinds:
             if kind == "F" and data.saturation == "over":
                 continue  # F may saturate; only its polytope gains are boxed
@@ -320,7 +340,23 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
         )
     if data.nest is not None:
         blocks.append(nesting_block(data.nest, W, data.nest_margin))
-    return LMIProblem(tuple(variables), tuple(blocks), "Q")
+    subspace = {}
+    if data.symmetry is not None:
+        U = invariant_basis(data.symmetry.G, n)
+        subspace["Q"] = to_packed_basis(U, W)
+    return LMIProblem(tuple(variables), tuple(blocks), "Q", subspace)
+
+
+def reduction(data: DAData) -> tuple[tuple[tuple[int, int], ...], tuple[int, ...]]:
+    """The pairs and controllers ``da_problem`` builds: all of them, or with
+    ``data.symmetry`` one per orbit (``orbit_representatives``; each pair's
+    controller a representative controller)."""
+    if data.symmetry is None:
+        return data.pairs, data.controllers
+    perm = data.symmetry.perm
+    orbits = controller_orbits(data.controllers, perm)
+    reps = tuple(sorted({c for c, _ in orbits.values()}))
+    return orbit_representatives(data.pairs, perm, reps), reps
 
 
 NESTING_FAMILY = "nesting (4.2), Lemma 4.2.1"
@@ -357,13 +393,26 @@ def decode(data: DAData, W: Array, values: dict[str, Array]) -> DASolution:
     Qi = np.linalg.inv(Q)
     r = data.A.shape[0] if data.gains is None else data.gains.shape[0]
 
+    orbits = (
+        None
+        if data.symmetry is None
+        else controller_orbits(data.controllers, data.symmetry.perm)
+    )
+    Gsym_inv = None if data.symmetry is None else np.linalg.inv(data.symmetry.G)
+
     def gains(kind: str) -> Array | None:
         if not any(f"{kind}{j}" in values for j in data.controllers):
             return None
         _, zeta = _channel_scale(data, kind)
         G = np.zeros((r, data.m, data.n))
         for j in data.controllers:
-            G[j] = np.diag(zeta) @ values[f"{kind}{j}"] @ W.T @ Qi
+            if orbits is None or f"{kind}{j}" in values:
+                G[j] = np.diag(zeta) @ values[f"{kind}{j}"] @ W.T @ Qi
+        if orbits is not None:
+            # the other controllers of an orbit: G_sigma^k(c) = G_c G^-k
+            for j, (c, k) in orbits.items():
+                if f"{kind}{j}" not in values:
+                    G[j] = G[c] @ np.linalg.matrix_power(Gsym_inv, k)
         return G
 
     F = data.gains if data.gains is not None else gains("F")

@@ -308,6 +308,12 @@ class WorkingSetBackend:
     # -- the loop -------------------------------------------------------------
 
     def solve(self, problem: LMIProblem) -> LMISolution:
+        if problem.subspace:
+            raise ValueError(
+                "WorkingSetBackend: LMIProblem.subspace (a symmetry reduction, "
+                f"restricted {', '.join(sorted(problem.subspace))}) is not supported; "
+                "the reduced problem is small: use the direct path"
+            )
         t0 = time.perf_counter()
         op = block_operator(problem)
         gid, groups = self._groups(problem, op)
@@ -590,6 +596,6 @@ class AutoBackend:
         self.working = WorkingSetBackend(inner=direct)
 
     def solve(self, problem: LMIProblem) -> LMISolution:
-        if len(problem.blocks) > self.threshold:
+        if len(problem.blocks) > self.threshold and not problem.subspace:
             return self.working.solve(problem)
         return self.direct.solve(problem)

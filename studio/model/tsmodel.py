@@ -146,29 +146,68 @@ class GridBlending:
     Triangular functions with cores at ``cores`` (sorted), or trapezoids whose
     flat top covers ``plateau`` (fraction in [0, 1)) of each inter-core gap.
     Outside the outer cores the first or last function is 1.
+
+    With ``period`` (a periodic premise, e.g. 2 pi for the Ballbot's yaw angle,
+    Sec. 7.2.3 (7.27)-(7.30)) the premise is wrapped into [cores[0], cores[0] +
+    period) and the last core blends with the first across the gap
+    (cores[-1], cores[0] + period).
     """
 
     premise: int
     cores: Array
     shape: str = "triangular"
     plateau: float = 0.0
+    period: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.period is not None:
+            c = np.asarray(self.cores, dtype=float)
+            span = float(c[-1] - c[0]) if c.size else 0.0
+            if not (np.isfinite(self.period) and self.period > span):
+                raise ValueError(
+                    f"GridBlending.period = {self.period}: must be finite and > "
+                    f"cores[-1] - cores[0] = {span:g}"
+                )
 
     @property
     def r(self) -> int:
         return len(self.cores)
 
+    def groups(self) -> tuple[tuple[int, ...], ...]:
+        """Vertex sets that can be active together: neighbouring cores.
+
+        (k, k + 1) for each gap, with a period also (r - 1, 0); one vertex
+        alone is ((0,),).
+        """
+        r = self.r
+        if r == 1:
+            return ((0,),)
+        out = [(k, k + 1) for k in range(r - 1)]
+        if self.period is not None and r > 2:
+            out.append((r - 1, 0))
+        return tuple(out)
+
     def weights(self, z: Array) -> Array:
-        zz = np.clip(np.atleast_2d(z)[:, self.premise], self.cores[0], self.cores[-1])
-        c = self.cores
-        k = np.clip(np.searchsorted(c, zz, side="right") - 1, 0, len(c) - 2)
-        t = (zz - c[k]) / (c[k + 1] - c[k])
+        c = np.asarray(self.cores, dtype=float)
+        r = len(c)
+        zz = np.atleast_2d(z)[:, self.premise]
+        if self.period is None:
+            zz = np.clip(zz, c[0], c[-1])
+            ext = c
+        else:
+            zz = c[0] + np.mod(zz - c[0], self.period)
+            ext = np.append(c, c[0] + self.period)
+        if r == 1:
+            return np.ones((zz.shape[0], 1))
+        k = np.clip(np.searchsorted(ext, zz, side="right") - 1, 0, len(ext) - 2)
+        t = np.clip((zz - ext[k]) / (ext[k + 1] - ext[k]), 0.0, 1.0)
         if self.shape == "trapezoid" and self.plateau > 0:
             h = self.plateau / 2
             t = np.clip((t - h) / (1 - 2 * h), 0.0, 1.0)
-        w = np.zeros((zz.shape[0], len(c)))
+        w = np.zeros((zz.shape[0], r))
         rows = np.arange(zz.shape[0])
         w[rows, k] = 1.0 - t
-        w[rows, k + 1] += t
+        w[rows, (k + 1) % r] += t
         return w
 
 
@@ -219,6 +258,9 @@ class TSModel:
     uod : dict premise name -> (lo, hi)
     actuator : Actuator or None
         Set for the augmented model (3.11): states [x; u], input v.
+    vertex_groups : tuple of vertex tuples, or None
+        The vertex sets that can be active together, given for a vertex model
+        (``DesignSpec.vertex_groups``); see ``groups``.
     """
 
     A: Array
@@ -232,6 +274,7 @@ class TSModel:
     kind: str = "se-nl"
     actuator: Actuator | None = None
     bounds: tuple[SectorBound, ...] = field(default_factory=tuple)
+    vertex_groups: tuple[tuple[int, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         r, n, n2 = self.A.shape
@@ -251,6 +294,20 @@ class TSModel:
     @property
     def m(self) -> int:
         return self.B.shape[2]
+
+    @property
+    def groups(self) -> tuple[tuple[int, ...], ...] | None:
+        """Vertex sets that can be active together, or None (any combination).
+
+        ``vertex_groups`` when given (a "ts-vertices" model), else those of a
+        GridBlending (LO memberships, neighbours only), None for SE-NL models
+        (every vertex is active in the interior of the UoD).
+        """
+        if self.vertex_groups is not None:
+            return self.vertex_groups
+        if isinstance(self.blending, GridBlending):
+            return self.blending.groups()
+        return None
 
     @property
     def common_B(self) -> bool:
@@ -284,9 +341,16 @@ class TSModel:
 
 
 def vertex_model(
-    A: Array, B: Array, state_names: tuple[str, ...], input_names: tuple[str, ...]
+    A: Array,
+    B: Array,
+    state_names: tuple[str, ...],
+    input_names: tuple[str, ...],
+    groups: tuple[tuple[int, ...], ...] | None = None,
 ) -> TSModel:
-    """A T-S model given directly by its vertices (no membership functions)."""
+    """A T-S model given directly by its vertices (no membership functions).
+
+    ``groups``: the vertex sets that can be active together (None: any).
+    """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     return TSModel(
@@ -299,6 +363,7 @@ def vertex_model(
         blending=None,
         uod={},
         kind="vertices",
+        vertex_groups=groups,
     )
 
 

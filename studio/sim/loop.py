@@ -14,7 +14,7 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.plants.base import Plant
 
-__all__ = ["ClosedLoop", "random_weights", "saturate"]
+__all__ = ["ClosedLoop", "group_weights", "random_weights", "saturate"]
 
 
 WeightsFn = Callable[[Array], Array]
@@ -46,6 +46,10 @@ class ClosedLoop:
     u_max, tau, udot_max : (m,) float
         Amplitude limit, actuator inverse time constants and rate limit;
         ``tau`` None means no actuator model (amplitude saturation only).
+    groups : tuple of vertex tuples, or None
+        For a vertex plant: the vertex sets that can be active together
+        (``TSModel.groups``); ``sample_weights`` then only draws blends of one
+        group. None: any convex combination.
     """
 
     n: int
@@ -57,6 +61,7 @@ class ClosedLoop:
     tau: Array | None = None
     udot_max: Array | None = None
     controller_blend: Callable[[Array, Array], Array] | None = None
+    groups: tuple[tuple[int, ...], ...] | None = None
     _gain_matrix: Array = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
@@ -103,8 +108,12 @@ class ClosedLoop:
         u_max: Array,
         tau: Array | None = None,
         udot_max: Array | None = None,
+        groups: tuple[tuple[int, ...], ...] | None = None,
     ) -> ClosedLoop:
-        """Loop of a vertex plant x' = sum_i w_i (A_i x + B_i u), w per sample."""
+        """Loop of a vertex plant x' = sum_i w_i (A_i x + B_i u), w per sample.
+
+        ``groups``: the vertex sets that can be active together (None: any).
+        """
         A = np.asarray(A, dtype=float)
         B = np.asarray(B, dtype=float)
 
@@ -126,6 +135,7 @@ class ClosedLoop:
             u_max=np.asarray(u_max, dtype=float),
             tau=None if tau is None else np.asarray(tau, dtype=float),
             udot_max=None if udot_max is None else np.asarray(udot_max, dtype=float),
+            groups=groups,
         )
 
     def weights(self, xh: Array, w: Array | None = None) -> Array:
@@ -182,10 +192,13 @@ class ClosedLoop:
 
         A plant given only by its vertices has no membership functions: its
         samples and runs blend the vertices with random convex weights
-        (``random_weights``). A plant with memberships needs none.
+        (``random_weights``), supported on one random group of ``groups``
+        when set (``group_weights``). A plant with memberships needs none.
         """
         if self.controller_weights is not None:
             return None
+        if self.groups is not None:
+            return group_weights(self.gains.shape[0], self.groups, count, rng)
         return random_weights(self.gains.shape[0], count, rng)
 
     def reachable(self, xh: Array) -> Array:
@@ -205,4 +218,37 @@ def random_weights(r: int, count: int, rng: np.random.Generator) -> Array:
     w = rng.dirichlet(np.ones(r), size=count)
     corners = rng.integers(0, r, size=count // 2)
     w[: count // 2] = np.eye(r)[corners]
+    return w
+
+
+def group_weights(
+    r: int,
+    groups: tuple[tuple[int, ...], ...],
+    count: int,
+    rng: np.random.Generator,
+) -> Array:
+    """Convex weights supported on one random group each (vertex groups).
+
+    Half the samples at a vertex of their group, half Dirichlet(1) on the
+    group's simplex: only blends that the membership functions can produce
+    (e.g. neighbouring cores of triangular LO memberships).
+    """
+    w = np.zeros((count, r))
+    if count == 0:
+        return w
+    gs = [np.asarray(g, dtype=int) for g in groups]
+    which = rng.integers(0, len(gs), size=count)
+    half = count // 2
+    for k, g in enumerate(gs):
+        rows = np.flatnonzero(which == k)
+        if rows.size == 0:
+            continue
+        corner = rows[rows < half]
+        rest = rows[rows >= half]
+        if corner.size:
+            w[corner, g[rng.integers(0, g.size, size=corner.size)]] = 1.0
+        if rest.size:
+            w[rest[:, None], g[None, :]] = rng.dirichlet(
+                np.ones(g.size), size=rest.size
+            )
     return w

@@ -15,6 +15,7 @@ from tsstudio.lmi.setpoint import (
     DAData,
     DASolution,
 )
+from tsstudio.lmi.symmetry import Symmetry
 from tsstudio.model.tsmodel import TSModel
 from tsstudio.sim.loop import ClosedLoop
 
@@ -61,6 +62,21 @@ class DesignSpec:
         a nested design (Alg. 4.2.1): the DA LMIs get Q < (P_{q+1}/eta_{q+1})^-1
         (Lemma 4.2.1) and the enlargement stops before min eig(P/eta -
         nest_within) <= 0. Set by ``tsstudio.synthesis.nested``.
+    vertex_groups : tuple of vertex tuples, or None
+        For a "ts-vertices" plant: the vertex sets that can be active together
+        (triangular LO memberships over one premise: neighbours only; over a
+        periodic premise the last core neighbours the first). With them
+        ``pairs="auto"`` takes the pairs (i, j) within a group (PDC), the
+        verification checks exactly those and samples blends of one group.
+        None: any combination of vertices (Thm 2.2.2/3.2.2 with all pairs).
+    symmetry : Symmetry or None
+        An invariance of the vertex family (``tsstudio.lmi.symmetry``):
+        A_sigma(i) = G A_i G^-1, B_sigma(i) = G B_i, F_sigma(j) = F_j G^-1,
+        G-invariant boxes. The DA problem (Prop. 3.2.1 / (3.24)-(3.25) or
+        Thm 3.2.2/3.2.3) is then solved exactly on one pair and one controller
+        per orbit with a G-invariant Q (the averaging argument); checked
+        (SpecError naming design.symmetry when the family is not invariant).
+        The verification still checks every needed pair.
     """
 
     plant: str
@@ -91,6 +107,8 @@ class DesignSpec:
     title: str = ""
     note: str = ""
     nest_within: Array | None = None
+    vertex_groups: tuple[tuple[int, ...], ...] | None = None
+    symmetry: Symmetry | None = None
 
     def replace(self, **changes: object) -> DesignSpec:
         return dataclasses.replace(self, **changes)
@@ -106,6 +124,9 @@ class SolverInfo:
     iterations: int
     rescaled: bool
     lmi_count: int
+    reduced_from: int = 0
+    """Blocks of the full problem when a symmetry reduction was solved
+    (``lmi_count`` of them were); 0: no reduction."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -32,7 +32,9 @@ from tsstudio.lmi.setpoint import (
     branches,
     da_problem,
     decode,
+    reduction,
 )
+from tsstudio.lmi.symmetry import SYMMETRY_TOL, check_symmetry
 from tsstudio.model.actuator import augment
 from tsstudio.model.sector import sector_model
 from tsstudio.model.tsmodel import TSModel, vertex_model
@@ -55,6 +57,7 @@ __all__ = [
     "diagnose",
     "diagonal_scaling",
     "homogeneous_problem",
+    "group_pairs",
     "lyapunov_pairs",
     "solve_da",
     "sqrtm_scaling",
@@ -112,7 +115,7 @@ def homogeneous_problem(problem: LMIProblem) -> LMIProblem | None:
     norm = LMIBlock(
         "normalisation", "Q >= I", -eye, (Term(problem.logdet, eye, 0.5 * eye),)
     )
-    return LMIProblem(problem.variables, (*hom, norm), problem.logdet)
+    return LMIProblem(problem.variables, (*hom, norm), problem.logdet, problem.subspace)
 
 
 def _other_path(backend: Backend) -> Backend:
@@ -197,11 +200,52 @@ def build_model(
             tuple(f"u{k + 1}" for k in range(m)),
         )
     else:
+        if spec.vertex_groups is not None:
+            raise SpecError(
+                "design.vertex_groups: only for a ts-vertices plant (an SE-NL "
+                "model's vertices are all active inside the UoD)"
+            )
         model = sector_model(plant, uod if uod is not None else spec.uod)
     if spec.udot_max is not None:
         tau = spec.tau if spec.tau is not None else np.full(model.m, 1000.0)
         model = augment(model, tau)
+    if spec.vertex_groups is not None:
+        model = dataclasses.replace(
+            model, vertex_groups=_checked_groups(spec.vertex_groups, model.r)
+        )
     return model
+
+
+def _checked_groups(groups: object, r: int) -> tuple[tuple[int, ...], ...]:
+    """``design.vertex_groups`` as int tuples: indices in 0..r-1, every vertex
+    in some group (else it could never be active)."""
+    try:
+        out = tuple(tuple(int(v) for v in g) for g in groups)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        raise SpecError(
+            "design.vertex_groups: a list of vertex index lists, e.g. [[0, 1], [1, 2]]"
+        ) from None
+    if not out or any(len(g) == 0 for g in out):
+        raise SpecError("design.vertex_groups: every group needs at least one vertex")
+    bad = sorted({v for g in out for v in g if not 0 <= v < r})
+    if bad:
+        raise SpecError(
+            f"design.vertex_groups: vertex index {bad[0]} not in 0..{r - 1} "
+            f"(the model has {r} vertices)"
+        )
+    missing = sorted(set(range(r)) - {v for g in out for v in g})
+    if missing:
+        raise SpecError(
+            f"design.vertex_groups: vertex {missing[0]} is in no group; every "
+            "vertex must be in at least one"
+        )
+    return out
+
+
+def group_pairs(groups: tuple[tuple[int, ...], ...]) -> tuple[tuple[int, int], ...]:
+    """Every (i, j) with i and j in one group, sorted (PDC: the controller
+    blends with the model's memberships, so h_i h_j > 0 only within a group)."""
+    return tuple(sorted({(i, j) for g in groups for i in g for j in g}))
 
 
 def state_boxes(spec: DesignSpec, model: TSModel) -> tuple[BoxRow, ...]:
@@ -241,7 +285,12 @@ def diagonal_scaling(model: TSModel, boxes: tuple[BoxRow, ...], u_max: Array) ->
 
 
 def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
-    """Lyapunov pairs: i = j needs PDC and a common input matrix (Thm 2.2.3/3.2.3)."""
+    """Lyapunov pairs: i = j needs PDC and a common input matrix (Thm 2.2.3/3.2.3).
+
+    With vertex groups (``TSModel.groups``) ``"auto"`` and differing input
+    matrices give the pairs within a group (``group_pairs``): for triangular
+    memberships over a periodic premise 3 r pairs instead of r^2.
+    """
     r = model.r
     diag = tuple((i, i) for i in range(r))
     every = tuple((i, j) for i in range(r) for j in range(r))
@@ -261,7 +310,10 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
         raise SpecError(
             f"design.pairs = {spec.pairs!r}: use 'auto', 'diagonal' or 'all'"
         )
-    return diag if model.common_B else every
+    if model.common_B:
+        return diag
+    groups = model.groups
+    return every if groups is None else group_pairs(groups)
 
 
 def _nest_Q(spec: DesignSpec, model: TSModel) -> Array | None:
@@ -315,6 +367,19 @@ def solve_da(
         )
     act = model.actuator
     boxes = state_boxes(spec, model)
+    nest = _nest_Q(spec, model)
+    sym = spec.symmetry
+    if sym is not None:
+        check_symmetry(
+            sym,
+            model.A,
+            model.B,
+            F,
+            boxes,
+            SYMMETRY_TOL,
+            K=None if act is None else act.K,
+            nest=nest,
+        )
     data = DAData(
         A=model.A,
         B=model.B,
@@ -327,10 +392,29 @@ def solve_da(
         K=None if act is None else act.K,
         tau=None if act is None else act.tau,
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
-        nest=_nest_Q(spec, model),
+        nest=nest,
     )
+    if sym is not None:
+        try:
+            reduction(dataclasses.replace(data, symmetry=sym))
+        except ValueError as err:
+            raise SpecError(f"design.symmetry: {err}") from None
+        data = dataclasses.replace(data, symmetry=sym)
     W0 = diagonal_scaling(model, boxes, data.u_max)
     sol, W, problem, log = _cascade(data, W0, backend)
+    full_count = 0
+    if sym is not None:
+        full_count = len(da_problem(dataclasses.replace(data, symmetry=None), W).blocks)
+        k = problem.subspace["Q"].shape[1]
+        packed = model.n * (model.n + 1) // 2
+        notes.append(
+            "symmetry reduction"
+            + (f" ({sym.label})" if sym.label else "")
+            + f": {len(problem.blocks)} of the {full_count} LMIs solved (one pair "
+            f"and one controller per orbit of the vertex permutation), Q in the "
+            f"{k}-dimensional G-invariant subspace (of {packed}); "
+            "exact by the averaging argument; the verification checks every pair"
+        )
     dsol = decode(data, W, sol.values)
     if log.escalated:
         notes.append(
@@ -347,6 +431,7 @@ def solve_da(
         iterations=sol.iterations,
         rescaled=rescaled,
         lmi_count=len(problem.blocks),
+        reduced_from=full_count,
     )
     fams: dict[str, int] = {}
     for b in problem.blocks:
@@ -555,6 +640,7 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
             syn.data.u_max,
             tau,
             udot,
+            groups=model.groups,
         )
     ctrl = syn.controller
     return ClosedLoop.for_plant(

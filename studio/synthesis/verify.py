@@ -66,17 +66,30 @@ def needed_pairs(syn: Synthesis) -> tuple[tuple[tuple[int, int], ...], str]:
 
     The diagonal i = j (Thm 2.2.3/3.2.3) is exact only with PDC premises (the
     controller blends as the model does) and a common input matrix; otherwise
-    every pair (i, j) of Thm 2.2.2/3.2.2 is needed.
+    every pair (i, j) of Thm 2.2.2/3.2.2 that can be active is needed: all of
+    them, or with vertex groups (``TSModel.groups``: the vertices that can be
+    active together) exactly the pairs within a group, never all r^2. A
+    symmetry reduction of the solve (``DAData.symmetry``) changes nothing
+    here: every pair is checked.
     """
     data = syn.data
     r = data.A.shape[0]
-    every = tuple((i, j) for i in range(r) for j in data.controllers)
+    groups = syn.model.groups
+    ctrl = set(data.controllers)
+    if groups is None:
+        every = tuple((i, j) for i in range(r) for j in data.controllers)
+        what = "all pairs"
+    else:
+        every = tuple(
+            sorted({(i, j) for g in groups for i in g for j in g if j in ctrl})
+        )
+        what = "the pairs within a vertex group"
     if set(data.pairs) >= set(every):
         return data.pairs, ""
     if syn.controller_uod != syn.uod:
-        return every, " (approximate PDC: all pairs)"
+        return every, f" (approximate PDC: {what})"
     if not syn.model.common_B:
-        return every, " (input matrices differ: all pairs)"
+        return every, f" (input matrices differ: {what})"
     return data.pairs, ""
 
 
@@ -108,15 +121,15 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
         if margin < worst:
             worst, label = margin, what
 
-    for i, j in pairs:
-        for br in branches(data):
-            D = branch_feedback(data, br, j, F, H, J)
-            X = Si @ (data.A[i] + data.B[i] @ D) @ S
-            M = X + X.T + design.alpha * np.eye(n)
-            take(
-                -float(np.linalg.eigvalsh(M)[-1]) if np.all(np.isfinite(M)) else np.nan,
-                f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}{tag}",
-            )
+    brs = branches(data)
+    lyap = _lyapunov_margins(data, pairs, brs, Si, S, design.alpha, F, H, J)
+    if lyap.size:
+        # every block counts; the first smallest (pairs outer, branches inner)
+        count += lyap.size - 1
+        k = int(np.argmin(lyap))
+        i, j = pairs[k // len(brs)]
+        br = brs[k % len(brs)]
+        take(float(lyap[k]), f"Lyapunov i={i + 1} j={j + 1} s={''.join(br)}{tag}")
 
     def box(vec: Array, bound: float, what: str, Qx: Array = Q) -> None:
         take(1.0 - float(vec @ Qx @ vec) / bound**2, what)
@@ -144,6 +157,54 @@ def check_lmis(design: Design, syn: Synthesis) -> tuple[float, str, int]:
     for eta, mg in nesting_checks(design, syn):
         take(mg, f"nesting Q_q < Q_q+1 (Lemma 4.2.1) at eta={eta:.4g}")
     return worst, label, count
+
+
+def _lyapunov_margins(
+    data: object,
+    pairs: tuple[tuple[int, int], ...],
+    brs: list[tuple[str, ...]],
+    Si: Array,
+    S: Array,
+    alpha: float,
+    F: Array,
+    H: Array | None,
+    J: Array | None,
+) -> Array:
+    """-lambda_max of Q^-1/2 (X Q + Q X^T + alpha Q) Q^-1/2 for every (pair, branch).
+
+    Batched: one stacked (K, n, n) eigvalsh; order pairs outer, branches inner.
+    NaN or inf entries give -inf (never skipped).
+    """
+    n = data.n  # type: ignore[attr-defined]
+    if not pairs or not brs:
+        return np.zeros(0)
+    ctrls = sorted({j for _, j in pairs})
+    D = np.stack(
+        [
+            np.stack([branch_feedback(data, br, j, F, H, J) for j in ctrls])  # type: ignore[arg-type]
+            for br in brs
+        ]
+    )  # (branches, controllers, m, n)
+    cpos = {j: k for k, j in enumerate(ctrls)}
+    ii = np.array([i for i, _ in pairs], dtype=int)
+    jj = np.array([cpos[j] for _, j in pairs], dtype=int)
+    out = np.empty((len(pairs), len(brs)))
+    A, B = data.A, data.B  # type: ignore[attr-defined]
+    eye = alpha * np.eye(n)
+    step = max(1, 20000 // max(1, len(brs)))
+    for lo in range(0, len(pairs), step):
+        sl = slice(lo, lo + step)
+        Xc = A[ii[sl]][:, None] + B[ii[sl]][:, None] @ D[:, jj[sl]].transpose(
+            1, 0, 2, 3
+        )  # (P, branches, n, n)
+        X = Si @ Xc @ S
+        M = X + np.swapaxes(X, -1, -2) + eye
+        ok = np.all(np.isfinite(M), axis=(-1, -2))
+        mg = np.full(ok.shape, -np.inf)
+        if np.any(ok):
+            mg[ok] = -np.linalg.eigvalsh(M[ok])[..., -1]
+        out[sl] = mg
+    return out.reshape(-1)
 
 
 def nesting_checks(design: Design, syn: Synthesis) -> list[tuple[float, float]]:
