@@ -35,6 +35,7 @@ from tsstudio.compute import (
 from tsstudio.jobs import FairGate
 from tsstudio.panels import (
     acc,
+    ballbot,
     governor,
     limits,
     plant,
@@ -48,6 +49,7 @@ from tsstudio.panels import (
     view,
 )
 from tsstudio.panels.progress import JobView
+from tsstudio.scene.ballbot import BallbotView, camera_targets
 from tsstudio.scene.cars import OFFSET as CARS_OFFSET
 from tsstudio.scene.cars import CarsView
 from tsstudio.scene.da import DAScene
@@ -167,6 +169,9 @@ class StudioUI:
         self.pendulum: PendulumView | None = None
         self.cars: CarsView | None = None
         """The car-distance scene of an ACC preset."""
+        self.ballbot: BallbotView | None = None
+        """The Ballbot scene of a Ballbot preset (``tsstudio.panels.ballbot``)."""
+        self.ballbot_da: viser.GuiDropdownHandle | None = None
         self.active: np.ndarray | None = None
         """(K,) the active level per frame of the played trace (switched runs)."""
         self.cols: np.ndarray | None = None
@@ -214,7 +219,9 @@ class StudioUI:
                 holder = gui.add_folder(None)
             self._holders[label] = holder
             with holder:
-                if self.session.acc is not None:
+                if self.session.ballbot is not None:
+                    self._build_ballbot(label)
+                elif self.session.acc is not None:
                     self._build_acc(label)
                 elif label == "Model":
                     self.plant = plant.build(gui, self)
@@ -235,23 +242,73 @@ class StudioUI:
                     self.view = view.build(gui, self)
                 else:
                     self.project = project.build(gui, self)
-        pendulum = self.session.spec.plant == "pendulum" and self.session.acc is None
+        bb = self.session.ballbot is not None
+        pendulum = (
+            self.session.spec.plant == "pendulum"
+            and self.session.acc is None
+            and not bb
+        )
         if pendulum and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
         elif not pendulum and self.pendulum is not None:
             self.pendulum.frame.remove()  # its meshes are under its frame
             self.pendulum = None
-        acc = self.session.spec.plant == "acc" or self.session.preset.startswith(
-            "acc/"
-        )
+        acc = self.session.spec.plant == "acc" or self.session.preset.startswith("acc/")
         if acc and self.cars is None:
             self.cars = CarsView(self.client.scene)
         elif not acc and self.cars is not None:
             self.cars.remove()
             self.cars = None
+        if bb and self.ballbot is None:
+            self.ballbot = BallbotView(self.client.scene, self._floor_clicked)
+        elif not bb and self.ballbot is not None:
+            self.ballbot.remove()
+            self.ballbot = None
+        if bb:
+            ballbot.refresh_points(self, self.sim)
         self.refresh_scene()
         if self.client.camera is not None:
-            self.camera("Cars" if self.session.acc is not None else "Both")
+            self.camera(
+                "Ballbot" if bb else "Cars" if self.session.acc is not None else "Both"
+            )
+
+    def _build_ballbot(self, label: str) -> None:
+        """The tabs of a Ballbot scene (Sec. 7.2): its units, set points and run."""
+        gui = self.client.gui
+        if label == "Model":
+            self.plant = plant.build(gui, self)
+            self.plant.info.content = ballbot.describe(self.session.ballbot or "ts")
+        elif label == "Design":
+            self.rules = None
+            ballbot.build_design(gui, self)
+        elif label == "Run":
+            self.sim = ballbot.build(gui, self)
+            self.levels = None
+        elif label == "View":
+            self.ballbot_da = ballbot.build_view(gui, self)
+            self.ballbot_da.on_update(lambda _: self.refresh_scene())
+        else:
+            self.project = project.build(gui, self)
+
+    def _floor_clicked(self, x: float, y: float) -> None:
+        """A click on the Ballbot's floor at (x, y) m (the Run panel's set points)."""
+        if self.session.ballbot is not None:
+            ballbot.floor_clicked(self, self.sim, x, y)
+
+    def show_ballbot(self, run: ballbot.BallbotRun) -> None:
+        """Show a Ballbot run: its path, plots, the DA of the chosen unit; play."""
+        with self.gui_lock:
+            tr = run.trace
+            self.sim.shown["run"] = run
+            if self.ballbot is not None:
+                self.ballbot.load(tr.x, step=max(1, len(tr.t) // 600))
+            ballbot.show_plots(self.client.gui, self.plot_panel, tr)
+            self.sim.time.max = float(tr.t[-1])
+            self.sim.time.disabled = False
+            self.sim.play.disabled = False
+            self.refresh_scene()
+            self.player.load(tr)
+            self.player.playing = True
 
     def _build_acc(self, label: str) -> None:
         """The tabs of an ACC scene (Sec. 7.3): no limits, design or governor."""
@@ -334,6 +391,9 @@ class StudioUI:
     def refresh_scene(self) -> None:
         """Redraw the DA view from the session's design (or clear it)."""
         s = self.session
+        if s.ballbot is not None:
+            self._ballbot_da()
+            return
         if s.acc is not None:
             self.nested.clear()
             self.da.clear()
@@ -350,6 +410,28 @@ class StudioUI:
         self.da.draw(s.design, s.paths, stale=s.stale)
         self.nested.draw(rows)
 
+    def _ballbot_da(self) -> None:
+        """The DA of the unit chosen in the View tab (of the run shown), or none."""
+        self.nested.clear()
+        h = getattr(self, "sim", None)
+        if not isinstance(h, ballbot.BallbotHandles):
+            self.da.clear()
+            return
+        run = h.shown.get("run")
+        unit = self.ballbot_da.value if self.ballbot_da is not None else "PCU"
+        if run is None or unit == "off":
+            self.da.clear()
+            h.shown.pop("da", None)
+            return
+        d = run.design.pcu if unit == "PCU" else run.design.vcu
+        cols, axes = ballbot.da_columns(d, unit)
+        from tsstudio.plants.ballbot import STATE_UNITS
+
+        self.da.units = tuple(STATE_UNITS[c] for c in cols)
+        self.da.options.axes = axes
+        self.da.draw(d, None)
+        h.shown["da"] = (d, cols)
+
     def camera(self, which: str) -> None:
         """Move the camera to a preset view: "DA", "Plant" or "Both"."""
         cam = self.client.camera
@@ -362,6 +444,9 @@ class StudioUI:
                 (CARS_OFFSET[0] + 2.5, CARS_OFFSET[1], CARS_OFFSET[2]),
             ),
         }
+        if which in ("Ballbot", "Top", "DA") and self.session.ballbot is not None:
+            pts = [(p.x, p.y) for p in self.session.ballbot_points]
+            targets.update(camera_targets(pts))
         pos, look = targets[which]
         cam.position = pos
         cam.look_at = look
@@ -391,9 +476,7 @@ class StudioUI:
                 own = trace is s.trace
                 checks = s.trace_checks if own else None
                 ramps = s.trace_ramps if own else ()
-                self.levels.checks.content = switching.checks_text(
-                    checks, trace, ramps
-                )
+                self.levels.checks.content = switching.checks_text(checks, trace, ramps)
             if self.cars is not None and len(trace.t):
                 self.cars.fit(float(np.max(trace.x[:, 0])))
             self.player.load(trace)
@@ -407,6 +490,9 @@ class StudioUI:
     def _show_frame(self, k: int) -> None:
         tr = self.player.trace
         if tr is None:
+            return
+        if self.session.ballbot is not None:
+            self._show_ballbot_frame(k)
             return
         x = tr.x[k] if self.cols is None else tr.x[k, self.cols]
         if self.pendulum is not None:
@@ -431,6 +517,21 @@ class StudioUI:
         self.sim.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
         if self.player.playing:
             self.sim.time.value = float(tr.t[k])
+
+    def _show_ballbot_frame(self, k: int) -> None:
+        """Frame ``k`` of a Ballbot run: the robot, x_t*, read-outs, DA marker."""
+        tr = self.player.trace
+        h = self.sim
+        if self.ballbot is not None:
+            self.ballbot.show(k, tr.x_t[k])
+        h.readout.content = ballbot.readout_text(tr, k)
+        da = h.shown.get("da")
+        if da is not None:
+            d, cols = da
+            self.da.show_state(tr.x[k, cols] - tr.x_t[k, cols])
+        h.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
+        if self.player.playing:
+            h.time.value = float(tr.t[k])
 
     def close(self) -> None:
         """Stop the player and the jobs, write a pending autosave."""

@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
 from tsstudio.presets import AccScene, get_preset, preset_names
@@ -48,6 +50,7 @@ __all__ = [
     "PlantInfo",
     "Session",
     "acc_kind",
+    "ballbot_variant",
     "preset_spec",
     "rules_rows",
     "split_spec",
@@ -105,6 +108,57 @@ def acc_kind(name: str | None) -> str | None:
     return spec.kind if isinstance(spec, AccScene) else None
 
 
+def ballbot_variant(name: str | None) -> str | None:
+    """The variant, "linear" or "ts", if preset ``name`` is a Ballbot scene of
+    Sec. 7.2 (a ``BallbotScene`` in the registry, with ``variant`` and
+    ``set_points``), else None."""
+    if name is None or name not in preset_names():
+        return None
+    spec = get_preset(name).spec
+    if type(spec).__name__ != "BallbotScene":
+        return None
+    return str(spec.variant)
+
+
+FLOOR_HALF = 10.0
+"""The Ballbot's floor: |x|, |y| <= 10 m (``tsstudio.scene.ballbot``)."""
+
+
+def ballbot_set_point(
+    index: int, x: float, y: float, gamma: float, after: float | None = None
+) -> Any:
+    """A checked Ballbot set point (7.33), ``tsstudio.setpoint.ballbot.SetPoint``.
+
+    Raises
+    ------
+    SpecError
+        Naming the field (``ballbot.set_points[index].x`` ...) if a value is not
+        finite, (x, y) is off the 20 m floor, or ``after`` is not positive.
+    """
+    from tsstudio.setpoint.ballbot import SetPoint
+
+    where = f"ballbot.set_points[{index}]"
+    for field, v, unit in (("x", x, "m"), ("y", y, "m")):
+        v = float(v)
+        if not (abs(v) <= FLOOR_HALF):  # also NaN
+            raise SpecError(
+                f"{where}.{field} = {v:g} {unit}: must be in "
+                f"[-{FLOOR_HALF:g}, {FLOOR_HALF:g}] m (the floor)"
+            )
+    if not np.isfinite(float(gamma)) or abs(float(gamma)) > 4 * np.pi:
+        raise SpecError(
+            f"{where}.gamma = {float(gamma):g} rad: must be finite, in [-4 pi, 4 pi]"
+        )
+    if after is not None and not (0.0 < float(after) <= 3600.0):
+        raise SpecError(
+            f"{where}.after = {float(after):g} s: must be in (0, 3600] s "
+            "(or none: when the previous one is reached)"
+        )
+    return SetPoint(
+        float(x), float(y), float(gamma), None if after is None else float(after)
+    )
+
+
 def split_spec(spec: Any) -> tuple[DesignSpec, Any | None]:
     """The DesignSpec the panels edit, and the structured spec around it.
 
@@ -159,6 +213,14 @@ class Session:
             self.acc = acc_kind(preset)
             if spec is None:
                 spec = get_preset("pendulum/exp-1").spec  # kept, not shown
+        self.ballbot: str | None = ballbot_variant(preset)
+        """"linear" or "ts" while a Ballbot scene is loaded (``ballbot_variant``)."""
+        self.ballbot_points: list[Any] = []
+        """The Ballbot run's set points (``SetPoint``), edited in its panel."""
+        if self.ballbot is not None:
+            self.ballbot_points = list(get_preset(preset).spec.set_points)
+            if spec is None:
+                spec = get_preset("pendulum/exp-1").spec  # kept, not shown
         self.preset = preset
         self.structured: Any | None = None
         """The preset's nested / switched spec (its ``outer`` is replaced by
@@ -192,6 +254,8 @@ class Session:
         self.trace: Trace | None = None
         self.paths: MCPaths | None = None
         self._info: PlantInfo | None = None
+        self.ballbot_trace: Any | None = None
+        """The last Ballbot run (a ``BallbotTrace``), or None."""
 
     # -- project ---------------------------------------------------------------
     @staticmethod
@@ -210,7 +274,13 @@ class Session:
             self._push()
             self.preset = preset
             kind = acc_kind(preset)
-            if kind is not None:  # the settings stay, the ACC scene shows
+            self.ballbot = ballbot_variant(preset)
+            if self.ballbot is not None:  # the settings stay, the robot shows
+                self.acc = None
+                self.structured = None
+                self.rule_base = None
+                self.ballbot_points = list(get_preset(preset).spec.set_points)
+            elif kind is not None:  # the settings stay, the ACC scene shows
                 self.acc = kind
                 self.structured = None
                 self.rule_base = _acc_rules(self.acc)
@@ -437,6 +507,50 @@ class Session:
         x0 = getattr(sc, "x0", (3750.0, 0.0))
         return (float(x0[0]), float(x0[1])), float(getattr(sc, "t_end", 1200.0))
 
+    def set_ballbot_point(
+        self,
+        index: int,
+        x: float,
+        y: float,
+        gamma: float | None = None,
+        after: float | None = None,
+    ) -> Any:
+        """Replace set point ``index`` of the Ballbot run, or append one (index =
+        its length); ``gamma`` None keeps the previous set point's yaw (0 for
+        the first). Checked by ``ballbot_set_point``: a bad value raises
+        SpecError naming the field and nothing changes."""
+        with self.lock:
+            pts = self.ballbot_points
+            if self.ballbot is None:
+                raise SpecError("ballbot: load a Ballbot preset first")
+            if not 0 <= index <= len(pts):
+                raise SpecError(
+                    f"ballbot.set_points index = {index}: must be in [0, {len(pts)}]"
+                )
+            if gamma is None:
+                prev = pts[index - 1] if index > 0 else None
+                gamma = float(prev.gamma) if prev is not None else 0.0
+            sp = ballbot_set_point(index, x, y, gamma, after)
+            if index == len(pts):
+                pts.append(sp)
+            else:
+                pts[index] = sp
+        return sp
+
+    def delete_ballbot_point(self, index: int) -> None:
+        """Remove set point ``index`` of the Ballbot run; ``index`` -1 removes
+        every target and keeps the first set point (the start)."""
+        with self.lock:
+            if index < 0:
+                del self.ballbot_points[1:]
+            elif index < len(self.ballbot_points):
+                del self.ballbot_points[index]
+            else:
+                raise SpecError(
+                    f"ballbot.set_points index = {index}: there are "
+                    f"{len(self.ballbot_points)}"
+                )
+
     def switched_scenario(self) -> Any | None:
         """The scenario of the preset's switched run (experiment III), or None."""
         if self.structured is None or self.preset not in preset_names():
@@ -453,6 +567,7 @@ class Session:
 
     # -- history and project files ----------------------------------------------------
     def _reset_results(self) -> None:
+        self.ballbot_trace = None
         self.design = None
         self.switched = None
         self.trace = None
@@ -510,13 +625,14 @@ class Session:
 
         with self.lock:
             # an ACC scene takes no design, plant or scenario (storage.validate)
-            obj = spec_to_json(self.spec) if self.acc is None else {}
+            scene = self.acc is not None or self.ballbot is not None
+            obj = spec_to_json(self.spec) if not scene else {}
             obj["schema_version"] = 2
             obj["name"] = self.name or ""
             if self.preset:
                 obj["preset"] = self.preset
             sc = self._scenario
-            if sc is not None and self.acc is None:
+            if sc is not None and not scene:
                 obj["scenario"] = scenario_to_json(
                     sc, build_model(self.spec).state_names
                 )
@@ -536,7 +652,11 @@ class Session:
             if project.preset:
                 self.preset = project.preset
             self.acc = acc_kind(project.preset)
-            if self.acc is None:  # the project's (nested / switched) spec
+            self.ballbot = ballbot_variant(project.preset)
+            if self.ballbot is not None:
+                self.ballbot_points = list(get_preset(project.preset).spec.set_points)
+                self.structured = None
+            elif self.acc is None:  # the project's (nested / switched) spec
                 self.spec, self.structured = split_spec(spec)
             else:  # an ACC scene has no design: the settings stay, unshown
                 self.structured = None

@@ -1,0 +1,532 @@
+"""Ballbot panels (Sec. 7.2): the set points, the run and its player, the units'
+read-outs, their DAs and verdicts, and the time plots.
+
+The Ballbot scenes (``ballbot/exp-linear``, ``ballbot/exp-ts``) run the switched
+architecture of Sec. 7.2 (``tsstudio.setpoint.ballbot``): the velocity unit
+(VCU) drives towards the active set point and brakes (Cor. 6.4.2), the position
+unit (PCU) takes over near it, GINA in each. The set points (7.33) are edited
+here or placed by clicking the floor (a click appends one with the previous
+yaw, or replaces the selected one); angles are shown in degrees, the engine
+gets radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+
+from tsstudio.errors import SpecError
+from tsstudio.panels.playback import add_player_controls
+from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
+from tsstudio.panels.progress import JobControls, add_job_controls
+from tsstudio.panels.verdict import BADGE
+
+if TYPE_CHECKING:
+    from tsstudio.panels.context import StudioContext
+
+__all__ = [
+    "DA_AXES",
+    "NEW",
+    "BallbotHandles",
+    "BallbotRun",
+    "build",
+    "build_view",
+    "describe",
+    "floor_clicked",
+    "points_table",
+    "readout_text",
+    "result_text",
+    "show_plots",
+    "units_text",
+]
+
+UNIT_NAMES = ("VCU", "braking", "PCU")
+"""The active unit codes 0, 1, 2 (``tsstudio.setpoint.ballbot.UNITS``)."""
+DA_AXES = {
+    "PCU": ("x", "y", "alpha"),
+    "VCU": ("x_dot", "y_dot", "beta"),
+}
+"""The three coordinates each unit's DA is shown on."""
+NEW = "new (append)"
+"""The set-point choice under which a floor click appends."""
+SPEEDS = ("0.5x", "1x", "2x", "4x")
+VARIANTS = {
+    "linear": "linear PCU / VCU with the transformation unit (7.22)-(7.26)",
+    "ts": "local T-S over the yaw angle, 360 models at 1 deg (7.27)-(7.30)",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class BallbotRun:
+    """A finished Ballbot run: the units' design and the trace."""
+
+    design: Any
+    """``tsstudio.setpoint.ballbot.BallbotDesign``."""
+    trace: Any
+    """``tsstudio.setpoint.ballbot.BallbotTrace``."""
+
+
+@dataclass
+class BallbotHandles:
+    """The Ballbot Run panel's widgets (``time``, ``play``, ``clock`` as the
+    Simulate panel's: the player drives them), and what it shows."""
+
+    table: viser.GuiMarkdownHandle
+    select: viser.GuiDropdownHandle
+    x: viser.GuiNumberHandle
+    y: viser.GuiNumberHandle
+    gamma: viser.GuiNumberHandle
+    after: viser.GuiNumberHandle
+    apply: viser.GuiButtonHandle
+    delete: viser.GuiButtonHandle
+    clear: viser.GuiButtonHandle
+    gina: viser.GuiCheckboxHandle
+    run: viser.GuiButtonHandle
+    cancel: viser.GuiButtonHandle
+    progress: viser.GuiProgressBarHandle
+    phase: viser.GuiMarkdownHandle
+    result: viser.GuiMarkdownHandle
+    play: viser.GuiButtonHandle
+    time: viser.GuiSliderHandle
+    speed: viser.GuiDropdownHandle
+    clock: viser.GuiMarkdownHandle
+    readout: viser.GuiMarkdownHandle
+    units: viser.GuiMarkdownHandle
+    da: viser.GuiDropdownHandle | None = None
+    """The View tab's choice of the DA shown ("PCU", "VCU", "off")."""
+    shown: dict[str, Any] = field(default_factory=dict)
+    """The run shown ("run": a BallbotRun) and the DA drawn ("da")."""
+
+    @property
+    def job(self) -> JobControls:
+        """The job widgets (for the job view)."""
+        return JobControls(
+            self.run, self.cancel, self.progress, self.phase, self.result
+        )
+
+
+# -- texts ---------------------------------------------------------------------------
+def describe(variant: str) -> str:
+    """Markdown of the Ballbot scene: the architecture, the variant, the states."""
+    from tsstudio.plants.ballbot import STATE_NAMES, STATE_UNITS, BallbotParams
+
+    p = BallbotParams()
+    states = ", ".join(
+        f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)
+    )
+    return "\n".join(
+        [
+            f"**Ballbot experiment (7.33): {VARIANTS.get(variant, variant)}**",
+            "",
+            "A robot balancing on a ball, three omniwheels at 120 deg (Sec. 7.2, "
+            "App. C.2). The velocity unit (VCU) drives towards the active set point "
+            "and brakes at 0.3 m (Cor. 6.4.2); the position unit (PCU) takes over "
+            "when (7.19) holds; a yaw unit turns it; GINA in the PCU and the VCU.",
+            "",
+            f"States (7.11): {states}. Inputs: motor voltages u1..u3 [V], "
+            f"|u_i| <= {p.u_max:g} V.",
+            "",
+            f"r_B = {p.r_B:g} m, l = {p.l:g} m; click the floor (Run tab, 3D view) "
+            "to place a set point.",
+        ]
+    )
+
+
+def _deg(rad: float) -> float:
+    return float(np.degrees(rad))
+
+
+def points_table(points: list[Any], active: int = -1) -> str:
+    """Markdown table of the set points (x, y [m], γ [deg], after [s])."""
+    if not points:
+        return "no set points: the first is the start, click the floor to add"
+    rows = ["| # | x [m] | y [m] | γ [deg] | after |", "|---|---|---|---|---|"]
+    for k, sp in enumerate(points):
+        after = "reached" if sp.after is None else f"{sp.after:g} s"
+        after = "start" if k == 0 else after
+        mark = " ▶" if k == active else ""
+        rows.append(
+            f"| {k + 1}{mark} | {sp.x:.3g} | {sp.y:.3g} | {_deg(sp.gamma):.4g} "
+            f"| {after} |"
+        )
+    return "\n".join(rows)
+
+
+def units_text(design: Any) -> str:
+    """The units' verdict badges and levels (after the design)."""
+    if design is None:
+        return "units: designed on the first run (or Design ▸ Design units)"
+    lines = ["| unit | verdict | η0 | states |", "|---|---|---|---|"]
+    for key in ("pcu", "vcu"):
+        d = getattr(design, key)
+        word = d.verification.verdict
+        lines.append(
+            f"| {key.upper()} | {BADGE.get(word, '')} {word} | "
+            f"{d.level.eta0:.3g} | {', '.join(d.state_names)} |"
+        )
+    return "\n".join(lines)
+
+
+def readout_text(trace: Any, k: int) -> str:
+    """The read-outs at sample ``k``: active unit, set point, V/η, voltages."""
+    unit = int(trace.unit[k])
+    name = UNIT_NAMES[unit] if 0 <= unit < len(UNIT_NAMES) else str(unit)
+    tgt = int(trace.target[k])
+    pts = trace.set_points
+    sp = pts[tgt] if 0 <= tgt < len(pts) else None
+    where = (
+        f"set point {tgt + 1} of {len(pts)} (x = {sp.x:.3g} m, y = {sp.y:.3g} m, "
+        f"γ = {_deg(sp.gamma):.4g}°)"
+        if sp is not None
+        else "no set point"
+    )
+    eta = float(trace.eta[k])
+    ratio = float(trace.V[k]) / eta if eta > 0 else float("nan")
+    u = ", ".join(f"{v:+.2f}" for v in trace.u[k])
+    return (
+        f"active unit: **{name}** · {where}\n\n"
+        f"V/η = {ratio:.3f} ({'inside' if ratio <= 1 + 1e-9 else 'outside'} its DA)"
+        f" · u = [{u}] V"
+    )
+
+
+def result_text(run: BallbotRun) -> str:
+    """Markdown of a finished run: set points reached, voltages, DA ratio."""
+    tr = run.trace
+    t_end = float(tr.t[-1])
+    umax = float(np.max(np.abs(tr.u))) if len(tr.t) else 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(tr.eta > 0, tr.V / tr.eta, np.nan)
+    worst = float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else float("nan")
+    reached = np.asarray(tr.reached, dtype=float)
+    n_ok = int(np.sum(np.isfinite(reached)))
+    units = sorted({UNIT_NAMES[int(u)] for u in np.unique(tr.unit)})
+    lines = [
+        f"{t_end:g} s simulated, {n_ok} of {len(reached)} set points reached"
+        + (" · ✘ the robot fell" if tr.fell else ""),
+        "",
+        f"max |u_i| = **{umax:.3g} V**, max V/η of the active unit = "
+        f"**{worst:.3g}**; units used: {', '.join(units)}",
+    ]
+    if len(reached):
+        lines += [
+            "",
+            "reached at: "
+            + ", ".join(
+                f"{k + 1}: {r:.1f} s" if np.isfinite(r) else f"{k + 1}: —"
+                for k, r in enumerate(reached)
+            ),
+        ]
+    return "\n".join(lines)
+
+
+# -- the panel -----------------------------------------------------------------------
+def _options(n: int) -> tuple[str, ...]:
+    return (NEW, *(str(k + 1) for k in range(n)))
+
+
+def refresh_points(ctx: StudioContext, h: BallbotHandles, select: str = "") -> None:
+    """Redraw the set-point table, the choice and the scene's markers."""
+    pts = list(ctx.session.ballbot_points)
+    h.table.content = points_table(pts)
+    opts = _options(len(pts))
+    keep = select or h.select.value
+    h.select.options = opts
+    h.select.value = keep if keep in opts else NEW
+    view = getattr(ctx, "ballbot", None)
+    if view is not None:
+        view.set_points([(sp.x, sp.y) for sp in pts])
+
+
+def _selected(ctx: StudioContext, h: BallbotHandles) -> int:
+    """The index a click or Apply changes (the list's length: append)."""
+    n = len(ctx.session.ballbot_points)
+    return n if h.select.value == NEW else int(h.select.value) - 1
+
+
+def floor_clicked(ctx: StudioContext, h: BallbotHandles, x: float, y: float) -> None:
+    """A click on the floor at (x, y) [m]: append a set point with the previous
+    yaw, or move the selected one (its yaw and timing kept); a refused value is
+    a red notification naming the field, and nothing changes."""
+    index = _selected(ctx, h)
+    pts = ctx.session.ballbot_points
+    old = pts[index] if index < len(pts) else None
+    try:
+        ctx.session.set_ballbot_point(
+            index,
+            x,
+            y,
+            None if old is None else old.gamma,
+            None if old is None else old.after,
+        )
+    except SpecError as err:
+        ctx.notify("Set point refused", str(err), "red")
+        return
+    with ctx.gui_lock:
+        refresh_points(ctx, h, NEW if old is None else str(index + 1))
+    ctx.notify("Set point placed", f"{index + 1}: x = {x:.2f} m, y = {y:.2f} m")
+
+
+def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
+    """The Ballbot Run panel: set points, GINA, Run as a job, player, read-outs."""
+    s = ctx.session
+    variant = s.ballbot or "ts"
+    with gui.add_folder("Ballbot set points (7.33)"):
+        gui.add_markdown(f"Variant: **{VARIANTS.get(variant, variant)}**")
+        table = gui.add_markdown(points_table(list(s.ballbot_points)))
+        select = gui.add_dropdown(
+            "Set point", options=_options(len(s.ballbot_points)), initial_value=NEW
+        )
+        x = gui.add_number("x [m]", initial_value=0.0, step=0.1)
+        y = gui.add_number("y [m]", initial_value=0.0, step=0.1)
+        gamma = gui.add_number("γ [deg]", initial_value=0.0, step=1.0)
+        after = gui.add_number("after [s] (0: when reached)", initial_value=0.0)
+        with gui.add_folder(None):
+            apply = gui.add_button("Apply set point")
+            delete = gui.add_button("Delete set point")
+            clear = gui.add_button("Clear targets (keep the start)")
+    with gui.add_folder("Ballbot run"):
+        gina = gui.add_checkbox("GINA", initial_value=True)
+        job = add_job_controls(gui, "Run Ballbot", "Cancel run")
+        pc = add_player_controls(gui, ctx, 60.0, 0.01, SPEEDS, "1x")
+        readout = gui.add_markdown("active unit: — (run first)")
+        units = gui.add_markdown(units_text(None))
+    h = BallbotHandles(
+        table, select, x, y, gamma, after, apply, delete, clear, gina,
+        job.run, job.cancel, job.progress, job.phase, job.result,
+        pc.play, pc.time, pc.speed, pc.clock, readout, units,
+    )  # fmt: skip
+    view = ctx.job_view("simulation")
+    view.bind(job)
+    ctx.player.speed = float(pc.speed.value.rstrip("x"))
+
+    @select.on_update
+    def _(_: viser.GuiEvent) -> None:
+        pts = s.ballbot_points
+        if select.value == NEW or not pts:
+            return
+        k = min(int(select.value) - 1, len(pts) - 1)
+        sp = pts[k]
+        x.value, y.value, gamma.value = sp.x, sp.y, _deg(sp.gamma)
+        after.value = 0.0 if sp.after is None else sp.after
+
+    @apply.on_click
+    def _(_: viser.GuiEvent) -> None:
+        index = _selected(ctx, h)
+        a = float(after.value)
+        try:
+            s.set_ballbot_point(
+                index, x.value, y.value, np.radians(gamma.value), a if a else None
+            )
+        except SpecError as err:
+            ctx.notify("Set point refused", str(err), "red")
+            return
+        refresh_points(ctx, h, str(index + 1))
+
+    @delete.on_click
+    def _(_: viser.GuiEvent) -> None:
+        if select.value == NEW:
+            ctx.notify("Nothing deleted", "choose a set point first", "yellow")
+            return
+        s.delete_ballbot_point(int(select.value) - 1)
+        refresh_points(ctx, h, NEW)
+
+    @clear.on_click
+    def _(_: viser.GuiEvent) -> None:
+        s.delete_ballbot_point(-1)
+        refresh_points(ctx, h, NEW)
+
+    def on_done(run: BallbotRun) -> str:
+        if s.ballbot_trace is not run.trace:
+            return "discarded: the scene changed meanwhile"
+        show = getattr(ctx, "show_ballbot", None)
+        if show is not None:
+            show(run)
+        h.units.content = units_text(run.design)
+        view.set_result(result_text(run))
+        return "done"
+
+    @job.run.on_click
+    def _(_: viser.GuiEvent) -> None:
+        try:
+            pts = tuple(s.ballbot_points)
+            if len(pts) < 2:
+                raise SpecError(
+                    "ballbot.set_points: a start and at least one target; "
+                    "click the floor to add one"
+                )
+            use_gina = bool(gina.value)
+            view.run(
+                lambda p, done, err: ctx.compute.jobs.submit(
+                    "simulation",
+                    lambda progress: _run(ctx, variant, pts, use_gina, progress),
+                    on_progress=p,
+                    on_done=done,
+                    on_error=err,
+                    exclusive=True,
+                ),
+                on_done,
+            )
+        except SpecError as err:
+            view.set_phase(f"⚠ {err}")
+            ctx.notify("Cannot run", str(err), "red")
+
+    @job.cancel.on_click
+    def _(_: viser.GuiEvent) -> None:
+        view.cancel()
+
+    return h
+
+
+def _run(
+    ctx: StudioContext, variant: str, points: tuple, gina: bool, progress: Any
+) -> BallbotRun:
+    """The job: the units' design (cached per process), then the run."""
+    from tsstudio.setpoint.ballbot import design_units, run_ballbot
+
+    progress(f"designing the units ({variant})", 0.05)
+    design = design_units(variant)
+    progress("running the set points", 0.5)
+    trace = run_ballbot(design, list(points), gina=gina)
+    progress("done", 1.0)
+    s = ctx.session
+    with s.lock:
+        if s.ballbot == variant:
+            s.ballbot_trace = trace
+    return BallbotRun(design, trace)
+
+
+def build_view(gui: viser.GuiApi, ctx: StudioContext) -> viser.GuiDropdownHandle:
+    """The View tab of a Ballbot scene: the cameras and the DA shown."""
+    gui.add_markdown(
+        "The Ballbot on its floor (set points 1..k, the path, x_t* in purple); "
+        "the DA of a unit at the origin with the state's error x - x_t* in "
+        "yellow, on PCU (x, y, α) or VCU (ẋ, ẏ, β)."
+    )
+    cams = gui.add_button_group("Camera", options=("Ballbot", "Top", "DA"))
+    cams.on_click(lambda _: ctx.camera(cams.value))
+    return gui.add_dropdown("DA shown", options=("PCU", "VCU", "off"))
+
+
+def da_columns(design: Any, unit: str) -> tuple[np.ndarray, tuple[int, ...]]:
+    """The unit design's state columns in the 11-state trace (7.11) and the
+    indices of its DA axes (``DA_AXES``) among its states."""
+    from tsstudio.plants.ballbot import STATE_NAMES
+
+    names = tuple(design.state_names)
+    cols = np.array([STATE_NAMES.index(n) for n in names], dtype=int)
+    axes = tuple(names.index(n) for n in DA_AXES[unit] if n in names)
+    return cols, axes
+
+
+def show_plots(gui: viser.GuiApi, p: PlotsPanel, trace: Any) -> None:
+    """Replace the plots by those of a Ballbot run: x / y / γ, the motor
+    voltages with ±u_max, V/η of the active unit, the active unit, GINA's c."""
+    p.clear()
+    t = np.asarray(trace.t, dtype=float)
+    x = np.asarray(trace.x, dtype=float)
+    u = np.asarray(trace.u, dtype=float)
+    umax = 12.0
+    dashed = {"stroke": "#d62728", "dash": [4, 4]}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(trace.eta > 0, trace.V / trace.eta, np.nan)
+    plots = {
+        "states": (
+            "position and yaw",
+            (x[:, 0], x[:, 1], np.degrees(x[:, 4])),
+            (
+                {"label": "x [m]", "stroke": COLORS[0], "width": 1.5},
+                {"label": "y [m]", "stroke": COLORS[1], "width": 1.5},
+                {"label": "γ [deg]", "stroke": COLORS[2], "width": 1.5},
+            ),
+        ),
+        "input": (
+            "motor voltages [V] and ±12 V",
+            (u[:, 0], u[:, 1], u[:, 2], np.full_like(t, umax), np.full_like(t, -umax)),
+            (
+                {"label": "u1", "stroke": COLORS[0], "width": 1.5},
+                {"label": "u2", "stroke": COLORS[1], "width": 1.5},
+                {"label": "u3", "stroke": COLORS[2], "width": 1.5},
+                {"label": "+u_max", **dashed},
+                {"label": "-u_max", **dashed},
+            ),
+        ),
+        "level": (
+            "V / η of the active unit",
+            (ratio,),
+            ({"label": "V/η", "stroke": "#2ca02c", "width": 2},),
+        ),
+        "mode": (
+            "active unit (0 VCU, 1 braking, 2 PCU)",
+            (np.asarray(trace.unit, dtype=float), np.asarray(trace.target, float) + 1),
+            (
+                {"label": "unit", "stroke": "#d62728", "width": 2},
+                {"label": "set point #", "stroke": "#1f77b4", "width": 1.5},
+            ),
+        ),
+    }
+    if trace.c is not None:
+        plots["c"] = (
+            "GINA c(t)",
+            (np.asarray(trace.c, dtype=float),),
+            ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
+        )
+    for (_, _, keys), hint in zip(TABS, p.hints, strict=True):
+        hint.visible = not any(k in plots for k in keys)
+    for key, (title, ys, ser) in plots.items():
+        with p.tabs[key]:
+            p.plots[key] = gui.add_uplot(
+                (t, *ys),
+                ({"label": "t [s]"}, *ser),
+                title=title,
+                scales={"x": {"time": False}},
+                height=HEIGHT,
+                padding=(12, 24, 0, 0),
+            )
+
+
+def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
+    """The Design tab of a Ballbot scene: design the PCU and VCU (a job) and
+    show each unit's verdict badge (the Run button designs them too)."""
+    variant = ctx.session.ballbot or "ts"
+    with gui.add_folder("Ballbot units"):
+        gui.add_markdown(
+            f"Variant: **{VARIANTS.get(variant, variant)}**. The PCU and the VCU "
+            "(DA LMIs with GINA's level), designed once per studio process."
+        )
+        job = add_job_controls(gui, "Design units", "Cancel design")
+    view = ctx.job_view("synthesis")
+    view.bind(job)
+
+    def design(progress: Any) -> Any:
+        from tsstudio.setpoint.ballbot import design_units
+
+        progress(f"designing the units ({variant})", 0.05)
+        return design_units(variant)
+
+    def on_done(d: Any) -> str:
+        view.set_result(units_text(d))
+        return "done"
+
+    @job.run.on_click
+    def _(_: viser.GuiEvent) -> None:
+        view.run(
+            lambda p, done, err: ctx.compute.jobs.submit(
+                "synthesis",
+                design,
+                on_progress=p,
+                on_done=done,
+                on_error=err,
+                exclusive=True,
+            ),
+            on_done,
+        )
+
+    @job.cancel.on_click
+    def _(_: viser.GuiEvent) -> None:
+        view.cancel()
+
+    return job
