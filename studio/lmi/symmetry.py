@@ -175,7 +175,10 @@ def check_symmetry(
             )
             worst = max(worst, d / s)
         parts.append(("state boxes (3.5a) map onto state boxes", worst))
-    name, res = max(parts, key=lambda t: t[1])
+    # the first part that fails, in the order A, B, F, K, nesting, boxes
+    name, res = next(
+        (t for t in parts if not t[1] <= tol), max(parts, key=lambda t: t[1])
+    )
     if not res <= tol:
         raise SpecError(
             f"{field}: the family is not invariant ({name} fails, relative "
