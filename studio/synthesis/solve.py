@@ -34,7 +34,7 @@ from tsstudio.lmi.setpoint import (
     decode,
     reduction,
 )
-from tsstudio.lmi.symmetry import SYMMETRY_TOL, check_symmetry
+from tsstudio.lmi.symmetry import SYMMETRY_TOL, check_symmetry, controller_orbits
 from tsstudio.model.actuator import augment
 from tsstudio.model.sector import sector_model
 from tsstudio.model.tsmodel import TSModel, vertex_model
@@ -293,7 +293,10 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
     """
     r = model.r
     diag = tuple((i, i) for i in range(r))
-    every = tuple((i, j) for i in range(r) for j in range(r))
+
+    def every() -> tuple[tuple[int, int], ...]:
+        return tuple((i, j) for i in range(r) for j in range(r))
+
     if spec.pairs == "diagonal":
         if not model.common_B:
             spread = float(np.max(np.abs(model.B - model.B[:1])))
@@ -305,7 +308,7 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
             )
         return diag
     if spec.pairs == "all":
-        return every
+        return every()
     if spec.pairs != "auto":
         raise SpecError(
             f"design.pairs = {spec.pairs!r}: use 'auto', 'diagonal' or 'all'"
@@ -313,7 +316,58 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
     if model.common_B:
         return diag
     groups = model.groups
-    return every if groups is None else group_pairs(groups)
+    return every() if groups is None else group_pairs(groups)
+
+
+def _symmetric_lqr(spec: DesignSpec, model: TSModel, ctrl: TSModel) -> Array:
+    """LQR gains (7.4) of a symmetric family from one vertex per orbit.
+
+    F_sigma^k(c) = F_c G^-k for the orbit representatives c (the LQR of
+    (G A G^-1, G B) with G-invariant weights is F G^-1); one more LQR per
+    orbit, at sigma(c), checks that the weights are invariant (SpecError
+    naming design.symmetry otherwise). 2 LQRs per orbit instead of r.
+    """
+    from tsstudio.synthesis.gains import lqr_gains
+
+    sym = spec.symmetry
+    assert sym is not None
+    if sym.r != ctrl.r:
+        raise SpecError(
+            f"design.symmetry.perm: {sym.r} entries, the model has {ctrl.r} vertices"
+        )
+    if sym.G.shape != (model.n, model.n):
+        raise SpecError(
+            f"design.symmetry.G: shape {list(sym.G.shape)}, need "
+            f"[{model.n}, {model.n}] (the loop states)"
+        )
+    orbits = controller_orbits(range(ctrl.r), sym.perm)
+    reps = sorted({c for c, _ in orbits.values()})
+    idx = reps + [sym.perm[c] for c in reps]
+    sub = dataclasses.replace(
+        ctrl, A=ctrl.A[idx], B=ctrl.B[idx], a=ctrl.a[idx], vertex_groups=None
+    )
+    Fr = lqr_gains(spec, sub, model.n)
+    Gi = np.linalg.inv(sym.G)
+    F = np.zeros((ctrl.r, *Fr.shape[1:]))
+    for q, c in enumerate(reps):
+        F[c] = Fr[q]
+        j = c
+        while sym.perm[j] != c:
+            F[sym.perm[j]] = F[j] @ Gi
+            j = sym.perm[j]
+    for q, c in enumerate(reps):
+        got, want = Fr[len(reps) + q], F[sym.perm[c]]
+        res = float(np.max(np.abs(got - want))) / max(
+            float(np.max(np.abs(got))), 1e-300
+        )
+        if not res <= SYMMETRY_TOL:
+            raise SpecError(
+                "design.symmetry: the LQR gain of vertex "
+                f"{sym.perm[c] + 1} is not F_{c + 1} G^-1 (relative residual "
+                f"{res:.3g}): the LQR weights design.lqr_Q / lqr_R are not "
+                "G-invariant, or the family is not"
+            )
+    return F
 
 
 def _nest_Q(spec: DesignSpec, model: TSModel) -> Array | None:
@@ -351,7 +405,11 @@ def solve_da(
     ctrl = model if ctrl_box == uod_box else build_model(spec, ctrl_box)
     notes: list[str] = []
     pdc_exact = ctrl_box == uod_box
-    F = fixed_gains(spec, model, ctrl)
+    sym = spec.symmetry
+    if sym is not None and isinstance(spec.gains, str) and spec.gains == "lqr":
+        F = _symmetric_lqr(spec, model, ctrl)
+    else:
+        F = fixed_gains(spec, model, ctrl)
     pairs = lyapunov_pairs(spec, model)
     if not pdc_exact and all(i == j for i, j in pairs):
         notes.append(
@@ -368,7 +426,6 @@ def solve_da(
     act = model.actuator
     boxes = state_boxes(spec, model)
     nest = _nest_Q(spec, model)
-    sym = spec.symmetry
     if sym is not None:
         check_symmetry(
             sym,

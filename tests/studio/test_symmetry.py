@@ -122,7 +122,7 @@ def test_reduced_direct_path_matches_full_problem() -> None:
     assert _invariance(red.sol.Q, spec.symmetry.G) < 1e-9
     assert any("symmetry reduction" in n and "5 of the 60" in n for n in red.notes)
     # the gains of every controller are the LQR ones (fixed)
-    np.testing.assert_allclose(red.sol.F, full.sol.F)
+    np.testing.assert_allclose(red.sol.F, full.sol.F, rtol=1e-7, atol=1e-9)
 
 
 def test_reduced_design_is_certified_on_every_pair() -> None:
@@ -161,6 +161,10 @@ def test_not_invariant_family_is_refused() -> None:
     B[3, 2, 0] += 1e-3
     with pytest.raises(SpecError, match=r"design\.symmetry.*B_sigma"):
         solve_da(spec.replace(vertices_B=B))
+    # LQR weights that are not rotation invariant: F_sigma(j) != F_j G^-1
+    Qw = np.diag([2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    with pytest.raises(SpecError, match=r"design\.symmetry.*LQR weights"):
+        solve_da(spec.replace(lqr_Q=Qw))
     # a square state box is not invariant under a 30 degree rotation
     with pytest.raises(SpecError, match=r"design\.symmetry.*state boxes"):
         solve_da(spec.replace(x_max={"px": 1.0, "py": 1.0}))
