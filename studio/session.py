@@ -217,6 +217,8 @@ class Session:
         """"linear" or "ts" while a Ballbot scene is loaded (``ballbot_variant``)."""
         self.ballbot_points: list[Any] = []
         """The Ballbot run's set points (``SetPoint``), edited in its panel."""
+        self.ballbot_models: int | None = None
+        """Yaw models of the T-S variant (None: the engine's 360, one a degree)."""
         if self.ballbot is not None:
             self.ballbot_points = list(get_preset(preset).spec.set_points)
             if spec is None:
@@ -536,6 +538,19 @@ class Session:
             else:
                 pts[index] = sp
         return sp
+
+    def set_ballbot_models(self, count: int | None) -> None:
+        """The number of yaw models of the T-S variant (7.27), 6..360 (None:
+        the engine's 360); a coarser grid designs faster (fewer LMIs)."""
+        if count is not None:
+            c = float(count)
+            if not (np.isfinite(c) and c == int(c) and 6 <= c <= 360):
+                raise SpecError(
+                    f"ballbot.yaw_models = {c:g}: must be an integer in [6, 360]"
+                )
+            count = int(c)
+        with self.lock:
+            self.ballbot_models = count
 
     def delete_ballbot_point(self, index: int) -> None:
         """Remove set point ``index`` of the Ballbot run; ``index`` -1 removes

@@ -381,14 +381,25 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
     return h
 
 
+def _design(ctx: StudioContext, variant: str) -> Any:
+    """The units' design of ``variant`` (cached per process by the engine), with
+    the session's number of yaw models for the T-S variant."""
+    from tsstudio.setpoint.ballbot import design_units
+
+    models = ctx.session.ballbot_models
+    if variant == "ts" and models is not None:
+        return design_units(variant, models=models)
+    return design_units(variant)
+
+
 def _run(
     ctx: StudioContext, variant: str, points: tuple, gina: bool, progress: Any
 ) -> BallbotRun:
     """The job: the units' design (cached per process), then the run."""
-    from tsstudio.setpoint.ballbot import design_units, run_ballbot
+    from tsstudio.setpoint.ballbot import run_ballbot
 
     progress(f"designing the units ({variant})", 0.05)
-    design = design_units(variant)
+    design = _design(ctx, variant)
     progress("running the set points", 0.5)
     trace = run_ballbot(design, list(points), gina=gina)
     progress("done", 1.0)
@@ -497,15 +508,34 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
             f"Variant: **{VARIANTS.get(variant, variant)}**. The PCU and the VCU "
             "(DA LMIs with GINA's level), designed once per studio process."
         )
+        models = None
+        if variant == "ts":
+            models = gui.add_number(
+                "yaw models (T-S)",
+                initial_value=ctx.session.ballbot_models or 360,
+                min=6,
+                max=360,
+                step=1,
+                hint="models over the yaw at 360/r deg (7.27); the thesis: 360",
+            )
         job = add_job_controls(gui, "Design units", "Cancel design")
     view = ctx.job_view("synthesis")
     view.bind(job)
 
-    def design(progress: Any) -> Any:
-        from tsstudio.setpoint.ballbot import design_units
+    if models is not None:
 
+        @models.on_update
+        def _(_: viser.GuiEvent) -> None:
+            try:
+                v = int(models.value)
+                ctx.session.set_ballbot_models(None if v == 360 else models.value)
+            except (SpecError, ValueError) as err:
+                ctx.notify("Invalid yaw models", str(err), "red")
+                models.value = ctx.session.ballbot_models or 360
+
+    def design(progress: Any) -> Any:
         progress(f"designing the units ({variant})", 0.05)
-        return design_units(variant)
+        return _design(ctx, variant)
 
     def on_done(d: Any) -> str:
         view.set_result(units_text(d))

@@ -11,6 +11,7 @@ import pytest
 import trimesh
 
 from tests.helpers import wait_for
+from tsstudio.panels.verdict import BADGE
 from tsstudio.scene.ballbot import (
     BODY_HEIGHT,
     OFFSET,
@@ -114,3 +115,118 @@ def test_floor_point_of_a_ray():
     assert floor_point(o, (1.0, 0.0, -1.0)) == pytest.approx((6.0, 2.0))
     assert floor_point(o, (1.0, 0.0, 0.0)) is None  # parallel
     assert floor_point(o, (0.0, 0.0, 1.0)) is None  # away from the floor
+
+
+# -- the panel (headless studio) -------------------------------------------------------
+def _click(ui, x: float, y: float) -> None:
+    """A click on the floor mesh at floor point (x, y): viser's per-node click
+    event, its ray from 4 m above, slanted."""
+    cb = ui.ballbot.floor._impl.click_cb[0].callback
+    o = (x + OFFSET[0] - 0.5, y + OFFSET[1] - 1.0, OFFSET[2] + 4.0)
+    cb(SimpleNamespace(ray_origin=o, ray_direction=(0.5, 1.0, -4.0)))
+
+
+def test_floor_click_adds_or_moves_a_set_point(make_ui):
+    ui = make_ui()
+    ui.plant.preset.value = "ballbot/exp-linear"
+    s = ui.session
+    assert s.ballbot == "linear" and ui.ballbot is not None and ui.pendulum is None
+    assert ui.cars is None and "Ballbot experiment (7.33)" in ui.plant.info.content
+    pts = list(s.ballbot_points)
+    assert len(pts) == 5 and (pts[1].x, pts[1].y) == (-9.0, 0.0)  # (7.33)
+    _click(ui, 1.5, -0.5)
+    assert len(s.ballbot_points) == 6
+    new = s.ballbot_points[5]
+    assert (new.x, new.y) == pytest.approx((1.5, -0.5))
+    assert new.gamma == pts[4].gamma and new.after is None  # the previous yaw
+    assert ui.sim.select.value == "new (append)"
+    assert "| 6 | 1.5 | -0.5 | -30 | reached |" in ui.sim.table.content
+    assert len(ui.ballbot.points) == 2 * 6  # a marker and its label each
+    # with a set point chosen, a click moves it (its yaw and timing kept)
+    ui.sim.select.value = "3"
+    assert ui.sim.gamma.value == pytest.approx(90.0)  # shown in degrees
+    _click(ui, -8.0, 1.0)
+    moved = s.ballbot_points[2]
+    assert (moved.x, moved.y, moved.gamma, moved.after) == pytest.approx(
+        (-8.0, 1.0, np.pi / 2, 4.0)
+    )
+    assert len(s.ballbot_points) == 6
+    # edited in the panel: degrees in, radians kept
+    ui.sim.select.value = "6"
+    ui.sim.gamma.value = 45.0
+    ui.sim.apply.value = True
+    assert s.ballbot_points[5].gamma == pytest.approx(np.pi / 4)
+    ui.sim.delete.value = True
+    assert len(s.ballbot_points) == 5
+    ui.sim.clear.value = True
+    assert [(p.x, p.y) for p in s.ballbot_points] == [(0.0, 0.0)]  # the start
+
+
+def test_bad_set_points_are_refused_naming_the_field(make_ui):
+    ui = make_ui("ballbot/exp-ts")
+    s = ui.session
+    before = list(s.ballbot_points)
+    _click(ui, 12.0, 0.0)  # off the 20 m floor
+    title, body, color = ui.client.notes[-1]
+    assert title == "Set point refused" and color == "red"
+    assert body.startswith("ballbot.set_points[5].x = 12 m: must be in [-10, 10] m")
+    ui.sim.select.value = "2"
+    ui.sim.y.value = float("nan")
+    ui.sim.apply.value = True
+    assert ui.client.notes[-1][1].startswith("ballbot.set_points[1].y = nan m")
+    assert s.ballbot_points == before  # nothing changed
+    from tsstudio.errors import SpecError
+
+    with pytest.raises(SpecError, match=r"ballbot\.set_points\[1\]\.after = -1 s"):
+        s.set_ballbot_point(1, 0.0, 0.0, 0.0, -1.0)
+    with pytest.raises(SpecError, match=r"ballbot\.yaw_models = 3: must be an int"):
+        s.set_ballbot_models(3)
+    assert s.ballbot_points == before and s.ballbot_models is None
+
+
+def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
+    ui = make_ui("ballbot/exp-linear")
+    s = ui.session
+    ui.sim.clear.value = True
+    _click(ui, 1.5, 0.0)
+    ui.sim.run.value = True
+    wait_for(lambda: s.ballbot_trace is not None and not ui.compute.jobs.busy(), 120)
+    wait_for(lambda: "set points reached" in ui.sim.result.content, timeout=30)
+    tr = s.ballbot_trace
+    assert "2 of 2 set points reached" in ui.sim.result.content
+    assert f"max |u_i| = **{np.max(np.abs(tr.u)):.3g} V**" in ui.sim.result.content
+    # both units' verdicts, with their badge
+    for unit in ("PCU", "VCU"):
+        d = getattr(ui.sim.shown["run"].design, unit.lower())
+        word = d.verification.verdict
+        assert f"| {unit} | {BADGE[word]} {word} |" in ui.sim.units.content
+    # the timeline: at least two units over time; the voltages with +-12 V
+    unit = np.asarray(ui.plots["mode"].data[1])
+    assert len(np.unique(unit)) >= 2 and set(np.unique(unit)) <= {0.0, 1.0, 2.0}
+    assert [sr["label"] for sr in ui.plots["input"].series[1:]] == [
+        "u1", "u2", "u3", "+u_max", "-u_max"
+    ]  # fmt: skip
+    assert np.all(np.asarray(ui.plots["input"].data[4]) == 12.0)
+    # the player: the read-outs and the robot follow the samples
+    ui.player.playing = False
+    seen = {}
+    for t in (0.5, float(tr.t[-1]) - 0.5):
+        ui.player.seek(t)
+        k = ui.player.frame
+        name = ("VCU", "braking", "PCU")[int(tr.unit[k])]
+        assert ui.sim.readout.content.startswith(f"active unit: **{name}**")
+        assert ui.ballbot.sample == k
+        np.testing.assert_allclose(ui.ballbot.ball.position[:2], tr.x[k, :2])
+        np.testing.assert_allclose(ui.ballbot.target.position[:2], tr.x_t[k, :2])
+        seen[name] = tuple(ui.ballbot.ball.position)
+    assert len(seen) == 2  # the unit changed between the two samples
+    # the DA of the PCU on (x, y, alpha), then the VCU's on (x_dot, y_dot, beta)
+    names = ui.da.names
+    assert tuple(names[i] for i in ui.da.axes) == ("x", "y", "alpha")
+    ui.ballbot_da.value = "VCU"
+    assert tuple(ui.da.names[i] for i in ui.da.axes) == ("x_dot", "y_dot", "beta")
+    ui.ballbot_da.value = "off"
+    assert "projection" not in ui.da.handles
+    # another preset: the robot goes
+    ui.plant.preset.value = "pendulum/exp-1"
+    assert ui.ballbot is None and s.ballbot is None and ui.pendulum is not None
