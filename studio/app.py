@@ -49,6 +49,7 @@ from tsstudio.panels import (
     view,
 )
 from tsstudio.panels.progress import JobView
+from tsstudio.presets import get_preset
 from tsstudio.scene.ballbot import BallbotView, camera_targets
 from tsstudio.scene.cars import OFFSET as CARS_OFFSET
 from tsstudio.scene.cars import CarsView
@@ -277,7 +278,12 @@ class StudioUI:
         gui = self.client.gui
         if label == "Model":
             self.plant = plant.build(gui, self)
-            self.plant.info.content = ballbot.describe(self.session.ballbot or "ts")
+            scene = get_preset(self.session.preset).spec
+            self.plant.info.content = ballbot.describe(
+                self.session.ballbot or "ts",
+                getattr(scene, "title", ""),
+                getattr(scene, "note", ""),
+            )
         elif label == "Design":
             self.rules = None
             ballbot.build_design(gui, self)

@@ -55,7 +55,7 @@ NEW = "new (append)"
 SPEEDS = ("0.5x", "1x", "2x", "4x")
 VARIANTS = {
     "linear": "linear PCU / VCU with the transformation unit (7.22)-(7.26)",
-    "ts": "local T-S over the yaw angle, 360 models at 1 deg (7.27)-(7.30)",
+    "ts": "local T-S over the yaw angle, triangular memberships (7.27)-(7.30)",
 }
 
 
@@ -109,8 +109,9 @@ class BallbotHandles:
 
 
 # -- texts ---------------------------------------------------------------------------
-def describe(variant: str) -> str:
-    """Markdown of the Ballbot scene: the architecture, the variant, the states."""
+def describe(variant: str, title: str = "", note: str = "") -> str:
+    """Markdown of the Ballbot scene: the architecture, the variant, the states
+    (and the preset's ``title`` and ``note``)."""
     from tsstudio.plants.ballbot import STATE_NAMES, STATE_UNITS, BallbotParams
 
     p = BallbotParams()
@@ -131,8 +132,22 @@ def describe(variant: str) -> str:
             "",
             f"r_B = {p.r_B:g} m, l = {p.l:g} m; click the floor (Run tab, 3D view) "
             "to place a set point.",
+            *([""] + [f"*{title}*"] if title else []),
+            *(["", note] if note else []),
         ]
     )
+
+
+def variant_text(ctx: StudioContext) -> str:
+    """The variant in words, with the T-S variant's number of yaw models."""
+    v = ctx.session.ballbot or "ts"
+    text = VARIANTS.get(v, v)
+    if v == "ts":
+        r = ctx.session.ballbot_models or 360
+        text += f", {r} models at {360 / r:g} deg" + (
+            " (the thesis's)" if r == 360 else " (the thesis: 360)"
+        )
+    return text
 
 
 def _deg(rad: float) -> float:
@@ -254,6 +269,7 @@ def floor_clicked(ctx: StudioContext, h: BallbotHandles, x: float, y: float) -> 
     index = _selected(ctx, h)
     pts = ctx.session.ballbot_points
     old = pts[index] if index < len(pts) else None
+    x, y = round(float(x), 3), round(float(y), 3)  # a click is no finer than 1 mm
     try:
         ctx.session.set_ballbot_point(
             index,
@@ -275,7 +291,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
     s = ctx.session
     variant = s.ballbot or "ts"
     with gui.add_folder("Ballbot set points (7.33)"):
-        gui.add_markdown(f"Variant: **{VARIANTS.get(variant, variant)}**")
+        gui.add_markdown(f"Variant: **{variant_text(ctx)}**")
         table = gui.add_markdown(points_table(list(s.ballbot_points)))
         select = gui.add_dropdown(
             "Set point", options=_options(len(s.ballbot_points)), initial_value=NEW
@@ -505,7 +521,7 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
     variant = ctx.session.ballbot or "ts"
     with gui.add_folder("Ballbot units"):
         gui.add_markdown(
-            f"Variant: **{VARIANTS.get(variant, variant)}**. The PCU and the VCU "
+            f"Variant: **{variant_text(ctx)}**. The PCU and the VCU "
             "(DA LMIs with GINA's level), designed once per studio process."
         )
         models = None
