@@ -116,15 +116,19 @@ class ClosedLoop:
         """
         A = np.asarray(A, dtype=float)
         B = np.asarray(B, dtype=float)
+        r, n, m = B.shape
+        # [A_i B_i] flattened: one GEMM blends them, then a batched mat-vec (a
+        # 3-operand einsum is a naive loop: 5 ms per step at r = 360)
+        AB = np.ascontiguousarray(np.concatenate([A, B], axis=2).reshape(r, -1))
 
         def field(x: Array, u: Array, w: Array | None) -> Array:
-            if w is None and A.shape[0] == 1:
+            if w is None and r == 1:
                 w = np.ones((x.shape[0], 1))  # a linear plant
             if w is None:
                 raise ValueError("a vertex plant needs per-sample weights w")
-            return np.einsum("nr,rij,nj->ni", w, A, x) + np.einsum(
-                "nr,rij,nj->ni", w, B, u
-            )
+            M = (w @ AB).reshape(-1, n, n + m)
+            xu = np.concatenate([x, u], axis=1)
+            return np.matmul(M, xu[:, :, None])[:, :, 0]
 
         return cls(
             n=A.shape[1],
@@ -236,19 +240,21 @@ def group_weights(
     w = np.zeros((count, r))
     if count == 0:
         return w
-    gs = [np.asarray(g, dtype=int) for g in groups]
-    which = rng.integers(0, len(gs), size=count)
-    half = count // 2
-    for k, g in enumerate(gs):
-        rows = np.flatnonzero(which == k)
-        if rows.size == 0:
-            continue
-        corner = rows[rows < half]
-        rest = rows[rows >= half]
-        if corner.size:
-            w[corner, g[rng.integers(0, g.size, size=corner.size)]] = 1.0
-        if rest.size:
-            w[rest[:, None], g[None, :]] = rng.dirichlet(
-                np.ones(g.size), size=rest.size
-            )
+    sizes = np.array([len(g) for g in groups])
+    which = rng.integers(0, len(groups), size=count)
+    corner = np.arange(count) < count // 2
+    for size in np.unique(sizes):
+        ids = np.flatnonzero(sizes == size)
+        table = np.array([groups[k] for k in ids], dtype=int)  # (groups, size)
+        local = np.full(len(groups), -1)
+        local[ids] = np.arange(ids.size)
+        rows = np.flatnonzero(sizes[which] == size)
+        members = table[local[which[rows]]]  # (rows, size)
+        c = corner[rows]
+        if np.any(c):
+            pick = rng.integers(0, size, size=int(c.sum()))
+            w[rows[c], members[c, pick]] = 1.0
+        if np.any(~c):
+            d = rng.dirichlet(np.ones(size), size=int((~c).sum()))
+            w[rows[~c][:, None], members[~c]] = d
     return w

@@ -220,7 +220,7 @@ def _checked_groups(groups: object, r: int) -> tuple[tuple[int, ...], ...]:
     """``design.vertex_groups`` as int tuples: indices in 0..r-1, every vertex
     in some group (else it could never be active)."""
     try:
-        out = tuple(tuple(int(v) for v in g) for g in groups)  # type: ignore[attr-defined]
+        out = tuple(tuple(dict.fromkeys(int(v) for v in g)) for g in groups)  # type: ignore[attr-defined]
     except (TypeError, ValueError):
         raise SpecError(
             "design.vertex_groups: a list of vertex index lists, e.g. [[0, 1], [1, 2]]"
