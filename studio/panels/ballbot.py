@@ -225,6 +225,11 @@ def result_text(run: BallbotRun) -> str:
         "",
         f"max |u_i| = **{umax:.3g} V**, max V/η of the active unit = "
         f"**{worst:.3g}**; units used: {', '.join(units)}",
+        "",
+        "✔ inside the active unit's DA throughout"
+        if bool(np.all(tr.in_da))
+        else "✘ the state left the active unit's DA"
+        + ("" if tr.gina else " (GINA off: the set points applied directly)"),
     ]
     if len(reached):
         lines += [

@@ -230,3 +230,32 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     # another preset: the robot goes
     ui.plant.preset.value = "pendulum/exp-1"
     assert ui.ballbot is None and s.ballbot is None and ui.pendulum is not None
+
+
+def test_gina_off_leaves_the_da_and_says_so(make_ui):
+    """The GINA checkbox reaches the run: without the governor the set point 1.5 m
+    away is applied directly, the voltages hit 12 V and the state leaves the DA."""
+    ui = make_ui("ballbot/exp-linear")
+    s = ui.session
+    ui.sim.clear.value = True
+    _click(ui, 1.5, 0.0)
+    ui.sim.gina.value = False
+    ui.sim.run.value = True
+    wait_for(lambda: s.ballbot_trace is not None and not ui.compute.jobs.busy(), 120)
+    wait_for(lambda: "DA" in ui.sim.result.content, timeout=30)
+    tr = s.ballbot_trace
+    assert not tr.gina and not np.all(tr.in_da)
+    assert "✘ the state left the active unit's DA (GINA off" in ui.sim.result.content
+
+
+def test_a_ballbot_project_reopens_as_a_ballbot_scene(store):
+    from tsstudio.session import Session
+
+    a = Session("ballbot/exp-ts", store=store)
+    a.save("robot")
+    b = Session("pendulum/exp-1", store=store)
+    b.open("robot")
+    assert b.ballbot == "ts" and b.preset == "ballbot/exp-ts" and b.name == "robot"
+    assert len(b.ballbot_points) == 5 and b.spec.plant == "pendulum"  # kept, unshown
+    b.choose("pendulum/exp-1")
+    assert b.ballbot is None
