@@ -2,7 +2,8 @@
 
 State order (7.11), SI units and radians::
 
-    x = [x, y, alpha, beta, gamma, x_dot, y_dot, psi_dot, alpha_dot, beta_dot, gamma_dot]
+    x = [x, y, alpha, beta, gamma, x_dot, y_dot, psi_dot, alpha_dot, beta_dot,
+         gamma_dot]
 
 (x, y) is the ball's centre, alpha and beta the body's tilts about the x and y
 axes, gamma its yaw (gamma = 0: omniwheel 1 points in +x), psi the ball's spin
@@ -88,16 +89,38 @@ STATE_NAMES: tuple[str, ...] = (
 )
 """The state vector (7.11)."""
 STATE_UNITS: tuple[str, ...] = (
-    "m", "m", "rad", "rad", "rad", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "rad/s"
+    "m",
+    "m",
+    "rad",
+    "rad",
+    "rad",
+    "m/s",
+    "m/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
 )
 INPUT_NAMES: tuple[str, ...] = ("u1", "u2", "u3")
 
 PCU_STATES: tuple[str, ...] = (
-    "x", "y", "alpha", "beta", "x_dot", "y_dot", "alpha_dot", "beta_dot"
+    "x",
+    "y",
+    "alpha",
+    "beta",
+    "x_dot",
+    "y_dot",
+    "alpha_dot",
+    "beta_dot",
 )
 """The position unit's states (7.12)."""
 VCU_STATES: tuple[str, ...] = (
-    "alpha", "beta", "x_dot", "y_dot", "alpha_dot", "beta_dot"
+    "alpha",
+    "beta",
+    "x_dot",
+    "y_dot",
+    "alpha_dot",
+    "beta_dot",
 )
 """The velocity unit's states (7.15)."""
 PCU_INDEX = np.array([STATE_NAMES.index(s) for s in PCU_STATES])
@@ -376,7 +399,9 @@ def stationary_input(v: Array) -> Array:
     return vcu_equilibria()[1] @ np.asarray(v, dtype=float)
 
 
-def max_stationary_speed(u_limit: float = 8.0, samples: int = 3600) -> tuple[float, float]:
+def max_stationary_speed(
+    u_limit: float = 8.0, samples: int = 3600
+) -> tuple[float, float]:
     """(speed, heading): the largest speed every heading allows with |u*| <= u_limit.
 
     With u_limit = 8 V (Sec. 7.2.4) this is 0.7732 m/s (O1), bound by the

@@ -16,6 +16,7 @@ __all__ = [
     "PENDULUM_LQR_Q",
     "PENDULUM_UOD",
     "AccScene",
+    "BallbotScene",
     "Preset",
     "get_preset",
     "preset_names",
@@ -38,6 +39,21 @@ class AccScene:
     """Start [x (distance, m), v_r (rear car's speed, m/s)]."""
     t_end: float = 1200.0
     plant: str = "acc"
+    title: str = ""
+    note: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class BallbotScene:
+    """The Ballbot's set-point track of Sec. 7.2.4 (``tsstudio.setpoint.ballbot``):
+    two planar units (VCU, PCU) with GINA and the yaw unit, ``variant``
+    "linear" (with the transformation unit, 9.75 V) or "ts" (local T-S over the
+    yaw, 360 models, 11.3 V); the set points (7.33) activated in sequence."""
+
+    variant: str
+    set_points: tuple[Any, ...]
+    """``tsstudio.setpoint.ballbot.SetPoint`` items; the first is the start."""
+    plant: str = "ballbot"
     title: str = ""
     note: str = ""
 
@@ -270,10 +286,45 @@ def _acc(kind: str) -> Preset:
     return Preset(f"acc/{kind}", title, note, AccScene(kind, title=title, note=note))
 
 
+_BALLBOT_NOTE = (
+    "Sec. 7.2: the velocity unit drives at 0.77 m/s towards the target (7.17) "
+    "and brakes inside 0.3 m (Cor. 6.4.2); the position unit takes over when "
+    "its V at the reference (6.13) is <= 0.2 (7.19); the yaw unit is a "
+    "saturated P-controller (-1 V/rad, 0.7 V, (7.20)); GINA (Alg. 6.3.1) in "
+    "both planar units. Set points (7.33): x = -9 m, then yaw pi/2 (while "
+    "driving), then yaw -pi/6 on the spot, then x = 0, y = 2.5 m. The position "
+    "unit's input matrix (C.5) and the yaw subsystem are reconstructions "
+    "(docs/decisions.md §9). "
+)
+
+
+def _ballbot(variant: str) -> Preset:
+    from tsstudio.setpoint.ballbot import BALLBOT_EXPERIMENT
+
+    if variant == "linear":
+        title = "Ballbot: linear units with the transformation unit (Sec. 7.2.2)"
+        note = _BALLBOT_NOTE + (
+            "One LQR per unit at yaw 0; the transformation unit (7.23) re-maps "
+            "the voltages for the yaw, so the planar limit is 9.75 V (Rmk 7.2.1)."
+        )
+    else:
+        title = "Ballbot: local T-S units over the yaw, 360 models (Sec. 7.2.3)"
+        note = _BALLBOT_NOTE + (
+            "360 one-degree models with triangular memberships and blended LQR "
+            "gains; no transformation unit, the planar limit stays 11.3 V "
+            "(Rmk 7.2.2). The 1080 neighbour-pair LMIs are solved on one orbit "
+            "of the yaw rotation and all re-checked."
+        )
+    scene = BallbotScene(variant, BALLBOT_EXPERIMENT, title=title, note=note)
+    return Preset(f"ballbot/exp-{variant}", title, note, scene)
+
+
 _LAZY = {
     "pendulum/exp-3": _exp3,
     "acc/automaton": lambda: _acc("automaton"),
     "acc/rfs": lambda: _acc("rfs"),
+    "ballbot/exp-linear": lambda: _ballbot("linear"),
+    "ballbot/exp-ts": lambda: _ballbot("ts"),
 }
 """Presets built on first use (their modules are heavier or optional)."""
 
@@ -282,7 +333,7 @@ _ORDER = [p.name for p in _PRESETS]
 _ORDER[
     _ORDER.index("pendulum/exp-3-single") : _ORDER.index("pendulum/exp-3-single")
 ] = ["pendulum/exp-3"]
-_ORDER += ["acc/automaton", "acc/rfs"]
+_ORDER += ["acc/automaton", "acc/rfs", "ballbot/exp-linear", "ballbot/exp-ts"]
 
 
 def preset_names() -> list[str]:

@@ -1,4 +1,5 @@
-"""The Ballbot's models (App. C.2) and the thesis numbers they reproduce (O1-O3, O17)."""
+"""The Ballbot's models (App. C.2) and the thesis numbers they reproduce (O1-O3,
+O17)."""
 
 from __future__ import annotations
 
@@ -33,7 +34,10 @@ def test_o2_damping_ratio_and_pcu_matrix():
     r = bb.damping_ratio()
     assert r == pytest.approx(1.66301, abs=2e-4)
     for (i, j), (k, l) in {
-        (4, 4): (2, 2), (4, 7): (2, 5), (6, 5): (4, 3), (6, 6): (4, 4)
+        (4, 4): (2, 2),
+        (4, 7): (2, 5),
+        (6, 5): (4, 3),
+        (6, 6): (4, 4),
     }.items():
         assert bb.PCU_A[i, j] / bb.VCU_A[k, l] == pytest.approx(r, abs=5e-6)
     A, _ = bb.planar_matrices(p.d_rot_pcu)
@@ -44,7 +48,7 @@ def test_o2_damping_ratio_and_pcu_matrix():
 
 
 def test_o3_transformation_unit_reduces_the_limit_to_9_75_volts():
-    """O3 (Rmk 7.2.1): 11.3 V over the worst gain of A~(gamma) is 9.786 (9.75 +- 0.05)."""
+    """O3 (Rmk 7.2.1): 11.3 V over the worst gain of A~(gamma): 9.786 (9.75 +- 0.05)."""
     g = bb.transformation_gain(720)
     assert g == pytest.approx(2 / np.sqrt(3), abs=1e-6)
     assert 11.3 / g == pytest.approx(9.75, abs=0.05)
