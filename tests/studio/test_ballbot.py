@@ -1,0 +1,130 @@
+"""The Ballbot's motion control (Sec. 7.2): unit designs and the five-set-point run."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from tsstudio.errors import SpecError
+from tsstudio.plants import ballbot as bb
+from tsstudio.setpoint import ballbot as sb
+
+THESIS_LAST_LEG = {"ts": 16.2, "linear": 21.1}
+"""Sec. 7.2.4: x_d,4* -> x_d,5* took 65 - 48.8 s (T-S) and 68 - 46.9 s (linear)."""
+
+
+@pytest.fixture(scope="module")
+def designs() -> dict[str, sb.BallbotDesign]:
+    return {v: sb.design_units(v) for v in sb.VARIANTS}
+
+
+@pytest.fixture(scope="module")
+def runs(designs) -> dict[tuple[str, bool], sb.BallbotTrace]:
+    return {
+        (v, g): sb.run_ballbot(designs[v], gina=g)
+        for v in sb.VARIANTS
+        for g in (True, False)
+    }
+
+
+def test_ts_gains_are_each_models_lqr():
+    """F_i = F_0 R(gamma_i)^T is the LQR (7.31)/(7.32) of model i itself."""
+    for unit, pairs, Qw, Rw in (
+        ("pcu", bb.PCU_PAIRS, sb.PCU_LQR_Q, sb.PCU_LQR_R),
+        ("vcu", bb.VCU_PAIRS, sb.VCU_LQR_Q, sb.VCU_LQR_R),
+    ):
+        spec = sb.unit_spec(unit, "ts")
+        assert spec.vertices_B.shape[0] == 360 and len(spec.vertex_groups) == 360
+        for i in (0, 37, 271):
+            K, _, _ = control.lqr(spec.vertices_A[i], spec.vertices_B[i], Qw, Rw)
+            F = np.asarray(spec.gains)[i]
+            assert np.max(np.abs(F + np.asarray(K))) <= 1e-7 * np.max(np.abs(K))
+        n = spec.vertices_A.shape[1]
+        R1 = bb.rotation(np.pi / 180, pairs, n)
+        assert np.allclose(spec.vertices_B[1], R1 @ spec.vertices_B[0], atol=1e-13)
+
+
+def test_unit_designs_are_certified(designs):
+    """Both variants' PCU and VCU: DAs avoiding saturation, proven (Prop. 3.2.1);
+    the 360-model problem solved on one orbit and re-checked on all 1080 pairs."""
+    for v, d in designs.items():
+        for unit in (d.pcu, d.vcu):
+            ver = unit.verification
+            assert ver.verdict == "certified", (v, ver.summary())
+            assert ver.mc_violations == 0 and ver.vdot_ok
+            assert unit.level.eta0 == pytest.approx(1.0)
+    for unit in (designs["ts"].pcu, designs["ts"].vcu):
+        assert unit.solver.lmi_count == 6 and unit.solver.reduced_from == 2160
+        assert unit.verification.lmi_checked == 2160  # 1080 pairs + 360 x 3 boxes
+    assert designs["linear"].u_max == 9.75
+    assert designs["ts"].u_max == pytest.approx(11.3)
+    # the Lyapunov LMIs are homogeneous in Q: the input boxes set the scale, so the
+    # T-S DA (11.3 V) is larger than the linear one (9.75 V) in every unit
+    for unit in ("pcu", "vcu"):
+        d_ts, d_lin = getattr(designs["ts"], unit), getattr(designs["linear"], unit)
+        assert d_ts.det_Q > 4.0 * d_lin.det_Q
+
+
+@pytest.mark.parametrize("variant", sb.VARIANTS)
+def test_five_set_points_reached_inside_the_limits(runs, variant):
+    tr = runs[(variant, True)]
+    assert not tr.fell
+    # x_d,2* is superseded by x_d,3* (same position, yaw pi/2) while driving
+    assert np.all(np.isfinite(tr.reached[2:])) and np.all(np.isfinite(tr.activated))
+    assert tr.activated[2] == pytest.approx(tr.activated[1] + 4.0, abs=0.011)
+    for k in (2, 3, 4):
+        sp = tr.set_points[k]
+        i = int(np.searchsorted(tr.t, tr.reached[k]))
+        assert np.hypot(tr.x[i, 0] - sp.x, tr.x[i, 1] - sp.y) <= 0.05
+        assert abs(np.angle(np.exp(1j * (tr.x[i, 4] - sp.gamma)))) <= 0.05
+    # every motor voltage within 12 V, and nothing was clipped: the units never
+    # asked for more than s_u_max plus the yaw unit's 0.7 V
+    assert np.max(np.abs(tr.u)) <= 12.0
+    assert np.max(np.abs(tr.u_demand)) <= 12.0
+    assert np.max(np.abs(tr.u_demand)) > 0.8 * 12.0  # the limits are used
+    # the DA of the active unit is never left (V <= eta at every sample)
+    assert tr.in_da.all()
+    # every unit is active at some time, in the order VCU -> braking -> PCU
+    assert set(np.unique(tr.unit)) == {0, 1, 2}
+    seq = [u for k, u in enumerate(tr.unit) if k == 0 or u != tr.unit[k - 1]]
+    assert seq[:4] == [2, 0, 1, 2]
+
+
+def test_ts_is_faster_on_the_last_leg(runs):
+    """Sec. 7.2.4: the T-S variant reaches x_d,5* sooner than the linear one."""
+    ts = runs[("ts", True)].leg_time(4)
+    lin = runs[("linear", True)].leg_time(4)
+    assert ts < lin
+    lo, hi = 0.7 * THESIS_LAST_LEG["linear"], 1.3 * THESIS_LAST_LEG["linear"]
+    assert lo <= lin <= hi
+    # higher voltages in the T-S run (Figs. 7.10(d)/7.11(d))
+    assert np.max(np.abs(runs[("ts", True)].u)) > np.max(
+        np.abs(runs[("linear", True)].u)
+    )
+
+
+@pytest.mark.parametrize("variant", sb.VARIANTS)
+def test_without_gina_the_guarantees_fail(runs, variant):
+    """GINA off: each unit gets its desired set point at once. The units then
+    over-saturate (demand > 12 V, clipped by the motors) and the state leaves
+    the DA of the active unit; with GINA neither happens."""
+    off, on = runs[(variant, False)], runs[(variant, True)]
+    assert np.max(np.abs(off.u_demand)) > 12.0 >= np.max(np.abs(on.u_demand))
+    assert np.max(off.V / off.eta) > 10.0
+    assert not off.in_da.all() and on.in_da.all()
+
+
+def test_bad_input_names_the_field(designs):
+    with pytest.raises(SpecError, match="set point x"):
+        sb.SetPoint(float("nan"), 0.0)
+    with pytest.raises(SpecError, match="after"):
+        sb.SetPoint(0.0, 0.0, after=-1.0)
+    with pytest.raises(SpecError, match="switch_value"):
+        sb.BallbotSettings(switch_value=2.0)
+    with pytest.raises(SpecError, match="variant"):
+        sb.design_units("nonlinear")
+    with pytest.raises(SpecError, match="set_points"):
+        sb.run_ballbot(designs["linear"], [sb.SetPoint(0.0, 0.0)])
+    with pytest.raises(SpecError, match="x0"):
+        sb.run_ballbot(designs["linear"], x0=np.zeros(8))
