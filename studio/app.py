@@ -173,6 +173,9 @@ class StudioUI:
         self.ballbot: BallbotView | None = None
         """The Ballbot scene of a Ballbot preset (``tsstudio.panels.ballbot``)."""
         self.ballbot_da: viser.GuiDropdownHandle | None = None
+        """The View tab's choice of the unit whose DA is drawn (Ballbot)."""
+        self.ballbot_units: ballbot.UnitsHandles | None = None
+        """The Design tab of a Ballbot scene (yaw models, Design units)."""
         self.active: np.ndarray | None = None
         """(K,) the active level per frame of the played trace (switched runs)."""
         self.cols: np.ndarray | None = None
@@ -286,7 +289,7 @@ class StudioUI:
             )
         elif label == "Design":
             self.rules = None
-            ballbot.build_design(gui, self)
+            self.ballbot_units = ballbot.build_design(gui, self)
         elif label == "Run":
             self.sim = ballbot.build(gui, self)
             self.levels = None

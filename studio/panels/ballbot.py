@@ -32,6 +32,7 @@ __all__ = [
     "NEW",
     "BallbotHandles",
     "BallbotRun",
+    "UnitsHandles",
     "build",
     "build_view",
     "describe",
@@ -74,6 +75,7 @@ class BallbotHandles:
     """The Ballbot Run panel's widgets (``time``, ``play``, ``clock`` as the
     Simulate panel's: the player drives them), and what it shows."""
 
+    variant: viser.GuiMarkdownHandle
     table: viser.GuiMarkdownHandle
     select: viser.GuiDropdownHandle
     x: viser.GuiNumberHandle
@@ -296,7 +298,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
     s = ctx.session
     variant = s.ballbot or "ts"
     with gui.add_folder("Ballbot set points (7.33)"):
-        gui.add_markdown(f"Variant: **{variant_text(ctx)}**")
+        line = gui.add_markdown(f"Variant: **{variant_text(ctx)}**")
         table = gui.add_markdown(points_table(list(s.ballbot_points)))
         select = gui.add_dropdown(
             "Set point", options=_options(len(s.ballbot_points)), initial_value=NEW
@@ -316,7 +318,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
         readout = gui.add_markdown("active unit: — (run first)")
         units = gui.add_markdown(units_text(None))
     h = BallbotHandles(
-        table, select, x, y, gamma, after, apply, delete, clear, gina,
+        line, table, select, x, y, gamma, after, apply, delete, clear, gina,
         job.run, job.cancel, job.progress, job.phase, job.result,
         pc.play, pc.time, pc.speed, pc.clock, readout, units,
     )  # fmt: skip
@@ -520,14 +522,24 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, trace: Any) -> None:
             )
 
 
-def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
+@dataclass
+class UnitsHandles:
+    """The Ballbot Design tab's widgets."""
+
+    models: viser.GuiNumberHandle | None
+    """Yaw models of the T-S variant (None for the linear one)."""
+    variant: viser.GuiMarkdownHandle
+    job: JobControls
+
+
+def build_design(gui: viser.GuiApi, ctx: StudioContext) -> UnitsHandles:
     """The Design tab of a Ballbot scene: design the PCU and VCU (a job) and
     show each unit's verdict badge (the Run button designs them too)."""
     variant = ctx.session.ballbot or "ts"
     with gui.add_folder("Ballbot units"):
         gui.add_markdown(
-            f"Variant: **{variant_text(ctx)}**. The PCU and the VCU "
-            "(DA LMIs with GINA's level), designed once per studio process."
+            "The PCU and the VCU (DA LMIs with GINA's level), designed once per "
+            "studio process and number of yaw models."
         )
         models = None
         if variant == "ts":
@@ -539,6 +551,7 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
                 step=1,
                 hint="models over the yaw at 360/r deg (7.27); the thesis: 360",
             )
+        line = gui.add_markdown(f"Variant: **{variant_text(ctx)}**")
         job = add_job_controls(gui, "Design units", "Cancel design")
     view = ctx.job_view("synthesis")
     view.bind(job)
@@ -553,6 +566,11 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
             except (SpecError, ValueError) as err:
                 ctx.notify("Invalid yaw models", str(err), "red")
                 models.value = ctx.session.ballbot_models or 360
+            text = f"Variant: **{variant_text(ctx)}**"
+            line.content = text
+            run = getattr(ctx, "sim", None)
+            if isinstance(run, BallbotHandles):
+                run.variant.content = text
 
     def design(progress: Any) -> Any:
         progress(f"designing the units ({variant})", 0.05)
@@ -580,4 +598,4 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> JobControls:
     def _(_: viser.GuiEvent) -> None:
         view.cancel()
 
-    return job
+    return UnitsHandles(models, line, job)

@@ -259,3 +259,31 @@ def test_a_ballbot_project_reopens_as_a_ballbot_scene(store):
     assert len(b.ballbot_points) == 5 and b.spec.plant == "pendulum"  # kept, unshown
     b.choose("pendulum/exp-1")
     assert b.ballbot is None
+
+
+def test_design_tab_yaw_models_and_unit_verdicts(make_ui):
+    ui = make_ui("ballbot/exp-ts")
+    s = ui.session
+    h = ui.ballbot_units
+    assert h.models is not None and h.models.value == 360
+    h.models.value = 12
+    assert s.ballbot_models == 12
+    assert "12 models at 30 deg (the thesis: 360)" in ui.sim.variant.content
+    h.models.value = 3
+    assert ui.client.notes[-1][:2] == (
+        "Invalid yaw models",
+        "ballbot.yaw_models = 3: must be an integer in [6, 360]",
+    )
+    assert s.ballbot_models == 12 and h.models.value == 12
+    # the linear variant has no yaw models; its units' verdicts after Design
+    ui.plant.preset.value = "ballbot/exp-linear"
+    h = ui.ballbot_units
+    assert h.models is None
+    h.job.run.value = True
+    wait_for(lambda: "| PCU |" in h.job.result.content, timeout=120)
+    from tsstudio.setpoint.ballbot import design_units
+
+    d = design_units("linear")
+    for unit in ("pcu", "vcu"):
+        word = getattr(d, unit).verification.verdict
+        assert f"| {unit.upper()} | {BADGE[word]} {word} |" in h.job.result.content
