@@ -287,3 +287,15 @@ def test_design_tab_yaw_models_and_unit_verdicts(make_ui):
     for unit in ("pcu", "vcu"):
         word = getattr(d, unit).verification.verdict
         assert f"| {unit.upper()} | {BADGE[word]} {word} |" in h.job.result.content
+
+
+def test_cameras_look_at_the_set_points():
+    from tsstudio.scene.ballbot import camera_targets
+
+    cams = camera_targets([(-9.0, 0.0), (0.0, 2.5)])
+    pos, look = cams["Top"]
+    assert look == pytest.approx((-4.5 + OFFSET[0], 1.25 + OFFSET[1], 0.0))
+    assert pos[2] > 10.0 and pos[:2] == pytest.approx(look[:2], abs=0.05)  # above
+    pos, look = cams["Ballbot"]
+    assert pos[1] < look[1] and pos[2] > look[2]  # oblique, from -y
+    assert cams["DA"][1] == (0.0, 0.0, 0.0)
