@@ -176,6 +176,7 @@ class StudioUI:
         """The View tab's choice of the unit whose DA is drawn (Ballbot)."""
         self.ballbot_units: ballbot.UnitsHandles | None = None
         """The Design tab of a Ballbot scene (yaw models, Design units)."""
+        self._axes_kept = self.da.options.axes
         self.active: np.ndarray | None = None
         """(K,) the active level per frame of the played trace (switched runs)."""
         self.cols: np.ndarray | None = None
@@ -265,9 +266,11 @@ class StudioUI:
             self.cars = None
         if bb and self.ballbot is None:
             self.ballbot = BallbotView(self.client.scene, self._floor_clicked)
+            self._axes_kept = self.da.options.axes  # the units' DAs choose theirs
         elif not bb and self.ballbot is not None:
             self.ballbot.remove()
             self.ballbot = None
+            self.da.options.axes = self._axes_kept
         if bb:
             ballbot.refresh_points(self, self.sim)
         self.refresh_scene()

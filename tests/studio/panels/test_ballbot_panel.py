@@ -227,9 +227,10 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     assert tuple(ui.da.names[i] for i in ui.da.axes) == ("x_dot", "y_dot", "beta")
     ui.ballbot_da.value = "off"
     assert "projection" not in ui.da.handles
-    # another preset: the robot goes
+    # another preset: the robot goes, the DA view's axes are the pendulum's again
     ui.plant.preset.value = "pendulum/exp-1"
     assert ui.ballbot is None and s.ballbot is None and ui.pendulum is not None
+    assert ui.da.options.axes == (0, 1, 2)
 
 
 def test_gina_off_leaves_the_da_and_says_so(make_ui):
