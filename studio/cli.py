@@ -266,7 +266,10 @@ def _cmd_design(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.nested import NestedSpec, synthesize_nested
     from tsstudio.synthesis.pipeline import synthesize
 
-    spec = _overrides(load_spec(args.spec), args)
+    spec = load_spec(args.spec)
+    if _is_ballbot(spec):
+        return _design_ballbot(spec, args)
+    spec = _overrides(spec, args)
     if _is_scene(spec):
         return _design_scene(spec, args)
     if _is_switched(spec):
@@ -299,6 +302,175 @@ def _is_scene(spec: object) -> bool:
     from tsstudio.presets import AccScene
 
     return isinstance(spec, AccScene)
+
+
+def _is_ballbot(spec: object) -> bool:
+    from tsstudio.presets import BallbotScene
+
+    return isinstance(spec, BallbotScene)
+
+
+def _ballbot_design(scene: object, args: argparse.Namespace) -> object:
+    """The scene's two units, with --samples / --mc range-checked."""
+    from tsstudio.setpoint.ballbot import design_units
+    from tsstudio.storage.validate import MC_RUNS, SAMPLES
+
+    kw: dict[str, int] = {}
+    if getattr(args, "samples", None) is not None:
+        if not SAMPLES[0] <= args.samples <= SAMPLES[1]:
+            raise SpecError(
+                f"--samples = {args.samples}: must be in [{SAMPLES[0]}, {SAMPLES[1]}]"
+            )
+        kw["samples"] = args.samples
+    if getattr(args, "mc", None) is not None:
+        if not MC_RUNS[0] <= args.mc <= MC_RUNS[1]:
+            lo, hi = MC_RUNS
+            raise SpecError(f"--mc = {args.mc}: must be in [{lo}, {hi}]")
+        kw["mc_runs"] = args.mc
+    if getattr(args, "backend", None) not in (None, "clarabel"):
+        raise SpecError(
+            "--backend: the Ballbot units are solved on the direct path (their "
+            "360-model problem by its rotation symmetry)"
+        )
+    return design_units(scene.variant, **kw)  # type: ignore[attr-defined]
+
+
+def _ballbot_verdict(bd: object) -> str:
+    from tsstudio.synthesis.design import VERDICTS
+
+    units = (bd.pcu, bd.vcu)  # type: ignore[attr-defined]
+    return min(
+        (u.verification.verdict for u in units), key=VERDICTS.index
+    )
+
+
+def _design_ballbot(scene: object, args: argparse.Namespace) -> int:
+    from tsstudio.storage.validate import design_to_json
+
+    t0 = time.perf_counter()
+    bd = _ballbot_design(scene, args)
+    elapsed = time.perf_counter() - t0
+    verdict = _ballbot_verdict(bd)
+    units = {}
+    for name in ("pcu", "vcu"):
+        rec = design_to_json(getattr(bd, name))
+        rec.pop("project", None)
+        units[name] = rec
+    out = _write_json(
+        args.out,
+        {
+            "schema_version": 1,
+            "kind": "ballbot",
+            "plant": "ballbot",
+            "variant": bd.variant,  # type: ignore[attr-defined]
+            "u_max": bd.u_max,  # type: ignore[attr-defined]
+            "verdict": verdict,
+            "units": units,
+            "seconds": dict(bd.seconds),  # type: ignore[attr-defined]
+        },
+    )
+    print(f"scene        {scene.title}")  # type: ignore[attr-defined]
+    for name in ("pcu", "vcu"):
+        d = getattr(bd, name)
+        s = d.solver
+        red = (
+            f", {s.lmi_count} of {s.reduced_from} LMIs solved" if s.reduced_from else ""
+        )
+        print(
+            f"{name.upper():<13}{len(d.state_names)} states, det Q {d.det_Q:.4g}, "
+            f"solve {s.solve_s:.3g} s{red}, {bd.seconds[name]:.2f} s with the "  # type: ignore[attr-defined]
+            f"verification"
+        )
+        print(f"             {d.verification.summary()}")
+    print(f"s_u_max      {bd.u_max:g} V per motor for the planar units")  # type: ignore[attr-defined]
+    print(f"verdict      {verdict.upper()} (the worse unit)")
+    print(f"wrote        {out} ({elapsed:.2f} s)")
+    ok = verdict in ("certified", "sample-backed") and (
+        args.require != "certified" or verdict == "certified"
+    )
+    return EXIT_OK if ok else EXIT_UNVERIFIED
+
+
+def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
+    from tsstudio.plants.ballbot import STATE_NAMES
+    from tsstudio.setpoint.ballbot import UNITS, run_ballbot
+
+    if args.governor not in (None, "optimal", "none"):
+        raise SpecError(
+            f"--governor = {args.governor}: the Ballbot's units run GINA by Alg. "
+            "6.3.1 ('optimal', the default) or not at all ('none')"
+        )
+    if args.t_end is not None and not 0 < args.t_end <= 600:
+        raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+    bd = _ballbot_design(scene, args)
+    gina = args.governor != "none"
+    tr = run_ballbot(bd, scene.set_points, gina=gina, t_end=args.t_end)  # type: ignore[attr-defined,arg-type]
+
+    def lst(a: object) -> object:
+        return np.asarray(a).tolist()
+
+    legs = [tr.leg_time(k) for k in range(1, len(tr.set_points))]
+    max_u = float(np.max(np.abs(tr.u)))
+    max_demand = float(np.max(np.abs(tr.u_demand)))
+    ratio = float(np.max(tr.V / tr.eta))
+    reached = bool(np.all(np.isfinite(tr.reached[-1:])))
+    summary = {
+        "variant": tr.variant,
+        "gina": gina,
+        "legs": [None if not np.isfinite(x) else x for x in legs],
+        "max_abs_u": max_u,
+        "max_abs_u_demand": max_demand,
+        "max_V_over_eta": ratio,
+        "in_da": bool(tr.in_da.all()),
+        "fell": tr.fell,
+        "last_reached": reached,
+    }
+    obj = {
+        "t": lst(tr.t),
+        "x": lst(tr.x),
+        "u": lst(tr.u),
+        "u_demand": lst(tr.u_demand),
+        "x_t": lst(tr.x_t),
+        "state_names": list(STATE_NAMES),
+        "unit": [UNITS[int(k)] for k in tr.unit],
+        "unit_names": list(UNITS),
+        "target": lst(tr.target),
+        "c": lst(tr.c),
+        "V": lst(tr.V),
+        "eta": lst(tr.eta),
+        "set_points": [[p.x, p.y, p.gamma] for p in tr.set_points],
+        "activated": [None if not np.isfinite(x) else x for x in tr.activated],
+        "reached": [None if not np.isfinite(x) else x for x in tr.reached],
+        "events": [list(e) for e in tr.events],
+        "summary": summary,
+    }
+    out = _write_json(args.out, obj)
+    print(f"scenario     {scene.title}, GINA {'on' if gina else 'OFF'}")  # type: ignore[attr-defined]
+    print(
+        f"design       PCU {bd.pcu.verification.verdict}, "  # type: ignore[attr-defined]
+        f"VCU {bd.vcu.verification.verdict}; s_u_max {bd.u_max:g} V"  # type: ignore[attr-defined]
+    )
+    for k in range(1, len(tr.set_points)):
+        p = tr.set_points[k]
+        when = "never" if np.isnan(tr.reached[k]) else f"{tr.reached[k]:.2f} s"
+        leg = "" if np.isnan(legs[k - 1]) else f" (leg {legs[k - 1]:.2f} s)"
+        print(
+            f"set point {k + 1}  x {p.x:g}, y {p.y:g}, "
+            f"gamma {np.degrees(p.gamma):g} deg: activated {tr.activated[k]:.2f} s, "
+            f"reached {when}{leg}"
+        )
+    used = [u for u in UNITS if UNITS.index(u) in set(tr.unit.tolist())]
+    print(f"units        {', '.join(used)}")
+    print(
+        f"max |u|      {max_u:.4g} V (demanded {max_demand:.4g} V; the motors clip "
+        "at 12 V)"
+    )
+    print(f"DA           max V/eta of the active unit = {ratio:.4g}")
+    if tr.fell:
+        print("FELL         the tilt left its limit")
+    print(f"wrote        {out}")
+    good = reached and not tr.fell and max_demand <= 12.0 and tr.in_da.all()
+    return EXIT_OK if good else EXIT_UNVERIFIED
 
 
 def _switched_json(sd: object) -> dict:
@@ -519,6 +691,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
+    if _is_ballbot(spec):
+        return _simulate_ballbot(spec, args)
     if _is_scene(spec):
         return _simulate_scene(spec, args)
     if _is_switched(spec):

@@ -277,25 +277,40 @@ class BallbotDesign:
 
 
 @lru_cache(maxsize=8)
-def _cached(variant: str, settings: BallbotSettings, models: int) -> BallbotDesign:
+def _cached(
+    variant: str, settings: BallbotSettings, models: int, mc_runs: int, samples: int
+) -> BallbotDesign:
     import time
 
     out: dict[str, Design] = {}
     secs: dict[str, float] = {}
     for unit in ("pcu", "vcu"):
         t0 = time.perf_counter()
-        out[unit] = synthesize(unit_spec(unit, variant, settings, models))
+        spec = unit_spec(unit, variant, settings, models, mc_runs, samples)
+        out[unit] = synthesize(spec)
         secs[unit] = time.perf_counter() - t0
     return BallbotDesign(variant, out["pcu"], out["vcu"], settings, secs)
 
 
 def design_units(
-    variant: str, settings: BallbotSettings | None = None, models: int = YAW_MODELS
+    variant: str,
+    settings: BallbotSettings | None = None,
+    models: int = YAW_MODELS,
+    mc_runs: int = 200,
+    samples: int = 20_000,
 ) -> BallbotDesign:
-    """Synthesise and verify the PCU and VCU of a variant (cached per process)."""
+    """Synthesise and verify the PCU and VCU of a variant (cached per process).
+
+    ``models``: the T-S variant's yaw models (360 in the thesis; fewer for a
+    quick look); ``mc_runs``, ``samples``: each unit's verification effort.
+    """
     if variant not in VARIANTS:
         raise SpecError(f"ballbot.variant = {variant!r}: use 'linear' or 'ts'")
-    return _cached(variant, settings or BallbotSettings(), int(models))
+    if not 3 <= int(models) <= 3600:
+        raise SpecError(f"ballbot.models = {models}: must be in [3, 3600]")
+    return _cached(
+        variant, settings or BallbotSettings(), int(models), int(mc_runs), int(samples)
+    )
 
 
 # -- the run ---------------------------------------------------------------------
