@@ -40,6 +40,7 @@ bench: $(TSTAMP) chromium
 	PYTHONPATH=. $(BIN)/python bench/bench_nested.py
 	PYTHONPATH=. $(BIN)/python bench/bench_switching.py
 	PYTHONPATH=. $(BIN)/python bench/bench_acc.py
+	PYTHONPATH=. $(BIN)/python bench/bench_ballbot.py
 
 screenshot: $(TSTAMP) chromium
 	$(BIN)/python docs/screenshot.py docs/studio.png
