@@ -46,6 +46,13 @@ def test_periodic_triangular_weights() -> None:
     np.testing.assert_allclose(h[[0, 1]], [0.75, 0.25], atol=1e-9)
     h = g.weights(np.array([[np.deg2rad(37.0)]]))[0]
     assert h[37] == pytest.approx(1.0)
+    # trapezoids wrap the same way: the flat tops around every core
+    tz = GridBlending(
+        premise=0, cores=CORES, shape="trapezoid", plateau=0.5, period=2 * np.pi
+    )
+    h = tz.weights(np.array([[np.deg2rad(359.9)], [np.deg2rad(359.5)]]))
+    assert h[0, 0] == pytest.approx(1.0)
+    np.testing.assert_allclose(h[1, [359, 0]], [0.5, 0.5], atol=1e-9)
     # the nonzero weights are always on one group
     # the nonzero weights are neighbours on the circle (one group)
     for row in w:

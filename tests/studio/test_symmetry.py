@@ -279,3 +279,26 @@ def test_common_problem_refuses_symmetry() -> None:
         common_problem([data], syn.W)
     plain = dataclasses.replace(data, symmetry=None)
     assert len(common_problem([plain], syn.W).blocks) == 3 * 6 + 2 * 6
+
+
+def test_infeasible_reduced_problem_is_proven() -> None:
+    """A 90 degree grid with co-designed gains: one gain cannot serve B and R(90) B.
+
+    The reduced problem's Farkas ray proves the full problem infeasible (an
+    invariant point exists whenever any does: the averaging argument); the
+    full problem agrees.
+    """
+    from tsstudio.errors import InfeasibleError
+
+    spec = rotation_family(
+        4,
+        planar=2,
+        gains="co-design",
+        u_max=np.array([2.0, 2.0]),
+        x_max={s: 1.0 for s in ("px", "py", "vx", "vy")},  # a square: 90 deg invariant
+    )
+    with pytest.raises(InfeasibleError) as red:
+        solve_da(spec, backend=ClarabelBackend())
+    assert red.value.certificate is not None and red.value.certificate.ok
+    with pytest.raises(InfeasibleError):
+        solve_da(spec.replace(symmetry=None), backend=ClarabelBackend())
