@@ -12,17 +12,24 @@ gets radians.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import viser
 
 from tsstudio.errors import SpecError
 from tsstudio.panels.playback import add_player_controls
 from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
 from tsstudio.panels.progress import JobControls, add_job_controls
+from tsstudio.panels.units import from_display, to_display
 from tsstudio.panels.verdict import BADGE
+from tsstudio.scene.ballbot import (
+    UNIT_NAMES,
+    plot_series,
+    run_summary,
+    unit_columns,
+)
 
 if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
@@ -44,8 +51,6 @@ __all__ = [
     "units_text",
 ]
 
-UNIT_NAMES = ("VCU", "braking", "PCU")
-"""The active unit codes 0, 1, 2 (``tsstudio.setpoint.ballbot.UNITS``)."""
 DA_AXES = {
     "PCU": ("x", "y", "alpha"),
     "VCU": ("x_dot", "y_dot", "beta"),
@@ -153,7 +158,7 @@ def variant_text(ctx: StudioContext) -> str:
 
 
 def _deg(rad: float) -> float:
-    return float(np.degrees(rad))
+    return to_display(float(rad), "rad")
 
 
 def points_table(points: list[Any], active: int = -1) -> str:
@@ -213,33 +218,26 @@ def readout_text(trace: Any, k: int) -> str:
 def result_text(run: BallbotRun) -> str:
     """Markdown of a finished run: set points reached, voltages, DA ratio."""
     tr = run.trace
-    t_end = float(tr.t[-1])
-    umax = float(np.max(np.abs(tr.u))) if len(tr.t) else 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(tr.eta > 0, tr.V / tr.eta, np.nan)
-    worst = float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else float("nan")
-    reached = np.asarray(tr.reached, dtype=float)
-    n_ok = int(np.sum(np.isfinite(reached)))
-    units = sorted({UNIT_NAMES[int(u)] for u in np.unique(tr.unit)})
+    st = run_summary(tr)
     lines = [
-        f"{t_end:g} s simulated, {n_ok} of {len(reached)} set points reached"
-        + (" · ✘ the robot fell" if tr.fell else ""),
+        f"{st.t_end:g} s simulated, {st.n_reached} of {len(st.reached)} set points "
+        "reached" + (" · ✘ the robot fell" if tr.fell else ""),
         "",
-        f"max |u_i| = **{umax:.3g} V**, max V/η of the active unit = "
-        f"**{worst:.3g}**; units used: {', '.join(units)}",
+        f"max |u_i| = **{st.u_peak:.3g} V**, max V/η of the active unit = "
+        f"**{st.worst_ratio:.3g}**; units used: {', '.join(st.units)}",
         "",
         "✔ inside the active unit's DA throughout"
-        if bool(np.all(tr.in_da))
+        if st.in_da
         else "✘ the state left the active unit's DA"
         + ("" if tr.gina else " (GINA off: the set points applied directly)"),
     ]
-    if len(reached):
+    if st.reached:
         lines += [
             "",
             "reached at: "
             + ", ".join(
-                f"{k + 1}: {r:.1f} s" if np.isfinite(r) else f"{k + 1}: —"
-                for k, r in enumerate(reached)
+                f"{k + 1}: {r:.1f} s" if math.isfinite(r) else f"{k + 1}: —"
+                for k, r in enumerate(st.reached)
             ),
         ]
     return "\n".join(lines)
@@ -342,7 +340,11 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
         a = float(after.value)
         try:
             s.set_ballbot_point(
-                index, x.value, y.value, np.radians(gamma.value), a if a else None
+                index,
+                x.value,
+                y.value,
+                from_display(float(gamma.value), "rad"),
+                a if a else None,
             )
         except SpecError as err:
             ctx.notify("Set point refused", str(err), "red")
@@ -445,75 +447,56 @@ def build_view(gui: viser.GuiApi, ctx: StudioContext) -> viser.GuiDropdownHandle
     return gui.add_dropdown("DA shown", options=("PCU", "VCU", "off"))
 
 
-def da_columns(design: Any, unit: str) -> tuple[np.ndarray, tuple[int, ...]]:
+def da_columns(design: Any, unit: str) -> tuple[Any, tuple[int, ...]]:
     """The unit design's state columns in the 11-state trace (7.11) and the
     indices of its DA axes (``DA_AXES``) among its states."""
-    from tsstudio.plants.ballbot import STATE_NAMES
-
-    names = tuple(design.state_names)
-    cols = np.array([STATE_NAMES.index(n) for n in names], dtype=int)
-    axes = tuple(names.index(n) for n in DA_AXES[unit] if n in names)
-    return cols, axes
+    return unit_columns(design.state_names, DA_AXES[unit])
 
 
 def show_plots(gui: viser.GuiApi, p: PlotsPanel, trace: Any) -> None:
     """Replace the plots by those of a Ballbot run: x / y / γ, the motor
     voltages with ±u_max, V/η of the active unit, the active unit, GINA's c."""
     p.clear()
-    t = np.asarray(trace.t, dtype=float)
-    x = np.asarray(trace.x, dtype=float)
-    u = np.asarray(trace.u, dtype=float)
-    umax = 12.0
+    data = plot_series(trace)
     dashed = {"stroke": "#d62728", "dash": [4, 4]}
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(trace.eta > 0, trace.V / trace.eta, np.nan)
+
+    def line(label: str, k: int, width: float = 1.5) -> dict[str, Any]:
+        return {"label": label, "stroke": COLORS[k], "width": width}
+
     plots = {
         "states": (
             "position and yaw",
-            (x[:, 0], x[:, 1], np.degrees(x[:, 4])),
-            (
-                {"label": "x [m]", "stroke": COLORS[0], "width": 1.5},
-                {"label": "y [m]", "stroke": COLORS[1], "width": 1.5},
-                {"label": "γ [deg]", "stroke": COLORS[2], "width": 1.5},
-            ),
+            (line("x [m]", 0), line("y [m]", 1), line("γ [deg]", 2)),
         ),
         "input": (
             "motor voltages [V] and ±12 V",
-            (u[:, 0], u[:, 1], u[:, 2], np.full_like(t, umax), np.full_like(t, -umax)),
             (
-                {"label": "u1", "stroke": COLORS[0], "width": 1.5},
-                {"label": "u2", "stroke": COLORS[1], "width": 1.5},
-                {"label": "u3", "stroke": COLORS[2], "width": 1.5},
+                line("u1", 0),
+                line("u2", 1),
+                line("u3", 2),
                 {"label": "+u_max", **dashed},
                 {"label": "-u_max", **dashed},
             ),
         ),
         "level": (
             "V / η of the active unit",
-            (ratio,),
             ({"label": "V/η", "stroke": "#2ca02c", "width": 2},),
         ),
         "mode": (
             "active unit (0 VCU, 1 braking, 2 PCU)",
-            (np.asarray(trace.unit, dtype=float), np.asarray(trace.target, float) + 1),
             (
                 {"label": "unit", "stroke": "#d62728", "width": 2},
                 {"label": "set point #", "stroke": "#1f77b4", "width": 1.5},
             ),
         ),
+        "c": ("GINA c(t)", ({"label": "c", "stroke": "#ff7f0e", "width": 2},)),
     }
-    if trace.c is not None:
-        plots["c"] = (
-            "GINA c(t)",
-            (np.asarray(trace.c, dtype=float),),
-            ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
-        )
     for (_, _, keys), hint in zip(TABS, p.hints, strict=True):
         hint.visible = not any(k in plots for k in keys)
-    for key, (title, ys, ser) in plots.items():
+    for key, (title, ser) in plots.items():
         with p.tabs[key]:
             p.plots[key] = gui.add_uplot(
-                (t, *ys),
+                (*data["t"], *data[key]),
                 ({"label": "t [s]"}, *ser),
                 title=title,
                 scales={"x": {"time": False}},

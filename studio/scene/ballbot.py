@@ -25,6 +25,7 @@ DA view at the origin); it spans |x|, |y| <= ``FLOOR_HALF``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
@@ -37,15 +38,21 @@ __all__ = [
     "FLOOR_HALF",
     "OFFSET",
     "R_BALL",
+    "UNIT_NAMES",
     "WHEEL_AZIMUTHS",
     "BallbotView",
+    "RunSummary",
     "ballbot_meshes",
     "ballbot_poses",
     "body_rotation",
     "camera_targets",
     "floor_point",
+    "level_ratio",
+    "plot_series",
     "quat_multiply",
     "rolling_quaternions",
+    "run_summary",
+    "unit_columns",
     "wheel_contacts",
 ]
 
@@ -406,3 +413,100 @@ def camera_targets(
         "Top": ((cx, cy - 0.01, 1.2 * span + 2.0), (cx, cy, 0.0)),
         "DA": ((3.0, -3.0, 2.0), (0.0, 0.0, 0.0)),
     }
+
+
+# -- the numbers the Ballbot panels show (the panels do no numpy) ----------------------
+UNIT_NAMES = ("VCU", "braking", "PCU")
+"""The active unit codes 0, 1, 2 (``tsstudio.setpoint.ballbot.UNITS``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    """What the Run panel says of a finished Ballbot run."""
+
+    t_end: float
+    """Simulated time [s]."""
+    u_peak: float
+    """max |u_i| over the run [V]."""
+    worst_ratio: float
+    """max V / eta of the active unit (nan: no level)."""
+    in_da: bool
+    """The state stayed in the active unit's DA (``BallbotTrace.in_da``)."""
+    reached: tuple[float, ...]
+    """Reaching time of each set point [s] (nan: never)."""
+    units: tuple[str, ...]
+    """The units active at some sample (``UNIT_NAMES``), sorted."""
+
+    @property
+    def n_reached(self) -> int:
+        """How many set points were reached."""
+        return sum(1 for r in self.reached if np.isfinite(r))
+
+
+def run_summary(trace: object) -> RunSummary:
+    """The figures of a ``BallbotTrace`` for the Run panel."""
+    tr = trace
+    ratio = level_ratio(tr)
+    finite = np.isfinite(ratio)
+    return RunSummary(
+        t_end=float(tr.t[-1]) if len(tr.t) else 0.0,
+        u_peak=float(np.max(np.abs(tr.u))) if len(tr.t) else 0.0,
+        worst_ratio=float(np.max(ratio[finite])) if np.any(finite) else float("nan"),
+        in_da=bool(np.all(tr.in_da)),
+        reached=tuple(float(r) for r in np.asarray(tr.reached, dtype=float)),
+        units=tuple(sorted({UNIT_NAMES[int(u)] for u in np.unique(tr.unit)})),
+    )
+
+
+def level_ratio(trace: object) -> Array:
+    """(N,) V / eta of the active unit along a ``BallbotTrace`` (nan: eta <= 0)."""
+    V = np.asarray(trace.V, dtype=float)
+    eta = np.asarray(trace.eta, dtype=float)
+    out = np.full(V.shape, np.nan)
+    ok = eta > 0
+    out[ok] = V[ok] / eta[ok]
+    return out
+
+
+def plot_series(trace: object, u_max: float = 12.0) -> dict[str, tuple[Array, ...]]:
+    """The time series of a ``BallbotTrace`` for the plots, display units.
+
+    Returns
+    -------
+    dict
+        "t" (t,); "states" (x [m], y [m], gamma [deg]); "input" (u1, u2, u3,
+        +u_max, -u_max) [V]; "level" (V / eta,); "mode" (unit code, set point
+        number 1..k); "c" (GINA's c,).
+    """
+    t = np.asarray(trace.t, dtype=float)
+    x = np.asarray(trace.x, dtype=float)
+    u = np.asarray(trace.u, dtype=float)
+    return {
+        "t": (t,),
+        "states": (x[:, 0], x[:, 1], np.degrees(x[:, 4])),
+        "input": (
+            u[:, 0],
+            u[:, 1],
+            u[:, 2],
+            np.full_like(t, u_max),
+            np.full_like(t, -u_max),
+        ),
+        "level": (level_ratio(trace),),
+        "mode": (
+            np.asarray(trace.unit, dtype=float),
+            np.asarray(trace.target, dtype=float) + 1.0,
+        ),
+        "c": (np.asarray(trace.c, dtype=float),),
+    }
+
+
+def unit_columns(
+    state_names: Sequence[str], axes: Sequence[str]
+) -> tuple[Array, tuple[int, ...]]:
+    """A unit design's state columns in the 11-state trace (7.11), and the
+    indices of the named view ``axes`` among its states."""
+    from tsstudio.plants.ballbot import STATE_NAMES
+
+    names = tuple(state_names)
+    cols = np.array([STATE_NAMES.index(n) for n in names], dtype=int)
+    return cols, tuple(names.index(n) for n in axes if n in names)
