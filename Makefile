@@ -41,6 +41,7 @@ bench: $(TSTAMP) chromium
 	PYTHONPATH=. $(BIN)/python bench/bench_switching.py
 	PYTHONPATH=. $(BIN)/python bench/bench_acc.py
 	PYTHONPATH=. $(BIN)/python bench/bench_ballbot.py
+	PYTHONPATH=. $(BIN)/python bench/bench_symmetry.py --quick
 
 screenshot: $(TSTAMP) chromium
 	$(BIN)/python docs/screenshot.py docs/studio.png

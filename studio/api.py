@@ -146,9 +146,12 @@ def _checked(spec: DesignSpec, changes: Mapping[str, Any]) -> DesignSpec:
     if changes:
         spec = spec.replace(**changes)
     try:
-        return spec_from_json(spec_to_json(spec))
+        checked = spec_from_json(spec_to_json(spec))
     except (TypeError, AttributeError) as err:
         raise SpecError(f"DesignSpec: a field has the wrong type ({err})") from None
+    # a vertex family's groups and symmetry are not project-file fields: keep
+    # them (solve_da checks both)
+    return checked.replace(vertex_groups=spec.vertex_groups, symmetry=spec.symmetry)
 
 
 def synthesize(

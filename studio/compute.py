@@ -301,11 +301,7 @@ def scene_paths(
         rec.append(x.copy())
         return False
 
-    w = None
-    if loop.controller_weights is None:
-        from tsstudio.sim.loop import random_weights
-
-        w = random_weights(loop.gains.shape[0], len(x0), rng)
+    w = loop.sample_weights(len(x0), rng)  # a vertex plant: weights on its groups
     simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
     X = np.array(rec)
     V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])

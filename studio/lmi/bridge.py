@@ -211,7 +211,13 @@ def bridge_problem(
     blocks: list[LMIBlock] = []
     for w, (data, W) in enumerate(zip((minus, plus), Ws, strict=True)):
         dw = dataclasses.replace(
-            data, gains=None, pairs=every, boxes=(), alpha=float(alpha), strict=0.0
+            data,
+            gains=None,
+            pairs=every,
+            boxes=(),
+            alpha=float(alpha),
+            strict=0.0,
+            symmetry=None,  # (5.3) pairs the vertices of two models: no orbit
         )
         prob = da_problem(dw, W)  # scaled x = W x', Q' = I
         for v in prob.variables:

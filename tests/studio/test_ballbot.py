@@ -128,3 +128,14 @@ def test_bad_input_names_the_field(designs):
         sb.run_ballbot(designs["linear"], [sb.SetPoint(0.0, 0.0)])
     with pytest.raises(SpecError, match="x0"):
         sb.run_ballbot(designs["linear"], x0=np.zeros(8))
+
+
+def test_the_public_api_keeps_the_groups_and_the_symmetry():
+    """``tsstudio.synthesize`` validates a spec through its JSON form, which has
+    no vertex groups or symmetry: both must survive (else all r^2 pairs)."""
+    import tsstudio as ts
+
+    spec = sb.unit_spec("vcu", "ts", models=12, mc_runs=20, samples=2000)
+    d = ts.synthesize(spec)
+    assert d.solver.reduced_from == 2 * 3 * 12 and d.solver.lmi_count == 6
+    assert d.verification.lmi_checked == 3 * 12 + 3 * 12
