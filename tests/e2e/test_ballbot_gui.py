@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import viser._client_autobuild
 
-from tests.e2e.gui import open_tab, set_number, wait_ready
+from tests.e2e.gui import open_tab, wait_ready
 from tests.helpers import wait_for
 from tsstudio.scene.ballbot import OFFSET
 
 TARGET = (1.5, 0.0)
 """The set point placed by the click: 1.5 m from the start (a short run)."""
-YAW_MODELS = 12
-"""T-S models over the yaw at 30 deg for the browser run (the preset: 360)."""
+YAW_MODELS = 360
+"""The preset's T-S models over the yaw (1 deg, Sec. 7.2.3)."""
 
 
 @pytest.fixture(scope="module")
@@ -61,11 +61,7 @@ def test_ballbot_click_a_set_point_run_and_watch(page, studio):
     page.get_by_text("Ballbot experiment (7.33)").first.wait_for()
     s = ui.session
     assert s.ballbot == "ts" and ui.ballbot is not None
-    # a coarse yaw grid keeps the browser run short (the thesis's 360 models
-    # are the bench's and the engine tests' business)
-    open_tab(page, "Design")
-    set_number(page, "yaw models (T-S)", str(YAW_MODELS))
-    wait_for(lambda: s.ballbot_models == YAW_MODELS, timeout=10)
+    assert s.ballbot_models in (None, YAW_MODELS)  # the preset's own (None: 360)
     open_tab(page, "Run")
     page.get_by_role("button", name="Clear targets (keep the start)").click()
     wait_for(lambda: len(s.ballbot_points) == 1, timeout=10)
