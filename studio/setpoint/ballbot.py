@@ -483,6 +483,25 @@ def run_ballbot(
         """The velocity equilibrium x* = N v (T-S: N turned with the yaw)."""
         return Nv @ v  # N commutes with the yaw rotation (tilt block a J)
 
+    def reference_velocity(xv: Array) -> Array:
+        """v of the VCU's reference (6.13) on N (7.18) for the state xv."""
+        return np.linalg.lstsq(Nv, reference_equilibrium(vcu.P, Nv, xv), rcond=None)[0]
+
+    def largest_c(
+        v_r: Array, xv: Array, xd_v: Array, ud_v: Array, gamma: float
+    ) -> float | None:
+        """Alg. 6.3.1 lines 7-8 in closed form on the segment from x_r* = N v_r."""
+        xr_v, ur_v = v_point(v_r), u_star(v_r, gamma)
+        return largest_feasible_c(
+            xv - xr_v,
+            xd_v - xr_v,
+            vcu.P,
+            ur_v,
+            ud_v - ur_v,
+            np.full(3, u_lim),
+            vcu.eta0,
+        )
+
     gov = pcu_governor(sps[0], x[bb.PCU_INDEX])
     nsteps = int(round(t_end / dt)) + 1
     T = np.zeros(nsteps)
@@ -548,36 +567,11 @@ def run_ballbot(
                 xt_v, ut_v, c = xd_v, ud_v, 1.0
             else:
                 if v_t is None:
-                    v_t = np.linalg.lstsq(
-                        Nv, reference_equilibrium(vcu.P, Nv, xv), rcond=None
-                    )[0]
-                xr_v, ur_v = v_point(v_t), u_star(v_t, gamma)
-                c_new = largest_feasible_c(
-                    xv - xr_v,
-                    xd_v - xr_v,
-                    vcu.P,
-                    ur_v,
-                    ud_v - ur_v,
-                    np.full(3, u_lim),
-                    vcu.eta0,
-                )
+                    v_t = reference_velocity(xv)
+                c_new = largest_c(v_t, xv, xd_v, ud_v, gamma)
                 if c_new is None:  # x left the DA of the last set point: (6.13) again
-                    v_t = np.linalg.lstsq(
-                        Nv, reference_equilibrium(vcu.P, Nv, xv), rcond=None
-                    )[0]
-                    xr_v, ur_v = v_point(v_t), u_star(v_t, gamma)
-                    c_new = (
-                        largest_feasible_c(
-                            xv - xr_v,
-                            xd_v - xr_v,
-                            vcu.P,
-                            ur_v,
-                            ud_v - ur_v,
-                            np.full(3, u_lim),
-                            vcu.eta0,
-                        )
-                        or 0.0
-                    )
+                    v_t = reference_velocity(xv)
+                    c_new = largest_c(v_t, xv, xd_v, ud_v, gamma) or 0.0
                 c = float(c_new)
                 v_t = v_t + c * (v_d - v_t)
                 xt_v, ut_v = v_point(v_t), u_star(v_t, gamma)
