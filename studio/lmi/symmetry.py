@@ -29,6 +29,7 @@ unknowns instead of 36). The reduction is exact: same optimum, same Q.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -99,6 +100,22 @@ def _rel(a: Array, b: Array, scale: float) -> float:
     return float(np.max(np.abs(a - b))) / scale if a.size else 0.0
 
 
+def _order(perm: Array) -> int:
+    """The order of a permutation: the lcm of its cycle lengths."""
+    seen = np.zeros(perm.size, dtype=bool)
+    order = 1
+    for start in range(perm.size):
+        if seen[start]:
+            continue
+        k, length = start, 0
+        while not seen[k]:
+            seen[k] = True
+            k = int(perm[k])
+            length += 1
+        order = order * length // math.gcd(order, length)
+    return order
+
+
 def check_symmetry(
     sym: Symmetry,
     A: Array,
@@ -141,8 +158,18 @@ def check_symmetry(
             f"{field}.G: |det G| = {abs(np.linalg.det(G)):.6g}; a map of a finite "
             "symmetry group has |det G| = 1"
         )
-    Gi = np.linalg.inv(G)
     p = np.asarray(sym.perm)
+    # the averaging argument needs a FINITE group: G^L = I with L the order of
+    # the permutation (lcm of its cycle lengths); |det G| = 1 alone admits
+    # G = diag(2, 1/2), whose "invariant" Q are not the optimum's
+    L = _order(p)
+    GL = np.linalg.matrix_power(G, L)
+    if _rel(GL, np.eye(n), 1.0) > max(tol, 1e-9 * L):
+        raise SpecError(
+            f"{field}.G: G^{L} != I (L = the order of {field}.perm); the "
+            "reduction is exact only for a finite symmetry group"
+        )
+    Gi = np.linalg.inv(G)
     parts: list[tuple[str, float]] = []
 
     def scale(X: Array) -> float:

@@ -302,3 +302,24 @@ def test_infeasible_reduced_problem_is_proven() -> None:
     assert red.value.certificate is not None and red.value.certificate.ok
     with pytest.raises(InfeasibleError):
         solve_da(spec.replace(symmetry=None), backend=ClarabelBackend())
+
+
+def test_a_symmetry_of_infinite_order_is_refused() -> None:
+    """|det G| = 1 is not enough: G = diag(2, 1/2, 1) generates an infinite group,
+    the averaging argument fails, and the reduced problem could be 'proven'
+    infeasible while Q = I/2 satisfies every full LMI (review of issue 12)."""
+    G = np.diag([2.0, 0.5, 1.0])
+    A = -np.eye(3)[None].repeat(2, axis=0)
+    B = np.array([[0.0], [0.0], [1.0]])[None].repeat(2, axis=0)
+    F = np.array([[0.0, 0.0, -1.0]])[None].repeat(2, axis=0)
+    with pytest.raises(SpecError, match="finite symmetry group"):
+        check_symmetry(Symmetry(G=G, perm=(1, 0)), A, B, F, ())
+    # the rotation by 1 deg with the 360-cycle passes (G^360 = I)
+    c, s = np.cos(np.pi / 180), np.sin(np.pi / 180)
+    R = np.array([[c, -s], [s, c]])
+    Ai = np.zeros((360, 2, 2))
+    Bi = np.stack([np.linalg.matrix_power(R, k) @ [[1.0], [0.0]] for k in range(360)])
+    res = check_symmetry(
+        Symmetry(G=R, perm=tuple((i + 1) % 360 for i in range(360))), Ai, Bi, None, ()
+    )
+    assert res < 1e-12
