@@ -377,7 +377,7 @@ def vcu_equilibria() -> tuple[Array, Array]:
     """(N, U): velocity-unit equilibria x* = N v, u* = U v, v = (x_dot*, y_dot*).
 
     Thm 6.4.1 with N close to [e3, e4] (7.18): A x* + B u* = 0 with sum u* = 0
-    solved exactly. The printed numbers need a tilt of about 3e-4 rad per m/s
+    solved exactly. The printed numbers need a tilt of about 5.2e-5 rad per m/s
     for it (O17: b4/b3 = -3.31306 against 3.31299); x* = N v carries it.
     """
     A, B = vcu_model()

@@ -77,6 +77,7 @@ __all__ = [
     "BallbotTrace",
     "SetPoint",
     "design_units",
+    "rotated_plant_margin",
     "run_ballbot",
     "unit_spec",
 ]
@@ -91,6 +92,9 @@ PCU_LQR_R = 4.0 * np.eye(3)
 VCU_LQR_Q = np.diag([5.0, 5.0, 0.2, 0.2, 100.0, 100.0])
 """(7.32), with v_R_LQR = diag(1.2, 1.2, 1.2)."""
 VCU_LQR_R = 1.2 * np.eye(3)
+TU_GAIN = 2.0 / np.sqrt(3.0)
+"""The transformation unit's worst infinity-gain on sum u = 0 over the yaw
+(``tsstudio.plants.ballbot.transformation_gain``, Rmk 7.2.1)."""
 YAW_MODELS = 360
 """(7.27)-(7.30): r = 359, i = 0..r, one linearisation per degree (B-7)."""
 
@@ -153,6 +157,11 @@ class BallbotSettings:
     """... and this speed [m/s], with the PCU's GINA at c = 1."""
     tilt_limit: float = 0.35
     """|alpha| or |beta| beyond this [rad] counts as fallen (the run stops)."""
+    plant_d_rot: float | None = None
+    """The simulated robot's rotational damping [N m s]: None follows the
+    active unit (d_rot,PCU = 0.8 while the PCU acts, d_rot,VCU = 0.1 otherwise,
+    as Table C.3 identifies it per unit); a number holds it for the whole run
+    (a robustness check, docs/decisions.md §9.1)."""
 
     def __post_init__(self) -> None:
         for name in ("v_d", "brake_radius", "tol_position", "tol_yaw", "tol_speed"):
@@ -163,6 +172,11 @@ class BallbotSettings:
                 f"ballbot.switch_value = {self.switch_value}: (7.19) needs "
                 "0 < varpi_s <= p_eta0 = 1"
             )
+        if self.plant_d_rot is not None and not 0 <= self.plant_d_rot <= 5.0:
+            raise SpecError(
+                f"ballbot.plant_d_rot = {self.plant_d_rot}: must be in [0, 5] N m s "
+                "or None (the active unit's)"
+            )
         if not 0 < self.yaw_u_max < bb.DEFAULT.u_max:
             raise SpecError(
                 f"ballbot.yaw_u_max = {self.yaw_u_max}: must be in (0, 12) V"
@@ -170,10 +184,12 @@ class BallbotSettings:
 
 
 def planar_limit(variant: str, settings: BallbotSettings | None = None) -> float:
-    """s_u_max of the planar units: (7.21), and 9.75 V with the TU (Rmk 7.2.1)."""
+    """s_u_max of the planar units: (7.21); with the TU (Rmk 7.2.1) the thesis's
+    9.75 V, or less when a larger yaw limit leaves less: (12 V - gamma_u_max)
+    over the TU's worst gain 2/sqrt(3) (9.786 V at 0.7 V)."""
     s = settings or BallbotSettings()
     if variant == "linear":
-        return 9.75
+        return min(9.75, (bb.DEFAULT.u_max - s.yaw_u_max) / TU_GAIN)
     if variant == "ts":
         return bb.DEFAULT.u_max - s.yaw_u_max
     raise SpecError(f"ballbot.variant = {variant!r}: use 'linear' or 'ts'")
@@ -240,7 +256,6 @@ def unit_spec(
             note="LQR (7.31)/(7.32); s_u_max = 9.75 V (Rmk 7.2.1).",
             **common,
         )
-    planar_limit(variant)
     R = bb.rotation(yaw_cores(models), pairs, n)
     return DesignSpec(
         vertices_A=np.repeat(A[None], models, axis=0),
@@ -313,6 +328,34 @@ def design_units(
     )
 
 
+def rotated_plant_margin(design: Design, unit: str, samples: int = 401) -> float:
+    """The Lyapunov margin of the T-S unit on the ROTATED plant (A, R(gamma) B).
+
+    The certificate covers the LO model (7.27)/(7.28), whose blend of two
+    neighbours is a chord of the arc R(gamma) B. Here the blended controller
+    (7.29)/(7.30) acts on the rotated model itself: the smallest spare decay
+    rate -lambda_max(Q^-1/2 (X Q + Q X^T) Q^-1/2) [1/s] over ``samples`` yaws in
+    [0, 2] models' spacing. P is invariant under the 1-model rotation (and A
+    commutes with every rotation), so these yaws stand for all; a sample
+    check, not a proof between the samples. The input boxes need no check:
+    the blend of the F_i keeps them (convexity).
+    """
+    A, B, *_ = _unit_model(unit)
+    pairs = bb.PCU_PAIRS if unit == "pcu" else bb.VCU_PAIRS
+    F = np.asarray(design.gains)
+    r, n = F.shape[0], A.shape[0]
+    Q = design.level.eta0 * np.linalg.inv(design.P)
+    w, U = np.linalg.eigh(Q)
+    Si, S = (U / np.sqrt(w)) @ U.T, (U * np.sqrt(w)) @ U.T
+    g = np.linspace(0.0, 2.0 * (2.0 * np.pi / r), samples)
+    h = yaw_blending(r).weights(g[:, None])  # (K, r), two non-zero per row
+    Fb = np.einsum("kr,rmn->kmn", h, F)
+    X = A[None] + bb.rotation(g, pairs, n) @ B[None] @ Fb
+    Xs = Si[None] @ X @ S[None]
+    M = Xs + np.transpose(Xs, (0, 2, 1))
+    return float(-np.max(np.linalg.eigvalsh(M)[:, -1]))
+
+
 # -- the run ---------------------------------------------------------------------
 
 
@@ -378,13 +421,15 @@ class _Plant:
     """The simulated robot, exactly discretised per rotational damping."""
 
     def __init__(self, dt: float) -> None:
+        self.dt = dt
         self.steps: dict[float, tuple[Array, Array, Array, Array]] = {}
-        for d in (bb.DEFAULT.d_rot_pcu, bb.DEFAULT.d_rot_vcu):
-            A, B = bb.planar_matrices(d)
-            A3, b3 = bb.yaw_matrices(d)
-            self.steps[d] = (*_zoh(A, B, dt), *_zoh(A3, b3[:, None], dt))
 
     def step(self, x: Array, u: Array, d_rot: float) -> Array:
+        if d_rot not in self.steps:
+            A, B = bb.planar_matrices(d_rot)
+            A3, b3 = bb.yaw_matrices(d_rot)
+            dt = self.dt
+            self.steps[d_rot] = (*_zoh(A, B, dt), *_zoh(A3, b3[:, None], dt))
         Pp, Gp, Py, Gy = self.steps[d_rot]
         out = x.copy()
         R = bb.rotation(x[4], bb.PCU_PAIRS, 8)
@@ -466,7 +511,7 @@ def run_ballbot(
     gov: OptimalGovernor | None = None
     v_t: Array | None = None  # the VCU's temporary set point (velocity coords)
 
-    def pcu_governor(sp: SetPoint, xp: Array) -> OptimalGovernor:
+    def pcu_governor(sp: SetPoint) -> OptimalGovernor:
         xd = np.zeros(8)
         xd[0], xd[1] = sp.x, sp.y
         g = OptimalGovernor(P=pcu.P, eta0=pcu.eta0, equilibria=eq_p, x_d=xd)
@@ -502,7 +547,7 @@ def run_ballbot(
             vcu.eta0,
         )
 
-    gov = pcu_governor(sps[0], x[bb.PCU_INDEX])
+    gov = pcu_governor(sps[0])
     nsteps = int(round(t_end / dt)) + 1
     T = np.zeros(nsteps)
     X = np.zeros((nsteps, 11))
@@ -537,12 +582,14 @@ def run_ballbot(
                 if dist > s.brake_radius:
                     if unit == 2:
                         events.append((t, "VCU active"))
-                    unit, v_t = 0, None
-                else:
-                    if unit != 2:
-                        events.append((t, "PCU active"))
-                    unit = 2
-                    gov = pcu_governor(sp, x[bb.PCU_INDEX])
+                    v_t = None if unit == 2 else v_t  # the VCU keeps its set point
+                    unit = 0
+                elif unit == 2:  # near, at rest in the PCU: a new PCU governor
+                    gov = pcu_governor(sp)
+                else:  # near while the VCU drives: brake, (7.19) hands over
+                    if unit == 0:
+                        events.append((t, "braking (Cor. 6.4.2)"))
+                    unit = 1
         gamma = float(x[4])
         xp, xv = x[bb.PCU_INDEX], x[bb.VCU_INDEX]
         dp = np.array([sp.x - x[0], sp.y - x[1]])
@@ -558,7 +605,7 @@ def run_ballbot(
                 e = xp - xr_p
                 if float(e @ pcu.P @ e) <= s.switch_value:
                     unit = 2
-                    gov = pcu_governor(sp, xp)
+                    gov = pcu_governor(sp)
                     events.append((t, "PCU active (7.19)"))
         if unit in (0, 1):
             v_d = np.zeros(2) if unit == 1 or dist == 0 else s.v_d * dp / dist
@@ -627,7 +674,10 @@ def run_ballbot(
             fell = True
             events.append((t, "fallen: |tilt| beyond the limit"))
             break
-        d_rot = bb.DEFAULT.d_rot_pcu if unit == 2 else bb.DEFAULT.d_rot_vcu
+        if s.plant_d_rot is not None:
+            d_rot = s.plant_d_rot
+        else:
+            d_rot = bb.DEFAULT.d_rot_pcu if unit == 2 else bb.DEFAULT.d_rot_vcu
         x = plant.step(x, u, d_rot)
     n = k + 1
     return BallbotTrace(

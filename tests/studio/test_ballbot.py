@@ -139,3 +139,55 @@ def test_the_public_api_keeps_the_groups_and_the_symmetry():
     d = ts.synthesize(spec)
     assert d.solver.reduced_from == 2 * 3 * 12 and d.solver.lmi_count == 6
     assert d.verification.lmi_checked == 3 * 12 + 3 * 12
+
+
+@pytest.mark.parametrize("ahead", [0.1, -0.2])
+def test_a_near_set_point_while_driving_brakes_first(designs, ahead):
+    """A set point within varpi_b activated while the VCU drives: brake
+    (Cor. 6.4.2) and let (7.19) hand over to the PCU, never a jump into a PCU
+    whose reference is not valid (review of issue 12: V/eta 4.5, 14.1 V)."""
+    d = designs["linear"]
+    go = (sb.SetPoint(0.0, 0.0), sb.SetPoint(5.0, 0.0))
+    x3 = sb.run_ballbot(d, go, t_end=3.0).x[-1, 0]
+    tr = sb.run_ballbot(d, (*go, sb.SetPoint(x3 + ahead, 0.0, after=3.0)), t_end=40)
+    assert tr.in_da.all() and np.max(np.abs(tr.u_demand)) <= 12.0
+    assert np.isfinite(tr.reached[2]) and not tr.fell
+    k = int(np.searchsorted(tr.t, tr.activated[2]))
+    assert tr.unit[k] == 1  # braking at once
+    assert (tr.activated[2], "braking (Cor. 6.4.2)") in tr.events
+
+
+def test_yaw_errors_take_the_short_way():
+    d = sb.design_units("linear")
+    sps = (sb.SetPoint(0.0, 0.0, np.pi - 0.05), sb.SetPoint(0.0, 0.0, -np.pi + 0.05))
+    tr = sb.run_ballbot(d, sps, t_end=30)
+    assert np.isfinite(tr.reached[1])
+    assert np.ptp(tr.x[:, 4]) < 0.2  # through pi, not the long way round
+
+
+def test_one_damping_for_the_whole_run(designs):
+    """Robustness of the reconstruction's simulated robot (docs/decisions.md
+    §9.1): with d_rot = 0.1 N m s whatever unit acts, both variants still reach
+    every set point inside the active unit's DA, the T-S one first; with the
+    PCU's 0.8 N m s during the VCU legs the VCU's stationary inputs (computed for
+    0.1) fall short and the robot falls."""
+    legs = {}
+    for v, d in designs.items():
+        st = sb.BallbotSettings(plant_d_rot=0.1)
+        tr = sb.run_ballbot(sb.BallbotDesign(v, d.pcu, d.vcu, st))
+        assert not tr.fell and tr.in_da.all() and np.all(np.isfinite(tr.reached[2:]))
+        assert np.max(np.abs(tr.u_demand)) <= 12.0
+        legs[v] = tr.leg_time(4)
+    assert legs["ts"] < legs["linear"]
+    d = designs["ts"]
+    st = sb.BallbotSettings(plant_d_rot=0.8)
+    assert sb.run_ballbot(sb.BallbotDesign("ts", d.pcu, d.vcu, st)).fell
+
+
+def test_the_ts_units_hold_on_the_rotated_plant_too(designs):
+    """The certificate is for the LO model (a chord between neighbours); the
+    blended gain on the rotated model R(gamma) B keeps V' < 0 too, sampled over
+    two models' spacing (P's rotation invariance covers every yaw)."""
+    for unit in ("pcu", "vcu"):
+        margin = sb.rotated_plant_margin(getattr(designs["ts"], unit), unit)
+        assert margin > 5e-4, (unit, margin)
