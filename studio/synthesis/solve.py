@@ -407,6 +407,9 @@ def solve_da(
     pdc_exact = ctrl_box == uod_box
     sym = spec.symmetry
     if sym is not None and isinstance(spec.gains, str) and spec.gains == "lqr":
+        # the family first, so a wrong permutation is named as such, not as
+        # weights that are not G-invariant
+        check_symmetry(sym, model.A, model.B, None, (), SYMMETRY_TOL)
         F = _symmetric_lqr(spec, model, ctrl)
     else:
         F = fixed_gains(spec, model, ctrl)

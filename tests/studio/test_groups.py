@@ -53,7 +53,6 @@ def test_periodic_triangular_weights() -> None:
     h = tz.weights(np.array([[np.deg2rad(359.9)], [np.deg2rad(359.5)]]))
     assert h[0, 0] == pytest.approx(1.0)
     np.testing.assert_allclose(h[1, [359, 0]], [0.5, 0.5], atol=1e-9)
-    # the nonzero weights are always on one group
     # the nonzero weights are neighbours on the circle (one group)
     for row in w:
         nz = np.flatnonzero(row)
