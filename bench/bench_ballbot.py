@@ -10,13 +10,14 @@ Prints, in one run:
    rotation-invariant Q) on the direct Clarabel path;
 3. the same family without the symmetry: the direct path and plain cvxpy
    (``CvxpyBackend(parametrize=False)``, rebuilt per call) at r = 12, 24, 48 (and
-   96 for the direct path), a power-law fit t = c r^p, and its extrapolation to
-   r = 360 (said as such); ``--full-360`` also solves the full problem on the
-   direct path at r = 360 (minutes), and ``--cvxpy-360`` with plain cvxpy;
-4. the ratios: plain cvxpy (extrapolated, or measured with ``--cvxpy-360``) over
+   96 for the direct path) and at r = 360 itself (minutes; a path that fails
+   is printed with its error and the time it took), plus a power-law fit
+   t = c r^p over the smaller r and its extrapolation to r = 360 (said as
+   such); ``--quick`` skips the full r = 360 solves;
+4. the ratios: plain cvxpy (measured, or extrapolated with ``--quick``) over
    the symmetric solve.
 
-    PYTHONPATH=. python bench/bench_ballbot.py [--full-360] [--cvxpy-360]
+    PYTHONPATH=. python bench/bench_ballbot.py [--quick]
 """
 
 from __future__ import annotations
@@ -49,9 +50,9 @@ def fit(rs: list[int], ts: list[float], at: int = 360) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--full-360", action="store_true")
-    ap.add_argument("--cvxpy-360", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="no full r = 360 solves")
     args = ap.parse_args()
+    full_360 = not args.quick
 
     print("1. unit designs (synthesize: LMI solve, then the verification)")
     print(
@@ -76,6 +77,7 @@ def main() -> None:
     )
     print(header)
     sym360: dict[str, float] = {}
+    measured: dict[tuple[str, str], float] = {}
     for unit in ("pcu", "vcu"):
         rs_d, ts_d, rs_c, ts_c = [], [], [], []
         for r in (12, 24, 48, 96, 360):
@@ -85,44 +87,60 @@ def main() -> None:
             n_lmi = syn_s.solver.reduced_from or syn_s.solver.lmi_count
             row = f"   {unit:<5}{r:>5}{n_lmi:>6}  {t_s:>11.3f}  "
             ratios = []
-            if r <= 96 or args.full_360:
-                syn_d, t_d = solve(full, ClarabelBackend())
-                rs_d.append(r)
-                ts_d.append(t_d)
-                row += f"{t_d:>9.2f}  "
-                ratios.append(f"{syn_d.det_Q / syn_s.det_Q:.6f}")
-            else:
-                row += f"{'-':>9}  "
-            if r <= 48 or args.cvxpy_360:
-                syn_c, t_c = solve(full, CvxpyBackend(parametrize=False))
-                rs_c.append(r)
-                ts_c.append(t_c)
-                row += f"{t_c:>8.2f}  "
-                ratios.append(f"{syn_c.det_Q / syn_s.det_Q:.6f}")
-            else:
-                row += f"{'-':>8}  "
+            failed: dict[str, str] = {}
+            for name, limit, backend, rs, ts in (
+                ("direct", 96, ClarabelBackend, rs_d, ts_d),
+                ("cvxpy", 48, lambda: CvxpyBackend(parametrize=False), rs_c, ts_c),
+            ):
+                if r <= limit or (r == 360 and full_360):
+                    t0 = time.perf_counter()
+                    try:
+                        syn, t = solve(full, backend())
+                    except Exception as err:  # noqa: BLE001 (a bench reports it)
+                        t = time.perf_counter() - t0
+                        failed[name] = (
+                            f"{type(err).__name__} after {t:.1f} s: {str(err)[:60]}"
+                        )
+                        row += (
+                            f"{'FAILS':>9}  " if name == "direct" else f"{'FAILS':>8}  "
+                        )
+                        continue
+                    if r < 360:
+                        rs.append(r)
+                        ts.append(t)
+                    else:
+                        measured[(unit, name)] = t
+                    w = 9 if name == "direct" else 8
+                    row += f"{t:>{w}.2f}  "
+                    ratios.append(f"{syn.det_Q / syn_s.det_Q:.6f}")
+                else:
+                    row += f"{'-':>9}  " if name == "direct" else f"{'-':>8}  "
+            if failed:
+                ratios.append("; ".join(f"{k}: {v}" for k, v in failed.items()))
             print(row + ", ".join(ratios))
             if r == 360:
                 sym360[unit] = t_s
-        if 360 not in rs_d:
-            p, t = fit(rs_d, ts_d)
-            print(
-                f"   {unit}: direct path without symmetry, EXTRAPOLATED to r = 360 "
-                f"from r = {rs_d}: t ~ r^{p:.2f} -> {t:.1f} s"
+        p, t = fit(rs_d, ts_d)
+        print(
+            f"   {unit}: direct path without symmetry, EXTRAPOLATED to r = 360 "
+            f"from r = {rs_d}: t ~ r^{p:.2f} -> {t:.1f} s"
+            + (
+                f" (measured: {measured[(unit, 'direct')]:.1f} s)"
+                if (unit, "direct") in measured
+                else ""
             )
-        if 360 not in rs_c:
-            p, t = fit(rs_c, ts_c)
-            ratio = t / sym360[unit]
-            print(
-                f"   {unit}: plain cvxpy, EXTRAPOLATED to r = 360 from r = {rs_c}: "
-                f"t ~ r^{p:.2f} -> {t:.1f} s = {ratio:.0f}x the symmetric solve "
-                f"({sym360[unit]:.3f} s)"
-            )
-        else:
-            t = ts_c[rs_c.index(360)]
+        )
+        p, t = fit(rs_c, ts_c)
+        print(
+            f"   {unit}: plain cvxpy, EXTRAPOLATED to r = 360 from r = {rs_c}: "
+            f"t ~ r^{p:.2f} -> {t:.1f} s = {t / sym360[unit]:.0f}x the symmetric "
+            f"solve ({sym360[unit]:.3f} s)"
+        )
+        if (unit, "cvxpy") in measured:
+            t = measured[(unit, "cvxpy")]
             print(
                 f"   {unit}: plain cvxpy MEASURED at r = 360: {t:.1f} s = "
-                f"{t / sym360[unit]:.0f}x the symmetric solve ({sym360[unit]:.3f} s)"
+                f"{t / sym360[unit]:.0f}x the symmetric solve"
             )
 
 
