@@ -92,7 +92,11 @@ def test_five_set_points_reached_inside_the_limits(runs, variant):
 
 
 def test_ts_is_faster_on_the_last_leg(runs):
-    """Sec. 7.2.4: the T-S variant reaches x_d,5* sooner than the linear one."""
+    """Sec. 7.2.4: the T-S variant reaches x_d,5* sooner than the linear one.
+
+    The linear leg is within +-30 % of the thesis's 21.1 s; the T-S leg (24.97 s)
+    is NOT within +-30 % of 16.2 s, and is not asserted to be: the PCU's slow
+    final approach dominates both legs (docs/decisions.md §9.1 item 12)."""
     ts = runs[("ts", True)].leg_time(4)
     lin = runs[("linear", True)].leg_time(4)
     assert ts < lin
