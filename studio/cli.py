@@ -441,6 +441,7 @@ def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
         "set_points": [[p.x, p.y, p.gamma] for p in tr.set_points],
         "activated": [None if not np.isfinite(x) else x for x in tr.activated],
         "reached": [None if not np.isfinite(x) else x for x in tr.reached],
+        "superseded": [bool(b) for b in tr.superseded],
         "events": [list(e) for e in tr.events],
         "summary": summary,
     }
@@ -453,6 +454,8 @@ def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
     for k in range(1, len(tr.set_points)):
         p = tr.set_points[k]
         when = "never" if np.isnan(tr.reached[k]) else f"{tr.reached[k]:.2f} s"
+        if tr.superseded[k]:
+            when = f"superseded at {tr.activated[k + 1]:.2f} s by set point {k + 2}"
         leg = "" if np.isnan(legs[k - 1]) else f" (leg {legs[k - 1]:.2f} s)"
         print(
             f"set point {k + 1}  x {p.x:g}, y {p.y:g}, "

@@ -387,6 +387,9 @@ class BallbotTrace:
     activated: Array
     reached: Array
     """(k,) activation and reaching time of each set point [s] (nan: never)."""
+    superseded: Array
+    """(k,) bool: the next set point was activated before this one was reached
+    (x_d,2* of (7.33): the yaw target pi/2 comes while the robot drives)."""
     events: tuple[tuple[float, str], ...]
     fell: bool
     set_points: tuple[SetPoint, ...]
@@ -693,6 +696,14 @@ def run_ballbot(
         eta=ETA[:n],
         activated=activated,
         reached=reached,
+        superseded=np.array(
+            [
+                np.isnan(reached[k])
+                and k + 1 < len(sps)
+                and np.isfinite(activated[k + 1])
+                for k in range(len(sps))
+            ]
+        ),
         events=tuple(events),
         fell=fell,
         set_points=sps,

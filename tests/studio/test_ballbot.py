@@ -70,8 +70,10 @@ def test_unit_designs_are_certified(designs):
 def test_five_set_points_reached_inside_the_limits(runs, variant):
     tr = runs[(variant, True)]
     assert not tr.fell
-    # x_d,2* is superseded by x_d,3* (same position, yaw pi/2) while driving
+    # x_d,2* is superseded by x_d,3* (same position, yaw pi/2) while driving;
+    # every other set point is reached
     assert np.all(np.isfinite(tr.reached[2:])) and np.all(np.isfinite(tr.activated))
+    assert tr.superseded.tolist() == [False, True, False, False, False]
     assert tr.activated[2] == pytest.approx(tr.activated[1] + 4.0, abs=0.011)
     for k in (2, 3, 4):
         sp = tr.set_points[k]
