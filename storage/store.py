@@ -23,7 +23,6 @@ from tsstudio.storage.schema import (
     decode_project,
     encode_project,
 )
-from tsstudio.storage.validate import project_to_spec
 
 __all__ = [
     "Autosaver",
@@ -191,7 +190,11 @@ class Store:
             )
         project = decode_project(data, where=f"upload {name!r}")
         try:
-            project_to_spec(project)  # ranges, shapes and the plant, as the CLI
+            # ranges, shapes and the plant, as the CLI (imported here: the store
+            # itself needs only the schema, so a saving process starts fast)
+            from tsstudio.storage.validate import project_to_spec
+
+            project_to_spec(project)
         except RecursionError:
             raise SpecError(f"upload {name!r}: nested too deeply") from None
         self.save(name, project)
