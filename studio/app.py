@@ -50,6 +50,7 @@ from tsstudio.panels import (
 )
 from tsstudio.panels.progress import JobView
 from tsstudio.presets import get_preset
+from tsstudio.scene.ballbot import OFFSET as BALLBOT_OFFSET
 from tsstudio.scene.ballbot import BallbotView, camera_targets
 from tsstudio.scene.cars import OFFSET as CARS_OFFSET
 from tsstudio.scene.cars import CarsView
@@ -174,6 +175,8 @@ class StudioUI:
         """The Ballbot scene of a Ballbot preset (``tsstudio.panels.ballbot``)."""
         self.ballbot_da: viser.GuiDropdownHandle | None = None
         """The View tab's choice of the unit whose DA is drawn (Ballbot)."""
+        self.ballbot_follow: viser.GuiCheckboxHandle | None = None
+        """The View tab's "camera follows the robot" (Ballbot)."""
         self.ballbot_units: ballbot.UnitsHandles | None = None
         """The Design tab of a Ballbot scene (yaw models, Design units)."""
         self._axes_kept = self.da.options.axes
@@ -273,6 +276,14 @@ class StudioUI:
             self.da.options.axes = self._axes_kept
         if bb:
             ballbot.refresh_points(self, self.sim)
+        for (label, _, _), hint in zip(plots.TABS, self.plot_panel.hints, strict=True):
+            hint.content = (
+                ballbot.PLOT_HINT
+                if bb
+                else plots.SWITCH_HINT
+                if label == "Switching"
+                else plots.HINT
+            )
         self.refresh_scene()
         if self.client.camera is not None:
             self.camera(
@@ -299,6 +310,11 @@ class StudioUI:
         elif label == "View":
             self.ballbot_da = ballbot.build_view(gui, self)
             self.ballbot_da.on_update(lambda _: self.refresh_scene())
+            self.ballbot_follow = gui.add_checkbox(
+                "camera follows the robot",
+                initial_value=True,
+                hint="the Ballbot camera moves with the robot during playback",
+            )
         else:
             self.project = project.build(gui, self)
 
@@ -321,6 +337,8 @@ class StudioUI:
             self.refresh_scene()
             self.player.load(tr)
             self.player.playing = True
+            if self.client.camera is not None:
+                self.camera("Ballbot")  # on the robot at its start
 
     def _build_acc(self, label: str) -> None:
         """The tabs of an ACC scene (Sec. 7.3): no limits, design or governor."""
@@ -374,7 +392,10 @@ class StudioUI:
     def choose(self, preset: str) -> None:
         """Load a preset: the running job is cancelled, results and plots go."""
         self.compute.jobs.cancel()
+        was_ballbot = self.session.ballbot is not None
         self.session.choose(preset)
+        if was_ballbot or self.session.ballbot is not None:
+            ballbot.clear_results(self)  # no Ballbot text on another scene
         self.player.playing = False
         self.player.trace = None
         self.active = None
@@ -422,15 +443,21 @@ class StudioUI:
         self.da.draw(s.design, s.paths, stale=s.stale)
         self.nested.draw(rows)
 
-    def _ballbot_da(self) -> None:
-        """The DA of the unit chosen in the View tab (of the run shown), or none."""
+    def _ballbot_da(self, unit: str | None = None) -> None:
+        """The DA of the unit chosen in the View tab (of the run shown), or none;
+        ``unit`` the one to draw under the choice "active unit" (the PCU before
+        the played sample's unit is known)."""
         self.nested.clear()
         h = getattr(self, "sim", None)
         if not isinstance(h, ballbot.BallbotHandles):
             self.da.clear()
             return
         run = h.shown.get("run")
-        unit = self.ballbot_da.value if self.ballbot_da is not None else "PCU"
+        if unit is None:
+            unit = self.ballbot_da.value if self.ballbot_da is not None else "PCU"
+        if unit == ballbot.ACTIVE:
+            unit = "PCU"
+        h.shown["da_unit"] = unit
         if run is None or unit == "off":
             self.da.clear()
             h.shown.pop("da", None)
@@ -458,7 +485,10 @@ class StudioUI:
         }
         if which in ("Ballbot", "Top", "DA") and self.session.ballbot is not None:
             pts = [(p.x, p.y) for p in self.session.ballbot_points]
-            targets.update(camera_targets(pts))
+            robot = None
+            if self.ballbot is not None:  # the ball's floor point (its frame's)
+                robot = tuple(float(v) for v in self.ballbot.ball.position[:2])
+            targets.update(camera_targets(pts, robot))
         pos, look = targets[which]
         cam.position = pos
         cam.look_at = look
@@ -536,7 +566,14 @@ class StudioUI:
         h = self.sim
         if self.ballbot is not None:
             self.ballbot.show(k, tr.x_t[k])
+            follow = self.ballbot_follow
+            if follow is not None and follow.value and self.client.camera is not None:
+                self._follow_robot()
         h.readout.content = ballbot.readout_text(tr, k)
+        if self.ballbot_da is not None and self.ballbot_da.value == ballbot.ACTIVE:
+            want = "PCU" if int(tr.unit[k]) == 2 else "VCU"  # UNITS: VCU, braking, PCU
+            if h.shown.get("da_unit") != want:
+                self._ballbot_da(want)
         da = h.shown.get("da")
         if da is not None:
             d, cols = da
@@ -544,6 +581,21 @@ class StudioUI:
         h.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
         if self.player.playing:
             h.time.value = float(tr.t[k])
+
+    def _follow_robot(self) -> None:
+        """Move the camera with the robot (its offset to the look-at point kept,
+        so the user's orbit and zoom stay); only when it moved 5 cm or more."""
+        cam = self.client.camera
+        bx, by = (float(v) for v in self.ballbot.ball.position[:2])
+        look = np.array(
+            [bx + BALLBOT_OFFSET[0], by + BALLBOT_OFFSET[1], BALLBOT_OFFSET[2] + 0.4]
+        )
+        now = np.asarray(cam.look_at, dtype=float)
+        if np.linalg.norm(look[:2] - now[:2]) < 0.05:
+            return
+        off = np.asarray(cam.position, dtype=float) - now
+        cam.position = tuple(float(v) for v in look + off)
+        cam.look_at = tuple(float(v) for v in look)
 
     def close(self) -> None:
         """Stop the player and the jobs, write a pending autosave."""

@@ -35,13 +35,16 @@ if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
 
 __all__ = [
+    "ACTIVE",
     "DA_AXES",
     "NEW",
+    "PLOT_HINT",
     "BallbotHandles",
     "BallbotRun",
     "UnitsHandles",
     "build",
     "build_view",
+    "clear_results",
     "describe",
     "floor_clicked",
     "points_table",
@@ -59,6 +62,10 @@ DA_AXES = {
 NEW = "new (append)"
 """The set-point choice under which a floor click appends."""
 SPEEDS = ("0.5x", "1x", "2x", "4x")
+ACTIVE = "active unit"
+"""The DA choice that follows the played sample's unit."""
+PLOT_HINT = "no run yet: Run ▸ Run Ballbot"
+"""The plot panel's hint in a Ballbot scene."""
 VARIANTS = {
     "linear": "linear PCU / VCU with the transformation unit (7.22)-(7.26)",
     "ts": "local T-S over the yaw angle, triangular memberships (7.27)-(7.30)",
@@ -178,7 +185,9 @@ def points_table(points: list[Any], active: int = -1) -> str:
 
 
 def units_text(design: Any) -> str:
-    """The units' verdict badges and levels (after the design)."""
+    """The units' verdicts and levels (after the design): per unit its wall
+    time, the LMI path (the yaw-symmetry reduction, the numpy re-check), the
+    number of yaw models, the verdict with its reasons, and eta0's meaning."""
     if design is None:
         return "units: designed on the first run (or Design ▸ Design units)"
     lines = ["| unit | verdict | η0 | states |", "|---|---|---|---|"]
@@ -189,7 +198,53 @@ def units_text(design: Any) -> str:
             f"| {key.upper()} | {BADGE.get(word, '')} {word} | "
             f"{d.level.eta0:.3g} | {', '.join(d.state_names)} |"
         )
+    seconds = getattr(design, "seconds", {}) or {}
+    for key in ("pcu", "vcu"):
+        d = getattr(design, key)
+        lines += ["", f"**{key.upper()}**: " + unit_line(d, seconds.get(key))]
+        v = d.verification
+        reasons = tuple(getattr(v, "reasons", ()))
+        if reasons:
+            lines += ["", "because:"] + [f"- {r}" for r in reasons]
+    lines += [
+        "",
+        "η0 = 1: the unit's DA is {e : eᵀ P e <= η0} around its (temporary) set "
+        "point, the level of Algorithm 3.2.1 on which the LMIs and the input "
+        "boxes are certified (P carries the scale); V/η <= 1 in the Run tab "
+        "means inside it.",
+    ]
     return "\n".join(lines)
+
+
+def unit_line(d: Any, seconds: float | None) -> str:
+    """One unit's wall time, yaw models and LMI path in words."""
+    info = getattr(d, "solver", None)
+    v = d.verification
+    parts = []
+    if seconds is not None:
+        parts.append(f"designed in {float(seconds):.2f} s")
+    A = getattr(getattr(d, "model", None), "A", None)
+    r = 0 if A is None else len(A)
+    if r:
+        parts.append("one linear model" if r == 1 else f"{r} yaw models")
+    if info is not None:
+        checked = getattr(v, "lmi_checked", 0)
+        solve = float(getattr(info, "solve_s", 0.0))
+        if getattr(info, "reduced_from", 0):
+            parts.append(
+                f"symmetry reduction: {info.lmi_count} of {info.reduced_from} LMIs "
+                f"solved in {solve:.2f} s ({info.name}, {info.status}), all "
+                f"{checked} re-checked with numpy"
+            )
+        else:
+            parts.append(
+                f"{info.lmi_count} LMIs solved in {solve:.2f} s ({info.name}, "
+                f"{info.status}), {checked} re-checked with numpy"
+            )
+    summary = getattr(v, "summary", None)
+    if callable(summary):
+        parts.append(summary())
+    return "; ".join(parts)
 
 
 def readout_text(trace: Any, k: int) -> str:
@@ -215,32 +270,112 @@ def readout_text(trace: Any, k: int) -> str:
     )
 
 
+def _fmt(v: float) -> str:
+    return f"{v:.2f}" if math.isfinite(v) else "—"
+
+
 def result_text(run: BallbotRun) -> str:
-    """Markdown of a finished run: set points reached, voltages, DA ratio."""
+    """Markdown of a finished run: a FAILED / OK line (the active unit's DA left,
+    the motors over-saturated), the set points reached (superseded ones named),
+    the demanded and applied voltages, and a table of the legs."""
     tr = run.trace
     st = run_summary(tr)
-    lines = [
-        f"{st.t_end:g} s simulated, {st.n_reached} of {len(st.reached)} set points "
-        "reached" + (" · ✘ the robot fell" if tr.fell else ""),
-        "",
-        f"max |u_i| = **{st.u_peak:.3g} V**, max V/η of the active unit = "
-        f"**{st.worst_ratio:.3g}**; units used: {', '.join(st.units)}",
-        "",
-        "✔ inside the active unit's DA throughout"
-        if st.in_da
-        else "✘ the state left the active unit's DA"
-        + ("" if tr.gina else " (GINA off: the set points applied directly)"),
+    k = len(st.reached)
+    sup = [bool(v) for v in getattr(tr, "superseded", [False] * k)]
+    act = [float(a) for a in getattr(tr, "activated", [math.nan] * k)]
+    u_max = float(getattr(tr, "u_max", 12.0) or 12.0)
+    d_peak = st.u_demand_peak
+    clipped = d_peak > 12.0 + 1e-9
+    left = not st.in_da
+    if left or clipped or tr.fell:
+        why = []
+        if left:
+            why.append(
+                f"the DA of the active unit was left (max V/η {st.worst_ratio:.3g})"
+            )
+        if clipped:
+            why.append("the motors over-saturated")
+        if tr.fell:
+            why.append("the robot fell")
+        head = "**✘ FAILED**: " + " and ".join(why)
+    else:
+        head = (
+            f"**✔ OK**: inside the active unit's DA throughout (max V/η "
+            f"{st.worst_ratio:.3g}), voltages within 12 V"
+        )
+    if not tr.gina:
+        head += " · GINA off: the set points applied directly"
+    n_sup = sum(sup)
+    notes = [
+        f"set point {j + 1} superseded at {act[j + 1]:.2f} s by {j + 2}"
+        for j in range(k)
+        if sup[j] and j + 1 < k
     ]
-    if st.reached:
+    count = f"{st.n_reached} of {k - n_sup} set points reached" + (
+        f" ({'; '.join(notes)})" if notes else ""
+    )
+    lines = [
+        head,
+        "",
+        f"{st.t_end:g} s simulated, {count}"
+        + (" · ✘ the robot fell" if tr.fell else ""),
+        "",
+        f"max |u_i| = **{st.u_peak:.3g} V** applied"
+        + (
+            f" (demanded {d_peak:.3g} V, clipped at 12 V)"
+            if clipped
+            else f" (demanded {d_peak:.3g} V)"
+        )
+        + f", units' limit {u_max:.3g} V; max V/η of the active unit = "
+        f"**{st.worst_ratio:.3g}**; units used: {', '.join(st.units)}",
+    ]
+    if k:
         lines += [
             "",
-            "reached at: "
-            + ", ".join(
-                f"{k + 1}: {r:.1f} s" if math.isfinite(r) else f"{k + 1}: —"
-                for k, r in enumerate(st.reached)
-            ),
+            "| # | activated [s] | reached [s] | leg [s] |",
+            "|---|---|---|---|",
         ]
+        for j, r in enumerate(st.reached):
+            a = act[j] if j < len(act) else math.nan
+            if sup[j] and not math.isfinite(r):
+                reached = leg = "superseded"
+            else:
+                reached = _fmt(r)
+                leg = _fmt(r - a) if j > 0 else "—"
+            lines.append(f"| {j + 1} | {_fmt(a)} | {reached} | {leg} |")
     return "\n".join(lines)
+
+
+def clear_results(ctx: StudioContext) -> None:
+    """Forget the Design and Run result texts (a preset or yaw-model change):
+    the job views' result and phase, and the widgets that show them."""
+    for name in ("synthesis", "simulation"):
+        view = ctx.job_view(name)
+        with view.lock:
+            if view.running:
+                continue
+            view.result = None
+            view.phase = ""
+            c = view.controls
+            if c is not None:
+                c.result.content = ""
+                c.phase.content = ""
+    h = getattr(ctx, "sim", None)
+    if isinstance(h, BallbotHandles):
+        h.units.content = units_text(None)
+        h.readout.content = "active unit: — (run first)"
+        h.shown.pop("run", None)
+        h.shown.pop("da", None)
+
+
+def _refused(err: SpecError) -> str:
+    """A refusal with the set point numbered as the table shows it (1-based)."""
+    import re
+
+    def one(m: re.Match[str]) -> str:
+        return f"set point #{int(m.group(1)) + 1} {m.group(2)}"
+
+    return re.sub(r"ballbot\.set_points\[(\d+)\]\.(\w+)", one, str(err))
 
 
 # -- the panel -----------------------------------------------------------------------
@@ -284,7 +419,7 @@ def floor_clicked(ctx: StudioContext, h: BallbotHandles, x: float, y: float) -> 
             None if old is None else old.after,
         )
     except SpecError as err:
-        ctx.notify("Set point refused", str(err), "red")
+        ctx.notify("Set point refused", _refused(err), "red")
         return
     with ctx.gui_lock:
         refresh_points(ctx, h, NEW if old is None else str(index + 1))
@@ -337,6 +472,16 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
     @apply.on_click
     def _(_: viser.GuiEvent) -> None:
         index = _selected(ctx, h)
+        for name, w in (("x", x), ("y", y), ("γ", gamma), ("after", after)):
+            v = w.value
+            if v is None or not math.isfinite(float(v)):
+                ctx.notify(
+                    "Set point refused",
+                    f"set point #{index + 1} {name}: empty or not a number; "
+                    "nothing changed",
+                    "red",
+                )
+                return
         a = float(after.value)
         try:
             s.set_ballbot_point(
@@ -347,7 +492,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
                 a if a else None,
             )
         except SpecError as err:
-            ctx.notify("Set point refused", str(err), "red")
+            ctx.notify("Set point refused", _refused(err), "red")
             return
         refresh_points(ctx, h, str(index + 1))
 
@@ -355,6 +500,14 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
     def _(_: viser.GuiEvent) -> None:
         if select.value == NEW:
             ctx.notify("Nothing deleted", "choose a set point first", "yellow")
+            return
+        if select.value == "1":
+            ctx.notify(
+                "Not deleted",
+                "set point #1 is the start: it cannot be deleted (choose it, edit "
+                "x, y, γ and Apply to move it)",
+                "red",
+            )
             return
         s.delete_ballbot_point(int(select.value) - 1)
         refresh_points(ctx, h, NEW)
@@ -439,12 +592,18 @@ def build_view(gui: viser.GuiApi, ctx: StudioContext) -> viser.GuiDropdownHandle
     """The View tab of a Ballbot scene: the cameras and the DA shown."""
     gui.add_markdown(
         "The Ballbot on its floor (set points 1..k, the path, x_t* in purple); "
-        "the DA of a unit at the origin with the state's error x - x_t* in "
-        "yellow, on PCU (x, y, α) or VCU (ẋ, ẏ, β)."
+        "the DA of a unit at the world's origin, on PCU (x, y, α) or VCU "
+        "(ẋ, ẏ, β), each axis scaled by the DA's half-extent.\n\n"
+        "Legend of the DA view: light blue (translucent): the DA's shadow on the "
+        "three axes (every state of the DA projected); dark blue: its section "
+        "(the other states at their set point); yellow ball: the error "
+        "x - x_t* of the run's state to GINA's temporary set point (inside the "
+        "shadow when V <= η). *active unit* follows the unit of the played sample "
+        "(PCU, or the VCU while driving and braking)."
     )
     cams = gui.add_button_group("Camera", options=("Ballbot", "Top", "DA"))
     cams.on_click(lambda _: ctx.camera(cams.value))
-    return gui.add_dropdown("DA shown", options=("PCU", "VCU", "off"))
+    return gui.add_dropdown("DA shown", options=("PCU", "VCU", ACTIVE, "off"))
 
 
 def da_columns(design: Any, unit: str) -> tuple[Any, tuple[int, ...]]:
@@ -454,8 +613,9 @@ def da_columns(design: Any, unit: str) -> tuple[Any, tuple[int, ...]]:
 
 
 def show_plots(gui: viser.GuiApi, p: PlotsPanel, trace: Any) -> None:
-    """Replace the plots by those of a Ballbot run: x / y / γ, the motor
-    voltages with ±u_max, V/η of the active unit, the active unit, GINA's c."""
+    """Replace the plots by those of a Ballbot run: x / y [m], γ [deg] on its
+    own plot (the Rate tab), the motor voltages with ±u_max and the demanded
+    peak, V/η of the active unit, the active unit and set point, GINA's c."""
     p.clear()
     data = plot_series(trace)
     dashed = {"stroke": "#d62728", "dash": [4, 4]}
@@ -464,18 +624,22 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, trace: Any) -> None:
         return {"label": label, "stroke": COLORS[k], "width": width}
 
     plots = {
-        "states": (
-            "position and yaw",
-            (line("x [m]", 0), line("y [m]", 1), line("γ [deg]", 2)),
-        ),
+        "states": ("position [m]", (line("x [m]", 0), line("y [m]", 1))),
+        "rate": ("yaw γ [deg]", (line("γ [deg]", 2),)),
         "input": (
-            "motor voltages [V] and ±12 V",
+            "motor voltages [V], ±12 V, and the demand before the clip",
             (
                 line("u1", 0),
                 line("u2", 1),
                 line("u3", 2),
                 {"label": "+u_max", **dashed},
                 {"label": "-u_max", **dashed},
+                {
+                    "label": "max |u| demanded",
+                    "stroke": "#000000",
+                    "dash": [2, 3],
+                    "width": 1.5,
+                },
             ),
         ),
         "level": (
@@ -483,7 +647,7 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, trace: Any) -> None:
             ({"label": "V/η", "stroke": "#2ca02c", "width": 2},),
         ),
         "mode": (
-            "active unit (0 VCU, 1 braking, 2 PCU)",
+            "active unit (0 VCU, 1 braking, 2 PCU) and set point #",
             (
                 {"label": "unit", "stroke": "#d62728", "width": 2},
                 {"label": "set point #", "stroke": "#1f77b4", "width": 1.5},
@@ -549,6 +713,7 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> UnitsHandles:
             except (SpecError, ValueError) as err:
                 ctx.notify("Invalid yaw models", str(err), "red")
                 models.value = ctx.session.ballbot_models or 360
+            clear_results(ctx)
             text = f"Variant: **{variant_text(ctx)}**"
             line.content = text
             run = getattr(ctx, "sim", None)
@@ -561,6 +726,9 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> UnitsHandles:
 
     def on_done(d: Any) -> str:
         view.set_result(units_text(d))
+        run = getattr(ctx, "sim", None)
+        if isinstance(run, BallbotHandles):
+            run.units.content = units_text(d)
         return "done"
 
     @job.run.on_click

@@ -24,6 +24,7 @@ DA view at the origin); it spans |x|, |y| <= ``FLOOR_HALF``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -49,6 +50,7 @@ __all__ = [
     "floor_point",
     "level_ratio",
     "plot_series",
+    "point_labels",
     "quat_multiply",
     "rolling_quaternions",
     "run_summary",
@@ -349,8 +351,9 @@ class BallbotView:
                     node, radius=0.07, color=col, position=(x, y, 0.07)
                 )
             )
+        for g, (x, y, text) in enumerate(point_labels(points)):
             self.points.append(
-                self.scene.add_label(f"{node}-label", str(k + 1), position=(x, y, 0.2))
+                self.scene.add_label(f"{ROOT}/sp-label{g}", text, position=(x, y, 0.2))
             )
 
     def load(self, x: Array, step: int = 1) -> None:
@@ -398,18 +401,44 @@ class BallbotView:
         self.frame.remove()
 
 
+def point_labels(
+    points: Sequence[tuple[float, float]], tol: float = 0.05
+) -> list[tuple[float, float, str]]:
+    """One label per place: set points closer than ``tol`` [m] to an earlier
+    one share its label ("2, 3, 4"), so that labels at one place do not
+    overlap."""
+    out: list[list] = []
+    for k, (x, y) in enumerate(points):
+        for g in out:
+            if math.hypot(g[0] - x, g[1] - y) < tol:
+                g[2].append(str(k + 1))
+                break
+        else:
+            out.append([float(x), float(y), [str(k + 1)]])
+    return [(x, y, ", ".join(ks)) for x, y, ks in out]
+
+
 def camera_targets(
     points: Sequence[tuple[float, float]],
+    robot: tuple[float, float] | None = None,
 ) -> dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]]:
     """Camera (position, look-at) in the world for the views "Ballbot" (oblique,
-    over the start and the set points), "Top" (looking down on them) and "DA"
-    (the DA view at the origin)."""
-    xy = np.array([(0.0, 0.0), *points], dtype=float)
+    close on the robot at floor point ``robot``, so that its 0.85 m fill the
+    view; over the set points' centre when no robot is given), "Top" (looking
+    down on the set points and the robot) and "DA" (the DA view at the
+    origin)."""
+    extra = [] if robot is None else [tuple(robot)]
+    xy = np.array([(0.0, 0.0), *points, *extra], dtype=float)
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     cx, cy = 0.5 * (lo + hi) + np.asarray(OFFSET[:2])
     span = float(max(np.max(hi - lo), 2.0))
+    if robot is None:
+        bb = ((cx, cy - 0.9 * span - 1.5, 0.5 * span + 1.2), (cx, cy, 0.3))
+    else:
+        rx, ry = float(robot[0]) + OFFSET[0], float(robot[1]) + OFFSET[1]
+        bb = ((rx, ry - 3.0, OFFSET[2] + 1.6), (rx, ry, OFFSET[2] + 0.4))
     return {
-        "Ballbot": ((cx, cy - 0.9 * span - 1.5, 0.5 * span + 1.2), (cx, cy, 0.3)),
+        "Ballbot": bb,
         "Top": ((cx, cy - 0.01, 1.2 * span + 2.0), (cx, cy, 0.0)),
         "DA": ((3.0, -3.0, 2.0), (0.0, 0.0, 0.0)),
     }
@@ -436,6 +465,9 @@ class RunSummary:
     """Reaching time of each set point [s] (nan: never)."""
     units: tuple[str, ...]
     """The units active at some sample (``UNIT_NAMES``), sorted."""
+    u_demand_peak: float = float("nan")
+    """max |u_demand,i| over the run: the voltages asked for before the motors'
+    12 V clip [V] (``u_peak`` where the trace has no demand)."""
 
     @property
     def n_reached(self) -> int:
@@ -455,6 +487,9 @@ def run_summary(trace: object) -> RunSummary:
         in_da=bool(np.all(tr.in_da)),
         reached=tuple(float(r) for r in np.asarray(tr.reached, dtype=float)),
         units=tuple(sorted({UNIT_NAMES[int(u)] for u in np.unique(tr.unit)})),
+        u_demand_peak=float(
+            np.max(np.abs(getattr(tr, "u_demand", tr.u))) if len(tr.t) else 0.0
+        ),
     )
 
 
@@ -474,22 +509,28 @@ def plot_series(trace: object, u_max: float = 12.0) -> dict[str, tuple[Array, ..
     Returns
     -------
     dict
-        "t" (t,); "states" (x [m], y [m], gamma [deg]); "input" (u1, u2, u3,
-        +u_max, -u_max) [V]; "level" (V / eta,); "mode" (unit code, set point
-        number 1..k); "c" (GINA's c,).
+        "t" (t,); "states" (x [m], y [m]); "rate" (gamma [deg],: the yaw on its
+        own axis); "input" (u1, u2, u3, +u_max, -u_max, max_i |u_demand,i|) [V]
+        (the demand before the motors' clip; |u| where the trace has none);
+        "level" (V / eta,); "mode" (unit code, set point number 1..k); "c"
+        (GINA's c,).
     """
     t = np.asarray(trace.t, dtype=float)
     x = np.asarray(trace.x, dtype=float)
     u = np.asarray(trace.u, dtype=float)
+    demand = getattr(trace, "u_demand", None)
+    ud = u if demand is None else np.asarray(demand, dtype=float)
     return {
         "t": (t,),
-        "states": (x[:, 0], x[:, 1], np.degrees(x[:, 4])),
+        "states": (x[:, 0], x[:, 1]),
+        "rate": (np.degrees(x[:, 4]),),
         "input": (
             u[:, 0],
             u[:, 1],
             u[:, 2],
             np.full_like(t, u_max),
             np.full_like(t, -u_max),
+            np.max(np.abs(ud), axis=1) if len(t) else np.zeros(0),
         ),
         "level": (level_ratio(trace),),
         "mode": (

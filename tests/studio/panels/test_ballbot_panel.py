@@ -20,6 +20,7 @@ from tsstudio.scene.ballbot import (
     ballbot_poses,
     body_rotation,
     floor_point,
+    point_labels,
     rolling_quaternions,
     wheel_contacts,
 )
@@ -141,7 +142,14 @@ def test_floor_click_adds_or_moves_a_set_point(make_ui):
     assert new.gamma == pts[4].gamma and new.after is None  # the previous yaw
     assert ui.sim.select.value == "new (append)"
     assert "| 6 | 1.5 | -0.5 | -30 | reached |" in ui.sim.table.content
-    assert len(ui.ballbot.points) == 2 * 6  # a marker and its label each
+    # a marker each, one label per place: 2, 3, 4 of (7.33) share (-9, 0)
+    labels = [h for h in ui.ballbot.points if hasattr(h, "text")]
+    assert len(ui.ballbot.points) - len(labels) == 6
+    texts = sorted(h.text for h in labels)
+    assert texts == sorted(
+        t for _, _, t in point_labels([(p.x, p.y) for p in s.ballbot_points])
+    )
+    assert "2, 3, 4" in texts and len(labels) < 6
     # with a set point chosen, a click moves it (its yaw and timing kept)
     ui.sim.select.value = "3"
     assert ui.sim.gamma.value == pytest.approx(90.0)  # shown in degrees
@@ -158,6 +166,18 @@ def test_floor_click_adds_or_moves_a_set_point(make_ui):
     assert s.ballbot_points[5].gamma == pytest.approx(np.pi / 4)
     ui.sim.delete.value = True
     assert len(s.ballbot_points) == 5
+    # the start cannot be deleted (it is edited instead)
+    ui.sim.select.value = "1"
+    ui.sim.delete.value = True
+    title, body, color = ui.client.notes[-1]
+    assert (title, color) == (
+        "Not deleted",
+        "red",
+    ) and "set point #1 is the start" in body
+    assert len(s.ballbot_points) == 5 and (
+        s.ballbot_points[0].x,
+        s.ballbot_points[0].y,
+    ) == (0.0, 0.0)
     ui.sim.clear.value = True
     assert [(p.x, p.y) for p in s.ballbot_points] == [(0.0, 0.0)]  # the start
 
@@ -169,12 +189,21 @@ def test_bad_set_points_are_refused_naming_the_field(make_ui):
     _click(ui, 12.0, 0.0)  # off the 20 m floor
     title, body, color = ui.client.notes[-1]
     assert title == "Set point refused" and color == "red"
-    assert body.startswith("ballbot.set_points[5].x = 12 m: must be in [-10, 10] m")
+    # numbered as the table shows it (#6), not 0-based
+    assert body.startswith("set point #6 x = 12 m: must be in [-10, 10] m")
     ui.sim.select.value = "2"
     ui.sim.y.value = float("nan")
     ui.sim.apply.value = True
-    assert ui.client.notes[-1][1].startswith("ballbot.set_points[1].y = nan m")
-    assert s.ballbot_points == before  # nothing changed
+    assert ui.client.notes[-1][:2] == (
+        "Set point refused",
+        "set point #2 y: empty or not a number; nothing changed",
+    )
+    assert s.ballbot_points == before  # nothing changed (no silent reuse)
+    ui.sim.y.value = 0.0
+    ui.sim.x.value = 50.0
+    ui.sim.apply.value = True
+    assert ui.client.notes[-1][1].startswith("set point #2 x = 50 m: must be in")
+    assert s.ballbot_points == before
     from tsstudio.errors import SpecError
 
     with pytest.raises(SpecError, match=r"ballbot\.set_points\[1\]\.after = -1 s"):
@@ -193,8 +222,14 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     wait_for(lambda: s.ballbot_trace is not None and not ui.compute.jobs.busy(), 120)
     wait_for(lambda: "set points reached" in ui.sim.result.content, timeout=30)
     tr = s.ballbot_trace
-    assert "2 of 2 set points reached" in ui.sim.result.content
-    assert f"max |u_i| = **{np.max(np.abs(tr.u)):.3g} V**" in ui.sim.result.content
+    text = ui.sim.result.content
+    assert "2 of 2 set points reached" in text
+    assert f"max |u_i| = **{np.max(np.abs(tr.u)):.3g} V** applied" in text
+    peak = float(np.max(np.abs(tr.u_demand)))
+    assert peak <= 12.0 and f"(demanded {peak:.3g} V)" in text
+    assert text.startswith("**✔ OK**: inside the active unit's DA throughout")
+    leg = tr.reached[1] - tr.activated[1]
+    assert f"| 2 | {tr.activated[1]:.2f} | {tr.reached[1]:.2f} | {leg:.2f} |" in text
     # both units' verdicts, with their badge
     for unit in ("PCU", "VCU"):
         d = getattr(ui.sim.shown["run"].design, unit.lower())
@@ -204,9 +239,20 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     unit = np.asarray(ui.plots["mode"].data[1])
     assert len(np.unique(unit)) >= 2 and set(np.unique(unit)) <= {0.0, 1.0, 2.0}
     assert [sr["label"] for sr in ui.plots["input"].series[1:]] == [
-        "u1", "u2", "u3", "+u_max", "-u_max"
+        "u1", "u2", "u3", "+u_max", "-u_max", "max |u| demanded"
     ]  # fmt: skip
     assert np.all(np.asarray(ui.plots["input"].data[4]) == 12.0)
+    np.testing.assert_allclose(
+        ui.plots["input"].data[6], np.max(np.abs(tr.u_demand), axis=1)
+    )
+    # x, y in m on one plot, the yaw in deg on its own
+    assert [sr["label"] for sr in ui.plots["states"].series[1:]] == ["x [m]", "y [m]"]
+    assert [sr["label"] for sr in ui.plots["rate"].series[1:]] == ["γ [deg]"]
+    np.testing.assert_allclose(ui.plots["rate"].data[1], np.degrees(tr.x[:, 4]))
+    # after the run the Ballbot camera looks at the robot (its start)
+    assert ui.client.camera.look_at[:2] == pytest.approx(
+        (tr.x[0, 0] + OFFSET[0], tr.x[0, 1] + OFFSET[1])
+    )
     # the player: the read-outs and the robot follow the samples
     ui.player.playing = False
     seen = {}
@@ -225,12 +271,31 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     assert tuple(names[i] for i in ui.da.axes) == ("x", "y", "alpha")
     ui.ballbot_da.value = "VCU"
     assert tuple(ui.da.names[i] for i in ui.da.axes) == ("x_dot", "y_dot", "beta")
+    # "active unit": the DA follows the played sample's unit
+    ui.ballbot_da.value = "active unit"
+    for t, want in (
+        (0.5, ("x_dot", "y_dot", "beta")),
+        (float(tr.t[-1]) - 0.5, ("x", "y", "alpha")),
+    ):
+        ui.player.seek(t)
+        assert tuple(ui.da.names[i] for i in ui.da.axes) == want
     ui.ballbot_da.value = "off"
     assert "projection" not in ui.da.handles
+    # the camera follows the robot while playing (offset kept)
+    ui.ballbot_follow.value = True
+    ui.player.seek(float(tr.t[-1]))
+    k = ui.player.frame
+    assert ui.client.camera.look_at[:2] == pytest.approx(
+        (tr.x[k, 0] + OFFSET[0], tr.x[k, 1] + OFFSET[1]), abs=0.06
+    )
     # another preset: the robot goes, the DA view's axes are the pendulum's again
     ui.plant.preset.value = "pendulum/exp-1"
     assert ui.ballbot is None and s.ballbot is None and ui.pendulum is not None
     assert ui.da.options.axes == (0, 1, 2)
+    # and no Ballbot result stays on the pendulum's Run and Design tabs
+    assert "set points reached" not in ui.sim.result.content
+    assert ui.job_view("simulation").result is None
+    assert "no run yet: Run ▸ Simulate" in ui.plot_panel.hints[0].content
 
 
 def test_gina_off_leaves_the_da_and_says_so(make_ui):
@@ -246,7 +311,16 @@ def test_gina_off_leaves_the_da_and_says_so(make_ui):
     wait_for(lambda: "DA" in ui.sim.result.content, timeout=30)
     tr = s.ballbot_trace
     assert not tr.gina and not np.all(tr.in_da)
-    assert "✘ the state left the active unit's DA (GINA off" in ui.sim.result.content
+    text = ui.sim.result.content
+    ratio = float(np.nanmax(tr.V / tr.eta))
+    assert text.startswith(
+        f"**✘ FAILED**: the DA of the active unit was left (max V/η {ratio:.3g})"
+    )
+    assert "GINA off: the set points applied directly" in text.splitlines()[0]
+    peak = float(np.max(np.abs(tr.u_demand)))
+    if peak > 12.0:  # the demand before the motors' clip is shown
+        assert "and the motors over-saturated" in text.splitlines()[0]
+        assert f"(demanded {peak:.3g} V, clipped at 12 V)" in text
 
 
 def test_a_ballbot_project_reopens_as_a_ballbot_scene(store):
@@ -267,8 +341,13 @@ def test_design_tab_yaw_models_and_unit_verdicts(make_ui):
     s = ui.session
     h = ui.ballbot_units
     assert h.models is not None and h.models.value == 360
+    ui.job_view("synthesis").set_result("| PCU | an old result |")
+    ui.job_view("simulation").set_result("2 of 2 set points reached")
     h.models.value = 12
     assert s.ballbot_models == 12
+    # the yaw-model count changed: the old texts go
+    assert h.job.result.content == "" and ui.sim.result.content == ""
+    assert ui.job_view("simulation").result is None
     assert "12 models at 30 deg (the thesis: 360)" in ui.sim.variant.content
     h.models.value = 3
     assert ui.client.notes[-1][:2] == (
@@ -285,9 +364,27 @@ def test_design_tab_yaw_models_and_unit_verdicts(make_ui):
     from tsstudio.setpoint.ballbot import design_units
 
     d = design_units("linear")
+    text = h.job.result.content
     for unit in ("pcu", "vcu"):
-        word = getattr(d, unit).verification.verdict
-        assert f"| {unit.upper()} | {BADGE[word]} {word} |" in h.job.result.content
+        u = getattr(d, unit)
+        word = u.verification.verdict
+        assert f"| {unit.upper()} | {BADGE[word]} {word} |" in text
+        assert (
+            f"**{unit.upper()}**: designed in {d.seconds[unit]:.2f} s; one linear "
+            f"model; {u.solver.lmi_count} LMIs solved in" in text
+        )
+    assert (
+        u.solver.lmi_count == 4
+        and "because:" in text
+        and "- LMIs: all 4 needed" in text
+    )
+    assert "η0 = 1: the unit's DA is" in text
+    assert ui.sim.units.content == text  # the Run tab knows the units are designed
+    # a preset change: the linear design's texts go (Design and Run tabs)
+    ui.plant.preset.value = "ballbot/exp-ts"
+    assert ui.ballbot_units.job.result.content == ""
+    assert ui.sim.units.content.startswith("units: designed on the first run")
+    assert ui.job_view("synthesis").result is None
 
 
 def test_cameras_look_at_the_set_points():
@@ -300,3 +397,67 @@ def test_cameras_look_at_the_set_points():
     pos, look = cams["Ballbot"]
     assert pos[1] < look[1] and pos[2] > look[2]  # oblique, from -y
     assert cams["DA"][1] == (0.0, 0.0, 0.0)
+    # with the robot at (-9, 0): the Ballbot camera is close on it, Top frames it
+    cams = camera_targets([(0.0, 2.5)], robot=(-9.0, 0.0))
+    pos, look = cams["Ballbot"]
+    assert look[:2] == pytest.approx((-9.0 + OFFSET[0], OFFSET[1]))
+    assert np.linalg.norm(np.subtract(pos, look)) < 4.0  # its 0.85 m fill the view
+    pos, look = cams["Top"]
+    assert look[0] == pytest.approx(-4.5 + OFFSET[0])
+
+
+def test_overlapping_set_point_labels_are_merged():
+    pts = [(0.0, 0.0), (-9.0, 0.0), (-9.0, 0.01), (-9.0, 0.0), (2.0, 0.0)]
+    assert point_labels(pts) == [
+        (0.0, 0.0, "1"), (-9.0, 0.0, "2, 3, 4"), (2.0, 0.0, "5")
+    ]  # fmt: skip
+
+
+def _trace(**kw):
+    """A small stand-in for a BallbotTrace (the fields the Run text reads)."""
+    t = np.linspace(0.0, 10.0, 11)
+    base = dict(
+        t=t,
+        x=np.zeros((11, 11)),
+        u=np.full((11, 3), 3.0),
+        u_demand=np.full((11, 3), 3.0),
+        unit=np.array([0] * 5 + [2] * 6),
+        target=np.zeros(11, int),
+        V=np.full(11, 0.5),
+        eta=np.ones(11),
+        activated=np.array([0.0, 0.0, 4.01, 4.5, 7.0]),
+        reached=np.array([0.0, np.nan, 6.0, 6.5, 9.0]),
+        superseded=np.array([False, True, False, False, False]),
+        fell=False,
+        gina=True,
+        u_max=11.0,
+        set_points=(),
+    )
+    base.update(kw)
+    tr = SimpleNamespace(**base)
+    tr.in_da = tr.eta >= tr.V
+    return tr
+
+
+def test_superseded_set_points_and_the_failed_line():
+    from tsstudio.panels.ballbot import BallbotRun, result_text
+
+    text = result_text(BallbotRun(None, _trace()))
+    lines = text.splitlines()
+    assert lines[0].startswith("**✔ OK**: inside the active unit's DA throughout")
+    assert "4 of 4 set points reached (set point 2 superseded at 4.01 s by 3)" in text
+    assert "| 2 | 0.00 | superseded | superseded |" in text
+    assert "| 3 | 4.01 | 6.00 | 1.99 |" in text and "| 1 | 0.00 | 0.00 | — |" in text
+    # GINA off: the DA left (V/eta 64.4) and a demand of 15.9 V clipped at 12 V
+    ud = np.full((11, 3), 3.0)
+    ud[6, 1] = -15.9
+    V = np.full(11, 0.5)
+    V[7] = 64.4
+    text = result_text(
+        BallbotRun(None, _trace(u_demand=ud, V=V, gina=False, u=np.clip(ud, -12, 12)))
+    )
+    assert text.splitlines()[0] == (
+        "**✘ FAILED**: the DA of the active unit was left (max V/η 64.4) and the "
+        "motors over-saturated · GINA off: the set points applied directly"
+    )
+    assert "max |u_i| = **12 V** applied (demanded 15.9 V, clipped at 12 V)" in text
