@@ -168,20 +168,42 @@ def _deg(rad: float) -> float:
     return to_display(float(rad), "rad")
 
 
-def points_table(points: list[Any], active: int = -1) -> str:
-    """Markdown table of the set points (x, y [m], γ [deg], after [s])."""
+def points_table(points: list[Any], active: int = -1, trace: Any = None) -> str:
+    """Markdown table of the set points (x, y [m], γ [deg], after [s]); with
+    the ``trace`` of a run of these set points also its leg [s] (reached -
+    activated; "superseded" or "—" where none)."""
     if not points:
         return "no set points: the first is the start, click the floor to add"
-    rows = ["| # | x [m] | y [m] | γ [deg] | after |", "|---|---|---|---|---|"]
+    legs = None
+    if trace is not None and tuple(trace.set_points) == tuple(points):
+        legs = _legs(trace)
+    head = "| # | x [m] | y [m] | γ [deg] | after |" + (" leg [s] |" if legs else "")
+    rows = [head, "|---|---|---|---|---|" + ("---|" if legs else "")]
     for k, sp in enumerate(points):
         after = "reached" if sp.after is None else f"{sp.after:g} s"
         after = "start" if k == 0 else after
         mark = " ▶" if k == active else ""
         rows.append(
             f"| {k + 1}{mark} | {sp.x:.3g} | {sp.y:.3g} | {_deg(sp.gamma):.4g} "
-            f"| {after} |"
+            f"| {after} |" + (f" {legs[k]} |" if legs else "")
         )
     return "\n".join(rows)
+
+
+def _legs(trace: Any) -> list[str]:
+    """Per set point: its leg [s] (reached - activated), "superseded", "—"."""
+    reached = [float(r) for r in trace.reached]
+    act = [float(a) for a in trace.activated]
+    sup = [bool(v) for v in getattr(trace, "superseded", [False] * len(reached))]
+    out = []
+    for j, r in enumerate(reached):
+        if sup[j] and not math.isfinite(r):
+            out.append("superseded")
+        elif j == 0 or not math.isfinite(r - act[j]):
+            out.append("—")
+        else:
+            out.append(f"{r - act[j]:.2f}")
+    return out
 
 
 def units_text(design: Any) -> str:
@@ -326,7 +348,7 @@ def result_text(run: BallbotRun) -> str:
             if clipped
             else f" (demanded {d_peak:.3g} V)"
         )
-        + f", units' limit {u_max:.3g} V; max V/η of the active unit = "
+        + f", the planar units' s_u_max {u_max:.3g} V; max V/η of the active unit = "
         f"**{st.worst_ratio:.3g}**; units used: {', '.join(st.units)}",
     ]
     if k:
@@ -335,14 +357,11 @@ def result_text(run: BallbotRun) -> str:
             "| # | activated [s] | reached [s] | leg [s] |",
             "|---|---|---|---|",
         ]
+        legs = _legs(tr)
         for j, r in enumerate(st.reached):
             a = act[j] if j < len(act) else math.nan
-            if sup[j] and not math.isfinite(r):
-                reached = leg = "superseded"
-            else:
-                reached = _fmt(r)
-                leg = _fmt(r - a) if j > 0 else "—"
-            lines.append(f"| {j + 1} | {_fmt(a)} | {reached} | {leg} |")
+            reached = "superseded" if legs[j] == "superseded" else _fmt(r)
+            lines.append(f"| {j + 1} | {_fmt(a)} | {reached} | {legs[j]} |")
     return "\n".join(lines)
 
 
@@ -386,7 +405,8 @@ def _options(n: int) -> tuple[str, ...]:
 def refresh_points(ctx: StudioContext, h: BallbotHandles, select: str = "") -> None:
     """Redraw the set-point table, the choice and the scene's markers."""
     pts = list(ctx.session.ballbot_points)
-    h.table.content = points_table(pts)
+    run = h.shown.get("run")
+    h.table.content = points_table(pts, trace=None if run is None else run.trace)
     opts = _options(len(pts))
     keep = select or h.select.value
     h.select.options = opts
@@ -525,6 +545,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
             show(run)
         h.units.content = units_text(run.design)
         view.set_result(result_text(run))
+        with ctx.gui_lock:
+            refresh_points(ctx, h)  # the legs of this run in the table
         return "done"
 
     @job.run.on_click

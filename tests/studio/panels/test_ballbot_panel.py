@@ -230,6 +230,10 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     assert text.startswith("**✔ OK**: inside the active unit's DA throughout")
     leg = tr.reached[1] - tr.activated[1]
     assert f"| 2 | {tr.activated[1]:.2f} | {tr.reached[1]:.2f} | {leg:.2f} |" in text
+    # the set-point table has the legs of this run
+    wait_for(lambda: "leg [s]" in ui.sim.table.content, timeout=10)
+    assert "| start | — |" in ui.sim.table.content
+    assert f"| reached | {leg:.2f} |" in ui.sim.table.content
     # both units' verdicts, with their badge
     for unit in ("PCU", "VCU"):
         d = getattr(ui.sim.shown["run"].design, unit.lower())
