@@ -1,0 +1,42 @@
+"""Trajectories through waypoints (thesis Ch. 8): flat outputs and Algorithm 8.2.1.
+
+``flatness``: the flat output of a linear SISO system (Ex. 2.5.1), the
+parametrisation of states and input from it, and polynomial pieces in
+normalised time (2.56). ``waypoints``: Algorithm 8.2.1 with the bisection (8.8)
+on decoupled SISO flat subsystems that share coupled constraints, and the
+Ballbot's subsystems (12.7)-(12.9).
+"""
+
+from __future__ import annotations
+
+from tsstudio.tracking.flatness import (
+    FlatSystem,
+    flat_system,
+    hermite_coefficients,
+    poly_derivatives,
+)
+from tsstudio.tracking.waypoints import (
+    Constraint,
+    FlatPlant,
+    Piece,
+    TrajectoryResult,
+    algorithm_821,
+    ballbot_plant,
+    bisect_time,
+    sample,
+)
+
+__all__ = [
+    "Constraint",
+    "FlatPlant",
+    "FlatSystem",
+    "Piece",
+    "TrajectoryResult",
+    "algorithm_821",
+    "ballbot_plant",
+    "bisect_time",
+    "flat_system",
+    "hermite_coefficients",
+    "poly_derivatives",
+    "sample",
+]

@@ -1,0 +1,534 @@
+"""Algorithm 8.2.1: a piecewise flat trajectory through waypoints (thesis Sec. 8.2).
+
+The plant is a set of m decoupled linear SISO flat subsystems (one per waypoint
+component Gamma_l, each with a pure-integrator position state) whose virtual
+inputs u~ = (u~_1, ..., u~_m) reach the real inputs through u = G u~ (for the
+Ballbot G = T2^-1 restricted to u~_3 = 0, (12.7)-(12.9)). Constraints are bounds
+|c^T v| <= limit on the stacked vector v = [x_1; ...; x_m; u], so coupled input
+limits are handled jointly.
+
+The cleaned algorithm (methods-tracking §3.1, docs/decisions.md §11):
+
+* V_0 = V_w = 0; for i = 1..w-1 the auxiliary piece Gamma_{i-1} (velocity
+  V_{i-1}) -> Gamma_{i+1} (rest) (8.7) is timed by BISECT (8.8), and for every
+  component that is monotone through Gamma_i the waypoint velocity V_{i,l} is the
+  velocity of the *state* x_l on that piece when it crosses Gamma_{i,l} (8.9);
+  other components get V_{i,l} = 0;
+* V_i is scaled down so that its stationary motion uses at most 90 % of every
+  limit (the printed algorithm can otherwise produce infeasible waypoints);
+* piece i (Gamma_{i-1}, V_{i-1}) -> (Gamma_i, V_i) is timed by BISECT; the final
+  piece i = w, which the printed algorithm omits, is timed too.
+
+BISECT (8.8): t(0) = 0, t(1) = T0, doubled while violated; then
+t(k+1) = t(k) +- |t(k) - t(k-1)| / 2 (up if violated, down if kept) until the peak
+use of the limits lies in [0.95, 1] or k = chi; the shortest kept t is returned.
+Constraints are checked on ``grid`` equidistant points per piece, vectorised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from tsstudio.errors import SpecError
+from tsstudio.tracking.flatness import (
+    FlatSystem,
+    flat_system,
+    hermite_coefficients,
+    poly_derivatives,
+    states_inputs,
+)
+
+Array = np.ndarray
+
+__all__ = [
+    "BALLBOT_T2",
+    "BALLBOT_WAYPOINTS",
+    "TABLE_12_1",
+    "THESIS_FLAT_COEFFICIENT",
+    "Constraint",
+    "FlatPlant",
+    "Piece",
+    "TrajectoryResult",
+    "algorithm_821",
+    "ballbot_plant",
+    "bisect_time",
+    "sample",
+]
+
+BALLBOT_T2 = np.array([[0.0, 1.0, -1.0], [2.0, -1.0, -1.0], [1.0, 1.0, 1.0]])
+"""The Ballbot's input map u~ = T2 u (12.9)."""
+
+BALLBOT_WAYPOINTS = np.array(
+    [[-2.0, 0.0], [0.0, 4.0], [5.0, 10.0], [10.0, 5.0], [12.0, 0.0]]
+)
+"""Waypoints (12.11) Gamma_i = [x, y] in m (gamma = 0 throughout, u~_3 = 0)."""
+
+THESIS_FLAT_COEFFICIENT = 0.35
+"""Thesis-reported (12.10): y_f1 = x + 0.35 beta, y_f2 = y - 0.35 alpha. Never used:
+Ex. 2.5.1 on the matrices gives 0.30184 (O18), shown beside it."""
+
+TABLE_12_1 = {
+    "algorithm_821": {"transition_time": 44.93, "computation_time": 0.76},
+    "pattern_search": {"transition_time": 43.25, "computation_time": 279.92},
+}
+"""Thesis-reported Table 12.1 [s] (Intel Core i5-3230M, MATLAB)."""
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """|weights . v| <= limit on the stacked v = [x_1; ...; x_m; u] (8.6)."""
+
+    name: str
+    weights: Array
+    limit: float
+
+
+@dataclass(frozen=True)
+class FlatPlant:
+    """Decoupled SISO flat subsystems sharing coupled constraints.
+
+    Attributes
+    ----------
+    subsystems : one FlatSystem per waypoint component.
+    pos_index : the position state of each subsystem (a pure integrator: its
+        column of A is zero), lead of its flat output.
+    state_names : names of the stacked states.
+    input_map : (n_u, m) G with u = G u~.
+    input_names : names of the real inputs.
+    constraints : the limits ĉ(x_T, u_T) <= 0 as bounds.
+    """
+
+    subsystems: tuple[FlatSystem, ...]
+    pos_index: tuple[int, ...]
+    state_names: tuple[str, ...]
+    input_map: Array
+    input_names: tuple[str, ...]
+    constraints: tuple[Constraint, ...]
+
+    @property
+    def m(self) -> int:
+        """Number of flat outputs (waypoint components)."""
+        return len(self.subsystems)
+
+    @property
+    def n_states(self) -> int:
+        """Number of stacked states."""
+        return sum(fs.n for fs in self.subsystems)
+
+    def constraint_matrix(self) -> tuple[Array, Array]:
+        """(C, limits): stacked constraint rows and their limits."""
+        C = np.vstack([c.weights for c in self.constraints])
+        return C, np.array([c.limit for c in self.constraints])
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One polynomial piece: flat outputs p_l(s), s = (t - t0)/duration (2.56)."""
+
+    t0: float
+    duration: float
+    coefficients: tuple[Array, ...]
+    v_start: Array
+    v_end: Array
+    peak: Array
+
+
+@dataclass(frozen=True)
+class TrajectoryResult:
+    """Output of Algorithm 8.2.1.
+
+    Attributes
+    ----------
+    pieces : the w pieces with their start times, durations and coefficients.
+    waypoints : (w + 1, m) the waypoints.
+    velocities : (w + 1, m) the waypoint velocities Gamma_dot_i*.
+    total_time : sum of the durations [s].
+    peak : (n_c,) the largest |c . v| / limit over all pieces (grid of the run).
+    constraint_names : names matching ``peak``.
+    compute_time : wall time of the run [s].
+    clamped : indices of waypoints whose velocity the 90 % clamp scaled down.
+    bisections : number of constraint evaluations.
+    """
+
+    pieces: tuple[Piece, ...]
+    waypoints: Array
+    velocities: Array
+    total_time: float
+    peak: Array
+    constraint_names: tuple[str, ...]
+    compute_time: float
+    clamped: tuple[int, ...] = field(default=())
+    bisections: int = 0
+
+
+# ----------------------------------------------------------------------------------
+# plant construction
+
+
+def make_plant(
+    subsystems: list[tuple[Array, Array, int]],
+    input_map: Array,
+    state_names: tuple[str, ...],
+    input_names: tuple[str, ...],
+    state_limits: dict[str, float],
+    input_limits: dict[str, float],
+) -> FlatPlant:
+    """A FlatPlant from (A_l, b_l, position index) triples and bound dictionaries."""
+    flats: list[FlatSystem] = []
+    pos: list[int] = []
+    for l, (A, b, p) in enumerate(subsystems):
+        fs = flat_system(A, b, lead=p, field=f"subsystems[{l}]")
+        if np.any(np.abs(fs.A[:, p]) > 0.0):
+            raise SpecError(
+                f"subsystems[{l}]: state {p} must be a pure integrator (its column of "
+                "A must be zero) to be a waypoint position"
+            )
+        flats.append(fs)
+        pos.append(int(p))
+    n_x = sum(fs.n for fs in flats)
+    G = np.asarray(input_map, dtype=float)
+    if G.shape != (len(input_names), len(flats)):
+        raise SpecError(
+            f"input_map: shape must be ({len(input_names)}, {len(flats)}), got {G.shape}"
+        )
+    if len(state_names) != n_x:
+        raise SpecError(f"state_names: {n_x} names needed, got {len(state_names)}")
+    cons: list[Constraint] = []
+    for name, lim in state_limits.items():
+        if name not in state_names:
+            raise SpecError(f"constraints[{name!r}]: no such state in {state_names}")
+        w = np.zeros(n_x + len(input_names))
+        w[state_names.index(name)] = 1.0
+        cons.append(Constraint(name, w, float(lim)))
+    for name, lim in input_limits.items():
+        if name not in input_names:
+            raise SpecError(f"constraints[{name!r}]: no such input in {input_names}")
+        w = np.zeros(n_x + len(input_names))
+        w[n_x + input_names.index(name)] = 1.0
+        cons.append(Constraint(name, w, float(lim)))
+    for c in cons:
+        if not (np.isfinite(c.limit) and c.limit > 0.0):
+            raise SpecError(
+                f"constraints[{c.name!r}]: limit must be a finite number > 0, got {c.limit}"
+            )
+    return FlatPlant(
+        tuple(flats), tuple(pos), tuple(state_names), G, tuple(input_names), tuple(cons)
+    )
+
+
+def ballbot_subsystems(d_rot: float) -> tuple[tuple[Array, Array], tuple[Array, Array]]:
+    """The decoupled subsystems (12.7)-(12.9) from ``planar_matrices(d_rot)``.
+
+    x1 = [x, beta, x_dot, beta_dot] driven by u~1, x2 = [y, alpha, y_dot, alpha_dot]
+    driven by u~2, with u = T2^-1 u~ and u~3 = 0 (gamma_T = 0).
+
+    Returns
+    -------
+    ((A1, b1), (A2, b2))
+    """
+    from tsstudio.plants.ballbot import planar_matrices
+
+    A, B = planar_matrices(d_rot)  # PCU order [x, y, alpha, beta, x_dot, y_dot, ...]
+    G = np.linalg.inv(BALLBOT_T2)[:, :2]
+    Bt = B @ G
+    out = []
+    for idx, k in (([0, 3, 4, 7], 0), ([1, 2, 5, 6], 1)):
+        Ak = A[np.ix_(idx, idx)]
+        off = np.delete(A[np.ix_(idx, range(8))], idx, axis=1)
+        if np.max(np.abs(off)) > 1e-12 or np.max(np.abs(np.delete(Bt[idx], k, 1))) > 1e-9:
+            raise SpecError(f"d_rot: the planar model does not decouple (subsystem {k + 1})")
+        out.append((Ak, Bt[idx, k]))
+    return out[0], out[1]
+
+
+def ballbot_plant(
+    d_rot: float = 0.1, tilt_limit: float = np.deg2rad(10.0), u_limit: float = 8.0
+) -> FlatPlant:
+    """The Ballbot for Ch. 12: subsystems (12.7)-(12.9), constraints (12.12).
+
+    Parameters
+    ----------
+    d_rot : rotational damping [N m s]; 0.1 (VCU, (C.6)) reproduces Table 12.1,
+        0.8 (PCU, (C.4)) is what the text cites (docs/decisions.md §11).
+    tilt_limit : |alpha_T|, |beta_T| <= 10 deg.
+    u_limit : |u_k,T| <= 8 V = (2/3) u_max.
+    """
+    if not (np.isfinite(d_rot) and d_rot >= 0.0):
+        raise SpecError(f"d_rot: must be a finite number >= 0 N m s, got {d_rot}")
+    (A1, b1), (A2, b2) = ballbot_subsystems(d_rot)
+    return make_plant(
+        [(A1, b1, 0), (A2, b2, 0)],
+        np.linalg.inv(BALLBOT_T2)[:, :2],
+        ("x", "beta", "x_dot", "beta_dot", "y", "alpha", "y_dot", "alpha_dot"),
+        ("u1", "u2", "u3"),
+        {"alpha": tilt_limit, "beta": tilt_limit},
+        {"u1": u_limit, "u2": u_limit, "u3": u_limit},
+    )
+
+
+# ----------------------------------------------------------------------------------
+# pieces
+
+
+def _flat_boundary(fs: FlatSystem, pos: int, gamma: float, v: float) -> Array:
+    """(y_f, ..., y_f^(n)) of the stationary motion through position gamma at speed v.
+
+    x(t) = Psi^-1 [y, v, 0, ..., 0]^T with Psi^-1 e_1 = e_pos (the position is a
+    pure integrator), so the position state is y + (Psi^-1)[pos, 1] v.
+    """
+    y = np.zeros(fs.n + 1)
+    y[0] = gamma - fs.Psi_inv[pos, 1] * v
+    if fs.n > 1:
+        y[1] = v
+    return y
+
+
+def _piece_coefficients(
+    plant: FlatPlant, g0: Array, v0: Array, g1: Array, v1: Array, T: float
+) -> tuple[Array, ...]:
+    out = []
+    for l, fs in enumerate(plant.subsystems):
+        p = plant.pos_index[l]
+        y0 = _flat_boundary(fs, p, g0[l], v0[l])
+        y1 = _flat_boundary(fs, p, g1[l], v1[l])
+        out.append(hermite_coefficients(y0, y1, T))
+    return tuple(out)
+
+
+def _stack(plant: FlatPlant, coeffs: tuple[Array, ...], T: float, s: Array | int) -> Array:
+    """Stacked v = [x_1; ...; x_m; u] (N_v, K) of a piece on the grid s."""
+    xs, ut = [], []
+    for fs, p in zip(plant.subsystems, coeffs, strict=True):
+        Y = poly_derivatives(p, T, fs.n, s)
+        x, u = states_inputs(fs, Y)
+        xs.append(x)
+        ut.append(u)
+    return np.vstack([*xs, plant.input_map @ np.vstack(ut)])
+
+
+def _ratios(plant: FlatPlant, v: Array) -> Array:
+    C, lim = plant.constraint_matrix()
+    return np.max(np.abs(C @ v), axis=1) / lim
+
+
+def bisect_time(
+    ratio_of: Callable[[float], Array],
+    names: tuple[str, ...],
+    T0: float = 20.0,
+    chi: int = 30,
+    band: tuple[float, float] = (0.95, 1.0),
+    max_doublings: int = 12,
+    what: str = "piece",
+) -> tuple[float, Array, int]:
+    """BISECT (8.8): the shortest duration whose peak limit use is <= 1.
+
+    Parameters
+    ----------
+    ratio_of : duration -> (n_c,) peak |c . v| / limit on the piece.
+    names : constraint names for the error message.
+    T0 : t(1) (Ballbot: 20 s); doubled while violated.
+    chi : iteration cap.
+    band : stop when the peak use lies in this band.
+    max_doublings : give up after T0 * 2^max_doublings.
+
+    Returns
+    -------
+    (duration, ratios at it, number of evaluations)
+
+    Raises
+    ------
+    SpecError
+        When no duration up to T0 * 2^max_doublings keeps the constraints
+        (an unreachable constraint); names the worst constraint.
+    """
+    t_prev, t = 0.0, float(T0)
+    r = ratio_of(t)
+    evals = 1
+    d = 0
+    while np.max(r) > band[1]:
+        if d >= max_doublings:
+            k = int(np.argmax(r))
+            raise SpecError(
+                f"constraints[{names[k]!r}]: unreachable on the {what}: even a duration "
+                f"of {t:g} s uses {r[k]:.3g} times the limit"
+            )
+        t *= 2.0
+        d += 1
+        r = ratio_of(t)
+        evals += 1
+    best, best_r = t, r
+    for k in range(1, chi + 1):
+        if k > 1:
+            r = ratio_of(t)
+            evals += 1
+        peak = float(np.max(r))
+        kept = peak <= band[1]
+        if kept and t <= best:
+            best, best_r = t, r
+        if (kept and peak >= band[0]) or k == chi:
+            break
+        step = 0.5 * abs(t - t_prev)
+        t_prev, t = t, (t + step if not kept else t - step)
+    return best, best_r, evals
+
+
+# ----------------------------------------------------------------------------------
+# Algorithm 8.2.1
+
+
+def _check_waypoints(plant: FlatPlant, waypoints: Array) -> Array:
+    W = np.asarray(waypoints, dtype=float)
+    if W.ndim != 2 or W.shape[1] != plant.m or W.shape[0] < 2:
+        raise SpecError(
+            f"waypoints: shape must be (w + 1 >= 2, {plant.m}), got {W.shape}"
+        )
+    bad = np.argwhere(~np.isfinite(W))
+    if bad.size:
+        i, j = bad[0]
+        raise SpecError(f"waypoints[{i}][{j}]: must be a finite number, got {W[i, j]}")
+    for i in range(1, W.shape[0]):
+        if np.all(W[i] == W[i - 1]):
+            raise SpecError(
+                f"waypoints[{i}]: equal to waypoints[{i - 1}] ({W[i].tolist()}); two "
+                "equal waypoints in a row give no piece"
+            )
+    return W
+
+
+def _stationary_peak(plant: FlatPlant, V: Array) -> float:
+    """Peak limit use of the stationary motion with velocity V (position 0)."""
+    xs, ut = [], []
+    for l, fs in enumerate(plant.subsystems):
+        y = _flat_boundary(fs, plant.pos_index[l], 0.0, V[l])
+        x, u = states_inputs(fs, y[:, None])
+        xs.append(x)
+        ut.append(u)
+    v = np.vstack([*xs, plant.input_map @ np.vstack(ut)])
+    return float(np.max(_ratios(plant, v)))
+
+
+def algorithm_821(
+    plant: FlatPlant,
+    waypoints: Array,
+    T0: float = 20.0,
+    chi: int = 30,
+    grid: int = 400,
+    clamp: float = 0.9,
+    band: tuple[float, float] = (0.95, 1.0),
+) -> TrajectoryResult:
+    """Algorithm 8.2.1 with BISECT (8.8), the 90 % clamp and the final piece.
+
+    Parameters
+    ----------
+    plant : the flat subsystems and constraints.
+    waypoints : (w + 1, m) Gamma_0..Gamma_w; rest at both ends.
+    T0 : t(1) of the bisection (Ballbot: 20 s, Sec. 12.2).
+    chi : iteration cap of the bisection.
+    grid : points per piece on which the constraints are checked.
+    clamp : stationary motion at a waypoint uses at most this share of every limit.
+    band : the bisection's stop band for the peak limit use.
+
+    Returns
+    -------
+    TrajectoryResult
+
+    Raises
+    ------
+    SpecError
+        NaN or repeated waypoints (naming the waypoint), or an unreachable
+        constraint (naming the constraint).
+    """
+    t_start = time.perf_counter()
+    W = _check_waypoints(plant, waypoints)
+    if not (isinstance(grid, int) and grid >= 10):
+        raise SpecError(f"grid: must be an integer >= 10, got {grid}")
+    if not 0.0 < clamp < 1.0:
+        raise SpecError(f"clamp: must be in (0, 1), got {clamp}")
+    if not (np.isfinite(T0) and T0 > 0.0):
+        raise SpecError(f"T0: must be a finite number > 0 s, got {T0}")
+    names = tuple(c.name for c in plant.constraints)
+    w = W.shape[0] - 1
+    m = plant.m
+    V = np.zeros((w + 1, m))
+    evals = 0
+    clamped: list[int] = []
+
+    def timer(g0: Array, v0: Array, g1: Array, v1: Array, what: str) -> tuple[float, Array]:
+        nonlocal evals
+
+        def ratio_of(T: float) -> Array:
+            return _ratios(plant, _stack(plant, _piece_coefficients(plant, g0, v0, g1, v1, T), T, grid))
+
+        T, r, k = bisect_time(ratio_of, names, T0=T0, chi=chi, band=band, what=what)
+        evals += k
+        return T, r
+
+    pieces: list[Piece] = []
+    t0 = 0.0
+    for i in range(1, w + 1):
+        if i < w:
+            mono = [
+                (W[i - 1, l] < W[i, l] < W[i + 1, l]) or (W[i - 1, l] > W[i, l] > W[i + 1, l])
+                for l in range(m)
+            ]
+            if any(mono):
+                zero = np.zeros(m)
+                Ta, _ = timer(W[i - 1], V[i - 1], W[i + 1], zero, f"auxiliary piece {i}")
+                co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i + 1], zero, Ta)
+                K = max(4 * grid, 1000)
+                v = _stack(plant, co, Ta, K)
+                off = 0
+                for l, fs in enumerate(plant.subsystems):
+                    if mono[l]:
+                        pos = v[off + plant.pos_index[l]]
+                        vel = np.gradient(pos, Ta / (K - 1))
+                        d = pos - W[i, l]
+                        j = int(np.argmax(d * np.sign(W[i + 1, l] - W[i - 1, l]) >= 0.0))
+                        j = max(j, 1)
+                        a = d[j - 1] / (d[j - 1] - d[j]) if d[j - 1] != d[j] else 0.0
+                        V[i, l] = vel[j - 1] + a * (vel[j] - vel[j - 1])  # (8.9)
+                    off += fs.n
+            peak = _stationary_peak(plant, V[i])
+            if peak > clamp:
+                V[i] *= clamp / peak
+                clamped.append(i)
+        T, r = timer(W[i - 1], V[i - 1], W[i], V[i], f"piece {i}")
+        co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i], V[i], T)
+        pieces.append(Piece(t0, T, co, V[i - 1].copy(), V[i].copy(), r))
+        t0 += T
+    peak = np.max(np.vstack([p.peak for p in pieces]), axis=0)
+    return TrajectoryResult(
+        tuple(pieces),
+        W,
+        V,
+        float(t0),
+        peak,
+        names,
+        time.perf_counter() - t_start,
+        tuple(clamped),
+        evals,
+    )
+
+
+def sample(
+    plant: FlatPlant, result: TrajectoryResult, per_piece: int = 2000
+) -> tuple[Array, Array, Array]:
+    """x_T(t), u_T(t) of a result on a dense grid (2.55).
+
+    Returns
+    -------
+    t : (K,) times; x : (n_x, K) stacked states; u : (n_u, K) real inputs.
+    """
+    ts, xs, us = [], [], []
+    n_x = plant.n_states
+    s = np.linspace(0.0, 1.0, per_piece)
+    for p in result.pieces:
+        v = _stack(plant, p.coefficients, p.duration, s)
+        ts.append(p.t0 + s * p.duration)
+        xs.append(v[:n_x])
+        us.append(v[n_x:])
+    return np.concatenate(ts), np.hstack(xs), np.hstack(us)
