@@ -1,4 +1,4 @@
-"""Flat outputs of linear SISO systems and polynomial pieces (thesis Sec. 2.5, Ex. 2.5.1).
+"""Flat outputs of linear SISO systems and polynomial pieces (Sec. 2.5, Ex. 2.5.1).
 
 For a controllable pair (A, b) with n states the flat output is y_f = psi^T x with
 psi^T = [0, ..., 0, 1] Q_s^-1, Q_s = [b, Ab, ..., A^(n-1) b] (2.60)/(2.61), scaled
@@ -68,7 +68,11 @@ class FlatSystem:
 
 
 def flat_system(
-    A: Array, b: Array, lead: int | None = None, field: str = "(A, b)", tol: float = 1e-9
+    A: Array,
+    b: Array,
+    lead: int | None = None,
+    field: str = "(A, b)",
+    tol: float = 1e-9,
 ) -> FlatSystem:
     """The flat output of (A, b) by Ex. 2.5.1, with the flatness check.
 
@@ -106,7 +110,8 @@ def flat_system(
         worst = min(worst, float(np.linalg.svd(M, compute_uv=False)[-1]) / scale)
     if worst < tol:
         raise SpecError(
-            f"{field}: not flat: (A, b) is not controllable (PBH: the smallest singular "
+            f"{field}: not flat: (A, b) is not controllable (PBH: the smallest "
+            "singular "
             f"value of [A - lambda I, b] over the eigenvalues is {worst:.3g} < {tol:g} "
             f"relative to |[A, b]|), so no flat output y_f = psi^T x exists (Ex. 2.5.1)"
         )
@@ -168,7 +173,7 @@ def _hermite_inverse(r: int) -> Array:
 
 
 def hermite_coefficients(y0: Array, ye: Array, T: float | Array) -> Array:
-    """Coefficients of the minimal-degree polynomial piece in normalised time (2.56)/(2.57).
+    """Coefficients of the minimal-degree piece in normalised time (2.56)/(2.57).
 
     Parameters
     ----------

@@ -28,8 +28,8 @@ Constraints are checked on ``grid`` equidistant points per piece, vectorised.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -193,7 +193,8 @@ def make_plant(
     G = np.asarray(input_map, dtype=float)
     if G.shape != (len(input_names), len(flats)):
         raise SpecError(
-            f"input_map: shape must be ({len(input_names)}, {len(flats)}), got {G.shape}"
+            f"input_map: shape must be ({len(input_names)}, {len(flats)}), "
+            f"got {G.shape}"
         )
     if len(state_names) != n_x:
         raise SpecError(f"state_names: {n_x} names needed, got {len(state_names)}")
@@ -213,7 +214,8 @@ def make_plant(
     for c in cons:
         if not (np.isfinite(c.limit) and c.limit > 0.0):
             raise SpecError(
-                f"constraints[{c.name!r}]: limit must be a finite number > 0, got {c.limit}"
+                f"constraints[{c.name!r}]: limit must be a finite number > 0, "
+                f"got {c.limit}"
             )
     return FlatPlant(
         tuple(flats), tuple(pos), tuple(state_names), G, tuple(input_names), tuple(cons)
@@ -239,8 +241,13 @@ def ballbot_subsystems(d_rot: float) -> tuple[tuple[Array, Array], tuple[Array, 
     for idx, k in (([0, 3, 4, 7], 0), ([1, 2, 5, 6], 1)):
         Ak = A[np.ix_(idx, idx)]
         off = np.delete(A[np.ix_(idx, range(8))], idx, axis=1)
-        if np.max(np.abs(off)) > 1e-12 or np.max(np.abs(np.delete(Bt[idx], k, 1))) > 1e-9:
-            raise SpecError(f"d_rot: the planar model does not decouple (subsystem {k + 1})")
+        if (
+            np.max(np.abs(off)) > 1e-12
+            or np.max(np.abs(np.delete(Bt[idx], k, 1))) > 1e-9
+        ):
+            raise SpecError(
+                f"d_rot: the planar model does not decouple (subsystem {k + 1})"
+            )
         out.append((Ak, Bt[idx, k]))
     return out[0], out[1]
 
@@ -299,7 +306,9 @@ def _piece_coefficients(
     return tuple(out)
 
 
-def _stack(plant: FlatPlant, coeffs: tuple[Array, ...], T: float, s: Array | int) -> Array:
+def _stack(
+    plant: FlatPlant, coeffs: tuple[Array, ...], T: float, s: Array | int
+) -> Array:
     """Stacked v = [x_1; ...; x_m; u] (N_v, K) of a piece on the grid s."""
     xs, ut = [], []
     for fs, p in zip(plant.subsystems, coeffs, strict=True):
@@ -353,7 +362,8 @@ def bisect_time(
         if d >= max_doublings:
             k = int(np.argmax(r))
             raise SpecError(
-                f"constraints[{names[k]!r}]: unreachable on the {what}: even a duration "
+                f"constraints[{names[k]!r}]: unreachable on the {what}: even a "
+                f"duration "
                 f"of {t:g} s uses {r[k]:.3g} times the limit"
             )
         t *= 2.0
@@ -457,11 +467,16 @@ def algorithm_821(
     evals = 0
     clamped: list[int] = []
 
-    def timer(g0: Array, v0: Array, g1: Array, v1: Array, what: str) -> tuple[float, Array]:
+    def timer(
+        g0: Array, v0: Array, g1: Array, v1: Array, what: str
+    ) -> tuple[float, Array]:
         nonlocal evals
 
         def ratio_of(T: float) -> Array:
-            return _ratios(plant, _stack(plant, _piece_coefficients(plant, g0, v0, g1, v1, T), T, grid))
+            return _ratios(
+                plant,
+                _stack(plant, _piece_coefficients(plant, g0, v0, g1, v1, T), T, grid),
+            )
 
         T, r, k = bisect_time(ratio_of, names, T0=T0, chi=chi, band=band, what=what)
         evals += k
@@ -472,12 +487,15 @@ def algorithm_821(
     for i in range(1, w + 1):
         if i < w:
             mono = [
-                (W[i - 1, l] < W[i, l] < W[i + 1, l]) or (W[i - 1, l] > W[i, l] > W[i + 1, l])
+                (W[i - 1, l] < W[i, l] < W[i + 1, l])
+                or (W[i - 1, l] > W[i, l] > W[i + 1, l])
                 for l in range(m)
             ]
             if any(mono):
                 zero = np.zeros(m)
-                Ta, _ = timer(W[i - 1], V[i - 1], W[i + 1], zero, f"auxiliary piece {i}")
+                Ta, _ = timer(
+                    W[i - 1], V[i - 1], W[i + 1], zero, f"auxiliary piece {i}"
+                )
                 co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i + 1], zero, Ta)
                 K = max(4 * grid, 1000)
                 v = _stack(plant, co, Ta, K)
@@ -487,7 +505,9 @@ def algorithm_821(
                         pos = v[off + plant.pos_index[l]]
                         vel = np.gradient(pos, Ta / (K - 1))
                         d = pos - W[i, l]
-                        j = int(np.argmax(d * np.sign(W[i + 1, l] - W[i - 1, l]) >= 0.0))
+                        j = int(
+                            np.argmax(d * np.sign(W[i + 1, l] - W[i - 1, l]) >= 0.0)
+                        )
                         j = max(j, 1)
                         a = d[j - 1] / (d[j - 1] - d[j]) if d[j - 1] != d[j] else 0.0
                         V[i, l] = vel[j - 1] + a * (vel[j] - vel[j - 1])  # (8.9)

@@ -39,7 +39,7 @@ def test_o4_pendulum_flat_output() -> None:
 
 
 def test_o18_ballbot_coefficient_beside_thesis() -> None:
-    """Ex. 2.5.1 on (12.7)-(12.9) gives 0.30184 for both dampings; the thesis prints 0.35."""
+    """Ex. 2.5.1 on (12.7)-(12.9): 0.30184 for both dampings; the thesis prints 0.35."""
     for d_rot in (0.1, 0.8):
         (A1, b1), (A2, b2) = ballbot_subsystems(d_rot)
         f1 = flat_system(A1, b1, lead=0)  # [x, beta, x_dot, beta_dot]
