@@ -90,10 +90,10 @@ class BallbotHandles:
     variant: viser.GuiMarkdownHandle
     table: viser.GuiMarkdownHandle
     select: viser.GuiDropdownHandle
-    x: viser.GuiNumberHandle
-    y: viser.GuiNumberHandle
-    gamma: viser.GuiNumberHandle
-    after: viser.GuiNumberHandle
+    x: viser.GuiTextHandle
+    y: viser.GuiTextHandle
+    gamma: viser.GuiTextHandle
+    after: viser.GuiTextHandle
     apply: viser.GuiButtonHandle
     delete: viser.GuiButtonHandle
     clear: viser.GuiButtonHandle
@@ -387,6 +387,15 @@ def clear_results(ctx: StudioContext) -> None:
         h.shown.pop("da", None)
 
 
+def _number(text: Any) -> float | None:
+    """A field's text as a finite number (None: empty, not a number, nan, inf)."""
+    try:
+        v = float(str(text).strip())
+    except ValueError:
+        return None
+    return v if math.isfinite(v) else None
+
+
 def _refused(err: SpecError) -> str:
     """A refusal with the set point numbered as the table shows it (1-based)."""
     import re
@@ -394,7 +403,10 @@ def _refused(err: SpecError) -> str:
     def one(m: re.Match[str]) -> str:
         return f"set point #{int(m.group(1)) + 1} {m.group(2)}"
 
-    return re.sub(r"ballbot\.set_points\[(\d+)\]\.(\w+)", one, str(err))
+    text = re.sub(r"ballbot\.set_points\[(\d+)\]\.(\w+)", one, str(err))
+    if re.search(r"set point #\d+ after = ", text):
+        text += " (in this field: 0 = when reached)"
+    return text
 
 
 # -- the panel -----------------------------------------------------------------------
@@ -456,10 +468,12 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
         select = gui.add_dropdown(
             "Set point", options=_options(len(s.ballbot_points)), initial_value=NEW
         )
-        x = gui.add_number("x [m]", initial_value=0.0, step=0.1)
-        y = gui.add_number("y [m]", initial_value=0.0, step=0.1)
-        gamma = gui.add_number("γ [deg]", initial_value=0.0, step=1.0)
-        after = gui.add_number("after [s] (0: when reached)", initial_value=0.0)
+        # text fields: a number field of the browser does not send an empty or
+        # unparsable entry, so Apply would reuse a value the user no longer sees
+        x = gui.add_text("x [m]", initial_value="0")
+        y = gui.add_text("y [m]", initial_value="0")
+        gamma = gui.add_text("γ [deg]", initial_value="0")
+        after = gui.add_text("after [s] (0: when reached)", initial_value="0")
         with gui.add_folder(None):
             apply = gui.add_button("Apply set point")
             delete = gui.add_button("Delete set point")
@@ -486,29 +500,34 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
             return
         k = min(int(select.value) - 1, len(pts) - 1)
         sp = pts[k]
-        x.value, y.value, gamma.value = sp.x, sp.y, _deg(sp.gamma)
-        after.value = 0.0 if sp.after is None else sp.after
+        x.value, y.value, gamma.value = (
+            f"{sp.x:g}",
+            f"{sp.y:g}",
+            f"{_deg(sp.gamma):.10g}",
+        )
+        after.value = "0" if sp.after is None else f"{sp.after:g}"
 
     @apply.on_click
     def _(_: viser.GuiEvent) -> None:
         index = _selected(ctx, h)
+        vals = {}
         for name, w in (("x", x), ("y", y), ("γ", gamma), ("after", after)):
-            v = w.value
-            if v is None or not math.isfinite(float(v)):
+            vals[name] = _number(w.value)
+            if vals[name] is None:
                 ctx.notify(
                     "Set point refused",
-                    f"set point #{index + 1} {name}: empty or not a number; "
-                    "nothing changed",
+                    f"set point #{index + 1} {name} = {str(w.value).strip()!r}: "
+                    "empty or not a number; nothing changed",
                     "red",
                 )
                 return
-        a = float(after.value)
+        a = vals["after"]
         try:
             s.set_ballbot_point(
                 index,
-                x.value,
-                y.value,
-                from_display(float(gamma.value), "rad"),
+                vals["x"],
+                vals["y"],
+                from_display(vals["γ"], "rad"),
                 a if a else None,
             )
         except SpecError as err:

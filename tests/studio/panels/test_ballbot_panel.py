@@ -152,7 +152,7 @@ def test_floor_click_adds_or_moves_a_set_point(make_ui):
     assert "2, 3, 4" in texts and len(labels) < 6
     # with a set point chosen, a click moves it (its yaw and timing kept)
     ui.sim.select.value = "3"
-    assert ui.sim.gamma.value == pytest.approx(90.0)  # shown in degrees
+    assert float(ui.sim.gamma.value) == pytest.approx(90.0)  # shown in degrees
     _click(ui, -8.0, 1.0)
     moved = s.ballbot_points[2]
     assert (moved.x, moved.y, moved.gamma, moved.after) == pytest.approx(
@@ -161,7 +161,7 @@ def test_floor_click_adds_or_moves_a_set_point(make_ui):
     assert len(s.ballbot_points) == 6
     # edited in the panel: degrees in, radians kept
     ui.sim.select.value = "6"
-    ui.sim.gamma.value = 45.0
+    ui.sim.gamma.value = "45"
     ui.sim.apply.value = True
     assert s.ballbot_points[5].gamma == pytest.approx(np.pi / 4)
     ui.sim.delete.value = True
@@ -192,17 +192,30 @@ def test_bad_set_points_are_refused_naming_the_field(make_ui):
     # numbered as the table shows it (#6), not 0-based
     assert body.startswith("set point #6 x = 12 m: must be in [-10, 10] m")
     ui.sim.select.value = "2"
-    ui.sim.y.value = float("nan")
+    ui.sim.y.value = "nan"
     ui.sim.apply.value = True
     assert ui.client.notes[-1][:2] == (
         "Set point refused",
-        "set point #2 y: empty or not a number; nothing changed",
+        "set point #2 y = 'nan': empty or not a number; nothing changed",
     )
     assert s.ballbot_points == before  # nothing changed (no silent reuse)
-    ui.sim.y.value = 0.0
-    ui.sim.x.value = 50.0
+    ui.sim.y.value = ""  # an empty field: refused, not the last value reused
+    ui.sim.apply.value = True
+    assert ui.client.notes[-1][1] == (
+        "set point #2 y = '': empty or not a number; nothing changed"
+    )
+    assert s.ballbot_points == before
+    ui.sim.y.value = "0"
+    ui.sim.x.value = "50"
     ui.sim.apply.value = True
     assert ui.client.notes[-1][1].startswith("set point #2 x = 50 m: must be in")
+    assert s.ballbot_points == before
+    ui.sim.x.value = "-9"
+    ui.sim.after.value = "-5"
+    ui.sim.apply.value = True
+    body = ui.client.notes[-1][1]
+    assert body.startswith("set point #2 after = -5 s: must be in (0, 3600] s")
+    assert body.endswith("(in this field: 0 = when reached)")
     assert s.ballbot_points == before
     from tsstudio.errors import SpecError
 
