@@ -23,7 +23,9 @@ from tsstudio.tracking.waypoints import (
     algorithm_821,
     ballbot_plant,
     bisect_time,
+    replan,
     sample,
+    state_at,
 )
 
 __all__ = [
@@ -38,5 +40,7 @@ __all__ = [
     "flat_system",
     "hermite_coefficients",
     "poly_derivatives",
+    "replan",
     "sample",
+    "state_at",
 ]

@@ -36,6 +36,7 @@ import numpy as np
 from tsstudio.errors import SpecError
 from tsstudio.tracking.flatness import (
     FlatSystem,
+    boundary_flat,
     flat_system,
     hermite_coefficients,
     poly_derivatives,
@@ -56,7 +57,10 @@ __all__ = [
     "algorithm_821",
     "ballbot_plant",
     "bisect_time",
+    "replan",
     "sample",
+    "split_limits",
+    "state_at",
 ]
 
 BALLBOT_T2 = np.array([[0.0, 1.0, -1.0], [2.0, -1.0, -1.0], [1.0, 1.0, 1.0]])
@@ -222,6 +226,35 @@ def make_plant(
     )
 
 
+def split_limits(plant: FlatPlant, rho: float) -> tuple[FlatPlant, dict[str, float]]:
+    """The 2-DOF split (2.50)/(2.51) of every limit with rho (Assumption 2.4.1).
+
+    The trajectory gets varpi_T,max = rho varpi_max, the error loop
+    varpi_e,max = varpi_max - varpi_T,max.
+
+    Returns
+    -------
+    (plant with the trajectory's limits, {constraint name: error limit})
+    """
+    if not (np.isfinite(rho) and 0.0 < rho < 1.0):
+        raise SpecError(f"rho: must be in (0, 1) (2.51), got {rho}")
+    cons = tuple(
+        Constraint(c.name, c.weights, rho * c.limit) for c in plant.constraints
+    )
+    err = {c.name: c.limit - rho * c.limit for c in plant.constraints}
+    return (
+        FlatPlant(
+            plant.subsystems,
+            plant.pos_index,
+            plant.state_names,
+            plant.input_map,
+            plant.input_names,
+            cons,
+        ),
+        err,
+    )
+
+
 def ballbot_subsystems(d_rot: float) -> tuple[tuple[Array, Array], tuple[Array, Array]]:
     """The decoupled subsystems (12.7)-(12.9) from ``planar_matrices(d_rot)``.
 
@@ -295,12 +328,18 @@ def _flat_boundary(fs: FlatSystem, pos: int, gamma: float, v: float) -> Array:
 
 
 def _piece_coefficients(
-    plant: FlatPlant, g0: Array, v0: Array, g1: Array, v1: Array, T: float
+    plant: FlatPlant,
+    g0: Array,
+    v0: Array,
+    g1: Array,
+    v1: Array,
+    T: float,
+    start: tuple[Array, ...] | None = None,
 ) -> tuple[Array, ...]:
     out = []
     for l, fs in enumerate(plant.subsystems):
         p = plant.pos_index[l]
-        y0 = _flat_boundary(fs, p, g0[l], v0[l])
+        y0 = start[l] if start is not None else _flat_boundary(fs, p, g0[l], v0[l])
         y1 = _flat_boundary(fs, p, g1[l], v1[l])
         out.append(hermite_coefficients(y0, y1, T))
     return tuple(out)
@@ -332,6 +371,7 @@ def bisect_time(
     band: tuple[float, float] = (0.95, 1.0),
     max_doublings: int = 12,
     what: str = "piece",
+    fallback: bool = False,
 ) -> tuple[float, Array, int]:
     """BISECT (8.8): the shortest duration whose peak limit use is <= 1.
 
@@ -339,10 +379,15 @@ def bisect_time(
     ----------
     ratio_of : duration -> (n_c,) peak |c . v| / limit on the piece.
     names : constraint names for the error message.
-    T0 : t(1) (Ballbot: 20 s); doubled while violated.
+    T0 : t(1) (Ballbot: 20 s); doubled while violated (halved instead when the
+        first doubling makes the violation worse, which only a piece that starts
+        in motion shows).
     chi : iteration cap.
     band : stop when the peak use lies in this band.
     max_doublings : give up after T0 * 2^max_doublings.
+    fallback : when no duration keeps the constraints, return the tried duration
+        with the smallest peak use instead of raising (used for the auxiliary
+        piece of a replan, which only provides waypoint velocities).
 
     Returns
     -------
@@ -358,18 +403,31 @@ def bisect_time(
     r = ratio_of(t)
     evals = 1
     d = 0
+    factor = 2.0
+    tried = [(float(np.max(r)), t, r)]
     while np.max(r) > band[1]:
         if d >= max_doublings:
+            if fallback:
+                _, tb, rb = min(tried, key=lambda e: e[0])
+                return tb, rb, evals
             k = int(np.argmax(r))
             raise SpecError(
-                f"constraints[{names[k]!r}]: unreachable on the {what}: even a "
-                f"duration "
-                f"of {t:g} s uses {r[k]:.3g} times the limit"
+                f"constraints[{names[k]!r}]: unreachable on the {what}: no duration "
+                f"between {T0 / 2**max_doublings:g} s and {T0 * 2**max_doublings:g} s "
+                f"keeps it (at {t:g} s it uses {r[k]:.3g} times the limit)"
             )
-        t *= 2.0
-        d += 1
-        r = ratio_of(t)
+        r_next = ratio_of(t * factor)
         evals += 1
+        if d == 0 and np.max(r_next) > np.max(r):
+            # a piece that starts moving (replanning) gets worse when longer: its
+            # fixed start derivatives scale with T^k; search shorter durations
+            factor = 0.5
+            r_next = ratio_of(t * factor)
+            evals += 1
+        t *= factor
+        r = r_next
+        d += 1
+        tried.append((float(np.max(r)), t, r))
     best, best_r = t, r
     for k in range(1, chi + 1):
         if k > 1:
@@ -429,6 +487,7 @@ def algorithm_821(
     grid: int = 400,
     clamp: float = 0.9,
     band: tuple[float, float] = (0.95, 1.0),
+    start: tuple[Array, Array] | None = None,
 ) -> TrajectoryResult:
     """Algorithm 8.2.1 with BISECT (8.8), the 90 % clamp and the final piece.
 
@@ -441,6 +500,10 @@ def algorithm_821(
     grid : points per piece on which the constraints are checked.
     clamp : stationary motion at a waypoint uses at most this share of every limit.
     band : the bisection's stop band for the peak limit use.
+    start : optional (x0, u0), the stacked state and real input at waypoints[0]
+        (replanning from the current state, Sec. 8.2 pitfall 6); the first piece
+        and the first auxiliary piece start there instead of at rest. Its
+        position components must equal waypoints[0] (see ``replan``).
 
     Returns
     -------
@@ -464,21 +527,30 @@ def algorithm_821(
     w = W.shape[0] - 1
     m = plant.m
     V = np.zeros((w + 1, m))
+    y_start = None
+    if start is not None:
+        y_start, V[0] = _start_flat(plant, W[0], *start)
     evals = 0
     clamped: list[int] = []
 
     def timer(
-        g0: Array, v0: Array, g1: Array, v1: Array, what: str
+        g0: Array,
+        v0: Array,
+        g1: Array,
+        v1: Array,
+        what: str,
+        y0: tuple | None,
+        fallback: bool = False,
     ) -> tuple[float, Array]:
         nonlocal evals
 
         def ratio_of(T: float) -> Array:
-            return _ratios(
-                plant,
-                _stack(plant, _piece_coefficients(plant, g0, v0, g1, v1, T), T, grid),
-            )
+            co = _piece_coefficients(plant, g0, v0, g1, v1, T, y0)
+            return _ratios(plant, _stack(plant, co, T, grid))
 
-        T, r, k = bisect_time(ratio_of, names, T0=T0, chi=chi, band=band, what=what)
+        T, r, k = bisect_time(
+            ratio_of, names, T0=T0, chi=chi, band=band, what=what, fallback=fallback
+        )
         evals += k
         return T, r
 
@@ -493,10 +565,19 @@ def algorithm_821(
             ]
             if any(mono):
                 zero = np.zeros(m)
+                y0 = y_start if i == 1 else None
                 Ta, _ = timer(
-                    W[i - 1], V[i - 1], W[i + 1], zero, f"auxiliary piece {i}"
+                    W[i - 1],
+                    V[i - 1],
+                    W[i + 1],
+                    zero,
+                    f"auxiliary piece {i}",
+                    y0,
+                    fallback=y0 is not None,
                 )
-                co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i + 1], zero, Ta)
+                co = _piece_coefficients(
+                    plant, W[i - 1], V[i - 1], W[i + 1], zero, Ta, y0
+                )
                 K = max(4 * grid, 1000)
                 v = _stack(plant, co, Ta, K)
                 off = 0
@@ -516,8 +597,9 @@ def algorithm_821(
             if peak > clamp:
                 V[i] *= clamp / peak
                 clamped.append(i)
-        T, r = timer(W[i - 1], V[i - 1], W[i], V[i], f"piece {i}")
-        co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i], V[i], T)
+        y0 = y_start if i == 1 else None
+        T, r = timer(W[i - 1], V[i - 1], W[i], V[i], f"piece {i}", y0)
+        co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i], V[i], T, y0)
         pieces.append(Piece(t0, T, co, V[i - 1].copy(), V[i].copy(), r))
         t0 += T
     peak = np.max(np.vstack([p.peak for p in pieces]), axis=0)
@@ -532,6 +614,83 @@ def algorithm_821(
         tuple(clamped),
         evals,
     )
+
+
+def _start_flat(
+    plant: FlatPlant, g0: Array, x0: Array, u0: Array
+) -> tuple[tuple[Array, ...], Array]:
+    """Flat boundary values of the current state and input; its position velocity."""
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    u0 = np.asarray(u0, dtype=float).reshape(-1)
+    if x0.shape != (plant.n_states,) or not np.all(np.isfinite(x0)):
+        raise SpecError(
+            f"start.x: must be {plant.n_states} finite numbers "
+            f"{plant.state_names}, got {x0.tolist()}"
+        )
+    if u0.shape != (len(plant.input_names),) or not np.all(np.isfinite(u0)):
+        raise SpecError(
+            f"start.u: must be {len(plant.input_names)} finite numbers "
+            f"{plant.input_names}, got {u0.tolist()}"
+        )
+    ut, *_ = np.linalg.lstsq(plant.input_map, u0, rcond=None)
+    out, vel, off = [], np.zeros(plant.m), 0
+    for l, fs in enumerate(plant.subsystems):
+        xl = x0[off : off + fs.n]
+        p = plant.pos_index[l]
+        if abs(xl[p] - g0[l]) > 1e-9 * max(1.0, abs(g0[l])):
+            raise SpecError(
+                f"start.x: position {plant.state_names[off + p]} = {xl[p]} must equal "
+                f"waypoints[0][{l}] = {g0[l]}"
+            )
+        out.append(boundary_flat(fs, xl, ut[l]))
+        vel[l] = float((fs.A @ xl + fs.b * ut[l])[p])  # the position's velocity
+        off += fs.n
+    return tuple(out), vel
+
+
+def replan(
+    plant: FlatPlant, x: Array, u: Array, remaining: Array, **kw: object
+) -> TrajectoryResult:
+    """Algorithm 8.2.1 from the current state (x, u) through the remaining waypoints.
+
+    The thesis only times this (0.76 s, Sec. 12.2): replanning is re-running the
+    algorithm with the current position as waypoint 0 and the current state and
+    input as its boundary values (methods-tracking §3.1, pitfall 6).
+    """
+    x = np.asarray(x, dtype=float).reshape(-1)
+    R = np.asarray(remaining, dtype=float)
+    if x.shape != (plant.n_states,):
+        raise SpecError(
+            f"start.x: must be {plant.n_states} numbers {plant.state_names}, "
+            f"got shape {x.shape}"
+        )
+    off, g0 = 0, []
+    for l, fs in enumerate(plant.subsystems):
+        g0.append(x[off + plant.pos_index[l]])
+        off += fs.n
+    if R.ndim != 2:
+        raise SpecError(
+            f"remaining: must be a (k >= 1, {plant.m}) array, got {R.shape}"
+        )
+    W = np.vstack([np.asarray(g0)[None, :], R])
+    return algorithm_821(plant, W, start=(x, u), **kw)  # type: ignore[arg-type]
+
+
+def state_at(
+    plant: FlatPlant, result: TrajectoryResult, t: float | Array
+) -> tuple[Array, Array]:
+    """x_T(t) (n_x, K) and u_T(t) (n_u, K) at given times (clipped to the run)."""
+    t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, result.total_time)
+    starts = np.array([p.t0 for p in result.pieces])
+    k = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
+    n_x = plant.n_states
+    out = np.zeros((n_x + len(plant.input_names), t.size))
+    for j in np.unique(k):
+        p = result.pieces[j]
+        sel = k == j
+        s = np.clip((t[sel] - p.t0) / p.duration, 0.0, 1.0)
+        out[:, sel] = _stack(plant, p.coefficients, p.duration, s)
+    return out[:n_x], out[n_x:]
 
 
 def sample(

@@ -15,7 +15,9 @@ from tsstudio.tracking.waypoints import (
     TABLE_12_1,
     algorithm_821,
     ballbot_plant,
+    replan,
     sample,
+    state_at,
 )
 
 
@@ -109,3 +111,58 @@ def test_unreachable_constraint_names_it() -> None:
         algorithm_821(plant, BALLBOT_WAYPOINTS)
     with pytest.raises(SpecError, match=r"constraints\['u1'\].*> 0"):
         ballbot_plant(u_limit=0.0)
+
+
+def test_replan_from_rest_at_the_start_is_the_plan(vcu) -> None:  # noqa: ANN001
+    plant, r = vcu
+    x0 = np.zeros(plant.n_states)
+    x0[plant.state_names.index("x")], x0[plant.state_names.index("y")] = -2.0, 0.0
+    again = replan(plant, x0, np.zeros(3), BALLBOT_WAYPOINTS[1:])
+    assert again.total_time == pytest.approx(r.total_time, abs=1e-9)
+    np.testing.assert_allclose(again.velocities, r.velocities, atol=1e-9)
+
+
+def test_replan_mid_piece_from_the_current_state(vcu) -> None:  # noqa: ANN001
+    """Pitfall 6: re-run from the current state for the remaining waypoints."""
+    plant, r = vcu
+    t_now = r.pieces[1].t0 + 0.4 * r.pieces[1].duration
+    x, u = state_at(plant, r, t_now)
+    new = replan(plant, x[:, 0], u[:, 0], BALLBOT_WAYPOINTS[2:])
+    x1, u1 = state_at(plant, new, 0.0)
+    np.testing.assert_allclose(x1[:, 0], x[:, 0], atol=1e-9)  # starts where it is
+    np.testing.assert_allclose(u1[:, 0], u[:, 0], atol=1e-9)  # and with its input
+    assert len(new.pieces) == 3
+    assert np.all(_fine_peak(plant, new) <= 1.0 + 1e-9)
+    t, xs, _ = sample(plant, new, per_piece=50)
+    ix, iy = plant.state_names.index("x"), plant.state_names.index("y")
+    ends = [50 * (k + 1) - 1 for k in range(3)]
+    np.testing.assert_allclose(xs[ix, ends], BALLBOT_WAYPOINTS[2:, 0], atol=1e-9)
+    np.testing.assert_allclose(xs[iy, ends], BALLBOT_WAYPOINTS[2:, 1], atol=1e-9)
+    # not asserted: the replanned time (42.5 s from t = 14 s) is longer than what
+    # is left of the plan (29.75 s); the first piece stops at the bisection's 20 s
+    # (peak already in [0.95, 1]); see docs/decisions.md §11.x item 10
+    assert new.velocities[-1].tolist() == [0.0, 0.0]
+
+
+def test_replan_bad_state_names_the_field() -> None:
+    plant = ballbot_plant()
+    with pytest.raises(SpecError, match=r"start\.x"):
+        replan(plant, np.zeros(3), np.zeros(3), BALLBOT_WAYPOINTS[1:])
+    with pytest.raises(SpecError, match=r"start\.u"):
+        replan(plant, np.zeros(8), np.full(3, np.nan), BALLBOT_WAYPOINTS[1:])
+
+
+def test_rho_split_of_every_limit() -> None:
+    """(2.50)/(2.51): rho = 0.7 of 8 V for the trajectory, 2.4 V for the error loop."""
+    from tsstudio.tracking.waypoints import split_limits
+
+    plant = ballbot_plant(d_rot=0.1)
+    traj, err = split_limits(plant, 0.7)
+    lim = {c.name: c.limit for c in traj.constraints}
+    assert lim["u1"] == pytest.approx(5.6) and err["u1"] == pytest.approx(2.4)
+    assert lim["beta"] == pytest.approx(0.7 * np.deg2rad(10.0))
+    r = algorithm_821(traj, BALLBOT_WAYPOINTS)
+    assert np.all(_fine_peak(traj, r) <= 1.0 + 1e-9)
+    assert r.total_time > 43.75  # tighter limits, longer trajectory
+    with pytest.raises(SpecError, match="rho"):
+        split_limits(plant, 1.0)
