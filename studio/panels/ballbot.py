@@ -766,6 +766,13 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> UnitsHandles:
         return _design(ctx, variant)
 
     def on_done(d: Any) -> str:
+        s = ctx.session
+        models = getattr(getattr(d.pcu, "model", None), "A", None)
+        wanted = s.ballbot_models or 360
+        if s.ballbot != variant or (
+            variant == "ts" and models is not None and len(models) != wanted
+        ):
+            return "discarded: the preset or the yaw models changed meanwhile"
         view.set_result(units_text(d))
         run = getattr(ctx, "sim", None)
         if isinstance(run, BallbotHandles):
