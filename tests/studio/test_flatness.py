@@ -127,3 +127,19 @@ def test_parametrisation_matches_a_simulation(which: str) -> None:
     s = np.linspace(0.0, 1.0, 41)
     x_flat, _ = states_inputs(fs, poly_derivatives(p, T, n, s))
     np.testing.assert_allclose(sol.sol(s * T), x_flat, atol=1e-6)
+
+
+def test_pendulum_rest_to_rest_piece_sec_12_1() -> None:
+    """0 -> 1 m in 8 s: s^5 (70 s^4 - 315 s^3 + 540 s^2 - 420 s + 126), max|u_T| 10.53 V.
+
+    The minimal-degree rest-to-rest piece of methods-tracking §2.1 ("[R] caveat");
+    its peak input is a regression value (the thesis's rho = 0.7 is not reproduced).
+    """
+    A, b = pendulum.linearised()
+    fs = flat_system(A, b, lead=1)
+    y0 = boundary_flat(fs, np.zeros(4), 0.0)
+    ye = boundary_flat(fs, np.array([0.0, 1.0, 0.0, 0.0]), 0.0)
+    p = hermite_coefficients(y0, ye, 8.0)
+    np.testing.assert_allclose(p, [0, 0, 0, 0, 0, 126, -420, 540, -315, 70], atol=1e-8)
+    _, u = states_inputs(fs, poly_derivatives(p, 8.0, 4, 20001))
+    assert np.max(np.abs(u)) == pytest.approx(10.53, abs=5e-3)
