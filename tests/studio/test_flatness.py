@@ -130,7 +130,7 @@ def test_parametrisation_matches_a_simulation(which: str) -> None:
 
 
 def test_pendulum_rest_to_rest_piece_sec_12_1() -> None:
-    """0 -> 1 m in 8 s: s^5 (70 s^4 - 315 s^3 + 540 s^2 - 420 s + 126), max|u_T| 10.53 V.
+    """0 -> 1 m in 8 s: s^5 (70 s^4 - 315 s^3 + 540 s^2 - 420 s + 126), 10.53 V peak.
 
     The minimal-degree rest-to-rest piece of methods-tracking §2.1 ("[R] caveat");
     its peak input is a regression value (the thesis's rho = 0.7 is not reproduced).
