@@ -32,16 +32,18 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args()
     thesis = TABLE_12_1["algorithm_821"]
-    for label, d_rot in (
-        ("VCU damping d_rot = 0.1", 0.1),
-        ("PCU damping d_rot = 0.8", 0.8),
+    for label, d_rot, aux in (
+        ("VCU damping d_rot = 0.1, joint auxiliary", 0.1, "joint"),
+        ("VCU damping d_rot = 0.1, per-component auxiliary", 0.1, "per-component"),
+        ("PCU damping d_rot = 0.8, joint auxiliary", 0.8, "joint"),
+        ("PCU damping d_rot = 0.8, per-component auxiliary", 0.8, "per-component"),
     ):
         plant = ballbot_plant(d_rot=d_rot)
-        algorithm_821(plant, BALLBOT_WAYPOINTS)  # warm caches
+        algorithm_821(plant, BALLBOT_WAYPOINTS, auxiliary=aux)  # warm caches
         times = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            r = algorithm_821(plant, BALLBOT_WAYPOINTS)
+            r = algorithm_821(plant, BALLBOT_WAYPOINTS, auxiliary=aux)
             times.append(time.perf_counter() - t0)
         best, med = min(times), statistics.median(times)
         print(f"Algorithm 8.2.1, Ballbot (12.11)/(12.12), {label}:")

@@ -488,6 +488,7 @@ def algorithm_821(
     clamp: float = 0.9,
     band: tuple[float, float] = (0.95, 1.0),
     start: tuple[Array, Array] | None = None,
+    auxiliary: str = "joint",
 ) -> TrajectoryResult:
     """Algorithm 8.2.1 with BISECT (8.8), the 90 % clamp and the final piece.
 
@@ -504,6 +505,10 @@ def algorithm_821(
         (replanning from the current state, Sec. 8.2 pitfall 6); the first piece
         and the first auxiliary piece start there instead of at rest. Its
         position components must equal waypoints[0] (see ``replan``).
+    auxiliary : "joint" (one auxiliary piece (8.7) for all components, all
+        constraints together) or "per-component" (one per monotone component,
+        the others at rest at Gamma_{i-1}; the literal reading of line 3; with a
+        replan start it is not used for the first waypoint's components).
 
     Returns
     -------
@@ -523,6 +528,10 @@ def algorithm_821(
         raise SpecError(f"clamp: must be in (0, 1), got {clamp}")
     if not (np.isfinite(T0) and T0 > 0.0):
         raise SpecError(f"T0: must be a finite number > 0 s, got {T0}")
+    if auxiliary not in ("joint", "per-component"):
+        raise SpecError(
+            f"auxiliary: must be 'joint' or 'per-component', got {auxiliary!r}"
+        )
     names = tuple(c.name for c in plant.constraints)
     w = W.shape[0] - 1
     m = plant.m
@@ -566,33 +575,47 @@ def algorithm_821(
             if any(mono):
                 zero = np.zeros(m)
                 y0 = y_start if i == 1 else None
-                Ta, _ = timer(
-                    W[i - 1],
-                    V[i - 1],
-                    W[i + 1],
-                    zero,
-                    f"auxiliary piece {i}",
-                    y0,
-                    fallback=y0 is not None,
-                )
-                co = _piece_coefficients(
-                    plant, W[i - 1], V[i - 1], W[i + 1], zero, Ta, y0
-                )
-                K = max(4 * grid, 1000)
-                v = _stack(plant, co, Ta, K)
-                off = 0
-                for l, fs in enumerate(plant.subsystems):
-                    if mono[l]:
-                        pos = v[off + plant.pos_index[l]]
-                        vel = np.gradient(pos, Ta / (K - 1))
-                        d = pos - W[i, l]
-                        j = int(
-                            np.argmax(d * np.sign(W[i + 1, l] - W[i - 1, l]) >= 0.0)
-                        )
-                        j = max(j, 1)
-                        a = d[j - 1] / (d[j - 1] - d[j]) if d[j - 1] != d[j] else 0.0
-                        V[i, l] = vel[j - 1] + a * (vel[j] - vel[j - 1])  # (8.9)
-                    off += fs.n
+                if auxiliary == "joint":
+                    jobs = [(mono, W[i - 1], V[i - 1], W[i + 1])]
+                else:  # one auxiliary piece per monotone component, others at rest
+                    jobs = []
+                    for l in range(m):
+                        if mono[l]:
+                            g0, g1 = W[i - 1].copy(), W[i - 1].copy()
+                            v0 = np.zeros(m)
+                            g1[l], v0[l] = W[i + 1, l], V[i - 1, l]
+                            jobs.append(([k == l for k in range(m)], g0, v0, g1))
+                    y0 = None
+                for sel, g0, v0, g1 in jobs:
+                    Ta, _ = timer(
+                        g0,
+                        v0,
+                        g1,
+                        zero,
+                        f"auxiliary piece {i}",
+                        y0,
+                        fallback=y0 is not None,
+                    )
+                    co = _piece_coefficients(plant, g0, v0, g1, zero, Ta, y0)
+                    K = max(4 * grid, 1000)
+                    v = _stack(plant, co, Ta, K)
+                    off = 0
+                    for l, fs in enumerate(plant.subsystems):
+                        if sel[l]:
+                            pos = v[off + plant.pos_index[l]]
+                            vel = np.gradient(pos, Ta / (K - 1))
+                            d = pos - W[i, l]
+                            j = int(
+                                np.argmax(d * np.sign(W[i + 1, l] - W[i - 1, l]) >= 0.0)
+                            )
+                            j = max(j, 1)
+                            a = (
+                                d[j - 1] / (d[j - 1] - d[j])
+                                if d[j - 1] != d[j]
+                                else 0.0
+                            )
+                            V[i, l] = vel[j - 1] + a * (vel[j] - vel[j - 1])  # (8.9)
+                        off += fs.n
             peak = _stationary_peak(plant, V[i])
             if peak > clamp:
                 V[i] *= clamp / peak

@@ -166,3 +166,29 @@ def test_rho_split_of_every_limit() -> None:
     assert r.total_time > 43.75  # tighter limits, longer trajectory
     with pytest.raises(SpecError, match="rho"):
         split_limits(plant, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("d_rot", "auxiliary", "total"),
+    [
+        (0.1, "joint", 43.75),
+        (0.1, "per-component", 46.25),
+        (0.8, "joint", 71.875),
+        (0.8, "per-component", 77.5),
+    ],
+)
+def test_o7_both_auxiliary_readings_bracket_the_thesis(
+    d_rot: float, auxiliary: str, total: float
+) -> None:
+    """methods-tracking §2.2 [R]: VCU 43.75-46.25 s brackets 44.93 s; PCU 72-79 s.
+
+    The totals are sums of multiples of 20/2^k (bisection), regression values.
+    """
+    plant = ballbot_plant(d_rot=d_rot)
+    r = algorithm_821(plant, BALLBOT_WAYPOINTS, auxiliary=auxiliary)
+    assert r.total_time == pytest.approx(total, abs=1e-6)
+    assert np.all(_fine_peak(plant, r) <= 1.0 + 1e-9)
+    if d_rot == 0.1:
+        assert r.total_time == pytest.approx(
+            TABLE_12_1["algorithm_821"]["transition_time"], rel=0.05
+        )
