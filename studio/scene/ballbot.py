@@ -297,6 +297,17 @@ class BallbotView:
             section_size=5.0,
             position=(0.0, 0.0, 0.001),
         )
+        # the floor's scale: the 5 m section lines labelled along the edges
+        self.scale_labels: list[viser.LabelHandle] = []
+        for k, v in enumerate(range(-int(h), int(h) + 1, 5)):
+            self.scale_labels += [
+                scene.add_label(
+                    f"{ROOT}/scale-x{k}", f"x = {v} m", position=(v, -h - 0.4, 0.02)
+                ),
+                scene.add_label(
+                    f"{ROOT}/scale-y{k}", f"y = {v} m", position=(-h - 0.8, v, 0.02)
+                ),
+            ]
 
         @self.floor.on_click
         def _(event: viser.SceneNodePointerEvent) -> None:

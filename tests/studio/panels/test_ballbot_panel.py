@@ -150,6 +150,9 @@ def test_floor_click_adds_or_moves_a_set_point(make_ui):
         t for _, _, t in point_labels([(p.x, p.y) for p in s.ballbot_points])
     )
     assert "2, 3, 4" in texts and len(labels) < 6
+    # the floor's scale (top view): the 5 m lines labelled along two edges
+    scale = [h.text for h in ui.ballbot.scale_labels]
+    assert "x = -10 m" in scale and "y = 10 m" in scale and len(scale) == 10
     # with a set point chosen, a click moves it (its yaw and timing kept)
     ui.sim.select.value = "3"
     assert float(ui.sim.gamma.value) == pytest.approx(90.0)  # shown in degrees
