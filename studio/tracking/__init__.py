@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from tsstudio.tracking.flatness import (
     FlatSystem,
+    TSFlatness,
     flat_system,
     hermite_coefficients,
     poly_derivatives,
+    ts_flatness,
 )
 from tsstudio.tracking.waypoints import (
     Constraint,
@@ -33,6 +35,7 @@ __all__ = [
     "FlatPlant",
     "FlatSystem",
     "Piece",
+    "TSFlatness",
     "TrajectoryResult",
     "algorithm_821",
     "ballbot_plant",
@@ -43,4 +46,5 @@ __all__ = [
     "replan",
     "sample",
     "state_at",
+    "ts_flatness",
 ]

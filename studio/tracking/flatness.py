@@ -29,12 +29,14 @@ Array = np.ndarray
 
 __all__ = [
     "FlatSystem",
+    "TSFlatness",
     "boundary_flat",
     "derivative_basis",
     "flat_system",
     "hermite_coefficients",
     "poly_derivatives",
     "states_inputs",
+    "ts_flatness",
 ]
 
 
@@ -230,3 +232,74 @@ def poly_derivatives(p: Array, T: float, order: int, s: Array | int = 200) -> Ar
     Y = np.einsum("dkj,...j->...dk", D, p)
     scale = float(T) ** -np.arange(order + 1)
     return Y * scale[:, None]
+
+
+@dataclass(frozen=True)
+class TSFlatness:
+    """The flatness check of a single-input T-S model (App. E, Thm E.0.1/E.0.2).
+
+    Attributes
+    ----------
+    psi : (n,) the common flat output y_f = psi^T x of every vertex.
+    Psi : (r, n, n) Psi_i = [psi^T; psi^T A_i; ...; psi^T A_i^(n-1)] per vertex.
+    constant : all Psi_i are equal (Thm E.0.1: flat for the nonlinear system).
+    theorem : "E.0.1" (constant Psi) or "E.0.2" (Psi(theta) = sum h_i Psi_i, every
+        Psi_i of full rank; the theorem also needs each nonlinearity in row j to be
+        n - j + 1 times differentiable, which the matrices cannot show).
+    """
+
+    psi: Array
+    Psi: Array
+    constant: bool
+    theorem: str
+
+
+def ts_flatness(
+    As: Array,
+    bs: Array,
+    lead: int | None = None,
+    field: str = "model",
+    tol: float = 1e-9,
+) -> TSFlatness:
+    """Common flat output of the vertex models (A_i, b_i) of a T-S model (App. E).
+
+    Every vertex must be controllable and give the same psi (up to scale) by
+    Ex. 2.5.1; psi is scaled to a unit lead coefficient (``lead``), or to the
+    first vertex's kappa = 1.
+
+    Raises
+    ------
+    SpecError
+        A vertex is not controllable, or the vertices' flat outputs differ (then
+        no common linear flat output exists; names the vertex).
+    """
+    As = np.asarray(As, dtype=float)
+    bs = np.asarray(bs, dtype=float)
+    if As.ndim != 3 or bs.shape[0] != As.shape[0]:
+        raise SpecError(
+            f"{field}: vertex matrices must be (r, n, n) and (r, n), got {As.shape} "
+            f"and {bs.shape}"
+        )
+    flats = [
+        flat_system(As[i], bs[i], lead=lead, field=f"{field}.vertex[{i}]", tol=tol)
+        for i in range(As.shape[0])
+    ]
+    psi = flats[0].psi
+    for i, fs in enumerate(flats[1:], start=1):
+        q = fs.psi * (psi @ fs.psi) / (fs.psi @ fs.psi)  # same scale as psi
+        if np.linalg.norm(q - psi) > 1e-7 * max(1.0, np.linalg.norm(psi)):
+            raise SpecError(
+                f"{field}.vertex[{i}]: its flat output {np.round(fs.psi, 6).tolist()} "
+                f"differs from vertex 0's {np.round(psi, 6).tolist()}: no common flat "
+                "output psi^T x (App. E)"
+            )
+    n = As.shape[1]
+    Psi = np.stack(
+        [np.vstack([psi @ np.linalg.matrix_power(A, k) for k in range(n)]) for A in As]
+    )
+    for i, P in enumerate(Psi):
+        sv = np.linalg.svd(P, compute_uv=False)
+        if sv[-1] < tol * sv[0]:
+            raise SpecError(f"{field}.vertex[{i}]: Psi_i is singular (Thm E.0.2)")
+    constant = bool(np.allclose(Psi, Psi[0], atol=1e-9 * max(1.0, np.abs(Psi).max())))
+    return TSFlatness(psi, Psi, constant, "E.0.1" if constant else "E.0.2")

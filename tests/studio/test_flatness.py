@@ -143,3 +143,35 @@ def test_pendulum_rest_to_rest_piece_sec_12_1() -> None:
     np.testing.assert_allclose(p, [0, 0, 0, 0, 0, 126, -420, 540, -315, 70], atol=1e-8)
     _, u = states_inputs(fs, poly_derivatives(p, 8.0, 4, 20001))
     assert np.max(np.abs(u)) == pytest.approx(10.53, abs=5e-3)
+
+
+def test_ts_flatness_examples_e01_e02() -> None:
+    """App. E: Ex. E.0.1 (constant Psi = I, Thm E.0.1) and Ex. E.0.2 (Psi_i vertex
+    dependent, [[1, 0], [theta_i, 1]], Thm E.0.2); y_f = x1 in both."""
+    from tsstudio.tracking.flatness import ts_flatness
+
+    b = np.array([[0.0, 1.0], [0.0, 1.0]])
+    # Ex. E.0.1: Q_s = [[0, 1], [1, theta]] for theta in {1, 2}
+    A1 = np.array([[[0.0, 1.0], [-1.0, 1.0]], [[0.0, 1.0], [-3.0, 2.0]]])
+    e1 = ts_flatness(A1, b)
+    np.testing.assert_allclose(e1.psi, [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(e1.Psi, np.stack([np.eye(2)] * 2), atol=1e-12)
+    assert e1.constant and e1.theorem == "E.0.1"
+    # Ex. E.0.2: A = [[theta, 1], [0, 1]], theta in {f_min, f_max} = {1, 3}
+    A2 = np.array([[[1.0, 1.0], [0.0, 1.0]], [[3.0, 1.0], [0.0, 1.0]]])
+    e2 = ts_flatness(A2, b)
+    np.testing.assert_allclose(e2.psi, [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(e2.Psi[0], [[1.0, 0.0], [1.0, 1.0]], atol=1e-12)
+    np.testing.assert_allclose(e2.Psi[1], [[1.0, 0.0], [3.0, 1.0]], atol=1e-12)
+    assert not e2.constant and e2.theorem == "E.0.2"
+
+
+def test_ts_flatness_rejects_differing_flat_outputs() -> None:
+    from tsstudio.tracking.flatness import ts_flatness
+
+    A = np.array([[[0.0, 1.0], [0.0, 0.0]], [[0.0, 1.0], [0.0, 0.0]]])
+    b = np.array([[0.0, 1.0], [1.0, 1.0]])  # vertex 1 has y_f = x1 - x2
+    with pytest.raises(SpecError, match=r"model\.vertex\[1\].*no common flat"):
+        ts_flatness(A, b)
+    with pytest.raises(SpecError, match=r"model\.vertex\[0\].*not flat"):
+        ts_flatness(np.zeros((1, 2, 2)), np.array([[0.0, 1.0]]))
