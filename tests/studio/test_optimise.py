@@ -1,4 +1,4 @@
-"""The optimiser of the waypoint velocities and piece times (issue 13, beyond the thesis).
+"""The optimiser of waypoint velocities and piece times (issue 13, beyond the thesis).
 
 Ballbot (12.11)/(12.12) with VCU damping: the optimised total is below Algorithm
 8.2.1's and below the thesis's pattern search (43.25 s, Table 12.1), every
@@ -82,7 +82,8 @@ def test_every_constraint_kept_on_fine_grid(run, per_piece) -> None:  # noqa: AN
 def test_bounds_12_13_and_clamp_kept(run) -> None:  # noqa: ANN001
     plant, alg, res, info = run
     V, V0 = res.velocities, alg.velocities
-    assert np.all(V >= info.lower - 1e-12) and np.all(V <= info.upper + 1e-12)
+    assert np.all(info.lower - 1e-12 <= V)
+    assert np.all(info.upper + 1e-12 >= V)
     assert np.all(np.abs(V[1:-1] - V0[1:-1]) <= 0.5 + 1e-12)
     # (12.13) literally: |V_ini| - 0.5 <= |V| <= |V_ini| + 0.5
     assert np.all(np.abs(V) <= np.abs(V0) + 0.5 + 1e-12)
