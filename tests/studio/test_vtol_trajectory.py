@@ -38,6 +38,14 @@ def test_rest_to_rest_at_the_waypoints(traj) -> None:  # noqa: ANN001
     np.testing.assert_allclose(traj.u_T[:, [0, -1]], [[9.81, 9.81], [0, 0]], atol=1e-9)
     np.testing.assert_allclose(traj.v_T[:, [0, -1]], [[9.81, 9.81], [0, 0]], atol=1e-9)
     assert traj.coefficients.shape == (2, 12)  # degree 11 (C12-3)
+    # y_f1 = 100 + 100 s(tau), s = -tau^6 (252 tau^5 - 1386 tau^4 + ... - 462)
+    s_poly = [0, 0, 0, 0, 0, 0, 462, -1980, 3465, -3080, 1386, -252]
+    np.testing.assert_allclose(
+        traj.coefficients[0], 100 * np.r_[1, s_poly[1:]], atol=1e-7
+    )
+    np.testing.assert_allclose(
+        traj.coefficients[1], np.r_[100.5, np.zeros(11)], atol=1e-9
+    )
 
 
 def test_open_loop_integration_follows_x_T(traj) -> None:  # noqa: ANN001
