@@ -90,6 +90,42 @@ class VtolTrajectory:
     compute_time: float
     state_names: tuple[str, ...] = STATE_NAMES
 
+    def to_json(self) -> dict:
+        """The trajectory JSON of ``tsstudio trajectory`` (same keys as the CLI's)."""
+        s = self.t / self.t_e
+        Y = poly_derivatives(self.coefficients, self.t_e, 6, s)
+        names = [*LIMIT_NAMES]
+        return {
+            "preset": "vtol/evasive-trajectory",
+            "method": "single rest-to-rest degree-11 piece, BISECT (8.8)",
+            "t": self.t.tolist(),
+            "state_names": list(self.state_names),
+            "input_names": ["u1", "u2"],
+            "x_T": self.x_T.T.tolist(),
+            "u_T": self.u_T.T.tolist(),
+            "v_T": self.v_T.T.tolist(),
+            "flat_outputs": {
+                "names": ["y_f1", "y_f2"],
+                "derivatives": Y.tolist(),
+            },
+            "pieces": [
+                {
+                    "t0": 0.0,
+                    "duration": self.t_e,
+                    "v_start": [0.0, 0.0],
+                    "v_end": [0.0, 0.0],
+                    "coefficients": self.coefficients.tolist(),
+                    "peak": self.ratios.tolist(),
+                }
+            ],
+            "waypoints": [self.x_T[[0, 2], 0].tolist(), self.x_T[[0, 2], -1].tolist()],
+            "constraint_names": names,
+            "peak": self.ratios.tolist(),
+            "peaks": dict(self.peaks),
+            "total_time": self.t_e,
+            "compute_time": self.compute_time,
+        }
+
 
 def _flat_ends(gamma: Array, eps: float) -> tuple[Array, Array]:
     """(2, 6) derivatives 0..5 of y_f at rest at gamma (theta = 0: y_f2 = y + eps)."""

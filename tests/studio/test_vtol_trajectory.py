@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -95,3 +97,12 @@ def test_unreachable_limit_is_named() -> None:
     # |v1| <= 9 is below the hover thrust g = 9.81: no duration keeps it
     with pytest.raises(SpecError, match="v1"):
         evasive_trajectory(limits=VtolLimits(v1=9.0))
+
+
+def test_json_has_the_cli_keys(traj) -> None:  # noqa: ANN001
+    obj = json.loads(json.dumps(traj.to_json()))
+    assert obj["total_time"] == pytest.approx(10.0)
+    assert np.shape(obj["x_T"]) == (traj.t.size, 6)
+    assert np.shape(obj["flat_outputs"]["derivatives"]) == (2, 7, traj.t.size)
+    np.testing.assert_allclose(obj["waypoints"], [[100, 100], [200, 100]], atol=1e-8)
+    assert obj["state_names"][4] == "theta"
