@@ -78,41 +78,51 @@ class OptimiseInfo:
 
 
 class _Timer:
-    """Shortest feasible durations of pieces, vectorised over durations."""
+    """Shortest feasible durations of pieces, vectorised over durations.
+
+    The constraint rows are linear in each flat output's derivatives, so
+    c . v(s_k) = sum_l sum_{d,j} F_l[c, k, d, j] T^-d p_l,j(T) with the fixed tensor
+    F_l = (C M_l)[c, d] s_k-basis[d, k, j] (M_l: derivatives -> stacked v); one
+    matrix product per subsystem gives every constraint on the grid for many T.
+    """
 
     def __init__(self, plant: FlatPlant, grid: int) -> None:
         self.plant = plant
-        self.C, self.lim = plant.constraint_matrix()
+        C, self.lim = plant.constraint_matrix()
         self.grid = grid
-        self.D = [
-            derivative_basis(2 * (fs.n + 1), fs.n, np.linspace(0.0, 1.0, grid))
-            for fs in plant.subsystems
-        ]
+        n_x = plant.n_states
+        self.F: list[Array] = []
+        off = 0
+        for l, fs in enumerate(plant.subsystems):
+            r = fs.n + 1
+            M = np.zeros((C.shape[1], r))  # d v / d (y, y', ..., y^(n))
+            M[off : off + fs.n, : fs.n] = fs.Psi_inv
+            du = np.r_[-fs.a_row, 1.0] / fs.kappa
+            M[n_x:, :] = np.outer(plant.input_map[:, l], du)
+            D = derivative_basis(2 * r, fs.n, np.linspace(0.0, 1.0, grid))
+            F = np.einsum("cd,dkj->ckdj", C @ M, D)
+            self.F.append(F.reshape(C.shape[0] * grid, r * 2 * r))
+            off += fs.n
         self.count = 0
 
     def peaks(self, g0: Array, v0: Array, g1: Array, v1: Array, T: Array) -> Array:
         """(len(T),) peak |c . v| / limit of the piece for each duration T."""
         plant = self.plant
         T = np.asarray(T, dtype=float)
-        xs, ut = [], []
+        acc = None
         for l, fs in enumerate(plant.subsystems):
             p = plant.pos_index[l]
             y0 = _flat_boundary(fs, p, g0[l], v0[l])
             y1 = _flat_boundary(fs, p, g1[l], v1[l])
             r = fs.n + 1
-            scale = T[:, None] ** np.arange(r)
-            co = (
-                np.concatenate([y0 * scale, y1 * scale], axis=1) @ _hermite_inverse(r).T
-            )  # (nT, q)
-            Y = np.einsum("dkj,tj->tdk", self.D[l], co)
-            Y = Y * (T[:, None] ** -np.arange(r))[:, :, None]  # (nT, n + 1, K)
-            z = Y[:, : fs.n]
-            xs.append(np.einsum("ij,tjk->tik", fs.Psi_inv, z))
-            ut.append((Y[:, fs.n] - np.einsum("j,tjk->tk", fs.a_row, z)) / fs.kappa)
-        u = np.einsum("ul,ltk->tuk", plant.input_map, np.stack(ut))
-        v = np.concatenate([*xs, u], axis=1)  # (nT, N_v, K)
-        vals = np.abs(np.einsum("cv,tvk->tck", self.C, v)).max(axis=2) / self.lim
-        return vals.max(axis=1)
+            pw = T[:, None] ** np.arange(r)
+            co = np.concatenate([y0 * pw, y1 * pw], axis=1) @ _hermite_inverse(r).T
+            cs = (co[:, None, :] / pw[:, :, None]).reshape(T.size, -1)  # T^-d p_j
+            term = self.F[l] @ cs.T  # (n_c * K, nT)
+            acc = term if acc is None else acc + term
+        assert acc is not None
+        vals = np.abs(acc).reshape(self.lim.size, self.grid, T.size).max(axis=1)
+        return (vals / self.lim[:, None]).max(axis=0)
 
     def shortest(
         self,
@@ -132,6 +142,11 @@ class _Timer:
         Returns inf when nothing up to 2^12 hint is feasible.
         """
         self.count += 1
+        # a narrow scan first (the hint is usually within 15 %), then the wide one
+        Ts = np.geomspace(0.85 * hint, 1.15 * hint, 8)
+        ok = self.peaks(g0, v0, g1, v1, Ts) <= limit
+        if ok[-1] and not ok[0]:
+            return self._narrow(g0, v0, g1, v1, Ts, ok, limit, rtol)
         lo, hi = hint / 4.0, 2.0 * hint
         for _ in range(12):
             Ts = np.geomspace(lo, hi, 24)
@@ -147,6 +162,21 @@ class _Timer:
                 return float(lo)
             # everything scanned is feasible: look further down
             return self.shortest(g0, v0, g1, v1, lo / 2.0, limit, rtol)
+        return self._narrow(g0, v0, g1, v1, Ts, ok, limit, rtol)
+
+    def _narrow(
+        self,
+        g0: Array,
+        v0: Array,
+        g1: Array,
+        v1: Array,
+        Ts: Array,
+        ok: Array,
+        limit: float,
+        rtol: float,
+    ) -> float:
+        """Narrow the bracket after the last violated scanned duration by 8-sections."""
+        bad = np.flatnonzero(~ok)
         a, b = float(Ts[bad[-1]]), float(Ts[bad[-1] + 1])  # a violated, b kept
         while b - a > rtol * b:
             Ts = np.linspace(a, b, 9)[1:-1]
