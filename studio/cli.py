@@ -149,6 +149,19 @@ def _parser() -> argparse.ArgumentParser:
         "--store", help="project store folder (default: the user's data dir)"
     )
     _scheduler(sv, "local")
+    tr = sub.add_parser(
+        "trajectory", help="plan a waypoint trajectory (Algorithm 8.2.1, Ch. 8)"
+    )
+    tr.add_argument("spec", metavar="SPEC", help="a trajectory preset name")
+    tr.add_argument(
+        "--optimise",
+        action="store_true",
+        help="optimise waypoint velocities and piece times within (12.13)",
+    )
+    tr.add_argument("--out", help="trajectory JSON to write")
+    tr.add_argument(
+        "--budget", type=float, default=1.0, help="optimiser budget [s] (default 1)"
+    )
     return p
 
 
@@ -1012,6 +1025,114 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         studio.stop()
 
 
+def _cmd_trajectory(args: argparse.Namespace) -> int:
+    """``tsstudio trajectory``: Algorithm 8.2.1 (and the optimiser) on a preset."""
+    import json
+
+    from tsstudio.presets import TrajectoryScene, get_preset, trajectory_names
+    from tsstudio.tracking.flatness import poly_derivatives
+    from tsstudio.tracking.optimise import optimise
+    from tsstudio.tracking.waypoints import algorithm_821, ballbot_plant, sample
+
+    if args.spec not in trajectory_names():
+        raise SpecError(
+            f"SPEC {args.spec!r}: not a trajectory preset "
+            f"({', '.join(trajectory_names())})"
+        )
+    if not (np.isfinite(args.budget) and 0.0 < args.budget <= 600.0):
+        raise SpecError(f"--budget = {args.budget:g} s: must be in (0, 600] s")
+    pre = get_preset(args.spec)
+    scene = pre.spec
+    assert isinstance(scene, TrajectoryScene)
+    plant = ballbot_plant(
+        d_rot=scene.d_rot,
+        tilt_limit=float(np.deg2rad(scene.tilt_limit_deg)),
+        u_limit=scene.u_limit,
+    )
+    t_start = time.perf_counter()
+    res = algorithm_821(plant, np.asarray(scene.waypoints, dtype=float))
+    method = "Algorithm 8.2.1"
+    if args.optimise:
+        alg_total = res.total_time
+        res, info = optimise(plant, res.waypoints, initial=res, budget=args.budget)
+        method = (
+            f"optimiser (Powell within (12.13), from Algorithm 8.2.1's "
+            f"{alg_total:.4f} s; {info.evaluations} evaluations, {info.stopped})"
+        )
+    elapsed = time.perf_counter() - t_start
+    print(pre.title)
+    print(f"method       {method}")
+    print(f"total time   {res.total_time:.4f} s")
+    for k, pc in enumerate(res.pieces, start=1):
+        print(
+            f"piece {k}      {pc.t0:9.4f} -> {pc.t0 + pc.duration:9.4f} s "
+            f"(duration {pc.duration:.4f} s)"
+        )
+    for i, (g, v) in enumerate(zip(res.waypoints, res.velocities, strict=True)):
+        print(
+            f"waypoint {i}   Gamma = {np.round(g, 4).tolist()} m, "
+            f"velocity = {np.round(v, 4).tolist()} m/s"
+        )
+    print(
+        "peak use     "
+        + ", ".join(
+            f"{n} {p:.3f}" for n, p in zip(res.constraint_names, res.peak, strict=True)
+        )
+    )
+    print(f"compute time {elapsed:.3f} s")
+    if args.out:
+        per = 500
+        t, x, u = sample(plant, res, per_piece=per)
+        s = np.linspace(0.0, 1.0, per)
+        flat = [
+            np.hstack(
+                [
+                    poly_derivatives(pc.coefficients[l], pc.duration, fs.n, s)
+                    for pc in res.pieces
+                ]
+            ).tolist()
+            for l, fs in enumerate(plant.subsystems)
+        ]
+        obj = {
+            "preset": args.spec,
+            "method": method,
+            "t": t.tolist(),
+            "state_names": list(plant.state_names),
+            "input_names": list(plant.input_names),
+            "x_T": x.T.tolist(),
+            "u_T": u.T.tolist(),
+            "flat_outputs": {
+                "names": [f"y_f{l + 1}" for l in range(plant.m)],
+                "derivatives": flat,
+            },
+            "pieces": [
+                {
+                    "t0": pc.t0,
+                    "duration": pc.duration,
+                    "v_start": pc.v_start.tolist(),
+                    "v_end": pc.v_end.tolist(),
+                    "coefficients": [c.tolist() for c in pc.coefficients],
+                    "peak": pc.peak.tolist(),
+                }
+                for pc in res.pieces
+            ],
+            "waypoints": res.waypoints.tolist(),
+            "velocities": res.velocities.tolist(),
+            "constraint_names": list(res.constraint_names),
+            "peak": res.peak.tolist(),
+            "total_time": res.total_time,
+            "compute_time": elapsed,
+        }
+        try:
+            Path(args.out).write_text(json.dumps(obj))
+        except OSError as err:
+            raise SpecError(
+                f"--out {args.out!r}: cannot write: {err.strerror}"
+            ) from None
+        print(f"wrote        {args.out}")
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tsstudio`` console script."""
     logging.basicConfig(level=logging.WARNING, format="tsstudio: %(message)s")
@@ -1035,6 +1156,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_verify_bundle(args)
         if args.cmd == "sweep":
             return _cmd_sweep(args)
+        if args.cmd == "trajectory":
+            return _cmd_trajectory(args)
     except SpecError as err:
         print(f"tsstudio: error: {err}", file=sys.stderr)
         return EXIT_SPEC

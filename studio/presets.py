@@ -18,8 +18,10 @@ __all__ = [
     "AccScene",
     "BallbotScene",
     "Preset",
+    "TrajectoryScene",
     "get_preset",
     "preset_names",
+    "trajectory_names",
 ]
 
 PENDULUM_UOD = {"phi": 0.44, "phi_dot": 2 * np.pi}
@@ -53,6 +55,24 @@ class BallbotScene:
     variant: str
     set_points: tuple[Any, ...]
     """``tsstudio.setpoint.ballbot.SetPoint`` items; the first is the start."""
+    plant: str = "ballbot"
+    title: str = ""
+    note: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class TrajectoryScene:
+    """A waypoint trajectory of Ch. 8/12 (``tsstudio.tracking``), for
+    ``tsstudio trajectory``: ``kind`` "ballbot-waypoints" is Algorithm 8.2.1 on
+    the waypoints (12.11) with the constraints (12.12) (``ballbot_plant``)."""
+
+    kind: str
+    waypoints: tuple[tuple[float, ...], ...] = ()
+    """Gamma_0..Gamma_w [m]."""
+    d_rot: float = 0.1
+    """Rotational damping [N m s]: 0.1 VCU (C.6), reproduces Table 12.1."""
+    tilt_limit_deg: float = 10.0
+    u_limit: float = 8.0
     plant: str = "ballbot"
     title: str = ""
     note: str = ""
@@ -319,7 +339,34 @@ def _ballbot(variant: str) -> Preset:
     return Preset(f"ballbot/exp-{variant}", title, note, scene)
 
 
+def _ballbot_waypoints() -> Preset:
+    from tsstudio.tracking.waypoints import BALLBOT_WAYPOINTS
+
+    title = "Ballbot: waypoint trajectory, Algorithm 8.2.1 (Sec. 12.2)"
+    note = (
+        "Waypoints (12.11) Gamma = [x, y] (gamma_T = 0), constraints (12.12): "
+        "|alpha_T|, |beta_T| <= 10 deg, |u_k,T| <= 8 V; VCU damping d_rot = 0.1 "
+        "(C.6), the model that reproduces Table 12.1 (44.93 s; 43.75 s here) "
+        "although the text cites (C.4): a reconstruction (docs/decisions.md §9, "
+        "§11). --optimise: velocities and piece times optimised within (12.13) "
+        "(thesis pattern search 43.25 s in 279.92 s). CLI only for now: not in "
+        "the studio's preset list."
+    )
+    scene = TrajectoryScene(
+        "ballbot-waypoints",
+        tuple(tuple(float(v) for v in row) for row in BALLBOT_WAYPOINTS),
+        title=title,
+        note=note,
+    )
+    return Preset("ballbot/waypoints", title, note, scene)
+
+
+_TRAJECTORIES = {"ballbot/waypoints": _ballbot_waypoints}
+"""Trajectory presets (``tsstudio trajectory``); kept out of ``preset_names()``,
+the studio's list, whose design and simulate paths do not take them yet."""
+
 _LAZY = {
+    **_TRAJECTORIES,
     "pendulum/exp-3": _exp3,
     "acc/automaton": lambda: _acc("automaton"),
     "acc/rfs": lambda: _acc("rfs"),
@@ -338,6 +385,11 @@ _ORDER += ["acc/automaton", "acc/rfs", "ballbot/exp-linear", "ballbot/exp-ts"]
 
 def preset_names() -> list[str]:
     return list(_ORDER)
+
+
+def trajectory_names() -> list[str]:
+    """Names of the trajectory presets (``TrajectoryScene``), CLI only for now."""
+    return list(_TRAJECTORIES)
 
 
 def get_preset(name: str) -> Preset:
