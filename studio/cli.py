@@ -1025,6 +1025,46 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         studio.stop()
 
 
+def _vtol_trajectory(args: argparse.Namespace, title: str, scene: object) -> int:
+    """The VTOL's single piece (Sec. 12.3): nothing to optimise (no waypoint)."""
+    import json
+
+    from tsstudio.tracking.vtol import evasive_trajectory
+
+    if args.optimise:
+        raise SpecError(
+            "--optimise: a single rest-to-rest piece has no waypoint velocities to "
+            "optimise (its BISECT time is already on the limit)"
+        )
+    g0, g1 = scene.waypoints  # type: ignore[attr-defined]
+    r = evasive_trajectory(g0, g1)
+    obj = r.to_json()
+    print(title)
+    print(f"method       {obj['method']}")
+    print(f"total time   {r.t_e:.4f} s")
+    print(f"piece 1         0.0000 -> {r.t_e:9.4f} s (duration {r.t_e:.4f} s)")
+    for i, g in enumerate(obj["waypoints"]):
+        print(f"waypoint {i}   Gamma = {np.round(g, 4).tolist()} m, velocity = 0")
+    print(
+        "peak use     "
+        + ", ".join(
+            f"{n} {p:.3f}"
+            for n, p in zip(obj["constraint_names"], obj["peak"], strict=True)
+        )
+    )
+    print("peaks        " + ", ".join(f"{n} {v:.4g}" for n, v in obj["peaks"].items()))
+    print(f"compute time {r.compute_time:.3f} s")
+    if args.out:
+        try:
+            Path(args.out).write_text(json.dumps(obj))
+        except OSError as err:
+            raise SpecError(
+                f"--out {args.out!r}: cannot write: {err.strerror}"
+            ) from None
+        print(f"wrote        {args.out}")
+    return EXIT_OK
+
+
 def _cmd_trajectory(args: argparse.Namespace) -> int:
     """``tsstudio trajectory``: Algorithm 8.2.1 (and the optimiser) on a preset."""
     import json
@@ -1044,6 +1084,8 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     pre = get_preset(args.spec)
     scene = pre.spec
     assert isinstance(scene, TrajectoryScene)
+    if scene.kind == "vtol-evasive":
+        return _vtol_trajectory(args, pre.title, scene)
     plant = ballbot_plant(
         d_rot=scene.d_rot,
         tilt_limit=float(np.deg2rad(scene.tilt_limit_deg)),

@@ -64,7 +64,9 @@ class BallbotScene:
 class TrajectoryScene:
     """A waypoint trajectory of Ch. 8/12 (``tsstudio.tracking``), for
     ``tsstudio trajectory``: ``kind`` "ballbot-waypoints" is Algorithm 8.2.1 on
-    the waypoints (12.11) with the constraints (12.12) (``ballbot_plant``)."""
+    the waypoints (12.11) with the constraints (12.12) (``ballbot_plant``);
+    "vtol-evasive" the single degree-11 piece of Sec. 12.3 between the two
+    waypoints, (12.17)/(12.18) (``tsstudio.tracking.vtol.evasive_trajectory``)."""
 
     kind: str
     waypoints: tuple[tuple[float, ...], ...] = ()
@@ -361,7 +363,28 @@ def _ballbot_waypoints() -> Preset:
     return Preset("ballbot/waypoints", title, note, scene)
 
 
-_TRAJECTORIES = {"ballbot/waypoints": _ballbot_waypoints}
+def _vtol_evasive() -> Preset:
+    title = "VTOL: evasive manoeuvre, one degree-11 piece (Sec. 12.3)"
+    note = (
+        "Rest-to-rest [100, 100] -> [200, 100] m through the flat output (12.15), "
+        "limits (12.17)/(12.18), timed by BISECT (8.8) from 20 s (thesis t_e = "
+        "10 s, max |v1,T| = 14.97). Reconstructions: docs/decisions.md §11.y. "
+        "CLI only for now: not in the studio's preset list."
+    )
+    scene = TrajectoryScene(
+        "vtol-evasive",
+        ((100.0, 100.0), (200.0, 100.0)),
+        plant="vtol",
+        title=title,
+        note=note,
+    )
+    return Preset("vtol/evasive-trajectory", title, note, scene)
+
+
+_TRAJECTORIES = {
+    "ballbot/waypoints": _ballbot_waypoints,
+    "vtol/evasive-trajectory": _vtol_evasive,
+}
 """Trajectory presets (``tsstudio trajectory``); kept out of ``preset_names()``,
 the studio's list, whose design and simulate paths do not take them yet."""
 

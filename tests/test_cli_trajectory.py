@@ -18,8 +18,9 @@ from tsstudio.tracking.waypoints import BALLBOT_WAYPOINTS, ballbot_plant
 
 
 def test_preset_is_cli_only() -> None:
-    assert trajectory_names() == ["ballbot/waypoints"]
-    assert "ballbot/waypoints" not in preset_names()  # the studio's list
+    assert trajectory_names() == ["ballbot/waypoints", "vtol/evasive-trajectory"]
+    for name in trajectory_names():
+        assert name not in preset_names()  # the studio's list
     pre = get_preset("ballbot/waypoints")
     assert isinstance(pre.spec, TrajectoryScene)
     assert pre.spec.d_rot == 0.1 and "VCU" in pre.note and "§9" in pre.note
@@ -71,11 +72,24 @@ def test_optimise(tmp_path, capsys) -> None:  # noqa: ANN001
     assert np.max(np.abs(u)) <= 8.0
 
 
+def test_vtol_evasive(tmp_path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "v.json"
+    argv = ["trajectory", "vtol/evasive-trajectory", "--out", str(out)]
+    assert main(argv) == EXIT_OK
+    text = capsys.readouterr().out
+    assert "total time   10.0000 s" in text and "v1 14.97" in text
+    obj = json.loads(out.read_text())
+    assert obj["total_time"] == pytest.approx(10.0)
+    assert max(obj["peak"]) <= 1.0 and len(obj["pieces"]) == 1
+    assert np.array(obj["x_T"]).shape == (len(obj["t"]), 6)
+
+
 @pytest.mark.parametrize(
     ("argv", "field"),
     [
         (["trajectory", "pendulum/exp-1"], "SPEC"),
         (["trajectory", "nope"], "SPEC"),
+        (["trajectory", "vtol/evasive-trajectory", "--optimise"], "--optimise"),
         (
             ["trajectory", "ballbot/waypoints", "--optimise", "--budget", "0"],
             "--budget",
