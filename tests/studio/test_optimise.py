@@ -146,3 +146,15 @@ def test_bad_input() -> None:
     W[2, 0] = np.nan
     with pytest.raises(SpecError, match=r"waypoints\[2\]\[0\]"):
         optimise(plant, W)
+
+
+def test_from_per_component_reading() -> None:
+    """From the per-component reading's 46.25 s the optimiser also beats 43.25 s."""
+    plant = ballbot_plant(d_rot=0.1)
+    alg = algorithm_821(plant, BALLBOT_WAYPOINTS, auxiliary="per-component")
+    assert alg.total_time == pytest.approx(46.25)
+    res, info = optimise(plant, BALLBOT_WAYPOINTS, initial=alg, budget=None)
+    assert res.total_time <= TABLE_12_1["pattern_search"]["transition_time"]
+    assert res.total_time == pytest.approx(42.42, abs=0.05)
+    assert np.all(_fine_peak(plant, res, 2000) <= 1.0)
+    assert np.all(np.abs(res.velocities - alg.velocities) <= 0.5 + 1e-12)
