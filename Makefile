@@ -42,6 +42,7 @@ bench: $(TSTAMP) chromium
 	PYTHONPATH=. $(BIN)/python bench/bench_acc.py
 	PYTHONPATH=. $(BIN)/python bench/bench_ballbot.py
 	PYTHONPATH=. $(BIN)/python bench/bench_symmetry.py --quick
+	PYTHONPATH=. $(BIN)/python bench/bench_trajectory.py
 
 screenshot: $(TSTAMP) chromium
 	$(BIN)/python docs/screenshot.py docs/studio.png
