@@ -196,22 +196,28 @@ def _summary(design: object) -> str:
     return "\n".join(lines)
 
 
-def _overrides(spec: object, args: argparse.Namespace) -> object:
-    """SPEC with --samples / --mc / --backend applied (each range-checked)."""
+def _effort(args: argparse.Namespace) -> dict[str, int]:
+    """--samples / --mc as DesignSpec fields, each range-checked."""
     from tsstudio.storage.validate import MC_RUNS, SAMPLES
 
-    changes: dict[str, object] = {}
+    out: dict[str, int] = {}
     if getattr(args, "samples", None) is not None:
         if not SAMPLES[0] <= args.samples <= SAMPLES[1]:
             raise SpecError(
                 f"--samples = {args.samples}: must be in [{SAMPLES[0]}, {SAMPLES[1]}]"
             )
-        changes["samples"] = args.samples
+        out["samples"] = args.samples
     if getattr(args, "mc", None) is not None:
         if not MC_RUNS[0] <= args.mc <= MC_RUNS[1]:
             lo, hi = MC_RUNS
             raise SpecError(f"--mc = {args.mc}: must be in [{lo}, {hi}]")
-        changes["mc_runs"] = args.mc
+        out["mc_runs"] = args.mc
+    return out
+
+
+def _overrides(spec: object, args: argparse.Namespace) -> object:
+    """SPEC with --samples / --mc / --backend applied (each range-checked)."""
+    changes: dict[str, object] = dict(_effort(args))
     if getattr(args, "backend", None) is not None:
         changes["backend"] = args.backend
     if not changes:
@@ -326,20 +332,8 @@ def _is_ballbot(spec: object) -> bool:
 def _ballbot_design(scene: object, args: argparse.Namespace) -> object:
     """The scene's two units, with --samples / --mc range-checked."""
     from tsstudio.setpoint.ballbot import design_units
-    from tsstudio.storage.validate import MC_RUNS, SAMPLES
 
-    kw: dict[str, int] = {}
-    if getattr(args, "samples", None) is not None:
-        if not SAMPLES[0] <= args.samples <= SAMPLES[1]:
-            raise SpecError(
-                f"--samples = {args.samples}: must be in [{SAMPLES[0]}, {SAMPLES[1]}]"
-            )
-        kw["samples"] = args.samples
-    if getattr(args, "mc", None) is not None:
-        if not MC_RUNS[0] <= args.mc <= MC_RUNS[1]:
-            lo, hi = MC_RUNS
-            raise SpecError(f"--mc = {args.mc}: must be in [{lo}, {hi}]")
-        kw["mc_runs"] = args.mc
+    kw = _effort(args)
     if getattr(args, "backend", None) not in (None, "clarabel"):
         raise SpecError(
             "--backend: the Ballbot units are solved on the direct path (their "
