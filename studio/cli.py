@@ -1021,6 +1021,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
 def _vtol_trajectory(args: argparse.Namespace, title: str, scene: object) -> int:
     """The VTOL's single piece (Sec. 12.3): nothing to optimise (no waypoint)."""
+    import json
 
     from tsstudio.tracking.vtol import evasive_trajectory
 
@@ -1048,12 +1049,19 @@ def _vtol_trajectory(args: argparse.Namespace, title: str, scene: object) -> int
     print("peaks        " + ", ".join(f"{n} {v:.4g}" for n, v in obj["peaks"].items()))
     print(f"compute time {r.compute_time:.3f} s")
     if args.out:
-        print(f"wrote        {_write_json(args.out, obj)}")
+        try:
+            Path(args.out).write_text(json.dumps(obj))
+        except OSError as err:
+            raise SpecError(
+                f"--out {args.out!r}: cannot write: {err.strerror}"
+            ) from None
+        print(f"wrote        {args.out}")
     return EXIT_OK
 
 
 def _cmd_trajectory(args: argparse.Namespace) -> int:
     """``tsstudio trajectory``: Algorithm 8.2.1 (and the optimiser) on a preset."""
+    import json
 
     from tsstudio.presets import TrajectoryScene, get_preset, trajectory_names
     from tsstudio.tracking.flatness import poly_derivatives
@@ -1151,7 +1159,13 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
             "total_time": res.total_time,
             "compute_time": elapsed,
         }
-        print(f"wrote        {_write_json(args.out, obj)}")
+        try:
+            Path(args.out).write_text(json.dumps(obj))
+        except OSError as err:
+            raise SpecError(
+                f"--out {args.out!r}: cannot write: {err.strerror}"
+            ) from None
+        print(f"wrote        {args.out}")
     return EXIT_OK
 
 
