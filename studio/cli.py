@@ -1019,9 +1019,19 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         studio.stop()
 
 
+def _write_trajectory(path: str, obj: object) -> None:
+    """The trajectory JSON at ``path`` (its folder must exist)."""
+    import json
+
+    try:
+        Path(path).write_text(json.dumps(obj))
+    except OSError as err:
+        raise SpecError(f"--out {path!r}: cannot write: {err.strerror}") from None
+    print(f"wrote        {path}")
+
+
 def _vtol_trajectory(args: argparse.Namespace, title: str, scene: object) -> int:
     """The VTOL's single piece (Sec. 12.3): nothing to optimise (no waypoint)."""
-    import json
 
     from tsstudio.tracking.vtol import evasive_trajectory
 
@@ -1049,19 +1059,12 @@ def _vtol_trajectory(args: argparse.Namespace, title: str, scene: object) -> int
     print("peaks        " + ", ".join(f"{n} {v:.4g}" for n, v in obj["peaks"].items()))
     print(f"compute time {r.compute_time:.3f} s")
     if args.out:
-        try:
-            Path(args.out).write_text(json.dumps(obj))
-        except OSError as err:
-            raise SpecError(
-                f"--out {args.out!r}: cannot write: {err.strerror}"
-            ) from None
-        print(f"wrote        {args.out}")
+        _write_trajectory(args.out, obj)
     return EXIT_OK
 
 
 def _cmd_trajectory(args: argparse.Namespace) -> int:
     """``tsstudio trajectory``: Algorithm 8.2.1 (and the optimiser) on a preset."""
-    import json
 
     from tsstudio.presets import TrajectoryScene, get_preset, trajectory_names
     from tsstudio.tracking.flatness import poly_derivatives
@@ -1159,13 +1162,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
             "total_time": res.total_time,
             "compute_time": elapsed,
         }
-        try:
-            Path(args.out).write_text(json.dumps(obj))
-        except OSError as err:
-            raise SpecError(
-                f"--out {args.out!r}: cannot write: {err.strerror}"
-            ) from None
-        print(f"wrote        {args.out}")
+        _write_trajectory(args.out, obj)
     return EXIT_OK
 
 
