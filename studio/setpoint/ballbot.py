@@ -523,8 +523,7 @@ def run_ballbot(
     def u_star(v: Array, gamma: float) -> Array:
         """u* of a velocity equilibrium at the yaw (ts: the model turns)."""
         if design.variant == "ts":
-            c, sn = np.cos(gamma), np.sin(gamma)
-            v = np.array([c * v[0] + sn * v[1], -sn * v[0] + c * v[1]])
+            v = bb.rotation(-gamma, ((0, 1),), 2) @ v  # u*(gamma) = U R(-gamma) v
         return Uv @ v
 
     def v_point(v: Array) -> Array:
