@@ -444,12 +444,10 @@ class _Plant:
 class _Unit:
     """One planar unit's controller: gains at the yaw, P, level."""
 
-    def __init__(self, design: Design, variant: str, pairs: tuple, n: int) -> None:
+    def __init__(self, design: Design, variant: str) -> None:
         self.P = design.P
         self.eta0 = float(design.level.eta0)
         self.F = design.gains  # (r, m, n)
-        self.variant = variant
-        self.pairs, self.n = pairs, n
         self.blending = yaw_blending(self.F.shape[0]) if variant == "ts" else None
 
     def gain(self, gamma: float) -> Array:
@@ -459,12 +457,6 @@ class _Unit:
         h = self.blending.weights(np.array([[gamma]]))[0]
         k = np.flatnonzero(h)
         return np.tensordot(h[k], self.F[k], axes=1)
-
-    def frame(self, gamma: float) -> Array:
-        """R(gamma) for the T-S variant (its models turn with the yaw), else I."""
-        if self.variant == "ts":
-            return bb.rotation(gamma, self.pairs, self.n)
-        return np.eye(self.n)
 
 
 def run_ballbot(
@@ -492,8 +484,8 @@ def run_ballbot(
     s = design.settings
     t_end = 40.0 * (len(sps) - 1) if t_end is None else float(t_end)
     plant = _Plant(dt)
-    pcu = _Unit(design.pcu, design.variant, bb.PCU_PAIRS, 8)
-    vcu = _Unit(design.vcu, design.variant, bb.VCU_PAIRS, 6)
+    pcu = _Unit(design.pcu, design.variant)
+    vcu = _Unit(design.vcu, design.variant)
     u_lim = design.u_max
     Np = np.zeros((8, 2))
     Np[0, 0] = Np[1, 1] = 1.0  # (7.14)
