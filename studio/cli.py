@@ -1030,46 +1030,11 @@ def _write_trajectory(path: str, obj: object) -> None:
     print(f"wrote        {path}")
 
 
-def _vtol_trajectory(args: argparse.Namespace, title: str, scene: object) -> int:
-    """The VTOL's single piece (Sec. 12.3): nothing to optimise (no waypoint)."""
-
-    from tsstudio.tracking.vtol import evasive_trajectory
-
-    if args.optimise:
-        raise SpecError(
-            "--optimise: a single rest-to-rest piece has no waypoint velocities to "
-            "optimise (its BISECT time is already on the limit)"
-        )
-    g0, g1 = scene.waypoints  # type: ignore[attr-defined]
-    r = evasive_trajectory(g0, g1)
-    obj = r.to_json()
-    print(title)
-    print(f"method       {obj['method']}")
-    print(f"total time   {r.t_e:.4f} s")
-    print(f"piece 1         0.0000 -> {r.t_e:9.4f} s (duration {r.t_e:.4f} s)")
-    for i, g in enumerate(obj["waypoints"]):
-        print(f"waypoint {i}   Gamma = {np.round(g, 4).tolist()} m, velocity = 0")
-    print(
-        "peak use     "
-        + ", ".join(
-            f"{n} {p:.3f}"
-            for n, p in zip(obj["constraint_names"], obj["peak"], strict=True)
-        )
-    )
-    print("peaks        " + ", ".join(f"{n} {v:.4g}" for n, v in obj["peaks"].items()))
-    print(f"compute time {r.compute_time:.3f} s")
-    if args.out:
-        _write_trajectory(args.out, obj)
-    return EXIT_OK
-
-
 def _cmd_trajectory(args: argparse.Namespace) -> int:
-    """``tsstudio trajectory``: Algorithm 8.2.1 (and the optimiser) on a preset."""
+    """``tsstudio trajectory``: a trajectory preset, planned by ``tracking.plan``."""
 
     from tsstudio.presets import TrajectoryScene, get_preset, trajectory_names
-    from tsstudio.tracking.flatness import poly_derivatives
-    from tsstudio.tracking.optimise import optimise
-    from tsstudio.tracking.waypoints import algorithm_821, ballbot_plant, sample
+    from tsstudio.tracking.plan import plan
 
     if args.spec not in trajectory_names():
         raise SpecError(
@@ -1081,33 +1046,24 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     pre = get_preset(args.spec)
     scene = pre.spec
     assert isinstance(scene, TrajectoryScene)
-    if scene.kind == "vtol-evasive":
-        return _vtol_trajectory(args, pre.title, scene)
-    plant = ballbot_plant(
-        d_rot=scene.d_rot,
-        tilt_limit=float(np.deg2rad(scene.tilt_limit_deg)),
-        u_limit=scene.u_limit,
-    )
-    t_start = time.perf_counter()
-    res = algorithm_821(plant, np.asarray(scene.waypoints, dtype=float))
-    method = "Algorithm 8.2.1"
-    if args.optimise:
-        alg_total = res.total_time
-        res, info = optimise(plant, res.waypoints, initial=res, budget=args.budget)
-        method = (
-            f"optimiser (Powell within (12.13), from Algorithm 8.2.1's "
-            f"{alg_total:.4f} s; {info.evaluations} evaluations, {info.stopped})"
+    if args.optimise and scene.kind == "vtol-evasive":
+        raise SpecError(
+            "--optimise: a single rest-to-rest piece has no waypoint velocities to "
+            "optimise (its BISECT time is already on the limit)"
         )
+    t_start = time.perf_counter()
+    p = plan(scene, optimise=args.optimise, budget=args.budget)
     elapsed = time.perf_counter() - t_start
     print(pre.title)
-    print(f"method       {method}")
-    print(f"total time   {res.total_time:.4f} s")
-    for k, pc in enumerate(res.pieces, start=1):
+    print(f"method       {p.method}")
+    print(f"total time   {p.total_time:.4f} s")
+    t0 = 0.0
+    for k, end in enumerate(p.piece_ends, start=1):
         print(
-            f"piece {k}      {pc.t0:9.4f} -> {pc.t0 + pc.duration:9.4f} s "
-            f"(duration {pc.duration:.4f} s)"
+            f"piece {k}      {t0:9.4f} -> {end:9.4f} s (duration {end - t0:.4f} s)"
         )
-    for i, (g, v) in enumerate(zip(res.waypoints, res.velocities, strict=True)):
+        t0 = float(end)
+    for i, (g, v) in enumerate(zip(p.waypoints, p.velocities, strict=True)):
         print(
             f"waypoint {i}   Gamma = {np.round(g, 4).tolist()} m, "
             f"velocity = {np.round(v, 4).tolist()} m/s"
@@ -1115,53 +1071,20 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     print(
         "peak use     "
         + ", ".join(
-            f"{n} {p:.3f}" for n, p in zip(res.constraint_names, res.peak, strict=True)
+            f"{n} {r:.3f}" for n, r in zip(p.constraint_names, p.peak, strict=True)
         )
     )
+    if "peaks" in p.json:
+        print(
+            "peaks        "
+            + ", ".join(f"{n} {v:.4g}" for n, v in p.json["peaks"].items())
+        )
+    for line in p.notes:
+        print(f"note         {line}")
     print(f"compute time {elapsed:.3f} s")
     if args.out:
-        per = 500
-        t, x, u = sample(plant, res, per_piece=per)
-        s = np.linspace(0.0, 1.0, per)
-        flat = [
-            np.hstack(
-                [
-                    poly_derivatives(pc.coefficients[l], pc.duration, fs.n, s)
-                    for pc in res.pieces
-                ]
-            ).tolist()
-            for l, fs in enumerate(plant.subsystems)
-        ]
-        obj = {
-            "preset": args.spec,
-            "method": method,
-            "t": t.tolist(),
-            "state_names": list(plant.state_names),
-            "input_names": list(plant.input_names),
-            "x_T": x.T.tolist(),
-            "u_T": u.T.tolist(),
-            "flat_outputs": {
-                "names": [f"y_f{l + 1}" for l in range(plant.m)],
-                "derivatives": flat,
-            },
-            "pieces": [
-                {
-                    "t0": pc.t0,
-                    "duration": pc.duration,
-                    "v_start": pc.v_start.tolist(),
-                    "v_end": pc.v_end.tolist(),
-                    "coefficients": [c.tolist() for c in pc.coefficients],
-                    "peak": pc.peak.tolist(),
-                }
-                for pc in res.pieces
-            ],
-            "waypoints": res.waypoints.tolist(),
-            "velocities": res.velocities.tolist(),
-            "constraint_names": list(res.constraint_names),
-            "peak": res.peak.tolist(),
-            "total_time": res.total_time,
-            "compute_time": elapsed,
-        }
+        obj = dict(p.json)
+        obj["compute_time"] = elapsed
         _write_trajectory(args.out, obj)
     return EXIT_OK
 

@@ -62,20 +62,28 @@ class BallbotScene:
 
 @dataclass(frozen=True, slots=True)
 class TrajectoryScene:
-    """A waypoint trajectory of Ch. 8/12 (``tsstudio.tracking``), for
-    ``tsstudio trajectory``: ``kind`` "ballbot-waypoints" is Algorithm 8.2.1 on
-    the waypoints (12.11) with the constraints (12.12) (``ballbot_plant``);
-    "vtol-evasive" the single degree-11 piece of Sec. 12.3 between the two
-    waypoints, (12.17)/(12.18) (``tsstudio.tracking.vtol.evasive_trajectory``)."""
+    """A waypoint trajectory of Ch. 8/12, planned by ``tsstudio.tracking.plan``:
+    ``kind`` "ballbot-waypoints" is Algorithm 8.2.1 on the waypoints (12.11) with
+    the constraints (12.12) (``ballbot_plant``); "pendulum-trajectory" the cart
+    positions of Sec. 12.1 on (12.1) with y_f = x - 0.25667 phi; "vtol-evasive"
+    the single degree-11 piece of Sec. 12.3 between the two waypoints,
+    (12.17)/(12.18) (``tsstudio.tracking.vtol.evasive_trajectory``)."""
 
     kind: str
     waypoints: tuple[tuple[float, ...], ...] = ()
-    """Gamma_0..Gamma_w [m]."""
+    """Gamma_0..Gamma_w [m] ([x, y]; the pendulum: [x])."""
     d_rot: float = 0.1
     """Rotational damping [N m s]: 0.1 VCU (C.6), reproduces Table 12.1."""
     tilt_limit_deg: float = 10.0
+    """|alpha_T|, |beta_T| (Ballbot) or |phi_T| (pendulum) [deg]."""
     u_limit: float = 8.0
+    """The Ballbot's |u_k,T| [V]; the pendulum's u_max [V] (the trajectory keeps
+    rho u_max)."""
+    rho: float = 1.0
+    """Share of ``u_limit`` the pendulum's trajectory may use (2.51)."""
     plant: str = "ballbot"
+    name: str = ""
+    """The preset's name (the trajectory JSON's ``preset``)."""
     title: str = ""
     note: str = ""
 
@@ -351,12 +359,12 @@ def _ballbot_waypoints() -> Preset:
         "(C.6), the model that reproduces Table 12.1 (44.93 s; 43.75 s here) "
         "although the text cites (C.4): a reconstruction (docs/decisions.md §9, "
         "§11). --optimise: velocities and piece times optimised within (12.13) "
-        "(thesis pattern search 43.25 s in 279.92 s). CLI only for now: not in "
-        "the studio's preset list."
+        "(thesis pattern search 43.25 s in 279.92 s)."
     )
     scene = TrajectoryScene(
         "ballbot-waypoints",
         tuple(tuple(float(v) for v in row) for row in BALLBOT_WAYPOINTS),
+        name="ballbot/waypoints",
         title=title,
         note=note,
     )
@@ -368,25 +376,48 @@ def _vtol_evasive() -> Preset:
     note = (
         "Rest-to-rest [100, 100] -> [200, 100] m through the flat output (12.15), "
         "limits (12.17)/(12.18), timed by BISECT (8.8) from 20 s (thesis t_e = "
-        "10 s, max |v1,T| = 14.97). Reconstructions: docs/decisions.md §11.y. "
-        "CLI only for now: not in the studio's preset list."
+        "10 s, max |v1,T| = 14.97). Reconstructions: docs/decisions.md §11.y."
     )
     scene = TrajectoryScene(
         "vtol-evasive",
         ((100.0, 100.0), (200.0, 100.0)),
         plant="vtol",
+        name="vtol/evasive-trajectory",
         title=title,
         note=note,
     )
     return Preset("vtol/evasive-trajectory", title, note, scene)
 
 
+def _pendulum_trajectory() -> Preset:
+    title = "Pendulum: cart trajectory through its flat output (Sec. 12.1)"
+    note = (
+        "Linearised pendulum (12.1), flat output y_f = x - 0.25667 phi (12.2), "
+        "rest-to-rest degree-9 pieces 0 -> 1 m -> 0 timed by BISECT (8.8) under "
+        "|u_T| <= 0.7 * 12 V = 8.4 V (2.51) and |phi_T| <= 0.44 rad. The thesis's "
+        "8 s per piece would need 10.53 V (rho 0.88, not 0.7): its exact trajectory "
+        "cannot be recovered (methods-tracking §2.1)."
+    )
+    scene = TrajectoryScene(
+        "pendulum-trajectory",
+        ((0.0,), (1.0,), (0.0,)),
+        tilt_limit_deg=float(np.rad2deg(0.44)),
+        u_limit=12.0,
+        rho=0.7,
+        plant="pendulum",
+        name="pendulum/trajectory",
+        title=title,
+        note=note,
+    )
+    return Preset("pendulum/trajectory", title, note, scene)
+
+
 _TRAJECTORIES = {
+    "pendulum/trajectory": _pendulum_trajectory,
     "ballbot/waypoints": _ballbot_waypoints,
     "vtol/evasive-trajectory": _vtol_evasive,
 }
-"""Trajectory presets (``tsstudio trajectory``); kept out of ``preset_names()``,
-the studio's list, whose design and simulate paths do not take them yet."""
+"""Trajectory presets (``tsstudio trajectory``, the studio's Trajectory panel)."""
 
 _LAZY = {
     **_TRAJECTORIES,
@@ -404,6 +435,7 @@ _ORDER[
     _ORDER.index("pendulum/exp-3-single") : _ORDER.index("pendulum/exp-3-single")
 ] = ["pendulum/exp-3"]
 _ORDER += ["acc/automaton", "acc/rfs", "ballbot/exp-linear", "ballbot/exp-ts"]
+_ORDER += list(_TRAJECTORIES)
 
 
 def preset_names() -> list[str]:
@@ -411,7 +443,7 @@ def preset_names() -> list[str]:
 
 
 def trajectory_names() -> list[str]:
-    """Names of the trajectory presets (``TrajectoryScene``), CLI only for now."""
+    """Names of the trajectory presets (``TrajectoryScene``)."""
     return list(_TRAJECTORIES)
 
 

@@ -17,10 +17,14 @@ from tsstudio.presets import (
 from tsstudio.tracking.waypoints import BALLBOT_WAYPOINTS, ballbot_plant
 
 
-def test_preset_is_cli_only() -> None:
-    assert trajectory_names() == ["ballbot/waypoints", "vtol/evasive-trajectory"]
+def test_trajectory_presets() -> None:
+    assert trajectory_names() == [
+        "pendulum/trajectory",
+        "ballbot/waypoints",
+        "vtol/evasive-trajectory",
+    ]
     for name in trajectory_names():
-        assert name not in preset_names()  # the studio's list
+        assert name in preset_names()  # `tsstudio presets` and the studio list them
     pre = get_preset("ballbot/waypoints")
     assert isinstance(pre.spec, TrajectoryScene)
     assert pre.spec.d_rot == 0.1 and "VCU" in pre.note and "§9" in pre.note
@@ -70,6 +74,20 @@ def test_optimise(tmp_path, capsys) -> None:  # noqa: ANN001
     assert max(obj["peak"]) <= 1.0
     u = np.array(obj["u_T"])
     assert np.max(np.abs(u)) <= 8.0
+
+
+def test_pendulum_trajectory(tmp_path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "p.json"
+    assert main(["trajectory", "pendulum/trajectory", "--out", str(out)]) == EXIT_OK
+    text = capsys.readouterr().out
+    assert "piece 2" in text and "waypoint 2" in text
+    assert "x - (0.25667) phi" in text and "10.53 V" in text
+    obj = json.loads(out.read_text())
+    assert obj["state_names"] == ["phi", "x", "x_dot", "phi_dot"]
+    assert np.max(np.abs(np.array(obj["u_T"]))) <= 8.4
+    np.testing.assert_allclose(
+        obj["flat_outputs"]["psi"][0], [-0.25667, 1.0, 0.0, 0.0], atol=1e-5
+    )
 
 
 def test_vtol_evasive(tmp_path, capsys) -> None:  # noqa: ANN001

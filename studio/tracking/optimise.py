@@ -93,15 +93,20 @@ class _Timer:
         n_x = plant.n_states
         self.F: list[Array] = []
         off = 0
+        n_v, o = plant.n_v, plant.order
         for l, fs in enumerate(plant.subsystems):
             r = fs.n + 1
-            M = np.zeros((C.shape[1], r))  # d v / d (y, y', ..., y^(n))
-            M[off : off + fs.n, : fs.n] = fs.Psi_inv
+            # d [v; v_dot] / d (y, y', ..., y^(n + order)); v_dot uses the shifted ones
+            M = np.zeros((C.shape[1], r + o))
             du = np.r_[-fs.a_row, 1.0] / fs.kappa
-            M[n_x:, :] = np.outer(plant.input_map[:, l], du)
-            D = derivative_basis(2 * r, fs.n, np.linspace(0.0, 1.0, grid))
+            for d in range(o + 1):
+                M[d * n_v + off : d * n_v + off + fs.n, d : d + fs.n] = fs.Psi_inv
+                M[d * n_v + n_x : (d + 1) * n_v, d : d + r] = np.outer(
+                    plant.input_map[:, l], du
+                )
+            D = derivative_basis(2 * r, fs.n + o, np.linspace(0.0, 1.0, grid))
             F = np.einsum("cd,dkj->ckdj", C @ M, D)
-            self.F.append(F.reshape(C.shape[0] * grid, r * 2 * r))
+            self.F.append(F.reshape(C.shape[0] * grid, (r + o) * 2 * r))
             off += fs.n
         self.count = 0
 
@@ -117,7 +122,8 @@ class _Timer:
             r = fs.n + 1
             pw = T[:, None] ** np.arange(r)
             co = np.concatenate([y0 * pw, y1 * pw], axis=1) @ _hermite_inverse(r).T
-            cs = (co[:, None, :] / pw[:, :, None]).reshape(T.size, -1)  # T^-d p_j
+            pd = T[:, None] ** np.arange(r + plant.order)
+            cs = (co[:, None, :] / pd[:, :, None]).reshape(T.size, -1)  # T^-d p_j
             term = self.F[l] @ cs.T  # (n_c * K, nT)
             acc = term if acc is None else acc + term
         assert acc is not None

@@ -84,7 +84,8 @@ TABLE_12_1 = {
 
 @dataclass(frozen=True)
 class Constraint:
-    """|weights . v| <= limit on the stacked v = [x_1; ...; x_m; u] (8.6)."""
+    """|weights . v| <= limit on the stacked v = [x_1; ...; x_m; u] (8.6), or on
+    [v; v_dot] when the plant has rate limits (``FlatPlant.order`` = 1)."""
 
     name: str
     weights: Array
@@ -104,6 +105,9 @@ class FlatPlant:
     input_map : (n_u, m) G with u = G u~.
     input_names : names of the real inputs.
     constraints : the limits ĉ(x_T, u_T) <= 0 as bounds.
+    order : 0 when the constraints act on v = [x; u]; 1 when they act on
+        [v; v_dot] (rate limits such as |u_dot_T| <= u_dot_T,max (12.18)); u_dot
+        needs y_f^(n+1), which the degree-(2n+1) pieces have.
     """
 
     subsystems: tuple[FlatSystem, ...]
@@ -112,6 +116,7 @@ class FlatPlant:
     input_map: Array
     input_names: tuple[str, ...]
     constraints: tuple[Constraint, ...]
+    order: int = 0
 
     @property
     def m(self) -> int:
@@ -123,10 +128,27 @@ class FlatPlant:
         """Number of stacked states."""
         return sum(fs.n for fs in self.subsystems)
 
+    @property
+    def n_v(self) -> int:
+        """Length of v = [x; u]."""
+        return self.n_states + len(self.input_names)
+
     def constraint_matrix(self) -> tuple[Array, Array]:
-        """(C, limits): stacked constraint rows and their limits."""
+        """(C, limits): stacked constraint rows (over v, or [v; v_dot]) and limits."""
         C = np.vstack([c.weights for c in self.constraints])
         return C, np.array([c.limit for c in self.constraints])
+
+    def with_constraints(self, constraints: tuple[Constraint, ...]) -> FlatPlant:
+        """The same subsystems with other constraints (same ``order``)."""
+        return FlatPlant(
+            self.subsystems,
+            self.pos_index,
+            self.state_names,
+            self.input_map,
+            self.input_names,
+            tuple(constraints),
+            self.order,
+        )
 
 
 @dataclass(frozen=True)
@@ -180,8 +202,13 @@ def make_plant(
     input_names: tuple[str, ...],
     state_limits: dict[str, float],
     input_limits: dict[str, float],
+    rate_limits: dict[str, float] | None = None,
 ) -> FlatPlant:
-    """A FlatPlant from (A_l, b_l, position index) triples and bound dictionaries."""
+    """A FlatPlant from (A_l, b_l, position index) triples and bound dictionaries.
+
+    ``rate_limits`` bounds |d/dt| of inputs (or states) by name; the constraint is
+    named ``<name>_dot`` and the plant gets ``order`` 1.
+    """
     flats: list[FlatSystem] = []
     pos: list[int] = []
     for l, (A, b, p) in enumerate(subsystems):
@@ -202,19 +229,26 @@ def make_plant(
         )
     if len(state_names) != n_x:
         raise SpecError(f"state_names: {n_x} names needed, got {len(state_names)}")
+    rates = dict(rate_limits or {})
+    order = 1 if rates else 0
+    n_v = n_x + len(input_names)
+    names = (*state_names, *input_names)
     cons: list[Constraint] = []
-    for name, lim in state_limits.items():
-        if name not in state_names:
-            raise SpecError(f"constraints[{name!r}]: no such state in {state_names}")
-        w = np.zeros(n_x + len(input_names))
-        w[state_names.index(name)] = 1.0
-        cons.append(Constraint(name, w, float(lim)))
-    for name, lim in input_limits.items():
-        if name not in input_names:
-            raise SpecError(f"constraints[{name!r}]: no such input in {input_names}")
-        w = np.zeros(n_x + len(input_names))
-        w[n_x + input_names.index(name)] = 1.0
-        cons.append(Constraint(name, w, float(lim)))
+    for kind, limits, deriv in (
+        ("state", state_limits, 0),
+        ("input", input_limits, 0),
+        ("rate", rates, 1),
+    ):
+        for name, lim in limits.items():
+            pool = state_names if kind == "state" else input_names
+            if kind == "rate":
+                pool = names
+            if name not in pool:
+                raise SpecError(f"constraints[{name!r}]: no such {kind} in {pool}")
+            w = np.zeros((order + 1) * n_v)
+            w[deriv * n_v + names.index(name)] = 1.0
+            label = f"{name}_dot" if deriv else name
+            cons.append(Constraint(label, w, float(lim)))
     for c in cons:
         if not (np.isfinite(c.limit) and c.limit > 0.0):
             raise SpecError(
@@ -222,7 +256,13 @@ def make_plant(
                 f"got {c.limit}"
             )
     return FlatPlant(
-        tuple(flats), tuple(pos), tuple(state_names), G, tuple(input_names), tuple(cons)
+        tuple(flats),
+        tuple(pos),
+        tuple(state_names),
+        G,
+        tuple(input_names),
+        tuple(cons),
+        order,
     )
 
 
@@ -242,17 +282,7 @@ def split_limits(plant: FlatPlant, rho: float) -> tuple[FlatPlant, dict[str, flo
         Constraint(c.name, c.weights, rho * c.limit) for c in plant.constraints
     )
     err = {c.name: c.limit - rho * c.limit for c in plant.constraints}
-    return (
-        FlatPlant(
-            plant.subsystems,
-            plant.pos_index,
-            plant.state_names,
-            plant.input_map,
-            plant.input_names,
-            cons,
-        ),
-        err,
-    )
+    return plant.with_constraints(cons), err
 
 
 def ballbot_subsystems(d_rot: float) -> tuple[tuple[Array, Array], tuple[Array, Array]]:
@@ -348,14 +378,20 @@ def _piece_coefficients(
 def _stack(
     plant: FlatPlant, coeffs: tuple[Array, ...], T: float, s: Array | int
 ) -> Array:
-    """Stacked v = [x_1; ...; x_m; u] (N_v, K) of a piece on the grid s."""
-    xs, ut = [], []
+    """Stacked v = [x_1; ...; x_m; u] (N_v, K) of a piece on the grid s, followed
+    by v_dot when the plant has rate limits (``order`` 1): states_inputs is linear,
+    so v_dot is the same map applied to the derivatives shifted by one."""
+    rows: list[list[Array]] = [[] for _ in range(2 * (plant.order + 1))]
     for fs, p in zip(plant.subsystems, coeffs, strict=True):
-        Y = poly_derivatives(p, T, fs.n, s)
-        x, u = states_inputs(fs, Y)
-        xs.append(x)
-        ut.append(u)
-    return np.vstack([*xs, plant.input_map @ np.vstack(ut)])
+        Y = poly_derivatives(p, T, fs.n + plant.order, s)
+        for d in range(plant.order + 1):
+            x, u = states_inputs(fs, Y[d:])
+            rows[2 * d].append(x)
+            rows[2 * d + 1].append(u)
+    out = []
+    for d in range(plant.order + 1):
+        out += [*rows[2 * d], plant.input_map @ np.vstack(rows[2 * d + 1])]
+    return np.vstack(out)
 
 
 def _ratios(plant: FlatPlant, v: Array) -> Array:
@@ -476,6 +512,8 @@ def _stationary_peak(plant: FlatPlant, V: Array) -> float:
         xs.append(x)
         ut.append(u)
     v = np.vstack([*xs, plant.input_map @ np.vstack(ut)])
+    if plant.order:  # a stationary motion has constant states and inputs
+        v = np.vstack([v, np.zeros_like(v)])
     return float(np.max(_ratios(plant, v)))
 
 
@@ -707,12 +745,12 @@ def state_at(
     starts = np.array([p.t0 for p in result.pieces])
     k = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
     n_x = plant.n_states
-    out = np.zeros((n_x + len(plant.input_names), t.size))
+    out = np.zeros((plant.n_v, t.size))
     for j in np.unique(k):
         p = result.pieces[j]
         sel = k == j
         s = np.clip((t[sel] - p.t0) / p.duration, 0.0, 1.0)
-        out[:, sel] = _stack(plant, p.coefficients, p.duration, s)
+        out[:, sel] = _stack(plant, p.coefficients, p.duration, s)[: plant.n_v]
     return out[:n_x], out[n_x:]
 
 
@@ -732,5 +770,5 @@ def sample(
         v = _stack(plant, p.coefficients, p.duration, s)
         ts.append(p.t0 + s * p.duration)
         xs.append(v[:n_x])
-        us.append(v[n_x:])
+        us.append(v[n_x : plant.n_v])
     return np.concatenate(ts), np.hstack(xs), np.hstack(us)
