@@ -17,6 +17,19 @@ from tsstudio.tracking.flatness import (
     poly_derivatives,
     ts_flatness,
 )
+from tsstudio.tracking.lisa import (
+    LisaResult,
+    NumericalLevel,
+    alpha_controller,
+    alpha_error_input,
+    alpha_lisa,
+    error_limits,
+    eta_closed_form,
+    eta_numerical,
+    example_10_2_1,
+    linear_level,
+    static_allocation,
+)
 from tsstudio.tracking.waypoints import (
     Constraint,
     FlatPlant,
@@ -31,6 +44,17 @@ from tsstudio.tracking.waypoints import (
 )
 
 __all__ = [
+    "LisaResult",
+    "NumericalLevel",
+    "alpha_controller",
+    "alpha_error_input",
+    "alpha_lisa",
+    "error_limits",
+    "eta_closed_form",
+    "eta_numerical",
+    "example_10_2_1",
+    "linear_level",
+    "static_allocation",
     "Constraint",
     "FlatPlant",
     "FlatSystem",

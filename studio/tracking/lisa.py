@@ -109,6 +109,11 @@ def _signal(name: str, s: object, m: int | None = None) -> Array:
     return arr
 
 
+def _max_name(field: str) -> str:
+    """The limit's name for a signal's: u_T -> u_max, u_dot_T -> u_dot_max."""
+    return (field[:-2] if field.endswith("_T") else field) + "_max"
+
+
 def _below_limit(name: str, s: Array, s_max: Array) -> None:
     """Assumption 2.4.1 / (2.51): |s| < s_max everywhere (rho < 1)."""
     ratio = np.abs(s) / s_max
@@ -274,7 +279,7 @@ def eta_closed_form(
         raise SpecError(
             f"{field}_dot: must have the shape of {field} {S.shape}, got {Sd.shape}"
         )
-    smax = _limit(f"{field}_max", s_max, S.shape[1])
+    smax = _limit(_max_name(field), s_max, S.shape[1])
     _below_limit(field, S, smax)
     eta_i, eta_dot_i = _levels(S, Sd, smax, e0)
     eta, eta_dot, index = _aggregate(eta_i, eta_dot_i)
@@ -639,7 +644,7 @@ def eta_numerical(
         raise SpecError(f"Xi = {xi}: must be > 0 (sampling period, (10.7))")
     t_start = float(_finite("t0", t0))
     S = _signal(field, s)
-    smax = _limit(f"{field}_max", s_max, S.shape[1])
+    smax = _limit(_max_name(field), s_max, S.shape[1])
     _below_limit(field, S, smax)
     n_k, m = S.shape
     t_k = t_start + xi * np.arange(n_k)
