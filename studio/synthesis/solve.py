@@ -691,7 +691,10 @@ def build_loop(syn: Synthesis, spec: DesignSpec) -> ClosedLoop:
     act = model.actuator
     tau = None if act is None else act.tau
     udot = None if act is None else np.asarray(spec.udot_max, dtype=float)
-    if model.plant is None:
+    # exogenous premises (a reference's states, Ex. 9.2.1, Thm 9.2.2): no state
+    # gives h_i, so samples and runs draw the vertex blend (premise values
+    # inside the bounds) as for a vertex plant (docs/decisions.md §11.e)
+    if model.plant is None or not model.plant.has_state_premises_only:
         n0 = model.n - (0 if act is None else act.tau.size)
         return ClosedLoop.for_vertices(
             model.A[:, :n0, :n0] if act else model.A,

@@ -261,6 +261,19 @@ def exact_level(design: Design, syn: Synthesis) -> tuple[float, str]:
         return 0.0, "a local (LO) T-S model approximates the plant: no proof"
     Pinv = np.linalg.inv(design.P)
     level, what = np.inf, ""
+    plant = model.plant
+    if not plant.has_state_premises_only:
+        # exogenous premises (Ex. 9.2.1): the model is exact for every state
+        # while the reference keeps the UoD, a condition on the trajectory
+        idx = plant.premise_state_index
+        ext = [z for z, i in zip(plant.premise_names, idx, strict=True) if i is None]
+        cond = ", ".join(
+            f"{z} in [{model.uod[z][0]:.4g}, {model.uod[z][1]:.4g}]" for z in ext
+        )
+        return np.inf, (
+            f"the premises {', '.join(ext)} are exogenous (a reference): exact for "
+            f"every state while {cond} (Thm 9.2.2)"
+        )
     for name, (lo, hi) in model.uod.items():
         if name not in model.state_names:
             return 0.0, f"premise {name} is not a state: the UoD cannot be kept"
