@@ -286,6 +286,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec = load_spec(args.spec)
+    _not_trajectory(spec, args.spec, "design")
     if _is_ballbot(spec):
         return _design_ballbot(spec, args)
     spec = _overrides(spec, args)
@@ -588,11 +589,23 @@ def _design_scene(scene: object, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _not_trajectory(spec: object, arg: str, what: str) -> None:
+    """SpecError when ``spec`` is a trajectory preset (planned, not designed)."""
+    from tsstudio.presets import TrajectoryScene
+
+    if isinstance(spec, TrajectoryScene):
+        raise SpecError(
+            f"SPEC {arg!r}: a trajectory preset (Ch. 8), nothing to {what}; "
+            f"use 'tsstudio trajectory {arg}'"
+        )
+
+
 def _single(spec: object, arg: str, what: str) -> None:
     """SpecError when ``spec`` is not a single design and the command takes one."""
     from tsstudio.synthesis.design import DesignSpec
     from tsstudio.synthesis.nested import NestedSpec
 
+    _not_trajectory(spec, arg, what)
     if isinstance(spec, NestedSpec):
         raise SpecError(
             f"SPEC {arg!r}: a nested design (Alg. 4.2.1, {spec.zeta} levels); "
@@ -701,6 +714,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from tsstudio.synthesis.pipeline import synthesize
 
     spec, scenario = load_project(args.spec)
+    _not_trajectory(spec, args.spec, "simulate")
     if _is_ballbot(spec):
         return _simulate_ballbot(spec, args)
     if _is_scene(spec):

@@ -119,3 +119,14 @@ def test_errors(argv, field, capsys) -> None:  # noqa: ANN001
     assert main(argv) == EXIT_SPEC
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and field in err[0]
+
+
+@pytest.mark.parametrize("cmd", ["design", "simulate", "export"])
+def test_other_commands_refuse_trajectory_presets(cmd, tmp_path, capsys) -> None:  # noqa: ANN001
+    argv = [cmd, "pendulum/trajectory"]
+    if cmd == "export":
+        argv += ["--out", str(tmp_path / "b")]
+    assert main(argv) == EXIT_SPEC
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "tsstudio trajectory pendulum/trajectory" in err[0]
+    assert not (tmp_path / "b").exists()
