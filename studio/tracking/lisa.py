@@ -345,6 +345,11 @@ def _derivative(
 ) -> Array:
     if given is not None:
         return _signal(name, given, s.shape[1])
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        raise SpecError(
+            f"{name}: not given, and t is not strictly increasing (repeated "
+            "times, e.g. piece ends); pass the derivative"
+        )
     if t.size < 3:
         raise SpecError(
             f"{name}: not given, and t has fewer than 3 samples to differentiate"
@@ -386,7 +391,8 @@ def alpha_lisa(
     Parameters
     ----------
     t : (K,) float
-        Strictly increasing sample times.
+        Non-decreasing sample times (a repeated time, e.g. a piece end, is
+        fine when every derivative is given).
     u_T, u_dot_T, u_ddot_T : (K, m) float, optional
         Feedforward input and its derivatives; a missing derivative is taken
         by ``np.gradient`` (said in ``derivatives``).
@@ -410,8 +416,8 @@ def alpha_lisa(
     tt = _finite("t", t)
     if tt.ndim != 1 or tt.size < 1:
         raise SpecError(f"t: must be a non-empty vector (K,), got shape {tt.shape}")
-    if tt.size > 1 and np.any(np.diff(tt) <= 0):
-        raise SpecError("t: must be strictly increasing")
+    if tt.size > 1 and np.any(np.diff(tt) < 0):
+        raise SpecError("t: must be non-decreasing (sample times)")
     b = float(_finite("beta", beta))
     if b <= 0:
         raise SpecError(f"beta = {b}: must be > 0 (A.20)")

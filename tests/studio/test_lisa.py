@@ -428,10 +428,16 @@ def test_bad_inputs_name_the_field() -> None:
         alpha_lisa(t, u_T=np.zeros(5), u_dot_T=np.zeros(5), u_max=-1.0)
     with pytest.raises(SpecError, match="u_max: must have 2 entries"):
         eta_closed_form(np.zeros((3, 2)), np.zeros((3, 2)), np.ones(3), field="u_T")
-    with pytest.raises(SpecError, match="strictly increasing"):
+    with pytest.raises(SpecError, match="non-decreasing"):
         alpha_lisa(
-            np.array([0.0, 1.0, 1.0]), u_T=np.zeros(3), u_dot_T=np.zeros(3), u_max=1
+            np.array([0.0, 1.0, 0.5]), u_T=np.zeros(3), u_dot_T=np.zeros(3), u_max=1
         )
+    with pytest.raises(SpecError, match="u_dot_T: not given, and t is not strictly"):
+        alpha_lisa(np.array([0.0, 1.0, 1.0, 2.0]), u_T=np.zeros(4), u_max=1)
+    ok = alpha_lisa(
+        np.array([0.0, 1.0, 1.0]), u_T=np.zeros(3), u_dot_T=np.zeros(3), u_max=1
+    )
+    assert ok.alpha_L == ok.beta
     with pytest.raises(SpecError, match="at least one of"):
         alpha_lisa(t)
     with pytest.raises(SpecError, match="rho = 1.0"):
@@ -448,3 +454,20 @@ def test_bad_inputs_name_the_field() -> None:
         eta_numerical(lambda z: 1.0, np.zeros(3), 1.0, 0.1, t=np.array([0.5]))
     with pytest.raises(SpecError, match="kind"):
         error_limits(1.0, np.zeros(2), kind="angle")  # type: ignore[arg-type]
+
+
+def test_pendulum_trajectory_alpha_L() -> None:
+    """LISA on the project's pendulum/trajectory plan (rho = 0.7, u_max = 12 V).
+
+    The thesis reports alpha_L = 1 for Sec. 12.1; the plan of Algorithm 8.2.1
+    with the static share 0.7 * 12 = 8.4 V gives 1.007 by the closed form (A.16)
+    (measured 2026-12-14; the plan module belongs to the lead).
+    """
+    from tsstudio.presets import get_preset
+    from tsstudio.tracking.plan import plan
+
+    pl = plan(get_preset("pendulum/trajectory").spec)
+    assert np.abs(pl.u).max() < 0.7 * 12.0
+    r = alpha_lisa(pl.t, u_T=pl.u.T, u_dot_T=pl.u_dot.T, u_max=12.0)
+    assert r.alpha_L == pytest.approx(1.0, abs=0.05)
+    assert r.eta_min >= (1 - 0.7) ** 2 - 1e-12  # (2.51): u_e,max >= 0.3 u_max
