@@ -9,6 +9,23 @@ Ballbot's subsystems (12.7)-(12.9).
 
 from __future__ import annotations
 
+from tsstudio.tracking.error import (
+    VTOL_F_12_21,
+    ErrorDesign,
+    ErrorModel,
+    SenlBounds,
+    between_margin,
+    design_error,
+    ex_9_2_1_spec,
+    lo_error_model,
+    pendulum_error_model,
+    project_gain,
+    senl_bounds,
+    senl_error_model,
+    vtol_command,
+    vtol_error_model,
+    vtol_jacobians,
+)
 from tsstudio.tracking.flatness import (
     FlatSystem,
     TSFlatness,
@@ -44,6 +61,21 @@ from tsstudio.tracking.waypoints import (
 )
 
 __all__ = [
+    "VTOL_F_12_21",
+    "ErrorDesign",
+    "ErrorModel",
+    "SenlBounds",
+    "between_margin",
+    "design_error",
+    "ex_9_2_1_spec",
+    "lo_error_model",
+    "pendulum_error_model",
+    "project_gain",
+    "senl_bounds",
+    "senl_error_model",
+    "vtol_command",
+    "vtol_error_model",
+    "vtol_jacobians",
     "LisaResult",
     "NumericalLevel",
     "alpha_controller",

@@ -41,6 +41,7 @@ __all__ = [
     "ErrorModel",
     "SenlBounds",
     "VTOL_F_12_21",
+    "between_margin",
     "design_error",
     "ex_9_2_1_spec",
     "lo_error_model",
