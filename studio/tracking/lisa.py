@@ -189,8 +189,9 @@ def error_limits(
     """
     if kind not in ("input", "rate", "state"):
         raise SpecError(f"kind = {kind!r}: must be 'input', 'rate' or 'state'")
-    s = _signal("demand", demand)
-    lim = _limit("limit", limit, s.shape[1])
+    lim0 = _limit("limit", limit)
+    s = _signal("demand", demand, lim0.size if lim0.size > 1 else None)
+    lim = _limit("limit", lim0, s.shape[1])
     _below_limit("demand", s, lim)
     if symmetric:
         hi = lim - np.abs(s)

@@ -64,6 +64,8 @@ def test_limits_symmetric_and_asymmetric() -> None:
     # u = u_T + u_e stays in [-u_max, u_max] exactly on the band (G-1)
     np.testing.assert_allclose(uT + hi, [[7.0, 4.0], [7.0, 4.0]])
     np.testing.assert_allclose(uT + lo, [[-7.0, -4.0], [-7.0, -4.0]])
+    lo1, hi1 = error_limits(np.array([7.0, 4.0]), uT[0])  # one sample (m,)
+    np.testing.assert_allclose(hi1, [[4.0, 3.0]])
 
 
 def test_relaxation_refusals() -> None:
