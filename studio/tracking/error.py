@@ -562,8 +562,31 @@ class ErrorDesign:
 
     @property
     def verdict(self) -> str:
+        """The pipeline's verdict on the T-S error model ("unverified": none)."""
         ver = getattr(self.design, "verification", None)
         return "unverified" if ver is None else ver.verdict
+
+    @property
+    def between_decay(self) -> float | None:
+        """alpha + between_margin: the decay rate of V the sampled A(t) keep [1/s]."""
+        if self.between_margin is None:
+            return None
+        return float(self.design.alpha) + self.between_margin  # type: ignore[attr-defined]
+
+    def reasons(self) -> tuple[str, ...]:
+        """The verdict's reasons, what it covers, and the check between samples."""
+        ver = getattr(self.design, "verification", None)
+        out = list(ver.reasons) if ver is not None else []
+        out.append(f"covers: {self.covers}")
+        if self.between_margin is not None:
+            held = "keeps" if self.between_margin > 0 else "does NOT keep"
+            out.append(
+                f"between samples: the blended controller on A(t), B(t) {held} "
+                f"the decay alpha = {float(self.design.alpha):.4g} at "  # type: ignore[attr-defined]
+                f"{self.between_samples} times (spare {self.between_margin:.3g} 1/s, "
+                f"V' <= -{self.between_decay:.3g} V; unsaturated, sampled, no proof)"
+            )
+        return tuple(out)
 
 
 def design_error(

@@ -304,3 +304,32 @@ def test_pendulum_error_model_o11() -> None:
     np.testing.assert_allclose(m.B[0, :, 0], -b)
     ev = np.sort(np.linalg.eigvals(A).real)
     np.testing.assert_allclose(ev, [-142.0078, -6.1797, 0.0, 6.1847], atol=1e-3)
+
+
+def test_vtol_lo_design_and_between_samples(vtol) -> None:  # noqa: ANN001
+    """Sec. 12.3 steps 3/4 on the r = 11 model: the static split of Table 12.2 by
+    (12.17)/(12.18) (25 - 15, 45 - 30), over-saturating DA, alpha = 0.66."""
+    traj, m = vtol
+
+    def jac(t: float) -> tuple[np.ndarray, np.ndarray]:
+        o = evaluate(traj.coefficients, traj.t_e, np.array([t]))
+        return vtol_jacobians(o["x"][:, 0], o["u"][:, 0])
+
+    ed = design_error(
+        m,
+        u_max=[10.0, 10.0],
+        udot_max=[15.0, 15.0],
+        alpha=0.66,
+        A_of_t=lambda t: jac(t)[0],
+        B_of_t=lambda t: jac(t)[1],
+        between_samples=201,
+        mc_runs=20,
+        samples=2000,
+    )
+    assert ed.verdict == "certified"  # on the LO model (the 11 samples)
+    assert ed.design.model.n == 8 and ed.design.gains.shape == (11, 2, 8)
+    # between the samples the decay claim is not kept, V still decays (found:
+    # -0.123 1/s at r = 11; -0.033 at r = 21, -0.007 at r = 41, decisions §11.e)
+    assert ed.between_margin == pytest.approx(-0.123, abs=0.02)
+    assert ed.between_decay == pytest.approx(0.537, abs=0.02)
+    assert any("does NOT keep" in line for line in ed.reasons())
