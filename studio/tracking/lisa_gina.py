@@ -1,0 +1,1075 @@
+"""The LISA-GINA framework (Ch. 11, Framework 11.2.1): the run-time loop.
+
+A generic fixed-step RK4 simulator of a plant tracking a sampled trajectory
+(t, x_T(t), u_T(t)) under the error controller u = u_T + sigma_t(u_e),
+u_e = F (e - e_t*), e = x_T - x (architecture.md §3: u = u_T + u_e; G-1 of
+methods-tracking §6.4). At each step (methods-tracking §3.4, run-time loop):
+
+* the error share of every limit at time t: LISA's time-varying limits
+  (10.4) symmetric or (10.1) asymmetric (``tsstudio.tracking.lisa.error_limits``),
+  or the static allocation (2.50)/(2.51) (1 - rho) limit for comparison;
+* the level eta0(t) of the error DA E(P, eta0(t)): the closed form
+  (A.16)/(10.15) of ``tsstudio.tracking.lisa.eta_closed_form`` (LISA), or the
+  constant level eta0 (1 - rho)^2 of the static allocation;
+* GINA in the error domain (Alg. 6.3.1, ``tsstudio.setpoint.optimal.OptimalGovernor``
+  on the error state): the reference error equilibrium e_r* in span(N) by (6.13),
+  the temporary error set point e_t* = (1 - c) e_r* towards e_d* = 0, c the
+  largest value with V(c) = (e - e_t*)^T P (e - e_t*) <= eta0(t); the displayed
+  set point is x_T - e_t* (12.4);
+* the saturations of ``tsstudio.sim.loop.saturate`` (2.21) on the error share,
+  and with an actuator (3.10) the rate share (3.9) as well.
+
+The level law scales a DA of one *linear* gain exactly: a saturated linear
+loop is homogeneous (e -> s e maps the loop with limits u_max to the one with
+limits s u_max), so E(P, s^2 eta0) is a DA, avoiding or over-saturating, for
+the limits scaled by s = min_i (share_i / limit_i); (A.16)/(10.15) is that s^2.
+
+``fixed_gain_da`` estimates (P, eta0) of a fixed gain on an error model with
+the project's DA LMIs (``tsstudio.lmi.setpoint.da_problem`` solved by
+``tsstudio.synthesis.solve.cascade``), avoiding saturation (2.41) or
+over-saturating (3.24) with Remark 3.2.2, decay alpha (V' <= -alpha V).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from tsstudio.arrays import Array
+from tsstudio.errors import SpecError
+from tsstudio.setpoint.equilibria import Equilibria
+from tsstudio.setpoint.optimal import OptimalGovernor
+from tsstudio.sim.loop import saturate
+
+__all__ = [
+    "Actuator",
+    "ErrorDA",
+    "TrackingTrace",
+    "fixed_gain_da",
+    "lisa_level",
+    "settling_time",
+    "PENDULUM_Q",
+    "PENDULUM_R",
+    "THESIS_ALPHA_L",
+    "TrackingScenario",
+    "pendulum_scenario",
+    "simulate_tracking",
+    "vtol_scenario",
+]
+
+Allocation = Literal["lisa", "lisa-asymmetric", "static"]
+ALLOCATIONS: tuple[str, ...] = ("lisa", "lisa-asymmetric", "static")
+"""``lisa``: (10.4) symmetric; ``lisa-asymmetric``: (10.1) (Thm 10.3.1, only
+with an over-saturating DA); ``static``: (2.50)/(2.51), (1 - rho) limit."""
+
+
+@dataclass(frozen=True, slots=True)
+class Actuator:
+    """The actuator (3.10) u' = tau (v - u) with the rate limit |u'| <= udot_max (3.9).
+
+    Its states are the last m entries of the plant state; the command is v.
+
+    Attributes
+    ----------
+    tau : (m,) float
+        Inverse time constants [1/s].
+    udot_max : (m,) float
+        Rate limits of u.
+    """
+
+    tau: Array
+    udot_max: Array
+
+    def __post_init__(self) -> None:
+        for name in ("tau", "udot_max"):
+            val = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if not np.all(np.isfinite(val)) or np.any(val <= 0):
+                raise SpecError(
+                    f"actuator.{name}: got {val.tolist()}, need finite values > 0"
+                )
+            object.__setattr__(self, name, val)
+
+
+@dataclass(frozen=True, slots=True)
+class ErrorDA:
+    """A DA E(P, eta0) of the error loop of one linear gain (u_e = F e).
+
+    Attributes
+    ----------
+    P : (n, n) float
+    eta0 : float
+        The level at the full limits (u_max, udot_max).
+    F : (m, n) float
+        The gain, u_e = F e with u = u_T + u_e and e = x_T - x.
+    alpha : float
+        The decay rate of the LMIs, V' <= -alpha V.
+    saturation : str
+        ``"avoid"`` (2.41) or ``"over"`` (3.24), Remark 3.2.2.
+    solver : str
+    """
+
+    P: Array
+    eta0: float
+    F: Array
+    alpha: float
+    saturation: str
+    solver: str = ""
+
+
+def fixed_gain_da(
+    A: Array,
+    B: Array,
+    F: Array,
+    u_max: Array,
+    alpha: float,
+    saturation: str = "avoid",
+    actuator: Actuator | None = None,
+    backend: str = "clarabel",
+) -> ErrorDA:
+    """The largest DA (max log det) of a fixed linear error gain, by the project's LMIs.
+
+    The error model is e' = sum_i h_i (A_i e + B_i w) with the error-model input
+    w = u_T - u = -u_e (e = x_T - x), so the LMIs see the gain -F
+    (``DAData.gains``). With an actuator the model is the augmented (3.12)
+    A_hat (r, n, n), B_hat = [0; I] and K = [0, -tau] are built here from
+    ``actuator`` (the last m states are the actuator's), the rate limits enter
+    (3.21)/(3.24).
+
+    Parameters
+    ----------
+    A : (r, n, n) or (n, n) float
+        Error-model vertices (LO samples over time, Thm 9.2.1, or one linear model).
+    B : (r, n, m) or (n, m) float
+        Input matrices; ignored rows for the actuator case are B_hat itself.
+    F : (m, n) float
+        u_e = F e.
+    u_max : (m,) float
+        Amplitude limits of the command.
+    alpha : float
+        Decay rate, > 0.
+    saturation : "avoid" or "over"
+    actuator : Actuator or None
+    backend : str
+        LMI backend name (``tsstudio.lmi.backends.get_backend``).
+
+    Returns
+    -------
+    ErrorDA
+        P = Q^-1 at level eta0 = 1.
+
+    Raises
+    ------
+    SpecError
+        On bad shapes or values. InfeasibleError / NumericallyHardError from
+        the LMI cascade (e.g. the gain cannot reach alpha).
+    """
+    from tsstudio.lmi.backends import get_backend
+    from tsstudio.lmi.setpoint import DAData, da_problem
+    from tsstudio.synthesis.solve import FIXED_GAIN_PROOF, cascade, diagnose
+
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    if A.ndim == 2:
+        A = A[None]
+    if B.ndim == 2:
+        B = B[None]
+    r, n, _ = A.shape
+    F = np.atleast_2d(np.asarray(F, dtype=float))
+    m = F.shape[0]
+    if F.shape != (m, n):
+        raise SpecError(f"F: shape {F.shape}, need ({m}, {n}) for {n} error states")
+    if B.shape[0] == 1 and r > 1:
+        B = np.repeat(B, r, axis=0)
+    if B.shape != (r, n, m):
+        raise SpecError(f"B: shape {B.shape}, need ({r}, {n}, {m})")
+    u_max = np.atleast_1d(np.asarray(u_max, dtype=float))
+    if u_max.shape != (m,) or np.any(u_max <= 0) or not np.all(np.isfinite(u_max)):
+        raise SpecError(f"u_max: got {u_max.tolist()}, need {m} finite values > 0")
+    if not np.isfinite(alpha) or alpha <= 0:
+        raise SpecError(f"alpha: got {alpha!r}, need a finite decay rate > 0")
+    if saturation not in ("avoid", "over"):
+        raise SpecError(f"saturation: got {saturation!r}, use 'avoid' or 'over'")
+    K = tau = udot = None
+    if actuator is not None:
+        tau = actuator.tau
+        udot = actuator.udot_max
+        K = np.zeros((m, n))
+        K[:, n - m :] = -np.diag(tau)
+    data = DAData(
+        A=A,
+        B=B,
+        u_max=u_max,
+        gains=np.repeat(-F[None], r, axis=0),
+        saturation=saturation,
+        pairs=tuple((i, i) for i in range(r)),
+        boxes=(),
+        alpha=float(alpha),
+        K=K,
+        tau=tau,
+        udot_max=udot,
+    )
+
+    def explain(sol, proof, tried):  # noqa: ANN001, ANN202
+        msg = diagnose(data, sol, proof=proof, tried=tried)
+        return msg, msg.startswith(FIXED_GAIN_PROOF)
+
+    be = get_backend(backend)
+    sol, W, _, _ = cascade(lambda W: da_problem(data, W), np.eye(n), be, explain)
+    Q = W @ sol.values["Q"] @ W.T
+    Q = 0.5 * (Q + Q.T)
+    P = np.linalg.inv(Q)
+    return ErrorDA(
+        P=0.5 * (P + P.T),
+        eta0=1.0,
+        F=F,
+        alpha=float(alpha),
+        saturation=saturation,
+        solver=str(sol.solver),
+    )
+
+
+def lisa_level(
+    t: Array,
+    eta0: float,
+    u_T: Array,
+    u_dot_T: Array,
+    u_max: Array,
+    rate_T: Array | None = None,
+    rate_dot_T: Array | None = None,
+    udot_max: Array | None = None,
+) -> tuple[Array, Array, float]:
+    """eta0(t) and alpha_L along a trajectory, by ``tsstudio.tracking.lisa.alpha_lisa``.
+
+    The amplitude law (A.16) on the command u_T (v_T with an actuator) and,
+    with an actuator, the rate law (10.15) on the actuator's rate
+    u_dot_T = tau (v_T - u_T), which is a different signal from the command's
+    derivative: ``alpha_lisa`` is called once per signal and the results are
+    aggregated as (A.18): eta0(t) = min, alpha(t) of the minimiser,
+    alpha_L = max of the two (Thm 10.4.1, (10.35)).
+
+    Parameters
+    ----------
+    t : (K,) float
+        Strictly increasing.
+    eta0 : float
+        The DA's level at the full limits.
+    u_T, u_dot_T : (K, m) float
+        The command feedforward and its derivative.
+    u_max : (m,) float
+    rate_T, rate_dot_T : (K, m) float or None
+        The actuator rate feedforward and its derivative.
+    udot_max : (m,) float or None
+
+    Returns
+    -------
+    eta : (K,) float
+    alpha_t : (K,) float
+    alpha_L : float
+    """
+    from tsstudio.tracking.lisa import alpha_lisa
+
+    amp = alpha_lisa(t, u_T=u_T, u_dot_T=u_dot_T, u_max=u_max, eta0=eta0)
+    eta = np.asarray(amp.eta_t, dtype=float)
+    alpha_t = np.asarray(amp.alpha_t, dtype=float)
+    alpha_L = float(amp.alpha_L)
+    if rate_T is not None and udot_max is not None:
+        rate = alpha_lisa(
+            t, u_T=rate_T, u_dot_T=rate_dot_T, u_max=udot_max, eta0=eta0
+        )  # the rate signal with its own limit: (10.15) is (A.16) on u_dot_T
+        eta_r = np.asarray(rate.eta_t, dtype=float)
+        use = eta_r < eta
+        eta = np.where(use, eta_r, eta)
+        alpha_t = np.where(use, np.asarray(rate.alpha_t, dtype=float), alpha_t)
+        alpha_L = max(alpha_L, float(rate.alpha_L))
+    return eta, alpha_t, alpha_L
+
+
+@dataclass(frozen=True)
+class TrackingTrace:
+    """A frozen tracking run (Framework 11.2.1), recorded every ``record_every`` steps.
+
+    Arrays are (k, n) states or (k, m) inputs over the k recorded times.
+    Input quantities are the commands (v for a plant with an actuator).
+
+    Attributes
+    ----------
+    t : (k,)
+    x, x_T, e : plant state, reference, error e = x_T - x
+    e_t : temporary error set point e_t* (GINA), zero without it
+    x_set : displayed set point x_T - e_t* (12.4)
+    u : applied command u_T + sigma_t(u_e)
+    u_T : feedforward
+    u_e_demand : unsaturated demand F (e - e_t*)
+    u_e : saturated error share
+    lo, hi : the error-share limits at t
+    rate_demand, rate : (k, m) or None: the error share of the actuator rate
+        tau (sigma(u_e) - (u - u_T)) before and after its saturation
+    c, eta, V : GINA's c (1 without GINA), eta0(t), V = (e - e_t)^T P (e - e_t)
+    inside : (k,) bool, V <= eta0(t): the error lies in the DA around e_t*
+    alpha_L : the computed LISA condition (nan when not given)
+    events : (time, text)
+    peaks : max |.| over EVERY integration step: u_e_demand, u_e, rate_demand,
+        rate, u (applied command), u_state (actuator state), udot (actuator rate)
+    failure : why the run stopped early, "" if it reached t_end
+    allocation, governor : what ran
+    """
+
+    t: Array
+    x: Array
+    x_T: Array
+    e: Array
+    e_t: Array
+    x_set: Array
+    u: Array
+    u_T: Array
+    u_e_demand: Array
+    u_e: Array
+    lo: Array
+    hi: Array
+    rate_demand: Array | None
+    rate: Array | None
+    c: Array
+    eta: Array
+    V: Array
+    inside: Array
+    alpha_L: float
+    events: tuple[tuple[float, str], ...]
+    peaks: dict[str, Array]
+    failure: str
+    allocation: str
+    governor: bool
+    state_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    extras: dict[str, object] = field(default_factory=dict)
+
+    def c_one_time(self) -> float:
+        """The first recorded time at which c = 1 (nan if never)."""
+        hit = np.flatnonzero(self.c >= 1.0 - 1e-12)
+        return float(self.t[hit[0]]) if hit.size else float("nan")
+
+    def to_json(self) -> dict:
+        """Plain lists for ``tsstudio simulate`` and the studio."""
+
+        def lst(a: Array | None) -> list | None:
+            return None if a is None else np.asarray(a).tolist()
+
+        return {
+            "t": lst(self.t),
+            "state_names": list(self.state_names),
+            "input_names": list(self.input_names),
+            "x": lst(self.x),
+            "x_T": lst(self.x_T),
+            "e": lst(self.e),
+            "e_t": lst(self.e_t),
+            "x_set": lst(self.x_set),
+            "u": lst(self.u),
+            "u_T": lst(self.u_T),
+            "u_e_demand": lst(self.u_e_demand),
+            "u_e": lst(self.u_e),
+            "lo": lst(self.lo),
+            "hi": lst(self.hi),
+            "rate_demand": lst(self.rate_demand),
+            "rate": lst(self.rate),
+            "c": lst(self.c),
+            "eta": lst(self.eta),
+            "V": lst(self.V),
+            "inside": lst(self.inside),
+            "alpha_L": self.alpha_L,
+            "c_one_time": self.c_one_time(),
+            "events": [[t, s] for t, s in self.events],
+            "peaks": {k: lst(v) for k, v in self.peaks.items()},
+            "failure": self.failure,
+            "allocation": self.allocation,
+            "governor": self.governor,
+        }
+
+
+def settling_time(t: Array, e: Array, tol: float) -> float:
+    """The first time after which |e(t)| <= tol for good (nan if it never settles).
+
+    Parameters
+    ----------
+    t : (k,) float
+    e : (k,) float
+    tol : float
+    """
+    out = np.flatnonzero(np.abs(np.asarray(e)) > tol)
+    if out.size == 0:
+        return float(t[0])
+    if out[-1] == len(t) - 1:
+        return float("nan")
+    return float(t[out[-1] + 1])
+
+
+def _check(name: str, a: Array, shape: tuple[int, ...]) -> Array:
+    a = np.asarray(a, dtype=float)
+    if a.shape != shape:
+        raise SpecError(f"{name}: shape {a.shape}, need {shape}")
+    if not np.all(np.isfinite(a)):
+        raise SpecError(f"{name}: has non-finite entries; need finite numbers")
+    return a
+
+
+def _interp(t: float, ts: Array, Y: Array) -> Array:
+    """Y (K, d) linearly interpolated at t, held at both ends."""
+    if t <= ts[0]:
+        return Y[0]
+    if t >= ts[-1]:
+        return Y[-1]
+    k = int(np.searchsorted(ts, t, side="right")) - 1
+    w = (t - ts[k]) / (ts[k + 1] - ts[k])
+    return (1.0 - w) * Y[k] + w * Y[k + 1]
+
+
+def simulate_tracking(  # noqa: PLR0913, PLR0915
+    t_ref: Array,
+    x_ref: Array,
+    u_ref: Array,
+    vector_field: Callable[[Array, Array], Array],
+    F: Array,
+    u_max: Array,
+    e0: Array,
+    t_end: float,
+    dt: float,
+    allocation: str = "lisa",
+    rho: float | None = None,
+    P: Array | None = None,
+    eta: Array | float | None = None,
+    N: Array | None = None,
+    governor: bool = True,
+    actuator: Actuator | None = None,
+    rho_rate: float | None = None,
+    alpha_L: float = float("nan"),
+    record_every: int = 10,
+    blowup: float = 1e6,
+    state_names: tuple[str, ...] = (),
+    input_names: tuple[str, ...] = (),
+) -> TrackingTrace:
+    """Run the LISA-GINA loop of Framework 11.2.1 (methods-tracking §3.4).
+
+    The plant x' = f(x, v) is driven by v = u_T + sigma_t(u_e) with
+    u_e = F (e - e_t*), e = x_T - x. With an actuator (its states the last m
+    entries of x) the actuator rate error share tau (sigma_t(u_e) - (u - u_T))
+    is saturated to its share of the rate limit too, and f receives the command
+    that produces the limited rate.
+
+    Parameters
+    ----------
+    t_ref : (K,) float
+        Increasing sample times of the trajectory; held after the last one.
+    x_ref : (K, n) float
+        x_T(t) (with the actuator states u_T when ``actuator`` is given).
+    u_ref : (K, m) float
+        The feedforward command u_T(t) (v_T with an actuator).
+    vector_field : callable (x (n,), v (m,)) -> (n,)
+        The plant (with its actuator states, e.g. ``plants.vtol.augmented_field``).
+    F : (m, n) float
+        Error gain, u_e = F e.
+    u_max : (m,) float
+        Amplitude limits of the command.
+    e0 : (n,) float
+        Initial error x_T(t0) - x(t0).
+    t_end, dt : float
+        Horizon and RK4 step [s].
+    allocation : "lisa", "lisa-asymmetric" or "static"
+        The error-share limits: (10.4), (10.1), or (1 - rho) u_max (2.50)/(2.51).
+    rho : float or None
+        The static share, needed for ``static``.
+    P : (n, n) float or None
+        The error DA's P; needed for GINA and for V.
+    eta : (K,) float, float or None
+        eta0(t) on t_ref (LISA, e.g. :func:`lisa_level`) or a constant level.
+    N : (n, l) float or None
+        Basis of the reference error equilibria (e.g. the cart-position error).
+    governor : bool
+        GINA in the error domain (Alg. 6.3.1); False: "no governor".
+    actuator : Actuator or None
+    rho_rate : float or None
+        Static share of the rate limit (``static`` with an actuator); defaults to rho.
+    alpha_L : float
+        The computed LISA condition, stored with the trace.
+    record_every : int
+        Record every this many steps (and the last).
+    blowup : float
+        The run stops ("diverged") when max |e| exceeds this.
+    state_names, input_names : tuple of str
+
+    Returns
+    -------
+    TrackingTrace
+
+    Raises
+    ------
+    SpecError
+        On bad shapes, values or a missing P / eta / N for GINA.
+    """
+    t_ref = np.asarray(t_ref, dtype=float)
+    K = t_ref.shape[0]
+    if t_ref.ndim != 1 or K < 2 or np.any(np.diff(t_ref) <= 0):
+        raise SpecError("t_ref: need an increasing (K,) time grid with K >= 2")
+    x_ref = np.asarray(x_ref, dtype=float)
+    if x_ref.ndim != 2 or x_ref.shape[0] != K:
+        raise SpecError(f"x_ref: shape {x_ref.shape}, need ({K}, n)")
+    n = x_ref.shape[1]
+    u_ref = np.asarray(u_ref, dtype=float)
+    if u_ref.ndim != 2 or u_ref.shape[0] != K:
+        raise SpecError(f"u_ref: shape {u_ref.shape}, need ({K}, m)")
+    m = u_ref.shape[1]
+    F = _check("F", np.atleast_2d(F), (m, n))
+    u_max = _check("u_max", np.atleast_1d(u_max), (m,))
+    if np.any(u_max <= 0):
+        raise SpecError(f"u_max: got {u_max.tolist()}, need values > 0")
+    e0 = _check("e0", np.atleast_1d(e0), (n,))
+    if not np.isfinite(t_end) or t_end <= t_ref[0]:
+        raise SpecError(f"t_end: got {t_end!r}, need a time after t_ref[0]")
+    if not np.isfinite(dt) or dt <= 0:
+        raise SpecError(f"dt: got {dt!r}, need a step > 0 s")
+    if allocation not in ALLOCATIONS:
+        raise SpecError(
+            f"allocation: got {allocation!r}, use one of {', '.join(ALLOCATIONS)}"
+        )
+    if allocation == "static" and (rho is None or not 0.0 <= rho < 1.0):
+        raise SpecError(f"rho: got {rho!r}, need 0 <= rho < 1 for 'static'")
+    if governor and (P is None or eta is None or N is None):
+        raise SpecError("governor: GINA needs P, eta and N (the error equilibria)")
+    if P is not None:
+        P = _check("P", P, (n, n))
+    if eta is None:
+        eta_ref = np.full(K, np.nan)
+    elif np.ndim(eta) == 0:
+        eta_ref = np.full(K, float(eta))
+    else:
+        eta_ref = _check("eta", eta, (K,))
+    if governor and np.any(eta_ref <= 0):
+        raise SpecError("eta: need levels > 0 along the trajectory")
+    act_sl = slice(n - m, n)
+    tau = udot_max = None
+    if actuator is not None:
+        tau, udot_max = actuator.tau, actuator.udot_max
+        if tau.shape != (m,) or udot_max.shape != (m,):
+            raise SpecError(f"actuator: need tau and udot_max of length {m}")
+
+    # error-share limits on the trajectory grid: (10.4)/(10.1) or the static share
+    if allocation == "static":
+        lo_ref = np.broadcast_to(-(1.0 - rho) * u_max, (K, m))
+        hi_ref = -lo_ref
+    else:
+        from tsstudio.tracking.lisa import error_limits
+
+        lo_ref, hi_ref = error_limits(
+            u_max,
+            u_ref,
+            symmetric=allocation == "lisa",
+            over_saturating=allocation == "lisa-asymmetric",
+        )
+        lo_ref = np.broadcast_to(np.asarray(lo_ref, dtype=float), (K, m))
+        hi_ref = np.broadcast_to(np.asarray(hi_ref, dtype=float), (K, m))
+    rate_T_ref = None
+    if actuator is not None:
+        rate_T_ref = tau * (u_ref - x_ref[:, act_sl])  # u_T' = tau (v_T - u_T)
+        if allocation == "static":
+            rr = rho if rho_rate is None else rho_rate
+            rlo_ref = np.broadcast_to(-(1.0 - rr) * udot_max, (K, m))
+            rhi_ref = -rlo_ref
+        else:
+            from tsstudio.tracking.lisa import error_limits
+
+            rlo_ref, rhi_ref = error_limits(
+                udot_max,
+                rate_T_ref,
+                symmetric=allocation == "lisa",
+                over_saturating=allocation == "lisa-asymmetric",
+                kind="rate",
+            )
+            rlo_ref = np.broadcast_to(np.asarray(rlo_ref, dtype=float), (K, m))
+            rhi_ref = np.broadcast_to(np.asarray(rhi_ref, dtype=float), (K, m))
+        table = np.concatenate(
+            [x_ref, u_ref, lo_ref, hi_ref, rate_T_ref, rlo_ref, rhi_ref], axis=1
+        )
+    else:
+        table = np.concatenate([x_ref, u_ref, lo_ref, hi_ref], axis=1)
+
+    def at(t: float) -> tuple[Array, ...]:
+        row = _interp(t, t_ref, table)
+        xT, uT = row[:n], row[n : n + m]
+        lo, hi = row[n + m : n + 2 * m], row[n + 2 * m : n + 3 * m]
+        if actuator is None:
+            return xT, uT, lo, hi, None, None, None
+        k = n + 3 * m
+        return (
+            xT,
+            uT,
+            lo,
+            hi,
+            row[k : k + m],
+            row[k + m : k + 2 * m],
+            row[k + 2 * m : k + 3 * m],
+        )
+
+    def control(t: float, x: Array, e_t: Array) -> tuple[Array, ...]:
+        xT, uT, lo, hi, rT, rlo, rhi = at(t)
+        e = xT - x
+        dem = F @ (e - e_t)
+        ue = np.clip(dem, lo, hi)  # sigma_t, (10.2); (2.21) when symmetric
+        v = saturate(uT + ue, u_max)  # the physical limit (no-op within the share)
+        if actuator is None:
+            return v, v, e, dem, ue, lo, hi, None, None
+        u = x[act_sl]
+        rdem = tau * (v - u) - rT  # = tau (sigma(u_e) - (u - u_T))
+        rate = np.clip(rdem, rlo, rhi)
+        udot = saturate(rT + rate, udot_max)
+        v_eff = u + udot / tau  # the command that gives the limited rate (3.10)
+        return v_eff, v, e, dem, ue, lo, hi, rdem, rate
+
+    gov = None
+    if governor:
+        l = np.atleast_2d(np.asarray(N, dtype=float))
+        if l.shape[0] != n:
+            raise SpecError(f"N: shape {l.shape}, need ({n}, l)")
+        eq = Equilibria(N=l, U=np.zeros((m, l.shape[1])), n_plant=n)
+        gov = OptimalGovernor(
+            P=P, eta0=float(eta_ref[0]), equilibria=eq, x_d=np.zeros(n)
+        )
+
+    x = x_ref[0] - e0
+    steps = int(np.ceil((t_end - t_ref[0]) / dt - 1e-9))
+    rec: dict[str, list] = {
+        k: []
+        for k in (
+            "t",
+            "x",
+            "x_T",
+            "e",
+            "e_t",
+            "u",
+            "u_T",
+            "dem",
+            "ue",
+            "lo",
+            "hi",
+            "rdem",
+            "rate",
+            "c",
+            "eta",
+            "V",
+        )
+    }
+    pk = {
+        k: np.zeros(m)
+        for k in ("u_e_demand", "u_e", "rate_demand", "rate", "u", "udot")
+    }
+    pk["u_state"] = np.zeros(m)
+    events: list[tuple[float, str]] = []
+    e_t = np.zeros(n)
+    c = 1.0
+    failure = ""
+    c_one = False
+    eta_of = lambda t: float(np.interp(t, t_ref, eta_ref))  # noqa: E731
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps + 1):
+            t = float(t_ref[0] + k * dt)
+            xT = _interp(t, t_ref, x_ref)
+            e = xT - x
+            lvl = eta_of(t)
+            if gov is not None:
+                gov.eta0 = lvl  # LISA: the level of the DA at time t
+                st = gov.step(e)
+                e_t, c = np.asarray(st.x_t, dtype=float), float(st.c)
+                if st.event:
+                    events.append((t, st.event))
+                if c >= 1.0 and not c_one:
+                    c_one = True
+                    events.append((t, "c = 1: GINA off"))
+            v_eff, v, e, dem, ue, lo, hi, rdem, rate = control(t, x, e_t)
+            pk["u_e_demand"] = np.fmax(pk["u_e_demand"], np.abs(dem))
+            pk["u_e"] = np.fmax(pk["u_e"], np.abs(ue))
+            pk["u"] = np.fmax(pk["u"], np.abs(v))
+            if actuator is not None:
+                pk["rate_demand"] = np.fmax(pk["rate_demand"], np.abs(rdem))
+                pk["rate"] = np.fmax(pk["rate"], np.abs(rate))
+                pk["u_state"] = np.fmax(pk["u_state"], np.abs(x[act_sl]))
+                pk["udot"] = np.fmax(pk["udot"], np.abs(tau * (v_eff - x[act_sl])))
+            if k % record_every == 0 or k == steps:
+                rec["t"].append(t)
+                rec["x"].append(x.copy())
+                rec["x_T"].append(xT)
+                rec["e"].append(e)
+                rec["e_t"].append(e_t.copy())
+                rec["u"].append(v)
+                rec["u_T"].append(_interp(t, t_ref, u_ref))
+                rec["dem"].append(dem)
+                rec["ue"].append(ue)
+                rec["lo"].append(lo)
+                rec["hi"].append(hi)
+                rec["rdem"].append(rdem if rdem is not None else np.zeros(m))
+                rec["rate"].append(rate if rate is not None else np.zeros(m))
+                rec["c"].append(c)
+                rec["eta"].append(lvl)
+                d = e - e_t
+                rec["V"].append(float(d @ P @ d) if P is not None else np.nan)
+            if k == steps:
+                break
+            if not np.all(np.isfinite(x)) or np.max(np.abs(e)) > blowup:
+                failure = f"diverged at t = {t:.3f} s (max |e| > {blowup:g})"
+                events.append((t, failure))
+                break
+
+            def f(tt: float, xx: Array, et: Array = e_t) -> Array:
+                return np.asarray(vector_field(xx, control(tt, xx, et)[0]), float)
+
+            k1 = f(t, x)
+            k2 = f(t + 0.5 * dt, x + 0.5 * dt * k1)
+            k3 = f(t + 0.5 * dt, x + 0.5 * dt * k2)
+            k4 = f(t + dt, x + dt * k3)
+            x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    arr = {k: np.array(v_) for k, v_ in rec.items()}
+    has_act = actuator is not None
+    return TrackingTrace(
+        t=arr["t"],
+        x=arr["x"],
+        x_T=arr["x_T"],
+        e=arr["e"],
+        e_t=arr["e_t"],
+        x_set=arr["x_T"] - arr["e_t"],
+        u=arr["u"],
+        u_T=arr["u_T"],
+        u_e_demand=arr["dem"],
+        u_e=arr["ue"],
+        lo=arr["lo"],
+        hi=arr["hi"],
+        rate_demand=arr["rdem"] if has_act else None,
+        rate=arr["rate"] if has_act else None,
+        c=arr["c"],
+        eta=arr["eta"],
+        V=arr["V"],
+        inside=arr["V"] <= arr["eta"] * (1.0 + 1e-9),
+        alpha_L=float(alpha_L),
+        events=tuple(events),
+        peaks={
+            k: v_
+            for k, v_ in pk.items()
+            if has_act or "rate" not in k and k not in ("udot", "u_state")
+        },
+        failure=failure,
+        allocation=allocation,
+        governor=bool(governor),
+        state_names=tuple(state_names),
+        input_names=tuple(input_names),
+    )
+
+
+# -- the Ch. 12 scenarios ---------------------------------------------------------
+PENDULUM_Q = np.diag([67680.0, 24770.0, 0.0, 0.0])
+"""Q_LQR,2 of Table 7.1 (the angle-error oriented controller), used in Sec. 12.1."""
+PENDULUM_R = 10.0
+"""R_LQR of Table 7.1."""
+THESIS_ALPHA_L = {"pendulum": 1.0, "vtol": 0.33}
+"""alpha_L as the thesis prints it (Sec. 12.1, 12.3): shown beside the computed
+value, never used (methods-tracking O21)."""
+
+
+@dataclass(frozen=True)
+class TrackingScenario:
+    """A prepared Ch. 12 tracking case: trajectory, plant, gain, DA and LISA level.
+
+    ``run`` simulates it with the chosen allocation and with or without GINA.
+
+    Attributes
+    ----------
+    name : str
+    t : (K,) trajectory samples; x_T : (K, n); u_T : (K, m) command feedforward
+    vector_field : the plant x' = f(x, v)
+    F : (m, n) error gain, u_e = F e
+    u_max : (m,)
+    da : ErrorDA at the full limits
+    eta_t, alpha_t : (K,) LISA level eta0(t) and alpha(t)
+    alpha_L : computed (Thm 10.4.1); alpha_L_thesis : printed value (display only)
+    N : (n, l) reference error equilibria
+    actuator : Actuator or None
+    rho : the static share of the comparison
+    e0 : (n,) default initial error
+    t_end, dt : default horizon and step
+    lisa_allocation : "lisa" or "lisa-asymmetric" (Thm 10.3.1 for an over-saturating DA)
+    notes : what was decided while building it
+    """
+
+    name: str
+    t: Array
+    x_T: Array
+    u_T: Array
+    vector_field: Callable[[Array, Array], Array]
+    F: Array
+    u_max: Array
+    da: ErrorDA
+    eta_t: Array
+    alpha_t: Array
+    alpha_L: float
+    alpha_L_thesis: float
+    N: Array
+    actuator: Actuator | None
+    rho: float
+    e0: Array
+    t_end: float
+    dt: float
+    lisa_allocation: str = "lisa"
+    state_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def run(
+        self,
+        allocation: str = "lisa",
+        governor: bool = True,
+        e0: Array | None = None,
+        t_end: float | None = None,
+        dt: float | None = None,
+        record_every: int = 10,
+    ) -> TrackingTrace:
+        """Simulate: ``allocation`` "lisa" (LISA-GINA, the scenario's LISA
+        limits) or "static" (u_e,max = (1 - rho) u_max with the constant level
+        eta0 (1 - rho)^2 of the same DA, homogeneity); ``governor`` False is
+        "no governor"."""
+        if allocation not in ("lisa", "static"):
+            raise SpecError(f"allocation: got {allocation!r}, use 'lisa' or 'static'")
+        static = allocation == "static"
+        eta = self.da.eta0 * (1.0 - self.rho) ** 2 if static else self.eta_t
+        return simulate_tracking(
+            self.t,
+            self.x_T,
+            self.u_T,
+            self.vector_field,
+            self.F,
+            self.u_max,
+            self.e0 if e0 is None else e0,
+            self.t_end if t_end is None else t_end,
+            self.dt if dt is None else dt,
+            allocation="static" if static else self.lisa_allocation,
+            rho=self.rho,
+            P=self.da.P,
+            eta=eta,
+            N=self.N,
+            governor=governor,
+            actuator=self.actuator,
+            alpha_L=self.alpha_L,
+            record_every=record_every,
+            state_names=self.state_names,
+            input_names=self.input_names,
+        )
+
+
+def pendulum_scenario(
+    alpha_factor: float = 2.0,
+    e0_cart: float = 1.2,
+    t_end: float = 24.0,
+    dt: float = 1e-3,
+) -> TrackingScenario:
+    """Sec. 12.1: the linear pendulum (12.1) on ``pendulum/trajectory``, 12 V.
+
+    The error LQR with Q_LQR,2 and R = 10 (Table 7.1) on (12.1); the DA of that
+    fixed gain avoiding saturation (2.41) at 12 V with decay
+    alpha = ``alpha_factor`` * alpha_L (strictly above alpha_L, Thm 11.2.1;
+    the thesis does not print the pendulum's alpha: the VTOL's factor 2 is
+    used); eta0(t) by (A.16); the reference error equilibria are cart-position
+    errors, N = [0, 1, 0, 0]^T. The comparison is the static allocation
+    (1 - 0.7) 12 V = 3.6 V.
+
+    Parameters
+    ----------
+    alpha_factor : float
+        alpha / alpha_L, > 1.
+    e0_cart : float
+        The initial cart-position error x_T - x [m] (1.2 m).
+    t_end, dt : float
+        Horizon and RK4 step [s].
+    """
+    import scipy.linalg
+
+    from tsstudio.plants.pendulum import linearised
+    from tsstudio.presets import get_preset
+    from tsstudio.tracking.plan import plan
+
+    if not np.isfinite(alpha_factor) or alpha_factor <= 1.0:
+        raise SpecError(f"alpha_factor: got {alpha_factor!r}, need > 1 (Thm 11.2.1)")
+    p = plan(get_preset("pendulum/trajectory").spec)
+    t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)
+    x_T = np.asarray(p.x, dtype=float).T[keep]
+    u_T = np.asarray(p.u, dtype=float).T[keep]
+    u_dot = np.asarray(p.u_dot, dtype=float).T[keep]
+    u_max = np.array([12.0])
+    rho = 0.7
+    A, b = linearised()
+    S = scipy.linalg.solve_continuous_are(A, b, PENDULUM_Q, np.array([[PENDULUM_R]]))
+    K = (b.T @ S) / PENDULUM_R  # u = -K x; u_e = K e for e = x_T - x
+    _, _, alpha_L = lisa_level(t, 1.0, u_T, u_dot, u_max)
+    alpha = alpha_factor * alpha_L
+    da = fixed_gain_da(A, b, K, u_max, alpha, "avoid")
+    eta_t, alpha_t, _ = lisa_level(t, da.eta0, u_T, u_dot, u_max)
+
+    def field(x: Array, u: Array) -> Array:
+        return A @ x + b @ u
+
+    return TrackingScenario(
+        name="pendulum/tracking",
+        t=t,
+        x_T=x_T,
+        u_T=u_T,
+        vector_field=field,
+        F=K,
+        u_max=u_max,
+        da=da,
+        eta_t=eta_t,
+        alpha_t=alpha_t,
+        alpha_L=alpha_L,
+        alpha_L_thesis=THESIS_ALPHA_L["pendulum"],
+        N=np.array([[0.0], [1.0], [0.0], [0.0]]),
+        actuator=None,
+        rho=rho,
+        e0=np.array([0.0, float(e0_cart), 0.0, 0.0]),
+        t_end=float(t_end),
+        dt=float(dt),
+        state_names=("phi", "x", "x_dot", "phi_dot"),
+        input_names=("u",),
+        notes=(
+            f"trajectory: {p.method}, {t[-1]:.3g} s, max |u_T| = "
+            f"{float(np.max(np.abs(u_T))):.4g} V (rho u_max = {rho * 12:.3g} V)",
+            f"alpha = {alpha_factor:g} alpha_L = {alpha:.4g} (the thesis prints no "
+            "alpha for Sec. 12.1)",
+        ),
+    )
+
+
+def vtol_scenario(
+    alpha: float | None = None,
+    e0: Array = (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    t_end: float = 20.0,
+    dt: float = 2e-3,
+    r: int = 11,
+    allocation: str = "lisa",
+) -> TrackingScenario:
+    """Sec. 12.3: the VTOL (12.14) with its actuator on ``evasive_trajectory``.
+
+    The printed gain (12.21) as v = v_T + F (x_hat_T - x_hat) (C12-4, O6), i.e.
+    u_e = F e in the studio's u = u_T + u_e on e = x_hat_T - x_hat (the actuator
+    error u_T - u last). The over-saturating DA (3.24), Remark 3.2.2, of that
+    fixed gain on the r = 11 LO error model (``tracking.error.vtol_error_model``,
+    (12.19)) augmented by the actuator (3.12), with the limits 25 / 45 of
+    Table 12.2. The decay rate: 2 alpha_L (Sec. 12.3) when the fixed gain can
+    reach it; otherwise (the eigenvalue bound of every vertex's unsaturated
+    loop, the proof ``synthesis.solve.diagnose`` uses) 0.75 of that bound, said
+    in ``notes``. eta0(t): (A.16) on v_T and (10.15) on the actuator rate.
+    Limits: the symmetric (10.4) by default (Table 12.3's unsaturated rate
+    [152, 250] is tau (25 - g, 25), the rate demand at t = 0 under (10.4) with
+    v_T = [g, 0] and u_e = 0: a reconstruction, docs/decisions.md §11.g);
+    ``allocation="lisa-asymmetric"`` gives (10.1) of Thm 10.3.1, allowed since
+    the DA over-saturates. Reference error equilibria: position errors e_x, e_y.
+
+    Parameters
+    ----------
+    alpha : float or None
+        The decay rate; None: as above.
+    e0 : (8,) float
+        Initial error x_hat_T - x_hat (Sec. 12.3: [-50, 0, -20, 0, ...] or
+        [-5, 0, -0.5, 0, ...]).
+    t_end, dt : float
+    r : int
+        LO samples (Thm 9.2.1).
+    allocation : "lisa" or "lisa-asymmetric"
+    """
+    from tsstudio.plants.vtol import VtolParams, augmented_field
+    from tsstudio.tracking.error import VTOL_F_12_21, vtol_error_model
+    from tsstudio.tracking.vtol import evaluate, evasive_trajectory
+
+    if allocation not in ("lisa", "lisa-asymmetric"):
+        raise SpecError(
+            f"allocation: got {allocation!r}, use 'lisa' (10.4) or "
+            "'lisa-asymmetric' (10.1)"
+        )
+    p = VtolParams()
+    traj = evasive_trajectory()
+    t = np.asarray(traj.t, dtype=float)
+    out = evaluate(traj.coefficients, traj.t_e, t, p)
+    tau = np.full(2, p.tau)
+    x_T = np.concatenate([out["x"].T, out["u"].T], axis=1)
+    v_T = out["v"].T
+    u_dot = out["u_dot"].T
+    u_ddot = tau * (out["v_dot"].T - u_dot)  # v' = u' + u''/tau
+    u_max = np.array([p.u1_max, p.u2_max])
+    udot_max = np.array([p.u1dot_max, p.u2dot_max])
+    actuator = Actuator(tau, udot_max)
+    _, _, alpha_L = lisa_level(
+        t, 1.0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
+    )
+    em = vtol_error_model(traj, r)
+    Ah = np.zeros((r, 8, 8))
+    Ah[:, :6, :6] = em.A
+    Ah[:, :6, 6:] = em.B_plant
+    Bh = np.zeros((r, 8, 2))
+    Bh[:, 6:, :] = np.eye(2)
+    F = np.asarray(VTOL_F_12_21, dtype=float)
+    Kk = np.zeros((2, 8))
+    Kk[:, 6:] = -np.diag(tau)
+    # the fixed gain's unsaturated loop per vertex: alpha < 2 min_i |max Re lambda|
+    abscissa = np.array(
+        [
+            np.max(np.linalg.eigvals(Ah[i] - Bh[i] @ (-Kk + np.diag(tau) @ F)).real)
+            for i in range(r)
+        ]
+    )
+    bound = float(-2.0 * np.max(abscissa))
+    notes = [
+        f"alpha_L = {alpha_L:.4g} computed (thesis-reported {THESIS_ALPHA_L['vtol']}); "
+        f"the fixed gain (12.21) reaches at most alpha < {bound:.4g} on the LO "
+        f"model (vertex {int(np.argmax(abscissa)) + 1} of {r}, t = "
+        f"{float(em.t[int(np.argmax(abscissa))]):.3g} s, spectral abscissa "
+        f"{float(np.max(abscissa)):.4g})"
+    ]
+    if alpha is None:
+        want = 2.0 * alpha_L
+        if want < bound:
+            alpha = want
+        else:
+            alpha = 0.75 * bound
+            notes.append(
+                f"alpha = 2 alpha_L = {want:.4g} is infeasible for the fixed gain "
+                f"(also the thesis's 0.66); used alpha = 0.75 * {bound:.4g} = "
+                f"{alpha:.4g} < alpha_L: the LISA condition (Thm 10.4.1) is NOT "
+                "certified, the run shows what happens"
+            )
+    da = fixed_gain_da(Ah, Bh, F, u_max, float(alpha), "over", actuator)
+    eta_t, alpha_t, _ = lisa_level(
+        t, da.eta0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
+    )
+    N = np.zeros((8, 2))
+    N[0, 0] = N[2, 1] = 1.0
+
+    def field(x: Array, v: Array) -> Array:
+        return augmented_field(x, v, p)
+
+    return TrackingScenario(
+        name="vtol/evasive",
+        t=t,
+        x_T=x_T,
+        u_T=v_T,
+        vector_field=field,
+        F=F,
+        u_max=u_max,
+        da=da,
+        eta_t=eta_t,
+        alpha_t=alpha_t,
+        alpha_L=alpha_L,
+        alpha_L_thesis=THESIS_ALPHA_L["vtol"],
+        N=N,
+        actuator=actuator,
+        rho=0.6,
+        e0=np.asarray(e0, dtype=float),
+        t_end=float(t_end),
+        dt=float(dt),
+        lisa_allocation=allocation,
+        state_names=(*em.state_names, "u1", "u2"),
+        input_names=("v1", "v2"),
+        notes=tuple(notes),
+    )
