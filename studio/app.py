@@ -46,6 +46,7 @@ from tsstudio.panels import (
     sweep,
     switching,
     synthesis,
+    trajectory,
     view,
 )
 from tsstudio.panels.progress import JobView
@@ -179,6 +180,8 @@ class StudioUI:
         """The View tab's "camera follows the robot" (Ballbot)."""
         self.ballbot_units: ballbot.UnitsHandles | None = None
         """The Design tab of a Ballbot scene (yaw models, Design units)."""
+        self.trajectory_view: object | None = None
+        """The scene of a trajectory preset (``tsstudio.panels.trajectory``)."""
         self._axes_kept = self.da.options.axes
         self.active: np.ndarray | None = None
         """(K,) the active level per frame of the played trace (switched runs)."""
@@ -227,7 +230,9 @@ class StudioUI:
                 holder = gui.add_folder(None)
             self._holders[label] = holder
             with holder:
-                if self.session.ballbot is not None:
+                if self.session.trajectory is not None:
+                    self._build_trajectory(label)
+                elif self.session.ballbot is not None:
                     self._build_ballbot(label)
                 elif self.session.acc is not None:
                     self._build_acc(label)
@@ -251,10 +256,12 @@ class StudioUI:
                 else:
                     self.project = project.build(gui, self)
         bb = self.session.ballbot is not None
+        traj = self.session.trajectory is not None
         pendulum = (
             self.session.spec.plant == "pendulum"
             and self.session.acc is None
             and not bb
+            and not traj
         )
         if pendulum and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
@@ -276,16 +283,19 @@ class StudioUI:
             self.da.options.axes = self._axes_kept
         if bb:
             ballbot.refresh_points(self, self.sim)
+        trajectory.sync_scene(self)
         for (label, _, _), hint in zip(plots.TABS, self.plot_panel.hints, strict=True):
             hint.content = (
-                ballbot.PLOT_HINT
+                trajectory.PLOT_HINT
+                if traj
+                else ballbot.PLOT_HINT
                 if bb
                 else plots.SWITCH_HINT
                 if label == "Switching"
                 else plots.HINT
             )
         self.refresh_scene()
-        if self.client.camera is not None:
+        if self.client.camera is not None and not traj:
             self.camera(
                 "Ballbot" if bb else "Cars" if self.session.acc is not None else "Both"
             )
@@ -315,6 +325,26 @@ class StudioUI:
                 initial_value=True,
                 hint="the Ballbot camera moves with the robot during playback",
             )
+        else:
+            self.project = project.build(gui, self)
+
+    def _build_trajectory(self, label: str) -> None:
+        """The tabs of a trajectory scene (Ch. 8): its waypoints, plan and player."""
+        gui = self.client.gui
+        if label == "Model":
+            self.plant = plant.build(gui, self)
+            self.plant.info.content = trajectory.describe(self.session.trajectory)
+        elif label == "Design":
+            self.rules = None
+            gui.add_markdown(
+                "A trajectory has nothing to design: its waypoints, constraints "
+                "and Generate are in the Run tab."
+            )
+        elif label == "Run":
+            self.sim = trajectory.build(gui, self)
+            self.levels = None
+        elif label == "View":
+            trajectory.build_view(gui, self)
         else:
             self.project = project.build(gui, self)
 
@@ -424,6 +454,10 @@ class StudioUI:
     def refresh_scene(self) -> None:
         """Redraw the DA view from the session's design (or clear it)."""
         s = self.session
+        if s.trajectory is not None:
+            self.nested.clear()
+            self.da.clear()
+            return
         if s.ballbot is not None:
             self._ballbot_da()
             return
@@ -532,6 +566,9 @@ class StudioUI:
     def _show_frame(self, k: int) -> None:
         tr = self.player.trace
         if tr is None:
+            return
+        if self.session.trajectory is not None:
+            trajectory.show_frame(self, k)
             return
         if self.session.ballbot is not None:
             self._show_ballbot_frame(k)

@@ -51,6 +51,7 @@ __all__ = [
     "Session",
     "acc_kind",
     "ballbot_variant",
+    "trajectory_scene",
     "preset_spec",
     "rules_rows",
     "split_spec",
@@ -118,6 +119,15 @@ def ballbot_variant(name: str | None) -> str | None:
     if type(spec).__name__ != "BallbotScene":
         return None
     return str(spec.variant)
+
+
+def trajectory_scene(name: str | None) -> Any | None:
+    """The ``TrajectoryScene`` of preset ``name`` (a waypoint trajectory of
+    Ch. 8/12, ``tsstudio.tracking.plan``), else None."""
+    if name is None or name not in preset_names():
+        return None
+    spec = get_preset(name).spec
+    return spec if type(spec).__name__ == "TrajectoryScene" else None
 
 
 FLOOR_HALF = 10.0
@@ -223,6 +233,13 @@ class Session:
             self.ballbot_points = list(get_preset(preset).spec.set_points)
             if spec is None:
                 spec = get_preset("pendulum/exp-1").spec  # kept, not shown
+        self.trajectory: Any | None = trajectory_scene(preset)
+        """The ``TrajectoryScene`` edited in the Trajectory panel (waypoints,
+        constraints) while a trajectory preset is loaded, else None."""
+        self.trajectory_plan: Any | None = None
+        """The last ``tsstudio.tracking.plan.Plan`` of it, or None."""
+        if self.trajectory is not None and spec is None:
+            spec = get_preset("pendulum/exp-1").spec  # kept, not shown
         self.preset = preset
         self.structured: Any | None = None
         """The preset's nested / switched spec (its ``outer`` is replaced by
@@ -277,7 +294,12 @@ class Session:
             self.preset = preset
             kind = acc_kind(preset)
             self.ballbot = ballbot_variant(preset)
-            if self.ballbot is not None:  # the settings stay, the robot shows
+            self.trajectory = trajectory_scene(preset)
+            if self.trajectory is not None:  # the settings stay, the path shows
+                self.acc = None
+                self.structured = None
+                self.rule_base = None
+            elif self.ballbot is not None:  # the settings stay, the robot shows
                 self.acc = None
                 self.structured = None
                 self.rule_base = None
@@ -583,6 +605,7 @@ class Session:
     # -- history and project files ----------------------------------------------------
     def _reset_results(self) -> None:
         self.ballbot_trace = None
+        self.trajectory_plan = None
         self.design = None
         self.switched = None
         self.trace = None
@@ -640,7 +663,11 @@ class Session:
 
         with self.lock:
             # an ACC scene takes no design, plant or scenario (storage.validate)
-            scene = self.acc is not None or self.ballbot is not None
+            scene = (
+                self.acc is not None
+                or self.ballbot is not None
+                or self.trajectory is not None
+            )
             obj = spec_to_json(self.spec) if not scene else {}
             obj["schema_version"] = 2
             obj["name"] = self.name or ""
@@ -668,7 +695,10 @@ class Session:
                 self.preset = project.preset
             self.acc = acc_kind(project.preset)
             self.ballbot = ballbot_variant(project.preset)
-            if self.ballbot is not None:
+            self.trajectory = trajectory_scene(project.preset)
+            if self.trajectory is not None:
+                self.structured = None
+            elif self.ballbot is not None:
                 self.ballbot_points = list(get_preset(project.preset).spec.set_points)
                 self.structured = None
             elif self.acc is None:  # the project's (nested / switched) spec
