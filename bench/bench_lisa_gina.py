@@ -1,0 +1,122 @@
+"""LISA-GINA (Ch. 11) on the Sec. 12.1 pendulum and the Sec. 12.3 VTOL: every number.
+
+Prints, for the pendulum (1.2 m initial cart error, rho = 0.7, 12 V, Q_LQR,2):
+alpha_L computed beside the thesis's 1, the settling times of the cart error
+(1 % of 1.2 m) and the time c reaches 1 for LISA-GINA and the static 3.6 V
+allocation and their ratios (thesis: about 0.5), the peaks of |u|, and the
+static allocation without GINA. For the VTOL (e0 = [-50, 0, -20, 0, ...]):
+alpha_L beside the thesis's 0.33, the alpha used, the time c reaches 1
+(thesis 9.6 s), the maxima of Table 12.3 ([30, 93], [25, 25], [152, 250],
+[45, 45]) with their ratios, the run without the governor, and the small
+error [-5, 0, -0.5, 0, ...]. Wall times of each run (the machine may be busy:
+compare ratios within one run).
+
+    python bench/bench_lisa_gina.py
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tsstudio.tracking.lisa_gina import pendulum_scenario, settling_time, vtol_scenario
+
+
+def _fmt(a: np.ndarray) -> str:
+    return "[" + ", ".join(f"{float(v):.4g}" for v in np.atleast_1d(a)) + "]"
+
+
+def pendulum() -> None:
+    t0 = time.perf_counter()
+    sc = pendulum_scenario()
+    print(
+        f"pendulum: built in {time.perf_counter() - t0:.2f} s; " + "; ".join(sc.notes)
+    )
+    print(
+        f"  alpha_L computed {sc.alpha_L:.4f} (thesis-reported {sc.alpha_L_thesis}); "
+        f"alpha of the DA {sc.da.alpha:.4f}"
+    )
+    out = {}
+    for sign in (1.0, -1.0):
+        for alloc in ("lisa", "static"):
+            t0 = time.perf_counter()
+            tr = sc.run(alloc, e0=np.array([0.0, sign * 1.2, 0.0, 0.0]))
+            wall = time.perf_counter() - t0
+            ts = settling_time(tr.t, tr.e[:, 1], 0.012)
+            out[(sign, alloc)] = (ts, tr.c_one_time())
+            print(
+                f"  e0_x = {sign * 1.2:+.1f} m {alloc:6s}: settle(1 %) {ts:.3f} s, "
+                f"c = 1 at {tr.c_one_time():.3f} s, max|u| {_fmt(tr.peaks['u'])} V, "
+                f"max|u_e| {_fmt(tr.peaks['u_e'])} V, demand "
+                f"{_fmt(tr.peaks['u_e_demand'])} V, failure {tr.failure!r} "
+                f"({wall:.2f} s wall)"
+            )
+        (a, ca), (b, cb) = out[(sign, "lisa")], out[(sign, "static")]
+        print(
+            f"  ratio LISA-GINA / static: settle {a / b:.3f}, c = 1 {ca / cb:.3f} "
+            "(thesis: about 0.5)"
+        )
+    tr = sc.run("static", governor=False, t_end=6.0)
+    print(
+        f"  static without GINA: {tr.failure or 'no failure'}; demand "
+        f"{_fmt(tr.peaks['u_e_demand'])} V (thesis: unstable, > 30 V)"
+    )
+
+
+def vtol() -> None:
+    t0 = time.perf_counter()
+    sc = vtol_scenario()
+    print(f"vtol: built in {time.perf_counter() - t0:.2f} s")
+    for n in sc.notes:
+        print("  " + n)
+    print(
+        f"  alpha_L computed {sc.alpha_L:.4f} (thesis-reported {sc.alpha_L_thesis}); "
+        f"alpha of the DA {sc.da.alpha:.4f}; V(e0)/eta0(0) = "
+        f"{float(sc.e0 @ sc.da.P @ sc.e0) / float(sc.eta_t[0]):.3f}"
+    )
+    table = {
+        "u_e_demand": ("amplitude", [30.0, 93.0]),
+        "u_e": ("saturated amplitude", [25.0, 25.0]),
+        "rate_demand": ("rate", [152.0, 250.0]),
+        "udot": ("saturated rate", [45.0, 45.0]),
+    }
+    for gov in (True, False):
+        t0 = time.perf_counter()
+        tr = sc.run("lisa", governor=gov)
+        wall = time.perf_counter() - t0
+        c1 = tr.c_one_time() if gov else float("nan")
+        print(
+            f"  governor {gov}: c = 1 at {c1:.3f} s "
+            "(thesis 9.6 s), "
+            f"failure {tr.failure!r}, final |e_x|, |e_y| "
+            f"{_fmt(np.abs(tr.e[-1, [0, 2]]))} m, max|theta| "
+            f"{float(np.max(np.abs(tr.x[:, 4]))):.3f} rad, inside the DA at t0 "
+            f"{bool(tr.inside[0])} ({wall:.2f} s wall)"
+        )
+        for key, (name, thesis) in table.items():
+            v = tr.peaks[key]
+            print(
+                f"    {name:20s} {_fmt(v)} vs Table 12.3 {_fmt(thesis)}: ratio "
+                f"{_fmt(v / np.array(thesis))}"
+            )
+        print(
+            f"    applied |v| {_fmt(tr.peaks['u'])}, actuator |u| "
+            f"{_fmt(tr.peaks['u_state'])}"
+        )
+    e0 = np.array([-5.0, 0, -0.5, 0, 0, 0, 0, 0])
+    tr = sc.run("lisa", e0=e0, t_end=14.0)
+    d = np.hypot(tr.e[:, 0], tr.e[:, 2])
+    marks = ", ".join(
+        f"{p:g} % at {settling_time(tr.t, d, p / 100 * d[0]):.2f} s" for p in (5, 1)
+    )
+    print(
+        f"  small error: c = 1 at {tr.c_one_time():.3f} s, position error {marks} "
+        f"(t_e = 10 s), |e| at 10 s {float(np.interp(10.0, tr.t, d)):.3f} m, "
+        f"saturated |v_e| {_fmt(tr.peaks['u_e'])}"
+    )
+
+
+if __name__ == "__main__":
+    pendulum()
+    vtol()
