@@ -144,8 +144,8 @@ def arrow_segments(kind: str, waypoints: Array, velocities: Array) -> Array:
     speed = np.hypot(V[:, 0], V[:, 1])
     if W.shape[0] == 0 or not np.any(speed > 1e-12):
         return np.zeros((0, 2, 3))
-    lo, hi = extent(W, 0.0)
-    length = ARROW_SHARE * float(np.max(hi - lo))
+    span = max(float(np.max(W.max(axis=0) - W.min(axis=0))), 1.0)
+    length = ARROW_SHARE * span
     segs = []
     for w, v, sp in zip(W, V, speed, strict=True):
         if sp <= 1e-12:
