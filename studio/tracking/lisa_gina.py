@@ -40,9 +40,6 @@ import numpy as np
 
 from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
-from tsstudio.setpoint.equilibria import Equilibria
-from tsstudio.setpoint.optimal import OptimalGovernor
-from tsstudio.sim.loop import saturate
 
 __all__ = [
     "Actuator",
@@ -506,6 +503,8 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     SpecError
         On bad shapes, values or a missing P / eta / N for GINA.
     """
+    from tsstudio.sim.loop import saturate  # (2.21); the sim package is heavy
+
     t_ref = np.asarray(t_ref, dtype=float)
     K = t_ref.shape[0]
     if t_ref.ndim != 1 or K < 2 or np.any(np.diff(t_ref) <= 0):
@@ -626,6 +625,10 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
 
     gov = None
     if governor:
+        # the set-point package is heavy to import: only when GINA runs
+        from tsstudio.setpoint.equilibria import Equilibria
+        from tsstudio.setpoint.optimal import OptimalGovernor
+
         l = np.atleast_2d(np.asarray(N, dtype=float))
         if l.shape[0] != n:
             raise SpecError(f"N: shape {l.shape}, need ({n}, l)")
