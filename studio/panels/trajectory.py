@@ -227,11 +227,11 @@ def _commit(
         if plan is not None:
             s.trajectory_plan = plan
     h.shown["stale"] = plan is None and s.trajectory_plan is not None
-    h.status.content = note
     with ctx.gui_lock:
         refresh(ctx, h)
         if plan is not None:
             _show_plan(ctx, h, plan)
+        h.status.content = note  # last: the table, summary and scene are shown
     s.changed()
 
 
