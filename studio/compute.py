@@ -885,6 +885,14 @@ class Compute:
     def _simulate(
         self, d: Design, x0: Array, t_end: float, fps: int, progress: Progress
     ) -> Trace:
+        # a vertex plant (or exogenous premises, Ex. 9.2.1) has no memberships:
+        # equal vertex weights, as api.simulate's default
+        r = d.loop.gains.shape[0]
+        extra = (
+            {"w": np.full(r, 1.0 / r)}
+            if d.loop.controller_weights is None and r > 1
+            else {}
+        )
         tr = simulate(
             d.loop,
             x0,
@@ -892,6 +900,7 @@ class Compute:
             d.state_names,
             n_points=int(t_end * fps) + 1,
             progress=progress,
+            **extra,
         )
         progress("done", 1.0)
         self.session.accept_trace(d, tr)

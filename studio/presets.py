@@ -216,6 +216,21 @@ _PRESETS = [
         _TABLE_41,
     ),
     Preset(
+        "textbook/ex-9.2.1",
+        "Example 9.2.1: SE-NL error dynamics over a trajectory's bounds",
+        "Thm 9.2.2: theta1 = x1T^2 + 1 in [1, 2], theta2 = x1T + x2T in [1, 3] "
+        "for a reference with x1T in [0, 1], x2T in [1, 2]: r = 4 vertices, "
+        "u_e,max = 1. The premises are the reference's (exogenous): the checks "
+        "draw premise values inside the bounds (docs/decisions.md §11.e).",
+        DesignSpec(
+            plant="textbook/ex-9.2.1",
+            uod={"x1T": (0.0, 1.0), "x2T": (1.0, 2.0)},
+            u_max=np.array([1.0]),
+            mc_runs=100,
+            samples=20_000,
+        ),
+    ),
+    Preset(
         "pendulum/exp-1",
         "Pendulum experiment I: DA for GINA",
         "16-vertex SE-NL model with the actuator, UoD (7.3), LQR per vertex (7.4), "

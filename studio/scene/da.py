@@ -239,6 +239,7 @@ class DAScene:
         f = (
             design.model.blend_at(x0, G)[0]
             if design.model.plant is not None
+            and design.model.plant.has_state_premises_only
             else design.gains[:, 0, :].mean(axis=0)
         )
         a = pad_point(f[list(ax)] * s[list(ax)])

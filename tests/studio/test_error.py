@@ -333,3 +333,14 @@ def test_vtol_lo_design_and_between_samples(vtol) -> None:  # noqa: ANN001
     assert ed.between_margin == pytest.approx(-0.123, abs=0.02)
     assert ed.between_decay == pytest.approx(0.537, abs=0.02)
     assert any("does NOT keep" in line for line in ed.reasons())
+
+
+def test_ex_9_2_1_preset() -> None:
+    from tsstudio.presets import get_preset, preset_names
+
+    assert "textbook/ex-9.2.1" in preset_names()
+    spec = get_preset("textbook/ex-9.2.1").spec
+    assert spec.plant == "textbook/ex-9.2.1"
+    assert spec.uod == ex_9_2_1_spec().uod
+    d = synthesize(spec.replace(mc_runs=20, samples=2000))
+    assert d.verification.verdict == "certified" and d.model.r == 4
