@@ -42,6 +42,7 @@ from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
 
 __all__ = [
+    "BALLBOT_E0",
     "Actuator",
     "ErrorDA",
     "TrackingTrace",
@@ -52,6 +53,7 @@ __all__ = [
     "PENDULUM_R",
     "THESIS_ALPHA_L",
     "TrackingScenario",
+    "ballbot_scenario",
     "pendulum_scenario",
     "simulate_tracking",
     "vtol_scenario",
@@ -1075,4 +1077,111 @@ def vtol_scenario(
         state_names=(*em.state_names, "u1", "u2"),
         input_names=("v1", "v2"),
         notes=tuple(notes),
+    )
+
+
+BALLBOT_E0 = (0.5, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0)
+"""Default initial error of ``ballbot_scenario`` in the trajectory's state order
+[x, beta, x_dot, beta_dot, y, alpha, y_dot, alpha_dot]: 0.5 m off in x and y
+(Sec. 12.2 tracks nothing; the case is the issue's, not the thesis's)."""
+
+
+def ballbot_scenario(
+    decay_factor: float = 1.5,
+    shift_factor: float = 2.0,
+    e0: Array = BALLBOT_E0,
+    t_end: float | None = None,
+    dt: float = 5e-3,
+) -> TrackingScenario:
+    """The Ballbot tracking its waypoint trajectory (Sec. 12.2 with Ch. 10-11).
+
+    The trajectory is ``ballbot/waypoints`` (Algorithm 8.2.1 on (12.11) with
+    (12.12), |u_k,T| <= 8 V = (2/3) 12 V); the plant is the planar model it was
+    planned on (``plants.ballbot.planar_matrices(0.1)``, VCU damping, in the
+    trajectory's order), so the feedforward is exact and only the error is
+    controlled. Sec. 12.2 only plans; the controller is this module's choice:
+    the PCU's LQR weights (7.31) with a prescribed degree of stability,
+    ``solve_continuous_are(A + a_c/2 I, B, Q, R)`` with a_c = ``shift_factor``
+    alpha_L, so every closed-loop pole has Re < -a_c/2 (the alpha-controller of
+    Remark 11.2.1 with Q = eps I leaves the Ballbot's stable modes at -85 and
+    -2.6 untouched and a P_alpha of condition 1e11, too ill-posed for the DA
+    LMIs); the DA avoiding saturation (2.41) at 12 V with decay
+    alpha = ``decay_factor`` alpha_L > alpha_L (Thm 11.2.1); eta0(t) by (A.16)
+    on the three motor voltages; GINA's error equilibria are the position
+    errors e_x, e_y. The comparison is the static allocation 12 - 8 = 4 V
+    (rho = 2/3).
+    """
+    import scipy.linalg
+
+    from tsstudio.plants.ballbot import PCU_STATES, planar_matrices
+    from tsstudio.presets import get_preset
+    from tsstudio.setpoint.ballbot import PCU_LQR_Q, PCU_LQR_R
+    from tsstudio.tracking.plan import plan
+
+    if not (np.isfinite(decay_factor) and decay_factor > 1.0):
+        raise SpecError(
+            f"decay_factor: got {decay_factor!r}, need > 1 (alpha > alpha_L, "
+            "Thm 11.2.1)"
+        )
+    if not (np.isfinite(shift_factor) and shift_factor >= decay_factor):
+        raise SpecError(
+            f"shift_factor: got {shift_factor!r}, need >= decay_factor "
+            f"({decay_factor:g}): the poles must be faster than the DA's decay"
+        )
+    scene = get_preset("ballbot/waypoints").spec
+    p = plan(scene)
+    t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)
+    x_T = np.asarray(p.x, dtype=float).T[keep]
+    u_T = np.asarray(p.u, dtype=float).T[keep]
+    u_dot = np.asarray(p.u_dot, dtype=float).T[keep]
+    u_max = np.full(3, 12.0)
+    A0, B0 = planar_matrices(scene.d_rot)
+    perm = [PCU_STATES.index(name) for name in p.state_names]
+    A = A0[np.ix_(perm, perm)]
+    B = B0[perm]
+    Q = PCU_LQR_Q[np.ix_(perm, perm)]
+    _, _, alpha_L = lisa_level(t, 1.0, u_T, u_dot, u_max)
+    a_c = shift_factor * alpha_L
+    S = scipy.linalg.solve_continuous_are(A + 0.5 * a_c * np.eye(8), B, Q, PCU_LQR_R)
+    K = np.linalg.solve(PCU_LQR_R, B.T @ S)  # u = -K x, so u_e = K e
+    alpha = decay_factor * alpha_L
+    da = fixed_gain_da(A, B, K, u_max, alpha, "avoid")
+    eta_t, alpha_t, _ = lisa_level(t, da.eta0, u_T, u_dot, u_max)
+    N = np.zeros((8, 2))
+    N[p.state_names.index("x"), 0] = N[p.state_names.index("y"), 1] = 1.0
+    poles = np.linalg.eigvals(A - B @ K)
+
+    def field(x: Array, u: Array) -> Array:
+        return A @ x + B @ u
+
+    return TrackingScenario(
+        name="ballbot/tracking",
+        t=t,
+        x_T=x_T,
+        u_T=u_T,
+        vector_field=field,
+        F=K,
+        u_max=u_max,
+        da=da,
+        eta_t=eta_t,
+        alpha_t=alpha_t,
+        alpha_L=alpha_L,
+        alpha_L_thesis=float("nan"),
+        N=N,
+        actuator=None,
+        rho=2.0 / 3.0,
+        e0=np.asarray(e0, dtype=float),
+        t_end=float(t[-1]) + 5.0 if t_end is None else float(t_end),
+        dt=float(dt),
+        state_names=tuple(p.state_names),
+        input_names=tuple(p.input_names),
+        notes=(
+            f"trajectory: {p.method}, {t[-1]:.4g} s, max |u_T| = "
+            f"{float(np.max(np.abs(u_T))):.4g} V (limit 8 V of 12 V)",
+            f"controller: LQR (7.31) with prescribed stability a_c/2, a_c = "
+            f"{shift_factor:g} alpha_L = {a_c:.4g}; slowest pole "
+            f"{float(np.max(poles.real)):.4g} 1/s; DA decay alpha = "
+            f"{decay_factor:g} alpha_L = {alpha:.4g} (the thesis tracks nothing "
+            "on the Ballbot: no thesis value)",
+        ),
     )
