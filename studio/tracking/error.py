@@ -49,6 +49,7 @@ __all__ = [
     "project_gain",
     "senl_bounds",
     "senl_error_model",
+    "senl_from_path",
     "vtol_command",
     "vtol_error_model",
     "vtol_jacobians",
@@ -515,6 +516,82 @@ def senl_error_model(
     )
 
 
+def senl_from_path(
+    A_of_t: MatrixPath,
+    B_of_t: MatrixPath,
+    t: Array,
+    *,
+    tol: float = 1e-9,
+    state_names: tuple[str, ...] | None = None,
+    input_names: tuple[str, ...] | None = None,
+    tau: Array | None = None,
+    source: str = "Thm 9.2.2, (9.7)",
+) -> ErrorModel:
+    """Thm 9.2.2 on a sampled path: every varying entry of A(t), B(t) is a theta_k.
+
+    Parameters
+    ----------
+    A_of_t, B_of_t : callable or array
+        The plant's Jacobians along the trajectory, a callable t -> matrix or
+        samples (K, ., .) on ``t``.
+    t : (K,) float
+        The trajectory's time grid [s]; the bounds (9.7) are the extremes on it.
+    tol : float
+        An entry whose range over the grid is <= tol (absolute) is constant (its
+        mean is used) and is no nonlinearity.
+
+    Returns
+    -------
+    ErrorModel
+        kind "se-nl", r = 2^p vertices (p varying entries, min-first, first
+        entry fastest; names ``A[i,j]`` / ``B[i,j]``, 0-based), exact for the
+        whole path (every value lies inside the bounds).
+    """
+    tt = np.asarray(t, dtype=float).reshape(-1)
+    if tt.size < 2 or not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0):
+        raise SpecError(f"t: got {tt.size} times; need >= 2 finite increasing times")
+    A = _sample_path("A_of_t", A_of_t, tt, None)
+    B = _sample_path("B_of_t", B_of_t, tt, None)
+    n = A.shape[1]
+    if A.shape[1:] != (n, n) or B.shape[1] != n:
+        raise SpecError(
+            f"A_of_t / B_of_t: shapes {list(A.shape[1:])} / {list(B.shape[1:])}, "
+            "need (n, n) and (n, m)"
+        )
+    m = B.shape[2]
+    flat = np.concatenate([A.reshape(len(tt), -1), B.reshape(len(tt), -1)], axis=1)
+    span = flat.max(axis=0) - flat.min(axis=0)
+    vary = np.flatnonzero(span > tol)
+    if vary.size > 12:
+        raise SpecError(
+            f"A_of_t / B_of_t: {vary.size} entries vary, r = 2^{vary.size} vertices; "
+            "at most 12 (use lo_error_model, Thm 9.2.1)"
+        )
+    names = tuple(
+        f"A[{k // n},{k % n}]"
+        if k < n * n
+        else f"B[{(k - n * n) // m},{(k - n * n) % m}]"
+        for k in vary
+    )
+    bounds = senl_bounds(flat[:, vary], tt, names)
+    base = flat.mean(axis=0)
+
+    def build(th: Array) -> Array:
+        out = np.repeat(base[None], th.shape[0], axis=0)
+        out[:, vary] = th
+        return out
+
+    def A_of(th: Array) -> Array:
+        return build(th)[:, : n * n].reshape(-1, n, n)
+
+    def B_of(th: Array) -> Array:
+        return build(th)[:, n * n :].reshape(-1, n, m)
+
+    sn = state_names or tuple(f"e{k + 1}" for k in range(n))
+    un = input_names or tuple(f"u_e{k + 1}" for k in range(m))
+    return senl_error_model(A_of, B_of, bounds, sn, un, tau=tau, source=source)
+
+
 def ex_9_2_1_spec(u_max: float = 1.0, alpha: float = 0.0, **changes: object) -> object:
     """Ex. 9.2.1 as a DesignSpec that synthesises: x1T in [0, 1], x2T in [1, 2].
 
@@ -598,16 +675,31 @@ def design_error(
     A_of_t: Callable[[float], Array] | None = None,
     B_of_t: Callable[[float], Array] | None = None,
     between_samples: int = 201,
+    feedforward_max: Array | None = None,
+    feedforward_rate_max: Array | None = None,
     **changes: object,
 ) -> ErrorDesign:
     """Synthesise and verify a DA design on ``model`` (``ErrorModel.spec``).
 
-    ``u_max`` / ``udot_max`` are the error's share of the limits (2.50)/(2.51).
-    For an LO model give ``A_of_t`` / ``B_of_t`` (the plant's Jacobians) to get
-    the margin between the samples.
+    ``u_max`` / ``udot_max`` are the error's share of the limits; or, with
+    ``feedforward_max`` / ``feedforward_rate_max`` (the feedforward's limits,
+    e.g. (12.17)/(12.18)), the whole limits, split statically by (2.50):
+    u_e,max = u_max - u_T,max (Assumption 2.4.1). For an LO model give
+    ``A_of_t`` / ``B_of_t`` (the plant's Jacobians) to get the margin between
+    the samples.
     """
     from tsstudio.synthesis.pipeline import synthesize
 
+    if feedforward_max is not None:
+        u_max = _split("u_max", u_max, "feedforward_max", feedforward_max, model.m)
+    if feedforward_rate_max is not None:
+        if udot_max is None:
+            raise SpecError(
+                "feedforward_rate_max: needs udot_max (the whole rate limits)"
+            )
+        udot_max = _split(
+            "udot_max", udot_max, "feedforward_rate_max", feedforward_rate_max, model.m
+        )
     spec = model.spec(u_max, udot_max, alpha, **changes)
     design = synthesize(spec)  # type: ignore[arg-type]
     margin = None
@@ -620,6 +712,22 @@ def design_error(
         between_margin=margin,
         between_samples=between_samples if margin is not None else 0,
     )
+
+
+def _split(name: str, total: Array, ff_name: str, ff: Array, m: int) -> Array:
+    """(2.50): the error's share total - feedforward, > 0 (Assumption 2.4.1)."""
+    tot = _limits(name, total, m)
+    f = np.atleast_1d(np.asarray(ff, dtype=float))
+    if f.shape != (m,) or not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise SpecError(f"{ff_name}: got {f.tolist()}, need {m} finite values >= 0")
+    share = tot - f
+    if np.any(share <= 0):
+        k = int(np.argmax(share <= 0))
+        raise SpecError(
+            f"{ff_name}[{k}] = {f[k]:g}: leaves no share of {name}[{k}] = {tot[k]:g} "
+            "for the error (Assumption 2.4.1 needs feedforward < limit)"
+        )
+    return share
 
 
 def between_margin(

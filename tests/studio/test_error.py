@@ -23,6 +23,7 @@ from tsstudio.tracking.error import (
     project_gain,
     senl_bounds,
     senl_error_model,
+    senl_from_path,
     vtol_command,
     vtol_error_model,
     vtol_jacobians,
@@ -317,8 +318,10 @@ def test_vtol_lo_design_and_between_samples(vtol) -> None:  # noqa: ANN001
 
     ed = design_error(
         m,
-        u_max=[10.0, 10.0],
-        udot_max=[15.0, 15.0],
+        u_max=[25.0, 25.0],
+        udot_max=[45.0, 45.0],
+        feedforward_max=[15.0, 15.0],
+        feedforward_rate_max=[30.0, 30.0],
         alpha=0.66,
         A_of_t=lambda t: jac(t)[0],
         B_of_t=lambda t: jac(t)[1],
@@ -327,6 +330,8 @@ def test_vtol_lo_design_and_between_samples(vtol) -> None:  # noqa: ANN001
         samples=2000,
     )
     assert ed.verdict == "certified"  # on the LO model (the 11 samples)
+    np.testing.assert_allclose(ed.design.spec.u_max, [10.0, 10.0])  # (2.50)
+    np.testing.assert_allclose(ed.design.spec.udot_max, [15.0, 15.0])
     assert ed.design.model.n == 8 and ed.design.gains.shape == (11, 2, 8)
     # between the samples the decay claim is not kept, V still decays (found:
     # -0.123 1/s at r = 11; -0.033 at r = 21, -0.007 at r = 41, decisions §11.e)
@@ -344,3 +349,51 @@ def test_ex_9_2_1_preset() -> None:
     assert spec.uod == ex_9_2_1_spec().uod
     d = synthesize(spec.replace(mc_runs=20, samples=2000))
     assert d.verification.verdict == "certified" and d.model.r == 4
+
+
+def test_senl_from_path_ex_9_2_1_and_vtol(vtol) -> None:  # noqa: ANN001
+    # Ex. 9.2.1 along x1T = t, x2T = 1 + t: the varying entries A[1,1], B[1,0]
+    t = np.linspace(0.0, 1.0, 501)
+
+    def A(tt: float) -> np.ndarray:
+        return np.array([[0.0, 1.0], [0.0, tt**2 + 1.0]])
+
+    def b(tt: float) -> np.ndarray:
+        return np.array([[0.0], [tt + 1.0 + tt]])
+
+    em = senl_from_path(A, b, t)
+    assert em.kind == "se-nl" and em.r == 4
+    assert em.theta_names == ("A[1,1]", "B[1,0]")
+    np.testing.assert_allclose(em.theta_lo, [1.0, 1.0])
+    np.testing.assert_allclose(em.theta_hi, [2.0, 3.0])
+    plant = ex_9_2_1()
+    sm = sector_model(plant, {"x1T": (0.0, 1.0), "x2T": (1.0, 2.0)})
+    np.testing.assert_allclose(em.A, sm.A, atol=1e-12)
+    np.testing.assert_allclose(em.B_plant, sm.B, atol=1e-12)
+    # the VTOL along its trajectory: 6 varying entries (x'' and y'' rows), r = 64
+    traj, _ = vtol
+    out = evaluate(traj.coefficients, traj.t_e, traj.t[::10])
+    AB = [
+        vtol_jacobians(out["x"][:, k], out["u"][:, k]) for k in range(out["x"].shape[1])
+    ]
+    ev = senl_from_path(
+        np.stack([a for a, _ in AB]), np.stack([bb for _, bb in AB]), traj.t[::10]
+    )
+    assert ev.r == 64 and ev.theta_names == (
+        "A[1,4]",
+        "A[3,4]",
+        "B[1,0]",
+        "B[1,1]",
+        "B[3,0]",
+        "B[3,1]",
+    )
+    with pytest.raises(SpecError, match="t: got 1 times"):
+        senl_from_path(A, b, [0.0])
+
+
+def test_design_error_split_bad_input() -> None:
+    m = lo_error_model(_A, _B, 0.0, 1.0, 3)
+    with pytest.raises(SpecError, match="feedforward_max\\[0\\] = 2: leaves no share"):
+        design_error(m, u_max=[2.0], feedforward_max=[2.0])
+    with pytest.raises(SpecError, match="feedforward_rate_max: needs udot_max"):
+        design_error(m, u_max=[2.0], feedforward_rate_max=[1.0])
