@@ -104,6 +104,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     sm.add_argument("--t-end", type=float, help="simulated time [s]")
     sm.add_argument(
+        "--allocation",
+        choices=("lisa", "static"),
+        help="tracking presets: LISA's time-varying limits (default) or the "
+        "static (2.50)/(2.51) share",
+    )
+    sm.add_argument(
         "--out", default="trace.json", help="trace JSON (default trace.json)"
     )
     sm.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs of the design")
@@ -589,6 +595,91 @@ def _design_scene(scene: object, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _is_tracking(spec: object) -> bool:
+    from tsstudio.presets import TrackingScene
+
+    return isinstance(spec, TrackingScene)
+
+
+def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
+    """``tsstudio simulate`` of a tracking preset: a LISA-GINA run (Ch. 10-12)."""
+    from tsstudio.tracking.lisa_gina import settling_time
+
+    if args.governor not in (None, "optimal", "none"):
+        raise SpecError(
+            f"--governor = {args.governor}: a tracking run uses GINA by Alg. 6.3.1 "
+            "in the error domain ('optimal', the default) or none ('none')"
+        )
+    if args.t_end is not None and not 0 < args.t_end <= 600:
+        raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+    sc = scene.scenario()  # type: ignore[attr-defined]
+    allocation = args.allocation or "lisa"
+    gina = args.governor != "none"
+    tr = sc.run(allocation=allocation, governor=gina, t_end=args.t_end)
+    # the errors GINA shifts (span N): the cart position, the planar positions
+    idx = [int(np.flatnonzero(sc.N[:, k])[0]) for k in range(sc.N.shape[1])]
+    err = np.linalg.norm(tr.e[:, idx], axis=1)
+    tol = 0.01 * float(err[0]) if err[0] > 0 else 1e-3
+    settle = settling_time(tr.t, err, tol)
+
+    def num(v: float) -> float | None:
+        return None if not np.isfinite(v) else float(v)
+
+    summary = {
+        "scenario": sc.name,
+        "allocation": allocation,
+        "governor": gina,
+        "alpha_L": sc.alpha_L,
+        "alpha_L_thesis": num(sc.alpha_L_thesis),
+        "alpha": sc.da.alpha,
+        "eta0": sc.da.eta0,
+        "c_one_time": num(tr.c_one_time()),
+        "settling_time_1pct": num(settle),
+        "peaks": {k: np.asarray(v).tolist() for k, v in tr.peaks.items()},
+        "failure": tr.failure,
+        "notes": list(sc.notes),
+    }
+    obj = tr.to_json()
+    obj["alpha_t"] = np.interp(tr.t, sc.t, sc.alpha_t).tolist()
+    obj["eta0_t"] = obj["eta"]
+    obj["summary"] = summary
+    out = _write_json(args.out, obj)
+    names = ", ".join(sc.state_names[i] for i in idx)
+    print(f"scenario     {scene.title}")  # type: ignore[attr-defined]
+    print(
+        f"run          allocation {allocation}, GINA {'on' if gina else 'OFF'}, "
+        f"e0 = {np.round(tr.e[0], 4).tolist()}"
+    )
+    thesis = (
+        f" (thesis-reported {sc.alpha_L_thesis:g})"
+        if np.isfinite(sc.alpha_L_thesis)
+        else ""
+    )
+    print(
+        f"LISA         alpha_L = {sc.alpha_L:.4g}{thesis}; DA decay alpha = "
+        f"{sc.da.alpha:.4g}, eta0 = {sc.da.eta0:.4g}"
+    )
+    c1 = tr.c_one_time()
+    if not gina:
+        print("GINA         off (--governor none)")
+    elif np.isfinite(c1):
+        print(f"GINA         c = 1 at {c1:.3f} s")
+    else:
+        print("GINA         c never reaches 1")
+    print(
+        f"error        |{names}| within 1 % of its start for good after "
+        + (f"{settle:.3f} s" if np.isfinite(settle) else "never")
+    )
+    for k, v in tr.peaks.items():
+        print(f"peak {k:<11} {np.round(np.asarray(v), 3).tolist()}")
+    for line in sc.notes:
+        print(f"note         {line}")
+    if tr.failure:
+        print(f"FAILED       {tr.failure}")
+    print(f"wrote        {out}")
+    return EXIT_OK if not tr.failure else EXIT_UNVERIFIED
+
+
 def _not_trajectory(spec: object, arg: str, what: str) -> None:
     """SpecError when ``spec`` is a trajectory preset (planned, not designed)."""
     from tsstudio.presets import TrajectoryScene
@@ -715,6 +806,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     spec, scenario = load_project(args.spec)
     _not_trajectory(spec, args.spec, "simulate")
+    if _is_tracking(spec):
+        return _simulate_tracking(spec, args)
+    if args.allocation is not None:
+        from tsstudio.presets import tracking_names
+
+        raise SpecError(
+            f"--allocation: only for the tracking presets "
+            f"({', '.join(tracking_names())}), not {args.spec!r}"
+        )
     if _is_ballbot(spec):
         return _simulate_ballbot(spec, args)
     if _is_scene(spec):

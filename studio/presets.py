@@ -18,9 +18,11 @@ __all__ = [
     "AccScene",
     "BallbotScene",
     "Preset",
+    "TrackingScene",
     "TrajectoryScene",
     "get_preset",
     "preset_names",
+    "tracking_names",
     "trajectory_names",
 ]
 
@@ -86,6 +88,34 @@ class TrajectoryScene:
     """The preset's name (the trajectory JSON's ``preset``)."""
     title: str = ""
     note: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class TrackingScene:
+    """A trajectory-tracking case of Ch. 12 (LISA-GINA, ``tsstudio.tracking``):
+    ``kind`` "pendulum" (Sec. 12.1), "ballbot" (the waypoint trajectory of
+    Sec. 12.2 tracked) or "vtol" (Sec. 12.3); ``e0`` the initial error
+    e = x_T - x in the scenario's state order (the VTOL's with the actuator)."""
+
+    kind: str
+    e0: tuple[float, ...]
+    plant: str = ""
+    name: str = ""
+    title: str = ""
+    note: str = ""
+
+    def scenario(self) -> Any:
+        """The prepared ``tsstudio.tracking.lisa_gina.TrackingScenario``."""
+        from tsstudio.tracking import lisa_gina
+
+        e0 = np.asarray(self.e0, dtype=float)
+        if self.kind == "pendulum":
+            return lisa_gina.pendulum_scenario(e0_cart=float(e0[1]))
+        if self.kind == "ballbot":
+            return lisa_gina.ballbot_scenario(e0=e0)
+        if self.kind == "vtol":
+            return lisa_gina.vtol_scenario(e0=e0)
+        raise KeyError(f"tracking kind {self.kind!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -427,6 +457,61 @@ def _pendulum_trajectory() -> Preset:
     return Preset("pendulum/trajectory", title, note, scene)
 
 
+def _tracking(kind: str, small: bool = False) -> Preset:
+    if kind == "pendulum":
+        name = "pendulum/tracking"
+        title = "Pendulum: LISA-GINA removes a 1.2 m error (Sec. 12.1)"
+        note = (
+            "The linear pendulum (12.1) tracks pendulum/trajectory from a 1.2 m "
+            "cart error; rho = 0.7 of 12 V, error LQR Q_LQR,2 / R = 10 (Table 7.1), "
+            "DA of that gain avoiding saturation with decay 2 alpha_L, eta0(t) by "
+            "(A.16), GINA on the cart error. --allocation static: the 3.6 V share. "
+            "alpha_L is computed (thesis-reported 1); docs/decisions.md §11.g."
+        )
+        e0: tuple[float, ...] = (0.0, 1.2, 0.0, 0.0)
+    elif kind == "ballbot":
+        name = "ballbot/tracking"
+        title = "Ballbot: the waypoint trajectory tracked within 12 V (Sec. 12.2)"
+        note = (
+            "The planar Ballbot (VCU damping) tracks ballbot/waypoints from 0.5 m "
+            "off in x and y; LISA gives the motors 12 V - |u_T| (the trajectory "
+            "keeps 8 V), LQR (7.31) with prescribed stability 2 alpha_L, GINA on "
+            "the position errors. The thesis plans this trajectory but tracks "
+            "nothing on it: the controller is the studio's (§11.g)."
+        )
+        e0 = (0.5, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0)
+    else:
+        name = "vtol/evasive-small" if small else "vtol/evasive"
+        title = (
+            "VTOL: a small tracking error on the evasive manoeuvre (Sec. 12.3)"
+            if small
+            else "VTOL: LISA-GINA from a 50 m / 20 m error (Sec. 12.3)"
+        )
+        note = (
+            "The VTOL (12.14) with its actuator tracks vtol/evasive-trajectory; "
+            "the LO error model r = 11 (Thm 9.2.1), the printed gain (12.21) used "
+            "as v = v_T + F e_hat (O6), its over-saturating DA, eta0(t) by (A.16) "
+            "and (10.15), GINA on the position errors. The printed F reaches a "
+            "decay of only about 0.13 on this model (the thesis: 2 alpha_L = 0.66): "
+            "the run's notes say which alpha is used; docs/decisions.md §11.g."
+        )
+        e0 = (
+            (-5.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+            if small
+            else (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        )
+    scene = TrackingScene(kind, e0, plant=kind, name=name, title=title, note=note)
+    return Preset(name, title, note, scene)
+
+
+_TRACKING = {
+    "pendulum/tracking": lambda: _tracking("pendulum"),
+    "ballbot/tracking": lambda: _tracking("ballbot"),
+    "vtol/evasive": lambda: _tracking("vtol"),
+    "vtol/evasive-small": lambda: _tracking("vtol", small=True),
+}
+"""Tracking presets (``tsstudio simulate``): LISA-GINA runs of Ch. 12."""
+
 _TRAJECTORIES = {
     "pendulum/trajectory": _pendulum_trajectory,
     "ballbot/waypoints": _ballbot_waypoints,
@@ -436,6 +521,7 @@ _TRAJECTORIES = {
 
 _LAZY = {
     **_TRAJECTORIES,
+    **_TRACKING,
     "pendulum/exp-3": _exp3,
     "acc/automaton": lambda: _acc("automaton"),
     "acc/rfs": lambda: _acc("rfs"),
@@ -450,11 +536,16 @@ _ORDER[
     _ORDER.index("pendulum/exp-3-single") : _ORDER.index("pendulum/exp-3-single")
 ] = ["pendulum/exp-3"]
 _ORDER += ["acc/automaton", "acc/rfs", "ballbot/exp-linear", "ballbot/exp-ts"]
-_ORDER += list(_TRAJECTORIES)
+_ORDER += list(_TRAJECTORIES) + list(_TRACKING)
 
 
 def preset_names() -> list[str]:
     return list(_ORDER)
+
+
+def tracking_names() -> list[str]:
+    """Names of the tracking presets (``TrackingScene``)."""
+    return list(_TRACKING)
 
 
 def trajectory_names() -> list[str]:

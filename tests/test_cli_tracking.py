@@ -1,0 +1,74 @@
+"""``tsstudio simulate`` of the tracking presets (LISA-GINA, Ch. 10-12)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tsstudio.cli import EXIT_OK, EXIT_SPEC, EXIT_UNVERIFIED, main
+from tsstudio.presets import TrackingScene, get_preset, preset_names, tracking_names
+
+
+def test_tracking_presets_are_listed() -> None:
+    assert tracking_names() == [
+        "pendulum/tracking",
+        "ballbot/tracking",
+        "vtol/evasive",
+        "vtol/evasive-small",
+    ]
+    for name in tracking_names():
+        assert name in preset_names()
+        scene = get_preset(name).spec
+        assert isinstance(scene, TrackingScene) and scene.name == name
+    assert get_preset("vtol/evasive").spec.e0[:3] == (-50.0, 0.0, -20.0)
+    assert get_preset("pendulum/tracking").spec.e0[1] == 1.2
+
+
+def _run(capsys, tmp_path, *extra: str) -> tuple[int, str, dict]:  # noqa: ANN001
+    out = tmp_path / "t.json"
+    rc = main(["simulate", "pendulum/tracking", *extra, "--out", str(out)])
+    text = capsys.readouterr().out
+    return rc, text, json.loads(out.read_text())
+
+
+def test_pendulum_lisa_gina_against_static(tmp_path, capsys) -> None:  # noqa: ANN001
+    rc, text, lisa = _run(capsys, tmp_path)
+    assert rc == EXIT_OK
+    assert "thesis-reported 1" in text and "c = 1 at" in text
+    s = lisa["summary"]
+    assert s["allocation"] == "lisa" and s["governor"] is True
+    assert s["alpha_L"] == pytest.approx(1.0, abs=0.05) and s["alpha_L_thesis"] == 1.0
+    for key in ("t", "x_T", "e", "e_t", "x_set", "c", "eta0_t", "alpha_t", "u_T"):
+        assert len(lisa[key]) == len(lisa["t"])
+    assert "u_e_demand" in lisa and lisa["alpha_L"] == s["alpha_L"]
+    e = np.array(lisa["e"])
+    assert e[0, 1] == pytest.approx(1.2)
+    assert max(s["peaks"]["u"]) <= 12.0
+    rc, _, static = _run(capsys, tmp_path, "--allocation", "static")
+    assert rc == EXIT_OK
+    # Sec. 12.1: LISA-GINA removes the error in about half the static time
+    ratio = s["settling_time_1pct"] / static["summary"]["settling_time_1pct"]
+    assert 0.3 < ratio < 0.7
+    # the static share without GINA is unstable (the thesis: above 30 V)
+    rc, text, bad = _run(
+        capsys, tmp_path, "--allocation", "static", "--governor", "none"
+    )
+    assert rc == EXIT_UNVERIFIED and "FAILED" in text and "diverged" in text
+    assert bad["summary"]["failure"].startswith("diverged")
+    assert max(bad["summary"]["peaks"]["u_e_demand"]) > 30.0
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["simulate", "pendulum/exp-1", "--allocation", "static"], "--allocation"),
+        (["simulate", "pendulum/tracking", "--governor", "curve"], "--governor"),
+        (["simulate", "pendulum/tracking", "--t-end", "0"], "--t-end"),
+    ],
+)
+def test_bad_options(argv, field, capsys) -> None:  # noqa: ANN001
+    assert main(argv) == EXIT_SPEC
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and field in err[0]
