@@ -397,3 +397,21 @@ def test_design_error_split_bad_input() -> None:
         design_error(m, u_max=[2.0], feedforward_max=[2.0])
     with pytest.raises(SpecError, match="feedforward_rate_max: needs udot_max"):
         design_error(m, u_max=[2.0], feedforward_rate_max=[1.0])
+
+
+def test_ex_9_2_1_two_paths_same_da() -> None:
+    """The registry plant (the thesis's u_e = u_T - u of (9.2)) and the error
+    model of the sampled path (the studio's u = u_T + u_e) give the same DA and
+    opposite gains."""
+    t = np.linspace(0.0, 1.0, 501)
+    em = senl_from_path(
+        lambda tt: np.array([[0.0, 1.0], [0.0, tt**2 + 1.0]]),
+        lambda tt: np.array([[0.0], [2.0 * tt + 1.0]]),
+        t,
+    )
+    ed = design_error(em, u_max=[1.0], mc_runs=20, samples=2000)
+    d = synthesize(ex_9_2_1_spec(mc_runs=20, samples=2000))
+    assert ed.verdict == d.verification.verdict == "certified"
+    np.testing.assert_allclose(ed.design.P, d.P, rtol=1e-6)
+    np.testing.assert_allclose(ed.design.gains, -d.gains, rtol=1e-6)
+    assert "theta2" not in em.covers and "B[1,0] in [1, 3]" in em.covers
