@@ -17,9 +17,9 @@ in a plane of the world, under ``ROOT`` shifted by ``OFFSET``:
   becomes the world's z, the flight plane is the world's x-z plane at y = 0,
   seen from -y with x to the right. The roll theta > 0 turns the thrust
   (body up axis) towards -x ((12.14): x'' = -u1 sin theta), i.e. a rotation
-  by -theta about the world's +y axis. The aircraft is drawn 10x enlarged
-  (its 1.2 units of span stand for 12 m) so that it can be seen on a 100 m
-  path.
+  by -theta about the world's +y axis. The aircraft is drawn 2 units wide
+  (20 m at that scale: enlarged, the thesis gives no size, so that it is seen on
+  a 100 m path) and ``VTOL_LIFT`` in front of its plane, on the camera's side.
 
 Everything here is geometry (numpy, trimesh); the numbers of the plan come
 from the engine.
@@ -64,6 +64,12 @@ OFFSET = (0.0, -13.0, 0.0)
 """Where the plane's origin is in the world (the DA view stays at the origin)."""
 VTOL_SCALE = 0.1
 """World units per metre of the VTOL's flight (a 100 m manoeuvre spans 10)."""
+MARKER_SCALE = {"ballbot-waypoints": 2.0, "vtol-evasive": 3.0}
+"""Marker sizes relative to the pendulum's (the Ballbot's floor is 16 m wide,
+the VTOL's plane 10 units)."""
+VTOL_LIFT = 0.3
+"""The aircraft is drawn this far in front of its flight plane (towards the
+camera at -y), so that the reference marker in the plane does not hide it."""
 ARROW_SHARE = 0.12
 """The longest velocity arrow as a share of the path's extent."""
 
@@ -210,7 +216,7 @@ def vtol_pose(x: float, y: float, theta: float) -> tuple[Array, Array]:
     return pos, np.array([np.cos(h), 0.0, np.sin(h), 0.0])
 
 
-def vtol_meshes(span: float = 1.2) -> dict[str, trimesh.Trimesh]:
+def vtol_meshes(span: float = 2.0) -> dict[str, trimesh.Trimesh]:
     """A small aircraft seen from the front (body frame: x along the wings,
     z up, y along the fuselage), ``span`` world units wide: "body" (fuselage
     and fin), "wings", "thrusters" (two nacelles at the wing tips, thrust
@@ -316,8 +322,8 @@ class TrajectoryView:
         self._add_plant()
 
     def _size(self, base: float) -> float:
-        """A marker size in world units (larger on the VTOL's 100 m plane)."""
-        return base * (4.0 if self.kind == "vtol-evasive" else 1.0)
+        """A marker size in world units (larger on the wide planes)."""
+        return base * MARKER_SCALE.get(self.kind, 1.0)
 
     def fit(self, points: Array) -> None:
         """(Re)draw the clickable plane (floor, rail strip, flight wall) over
@@ -495,7 +501,7 @@ class TrajectoryView:
             }
         names = list(plan.state_names)
         x, y, th = (plan.x[names.index(n)] for n in ("x", "y", "theta"))
-        pos = to_world(self.kind, np.column_stack([x, y]))
+        pos = to_world(self.kind, np.column_stack([x, y]), VTOL_LIFT)
         h = -0.5 * th
         wxyz = np.column_stack([np.cos(h), 0 * h, np.sin(h), 0 * h])
         return {"aircraft": (wxyz, pos)}
