@@ -35,6 +35,7 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
 from tsstudio.model.tsmodel import GridBlending, actuator_gain
+from tsstudio.synthesis.design import Design, DesignSpec
 
 __all__ = [
     "ErrorDesign",
@@ -228,7 +229,7 @@ class ErrorModel:
         udot_max: Array | None = None,
         alpha: float = 0.0,
         **changes: object,
-    ) -> object:
+    ) -> DesignSpec:
         """A "ts-vertices" DesignSpec of this model (the set-point pipeline).
 
         ``u_max`` / ``udot_max``: the error's share of the input limits (the
@@ -236,8 +237,6 @@ class ErrorModel:
         a rate limit is required (the pipeline augments (3.11) itself).
         Remaining keywords go to the DesignSpec (e.g. gains, mc_runs, samples).
         """
-        from tsstudio.synthesis.design import DesignSpec
-
         u_max = _limits("u_max", u_max, self.m)
         if udot_max is not None:
             udot_max = _limits("udot_max", udot_max, self.m)
@@ -269,7 +268,7 @@ class ErrorModel:
             samples=20_000,
         )
         kw.update(changes)
-        return DesignSpec(**kw)  # type: ignore[arg-type]
+        return DesignSpec(**kw)
 
 
 def _limits(name: str, v: Array, m: int) -> Array:
@@ -422,7 +421,6 @@ def senl_bounds(
     theta_of_t: Callable[[Array], Array] | Array,
     t: Array,
     names: tuple[str, ...] | None = None,
-    tol: float = 0.0,
 ) -> SenlBounds:
     """Thm 9.2.2, (9.7): max and min of each theta_k(t) over the trajectory.
 
@@ -435,9 +433,6 @@ def senl_bounds(
         dense grid, as the trajectory itself is sampled).
     names : optional
         Default ``theta1..thetap``.
-    tol : float
-        A theta whose range is <= tol is reported all the same (the caller
-        drops constant entries; Thm 9.2.2 counts varying ones only).
     """
     tt = np.asarray(t, dtype=float).reshape(-1)
     if tt.size < 2 or not np.all(np.isfinite(tt)):
@@ -592,7 +587,9 @@ def senl_from_path(
     return senl_error_model(A_of, B_of, bounds, sn, un, tau=tau, source=source)
 
 
-def ex_9_2_1_spec(u_max: float = 1.0, alpha: float = 0.0, **changes: object) -> object:
+def ex_9_2_1_spec(
+    u_max: float = 1.0, alpha: float = 0.0, **changes: object
+) -> DesignSpec:
     """Ex. 9.2.1 as a DesignSpec that synthesises: x1T in [0, 1], x2T in [1, 2].
 
     theta1 = x1T^2 + 1 in [1, 2], theta2 = x1T + x2T in [1, 3], r = 4
@@ -612,7 +609,7 @@ def ex_9_2_1_spec(u_max: float = 1.0, alpha: float = 0.0, **changes: object) -> 
         samples=20_000,
     )
     kw.update(changes)
-    return DesignSpec(**kw)  # type: ignore[arg-type]
+    return DesignSpec(**kw)
 
 
 # -- designs ----------------------------------------------------------------------
@@ -632,7 +629,7 @@ class ErrorDesign:
     """
 
     model: ErrorModel
-    design: object
+    design: Design
     covers: str
     between_margin: float | None = None
     between_samples: int = 0
@@ -648,7 +645,7 @@ class ErrorDesign:
         """alpha + between_margin: the decay rate of V the sampled A(t) keep [1/s]."""
         if self.between_margin is None:
             return None
-        return float(self.design.alpha) + self.between_margin  # type: ignore[attr-defined]
+        return float(self.design.alpha) + self.between_margin
 
     def reasons(self) -> tuple[str, ...]:
         """The verdict's reasons, what it covers, and the check between samples."""
@@ -659,7 +656,7 @@ class ErrorDesign:
             held = "keeps" if self.between_margin > 0 else "does NOT keep"
             out.append(
                 f"between samples: the blended controller on A(t), B(t) {held} "
-                f"the decay alpha = {float(self.design.alpha):.4g} at "  # type: ignore[attr-defined]
+                f"the decay alpha = {float(self.design.alpha):.4g} at "
                 f"{self.between_samples} times (spare {self.between_margin:.3g} 1/s, "
                 f"V' <= -{self.between_decay:.3g} V; unsaturated, sampled, no proof)"
             )
@@ -701,7 +698,7 @@ def design_error(
             "udot_max", udot_max, "feedforward_rate_max", feedforward_rate_max, model.m
         )
     spec = model.spec(u_max, udot_max, alpha, **changes)
-    design = synthesize(spec)  # type: ignore[arg-type]
+    design = synthesize(spec)
     margin = None
     if model.kind == "lo-time" and A_of_t is not None and B_of_t is not None:
         margin = between_margin(model, design, A_of_t, B_of_t, between_samples)
@@ -732,7 +729,7 @@ def _split(name: str, total: Array, ff_name: str, ff: Array, m: int) -> Array:
 
 def between_margin(
     model: ErrorModel,
-    design: object,
+    design: Design,
     A_of_t: Callable[[float], Array],
     B_of_t: Callable[[float], Array],
     samples: int = 201,
@@ -749,11 +746,11 @@ def between_margin(
         raise SpecError("between_margin: needs an LO model over time (lo_error_model)")
     ts = np.linspace(float(model.t[0]), float(model.t[-1]), int(samples))
     h = model.weights(ts)
-    F = np.einsum("kr,rmn->kmn", h, np.asarray(design.gains, dtype=float))  # type: ignore[attr-defined]
-    Q = design.level.eta0 * np.linalg.inv(design.P)  # type: ignore[attr-defined]
+    F = np.einsum("kr,rmn->kmn", h, np.asarray(design.gains, dtype=float))
+    Q = design.level.eta0 * np.linalg.inv(design.P)
     w, U = np.linalg.eigh(0.5 * (Q + Q.T))
     Si, S = (U / np.sqrt(w)) @ U.T, (U * np.sqrt(w)) @ U.T
-    alpha = float(design.alpha)  # type: ignore[attr-defined]
+    alpha = float(design.alpha)
     worst = np.inf
     for k, t in enumerate(ts):
         one = ErrorModel(
@@ -824,7 +821,7 @@ def vtol_error_model(
     t_e = float(getattr(traj, "t_e", np.nan))
     _check_interval(0.0, t_e, r)
     times = np.linspace(0.0, t_e, int(r))
-    out = evaluate(traj.coefficients, t_e, times, p)  # type: ignore[attr-defined]
+    out = evaluate(traj.coefficients, t_e, times, p)
     A = np.zeros((int(r), 6, 6))
     B = np.zeros((int(r), 6, 2))
     for k in range(int(r)):
@@ -893,7 +890,7 @@ def pendulum_error_model(params: object | None = None) -> ErrorModel:
     """
     from tsstudio.plants.pendulum import linearised
 
-    A, b = linearised(params)  # type: ignore[arg-type]
+    A, b = linearised(params)
     return ErrorModel(
         A=np.asarray(A, dtype=float)[None],
         B_plant=np.asarray(b, dtype=float)[None],
