@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -11,6 +12,12 @@ from tsstudio.plants.textbook import PDC_GAINS_2_47
 from tsstudio.setpoint.scenario import Scenario
 from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.nested import LevelSpec, NestedSpec
+from tsstudio.tracking.plan import (
+    BALLBOT_WAYPOINTS_SCENE,
+    PENDULUM_TRAJECTORY,
+    VTOL_EVASIVE_SCENE,
+    TrajectoryScene,
+)
 
 __all__ = [
     "PENDULUM_LQR_Q",
@@ -58,34 +65,6 @@ class BallbotScene:
     set_points: tuple[Any, ...]
     """``tsstudio.setpoint.ballbot.SetPoint`` items; the first is the start."""
     plant: str = "ballbot"
-    title: str = ""
-    note: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class TrajectoryScene:
-    """A waypoint trajectory of Ch. 8/12, planned by ``tsstudio.tracking.plan``:
-    ``kind`` "ballbot-waypoints" is Algorithm 8.2.1 on the waypoints (12.11) with
-    the constraints (12.12) (``ballbot_plant``); "pendulum-trajectory" the cart
-    positions of Sec. 12.1 on (12.1) with y_f = x - 0.25667 phi; "vtol-evasive"
-    the single degree-11 piece of Sec. 12.3 between the two waypoints,
-    (12.17)/(12.18) (``tsstudio.tracking.vtol.evasive_trajectory``)."""
-
-    kind: str
-    waypoints: tuple[tuple[float, ...], ...] = ()
-    """Gamma_0..Gamma_w [m] ([x, y]; the pendulum: [x])."""
-    d_rot: float = 0.1
-    """Rotational damping [N m s]: 0.1 VCU (C.6), reproduces Table 12.1."""
-    tilt_limit_deg: float = 10.0
-    """|alpha_T|, |beta_T| (Ballbot) or |phi_T| (pendulum) [deg]."""
-    u_limit: float = 8.0
-    """The Ballbot's |u_k,T| [V]; the pendulum's u_max [V] (the trajectory keeps
-    rho u_max)."""
-    rho: float = 1.0
-    """Share of ``u_limit`` the pendulum's trajectory may use (2.51)."""
-    plant: str = "ballbot"
-    name: str = ""
-    """The preset's name (the trajectory JSON's ``preset``)."""
     title: str = ""
     note: str = ""
 
@@ -395,8 +374,6 @@ def _ballbot(variant: str) -> Preset:
 
 
 def _ballbot_waypoints() -> Preset:
-    from tsstudio.tracking.waypoints import BALLBOT_WAYPOINTS
-
     title = "Ballbot: waypoint trajectory, Algorithm 8.2.1 (Sec. 12.2)"
     note = (
         "Waypoints (12.11) Gamma = [x, y] (gamma_T = 0), constraints (12.12): "
@@ -406,13 +383,7 @@ def _ballbot_waypoints() -> Preset:
         "§11). --optimise: velocities and piece times optimised within (12.13) "
         "(thesis pattern search 43.25 s in 279.92 s)."
     )
-    scene = TrajectoryScene(
-        "ballbot-waypoints",
-        tuple(tuple(float(v) for v in row) for row in BALLBOT_WAYPOINTS),
-        name="ballbot/waypoints",
-        title=title,
-        note=note,
-    )
+    scene = dataclasses.replace(BALLBOT_WAYPOINTS_SCENE, title=title, note=note)
     return Preset("ballbot/waypoints", title, note, scene)
 
 
@@ -423,14 +394,7 @@ def _vtol_evasive() -> Preset:
         "limits (12.17)/(12.18), timed by BISECT (8.8) from 20 s (thesis t_e = "
         "10 s, max |v1,T| = 14.97). Reconstructions: docs/decisions.md §11.y."
     )
-    scene = TrajectoryScene(
-        "vtol-evasive",
-        ((100.0, 100.0), (200.0, 100.0)),
-        plant="vtol",
-        name="vtol/evasive-trajectory",
-        title=title,
-        note=note,
-    )
+    scene = dataclasses.replace(VTOL_EVASIVE_SCENE, title=title, note=note)
     return Preset("vtol/evasive-trajectory", title, note, scene)
 
 
@@ -443,17 +407,7 @@ def _pendulum_trajectory() -> Preset:
         "8 s per piece would need 10.53 V (rho 0.88, not 0.7): its exact trajectory "
         "cannot be recovered (methods-tracking §2.1)."
     )
-    scene = TrajectoryScene(
-        "pendulum-trajectory",
-        ((0.0,), (1.0,), (0.0,)),
-        tilt_limit_deg=float(np.rad2deg(0.44)),
-        u_limit=12.0,
-        rho=0.7,
-        plant="pendulum",
-        name="pendulum/trajectory",
-        title=title,
-        note=note,
-    )
+    scene = dataclasses.replace(PENDULUM_TRAJECTORY, title=title, note=note)
     return Preset("pendulum/trajectory", title, note, scene)
 
 

@@ -894,12 +894,11 @@ def pendulum_scenario(
     import scipy.linalg
 
     from tsstudio.plants.pendulum import linearised
-    from tsstudio.presets import get_preset
-    from tsstudio.tracking.plan import plan
+    from tsstudio.tracking.plan import PENDULUM_TRAJECTORY, plan
 
     if not np.isfinite(alpha_factor) or alpha_factor <= 1.0:
         raise SpecError(f"alpha_factor: got {alpha_factor!r}, need > 1 (Thm 11.2.1)")
-    p = plan(get_preset("pendulum/trajectory").spec)
+    p = plan(PENDULUM_TRAJECTORY)
     t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)
     x_T = np.asarray(p.x, dtype=float).T[keep]
     u_T = np.asarray(p.u, dtype=float).T[keep]
@@ -1114,9 +1113,8 @@ def ballbot_scenario(
     import scipy.linalg
 
     from tsstudio.plants.ballbot import PCU_STATES, planar_matrices
-    from tsstudio.presets import get_preset
     from tsstudio.setpoint.ballbot import PCU_LQR_Q, PCU_LQR_R
-    from tsstudio.tracking.plan import plan
+    from tsstudio.tracking.plan import BALLBOT_WAYPOINTS_SCENE, plan
 
     if not (np.isfinite(decay_factor) and decay_factor > 1.0):
         raise SpecError(
@@ -1128,7 +1126,7 @@ def ballbot_scenario(
             f"shift_factor: got {shift_factor!r}, need >= decay_factor "
             f"({decay_factor:g}): the poles must be faster than the DA's decay"
         )
-    scene = get_preset("ballbot/waypoints").spec
+    scene = BALLBOT_WAYPOINTS_SCENE
     p = plan(scene)
     t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)
     x_T = np.asarray(p.x, dtype=float).T[keep]

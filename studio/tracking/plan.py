@@ -1,6 +1,6 @@
 """A trajectory preset planned, optimised, replanned (Ch. 8, Sec. 12.1-12.3).
 
-``plan`` turns a ``TrajectoryScene`` (``tsstudio.presets``) into a ``Plan``: the
+``plan`` turns a ``TrajectoryScene`` into a ``Plan``: the
 sampled feedforward x_T(t), u_T(t) and u_dot_T(t), the path in the plane, the
 waypoints with their velocities, and the peak use of every limit. The CLI's
 ``tsstudio trajectory`` and the studio's Trajectory panel both call it, so the
@@ -32,6 +32,7 @@ import numpy as np
 from tsstudio.errors import SpecError
 from tsstudio.tracking.flatness import poly_derivatives
 from tsstudio.tracking.waypoints import (
+    BALLBOT_WAYPOINTS,
     FlatPlant,
     TrajectoryResult,
     _ratios,
@@ -47,10 +48,14 @@ from tsstudio.tracking.waypoints import (
 )
 
 __all__ = [
+    "BALLBOT_WAYPOINTS_SCENE",
     "KINDS",
     "PENDULUM_RHO",
+    "PENDULUM_TRAJECTORY",
     "PENDULUM_U_MAX",
+    "VTOL_EVASIVE_SCENE",
     "Plan",
+    "TrajectoryScene",
     "pendulum_plant",
     "plan",
     "replan",
@@ -66,6 +71,60 @@ PENDULUM_RHO = 0.7
 """rho of (2.51) in Sec. 12.1: the trajectory may use 0.7 u_max = 8.4 V."""
 PENDULUM_THESIS_8S = 8.0
 """Sec. 12.1: the thesis's trajectory moves 0 -> 1 m in 8 s (and back)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TrajectoryScene:
+    """A waypoint trajectory of Ch. 8/12, planned by ``plan``: ``kind``
+    "ballbot-waypoints" is Algorithm 8.2.1 on the waypoints (12.11) with the
+    constraints (12.12) (``ballbot_plant``); "pendulum-trajectory" the cart
+    positions of Sec. 12.1 on (12.1) with y_f = x - 0.25667 phi; "vtol-evasive"
+    the single degree-11 piece of Sec. 12.3 between the two waypoints,
+    (12.17)/(12.18) (``tsstudio.tracking.vtol.evasive_trajectory``). The
+    presets (``tsstudio.presets``) add a title and a note."""
+
+    kind: str
+    waypoints: tuple[tuple[float, ...], ...] = ()
+    """Gamma_0..Gamma_w [m] ([x, y]; the pendulum: [x])."""
+    d_rot: float = 0.1
+    """Rotational damping [N m s]: 0.1 VCU (C.6), reproduces Table 12.1."""
+    tilt_limit_deg: float = 10.0
+    """|alpha_T|, |beta_T| (Ballbot) or |phi_T| (pendulum) [deg]."""
+    u_limit: float = 8.0
+    """The Ballbot's |u_k,T| [V]; the pendulum's u_max [V] (the trajectory keeps
+    rho u_max)."""
+    rho: float = 1.0
+    """Share of ``u_limit`` the pendulum's trajectory may use (2.51)."""
+    plant: str = "ballbot"
+    name: str = ""
+    """The preset's name (the trajectory JSON's ``preset``)."""
+    title: str = ""
+    note: str = ""
+
+
+PENDULUM_TRAJECTORY = TrajectoryScene(
+    "pendulum-trajectory",
+    ((0.0,), (1.0,), (0.0,)),
+    tilt_limit_deg=float(np.rad2deg(0.44)),
+    u_limit=PENDULUM_U_MAX,
+    rho=PENDULUM_RHO,
+    plant="pendulum",
+    name="pendulum/trajectory",
+)
+"""Sec. 12.1: 0 -> 1 m -> 0, |u_T| <= 0.7 * 12 V, |phi_T| <= 0.44 rad (7.3)."""
+BALLBOT_WAYPOINTS_SCENE = TrajectoryScene(
+    "ballbot-waypoints",
+    tuple(tuple(float(v) for v in row) for row in BALLBOT_WAYPOINTS),
+    name="ballbot/waypoints",
+)
+"""Sec. 12.2: the waypoints (12.11), constraints (12.12), VCU damping."""
+VTOL_EVASIVE_SCENE = TrajectoryScene(
+    "vtol-evasive",
+    ((100.0, 100.0), (200.0, 100.0)),
+    plant="vtol",
+    name="vtol/evasive-trajectory",
+)
+"""Sec. 12.3: [100, 100] -> [200, 100] m, one piece."""
 
 
 @dataclass(frozen=True)
@@ -214,7 +273,7 @@ def plan(
 
     Parameters
     ----------
-    scene : a ``tsstudio.presets.TrajectoryScene``.
+    scene : a ``TrajectoryScene``.
     waypoints : (w + 1, d) waypoints replacing the scene's; d = 2 ([x, y]) for the
         Ballbot and the VTOL, 1 (cart position) for the pendulum.
     optimise : run the optimiser of waypoint velocities and piece times on top of
