@@ -42,6 +42,7 @@ from tsstudio.scene.plant import pendulum_meshes, pendulum_pose
 __all__ = [
     "OFFSET",
     "ROOT",
+    "STRIP_Z",
     "VTOL_SCALE",
     "TrajectoryView",
     "arrow_segments",
@@ -70,6 +71,8 @@ the VTOL's plane 10 units)."""
 VTOL_LIFT = 0.3
 """The aircraft is drawn this far in front of its flight plane (towards the
 camera at -y), so that the reference marker in the plane does not hide it."""
+STRIP_Z = -0.13
+"""Height of the pendulum's strip (below the cart's box, drawn 0.25 high)."""
 ARROW_SHARE = 0.12
 """The longest velocity arrow as a share of the path's extent."""
 
@@ -119,6 +122,8 @@ def plane_point(
     """Where a ray (world frame) meets the kind's plane, in plane coordinates
     [m] (the pendulum: (x, 0)), or None if parallel to it or pointing away."""
     o = np.asarray(origin, dtype=float) - np.asarray(offset, dtype=float)
+    if kind == "pendulum-trajectory":
+        o[2] -= STRIP_Z  # the click lands on the strip below the cart
     d = np.asarray(direction, dtype=float)
     axis = 1 if kind == "vtol-evasive" else 2  # the plane's normal
     if abs(d[axis]) < 1e-9:
@@ -340,7 +345,7 @@ class TrajectoryView:
             color = (225, 232, 240)
         elif self.kind == "pendulum-trajectory":
             box = trimesh.creation.box(extents=[size[0], 1.2, 0.01])
-            box.apply_translation([centre[0], 0.0, -0.1])
+            box.apply_translation([centre[0], 0.0, STRIP_Z - 0.005])
             color = (215, 215, 205)
         else:
             box = trimesh.creation.box(extents=[size[0], size[1], 0.01])

@@ -16,6 +16,7 @@ from tsstudio.panels import trajectory as panel
 from tsstudio.presets import get_preset
 from tsstudio.scene.trajectory import (
     OFFSET,
+    STRIP_Z,
     VTOL_SCALE,
     arrow_segments,
     from_world,
@@ -227,6 +228,17 @@ def test_plane_clicks_append_or_move_a_waypoint(make_ui):
     ui.sim.select.value = "2"
     _click(ui, 180.0, 110.0)
     assert ui.session.trajectory.waypoints[1] == pytest.approx((180.0, 110.0), abs=2e-3)
+    # the pendulum: a click on its strip (below the cart) moves a cart position
+    ui.plant.preset.value = "pendulum/trajectory"
+    ui.sim.select.value = "2"
+    view = ui.trajectory_view
+    target = to_world(view.kind, np.array([[0.6, 0.0]]))[0] + np.asarray(OFFSET)
+    target[2] += STRIP_Z
+    origin = target + np.array([-0.5, -1.0, 4.0])
+    view.plane._impl.click_cb[0].callback(
+        SimpleNamespace(ray_origin=tuple(origin), ray_direction=tuple(target - origin))
+    )
+    assert ui.session.trajectory.waypoints[1] == pytest.approx((0.6,), abs=2e-3)
 
 
 def test_playback_moves_the_plant_along_the_reference(make_ui):
