@@ -633,6 +633,9 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         "alpha_L_thesis": num(sc.alpha_L_thesis),
         "alpha": sc.da.alpha,
         "eta0": sc.da.eta0,
+        "verdict": sc.da.verdict,
+        "verdict_reasons": list(sc.da.reasons),
+        "lisa_condition": bool(sc.da.alpha > sc.alpha_L),
         "c_one_time": num(tr.c_one_time()),
         "settling_time_1pct": num(settle),
         "peaks": {k: np.asarray(v).tolist() for k, v in tr.peaks.items()},
@@ -658,6 +661,21 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
     print(
         f"LISA         alpha_L = {sc.alpha_L:.4g}{thesis}; DA decay alpha = "
         f"{sc.da.alpha:.4g}, eta0 = {sc.da.eta0:.4g}"
+    )
+    held = sc.da.alpha > sc.alpha_L
+    print(
+        "LISA cond.   "
+        + (
+            f"holds: alpha {sc.da.alpha:.4g} > alpha_L {sc.alpha_L:.4g} (Thm 11.2.1)"
+            if held
+            else f"NOT met: alpha {sc.da.alpha:.4g} <= alpha_L {sc.alpha_L:.4g}; "
+            "the breathing DA is not proven invariant (Thm 10.4.1)"
+        )
+    )
+    covers = [r for r in sc.da.reasons if r.startswith("covers:")]
+    print(
+        f"error DA     {sc.da.verdict} on the error model"
+        + (f" ({covers[0]})" if covers else "")
     )
     c1 = tr.c_one_time()
     if not gina:

@@ -37,7 +37,10 @@ def test_pendulum_lisa_gina_against_static(tmp_path, capsys) -> None:  # noqa: A
     rc, text, lisa = _run(capsys, tmp_path)
     assert rc == EXIT_OK
     assert "thesis-reported 1" in text and "c = 1 at" in text
+    assert "error DA     certified on the error model (covers:" in text
     s = lisa["summary"]
+    assert s["verdict"] == "certified" and s["verdict_reasons"]
+    assert "LISA cond.   holds" in text and s["lisa_condition"] is True
     assert s["allocation"] == "lisa" and s["governor"] is True
     assert s["alpha_L"] == pytest.approx(1.0, abs=0.05) and s["alpha_L_thesis"] == 1.0
     for key in ("t", "x_T", "e", "e_t", "x_set", "c", "eta0_t", "alpha_t", "u_T"):

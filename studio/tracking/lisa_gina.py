@@ -24,9 +24,9 @@ loop is homogeneous (e -> s e maps the loop with limits u_max to the one with
 limits s u_max), so E(P, s^2 eta0) is a DA, avoiding or over-saturating, for
 the limits scaled by s = min_i (share_i / limit_i); (A.16)/(10.15) is that s^2.
 
-``fixed_gain_da`` estimates (P, eta0) of a fixed gain on an error model with
-the project's DA LMIs (``tsstudio.lmi.setpoint.da_problem`` solved by
-``tsstudio.synthesis.solve.cascade``), avoiding saturation (2.41) or
+``fixed_gain_da`` estimates (P, eta0) of a fixed gain with
+the project's pipeline on the error model (``tsstudio.tracking.error.design_error``
+with the gain fixed, so the DA comes with a verdict), avoiding saturation (2.41) or
 over-saturating (3.24) with Remark 3.2.2, decay alpha (V' <= -alpha V).
 """
 
@@ -92,13 +92,15 @@ class Actuator:
             object.__setattr__(self, name, val)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class ErrorDA:
-    """A DA E(P, eta0) of the error loop of one linear gain (u_e = F e).
+    """A DA E(P, eta0) of the error loop of one linear gain (u_e = F e), with the
+    verdict of the project's pipeline on the error model.
 
     Attributes
     ----------
     P : (n, n) float
+        In the run's coordinates e = x_T - x (with an actuator: [e; u_T - u]).
     eta0 : float
         The level at the full limits (u_max, udot_max).
     F : (m, n) float
@@ -107,7 +109,11 @@ class ErrorDA:
         The decay rate of the LMIs, V' <= -alpha V.
     saturation : str
         ``"avoid"`` (2.41) or ``"over"`` (3.24), Remark 3.2.2.
-    solver : str
+    verdict : str
+        certified / sample-backed / refuted (architecture.md §6a) on the error
+        model, from ``tracking.error.design_error``.
+    reasons : tuple of str
+        The verdict's reasons and what the error model covers.
     """
 
     P: Array
@@ -115,49 +121,40 @@ class ErrorDA:
     F: Array
     alpha: float
     saturation: str
-    solver: str = ""
+    verdict: str = ""
+    reasons: tuple[str, ...] = ()
 
 
 def fixed_gain_da(
-    A: Array,
-    B: Array,
+    model: object,
     F: Array,
     u_max: Array,
     alpha: float,
     saturation: str = "avoid",
-    actuator: Actuator | None = None,
-    backend: str = "clarabel",
+    udot_max: Array | None = None,
 ) -> ErrorDA:
-    """The largest DA (max log det) of a fixed linear error gain, by the project's LMIs.
+    """The largest DA (max log det) of a fixed linear error gain, with its verdict.
 
-    The error model is e' = sum_i h_i (A_i e + B_i w) with the error-model input
-    w = u_T - u = -u_e (e = x_T - x), so the LMIs see the gain -F
-    (``DAData.gains``). With an actuator the model is the augmented (3.12)
-    A_hat (r, n, n), B_hat = [0; I] and K = [0, -tau] are built here from
-    ``actuator`` (the last m states are the actuator's), the rate limits enter
-    (3.21)/(3.24).
+    The DA is the project's pipeline on the error model
+    (``tsstudio.tracking.error.design_error`` with ``gains`` fixed: the LMIs
+    (2.41) or (3.24) with Remark 3.2.2, decay alpha, then the verification), so
+    an error-domain design has one home and a verdict like every Design.
 
     Parameters
     ----------
-    A : (r, n, n) or (n, n) float
-        Error-model vertices (LO samples over time, Thm 9.2.1, or one linear model).
-    B : (r, n, m) or (n, m) float
-        Input matrices; ignored rows for the actuator case are B_hat itself.
-    F : (m, n) float
-        u_e = F e.
+    model : tsstudio.tracking.error.ErrorModel
+        The error dynamics (LTI, LO over time or SE-NL); with an actuator
+        (``model.tau``) the run's state is [e; u_T - u] (the thesis's, (12.20)),
+        the model's [e; u - u_T], converted here.
+    F : (m, n) or (m, n + m) float
+        u_e = F e (v_e with an actuator), the run's convention.
     u_max : (m,) float
-        Amplitude limits of the command.
+        The amplitude limits the DA keeps (the command's, with an actuator).
     alpha : float
         Decay rate, > 0.
     saturation : "avoid" or "over"
-    actuator : Actuator or None
-    backend : str
-        LMI backend name (``tsstudio.lmi.backends.get_backend``).
-
-    Returns
-    -------
-    ErrorDA
-        P = Q^-1 at level eta0 = 1.
+    udot_max : (m,) float or None
+        Rate limits (required with an actuator).
 
     Raises
     ------
@@ -165,68 +162,37 @@ def fixed_gain_da(
         On bad shapes or values. InfeasibleError / NumericallyHardError from
         the LMI cascade (e.g. the gain cannot reach alpha).
     """
-    from tsstudio.lmi.backends import get_backend
-    from tsstudio.lmi.setpoint import DAData, da_problem
-    from tsstudio.synthesis.solve import FIXED_GAIN_PROOF, cascade, diagnose
+    from tsstudio.tracking.error import design_error
 
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    if A.ndim == 2:
-        A = A[None]
-    if B.ndim == 2:
-        B = B[None]
-    r, n, _ = A.shape
+    n_hat, m = int(model.n_hat), int(model.m)  # type: ignore[attr-defined]
     F = np.atleast_2d(np.asarray(F, dtype=float))
-    m = F.shape[0]
-    if F.shape != (m, n):
-        raise SpecError(f"F: shape {F.shape}, need ({m}, {n}) for {n} error states")
-    if B.shape[0] == 1 and r > 1:
-        B = np.repeat(B, r, axis=0)
-    if B.shape != (r, n, m):
-        raise SpecError(f"B: shape {B.shape}, need ({r}, {n}, {m})")
-    u_max = np.atleast_1d(np.asarray(u_max, dtype=float))
-    if u_max.shape != (m,) or np.any(u_max <= 0) or not np.all(np.isfinite(u_max)):
-        raise SpecError(f"u_max: got {u_max.tolist()}, need {m} finite values > 0")
+    if F.shape != (m, n_hat):
+        raise SpecError(f"F: shape {F.shape}, need ({m}, {n_hat}) for the error states")
     if not np.isfinite(alpha) or alpha <= 0:
         raise SpecError(f"alpha: got {alpha!r}, need a finite decay rate > 0")
     if saturation not in ("avoid", "over"):
         raise SpecError(f"saturation: got {saturation!r}, use 'avoid' or 'over'")
-    K = tau = udot = None
-    if actuator is not None:
-        tau = actuator.tau
-        udot = actuator.udot_max
-        K = np.zeros((m, n))
-        K[:, n - m :] = -np.diag(tau)
-    data = DAData(
-        A=A,
-        B=B,
-        u_max=u_max,
-        gains=np.repeat(-F[None], r, axis=0),
+    D = np.ones(n_hat)
+    D[model.n :] = -1.0  # type: ignore[attr-defined]  # [u_T - u] <-> [u - u_T]
+    gains = np.repeat((F * D[None, :])[None], model.r, axis=0)  # type: ignore[attr-defined]
+    ed = design_error(
+        model,  # type: ignore[arg-type]
+        u_max,
+        udot_max,
+        float(alpha),
+        gains=gains,
         saturation=saturation,
-        pairs=tuple((i, i) for i in range(r)),
-        boxes=(),
-        alpha=float(alpha),
-        K=K,
-        tau=tau,
-        udot_max=udot,
     )
-
-    def explain(sol, proof, tried):  # noqa: ANN001, ANN202
-        msg = diagnose(data, sol, proof=proof, tried=tried)
-        return msg, msg.startswith(FIXED_GAIN_PROOF)
-
-    be = get_backend(backend)
-    sol, W, _, _ = cascade(lambda W: da_problem(data, W), np.eye(n), be, explain)
-    Q = W @ sol.values["Q"] @ W.T
-    Q = 0.5 * (Q + Q.T)
-    P = np.linalg.inv(Q)
+    d = ed.design
+    P = D[:, None] * np.asarray(d.P, dtype=float) * D[None, :]
     return ErrorDA(
         P=0.5 * (P + P.T),
-        eta0=1.0,
+        eta0=float(d.eta),
         F=F,
         alpha=float(alpha),
         saturation=saturation,
-        solver=str(sol.solver),
+        verdict=ed.verdict,
+        reasons=ed.reasons(),
     )
 
 
@@ -894,6 +860,7 @@ def pendulum_scenario(
     import scipy.linalg
 
     from tsstudio.plants.pendulum import linearised
+    from tsstudio.tracking.error import pendulum_error_model
     from tsstudio.tracking.plan import PENDULUM_TRAJECTORY, plan
 
     if not np.isfinite(alpha_factor) or alpha_factor <= 1.0:
@@ -910,7 +877,7 @@ def pendulum_scenario(
     K = (b.T @ S) / PENDULUM_R  # u = -K x; u_e = K e for e = x_T - x
     _, _, alpha_L = lisa_level(t, 1.0, u_T, u_dot, u_max)
     alpha = alpha_factor * alpha_L
-    da = fixed_gain_da(A, b, K, u_max, alpha, "avoid")
+    da = fixed_gain_da(pendulum_error_model(), K, u_max, alpha, "avoid")
     eta_t, alpha_t, _ = lisa_level(t, da.eta0, u_T, u_dot, u_max)
 
     def field(x: Array, u: Array) -> Array:
@@ -984,7 +951,7 @@ def vtol_scenario(
     allocation : "lisa" or "lisa-asymmetric"
     """
     from tsstudio.plants.vtol import VtolParams, augmented_field
-    from tsstudio.tracking.error import VTOL_F_12_21, vtol_error_model
+    from tsstudio.tracking.error import VTOL_F_12_21, project_gain, vtol_error_model
     from tsstudio.tracking.vtol import evaluate, evasive_trajectory
 
     if allocation not in ("lisa", "lisa-asymmetric"):
@@ -1008,21 +975,9 @@ def vtol_scenario(
         t, 1.0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
     )
     em = vtol_error_model(traj, r)
-    Ah = np.zeros((r, 8, 8))
-    Ah[:, :6, :6] = em.A
-    Ah[:, :6, 6:] = em.B_plant
-    Bh = np.zeros((r, 8, 2))
-    Bh[:, 6:, :] = np.eye(2)
     F = np.asarray(VTOL_F_12_21, dtype=float)
-    Kk = np.zeros((2, 8))
-    Kk[:, 6:] = -np.diag(tau)
     # the fixed gain's unsaturated loop per vertex: alpha < 2 min_i |max Re lambda|
-    abscissa = np.array(
-        [
-            np.max(np.linalg.eigvals(Ah[i] - Bh[i] @ (-Kk + np.diag(tau) @ F)).real)
-            for i in range(r)
-        ]
-    )
+    abscissa = em.abscissae(project_gain(F))
     bound = float(-2.0 * np.max(abscissa))
     notes = [
         f"alpha_L = {alpha_L:.4g} computed (thesis-reported {THESIS_ALPHA_L['vtol']}); "
@@ -1043,7 +998,7 @@ def vtol_scenario(
                 f"{alpha:.4g} < alpha_L: the LISA condition (Thm 10.4.1) is NOT "
                 "certified, the run shows what happens"
             )
-    da = fixed_gain_da(Ah, Bh, F, u_max, float(alpha), "over", actuator)
+    da = fixed_gain_da(em, F, u_max, float(alpha), "over", udot_max)
     eta_t, alpha_t, _ = lisa_level(
         t, da.eta0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
     )
@@ -1114,6 +1069,7 @@ def ballbot_scenario(
 
     from tsstudio.plants.ballbot import PCU_STATES, planar_matrices
     from tsstudio.setpoint.ballbot import PCU_LQR_Q, PCU_LQR_R
+    from tsstudio.tracking.error import ErrorModel
     from tsstudio.tracking.plan import BALLBOT_WAYPOINTS_SCENE, plan
 
     if not (np.isfinite(decay_factor) and decay_factor > 1.0):
@@ -1143,7 +1099,19 @@ def ballbot_scenario(
     S = scipy.linalg.solve_continuous_are(A + 0.5 * a_c * np.eye(8), B, Q, PCU_LQR_R)
     K = np.linalg.solve(PCU_LQR_R, B.T @ S)  # u = -K x, so u_e = K e
     alpha = decay_factor * alpha_L
-    da = fixed_gain_da(A, B, K, u_max, alpha, "avoid")
+    model = ErrorModel(
+        A=A[None],
+        B_plant=B[None],
+        state_names=tuple(f"e_{name}" for name in p.state_names),
+        input_names=tuple(f"{name}_e" for name in p.input_names),
+        kind="lti",
+        covers=(
+            "the planar linear model (C.4) with VCU damping the trajectory was "
+            "planned on (the yaw held at 0): exact for that model"
+        ),
+        source="Sec. 12.2, (12.7)-(12.9)",
+    )
+    da = fixed_gain_da(model, K, u_max, alpha, "avoid")
     eta_t, alpha_t, _ = lisa_level(t, da.eta0, u_T, u_dot, u_max)
     N = np.zeros((8, 2))
     N[p.state_names.index("x"), 0] = N[p.state_names.index("y"), 1] = 1.0

@@ -38,7 +38,18 @@ def _field(x: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def di_da():
-    return fixed_gain_da(A2, B2, F2, [1.0], 0.5, "avoid")
+    from tsstudio.tracking.error import ErrorModel
+
+    model = ErrorModel(
+        A=A2[None],
+        B_plant=B2[None],
+        state_names=("e1", "e2"),
+        input_names=("u_e",),
+        kind="lti",
+        covers="the double integrator",
+        source="test",
+    )
+    return fixed_gain_da(model, F2, [1.0], 0.5, "avoid")
 
 
 def test_fixed_gain_da_is_tangent_and_decays(di_da) -> None:
