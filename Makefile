@@ -42,6 +42,8 @@ bench: $(TSTAMP) chromium
 	PYTHONPATH=. $(BIN)/python bench/bench_acc.py
 	PYTHONPATH=. $(BIN)/python bench/bench_ballbot.py
 	PYTHONPATH=. $(BIN)/python bench/bench_symmetry.py --quick
+	PYTHONPATH=. $(BIN)/python bench/bench_error.py
+	PYTHONPATH=. $(BIN)/python bench/bench_lisa_gina.py
 	PYTHONPATH=. $(BIN)/python bench/bench_trajectory.py
 
 screenshot: $(TSTAMP) chromium

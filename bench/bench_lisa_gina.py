@@ -20,7 +20,12 @@ import time
 
 import numpy as np
 
-from tsstudio.tracking.lisa_gina import pendulum_scenario, settling_time, vtol_scenario
+from tsstudio.tracking.lisa_gina import (
+    TABLE_12_3,
+    pendulum_scenario,
+    settling_time,
+    vtol_scenario,
+)
 
 
 def _fmt(a: np.ndarray) -> str:
@@ -75,12 +80,7 @@ def vtol() -> None:
         f"alpha of the DA {sc.da.alpha:.4f}; V(e0)/eta0(0) = "
         f"{float(sc.e0 @ sc.da.P @ sc.e0) / float(sc.eta_t[0]):.3f}"
     )
-    table = {
-        "u_e_demand": ("amplitude", [30.0, 93.0]),
-        "u_e": ("saturated amplitude", [25.0, 25.0]),
-        "rate_demand": ("rate", [152.0, 250.0]),
-        "udot": ("saturated rate", [45.0, 45.0]),
-    }
+    table = TABLE_12_3
     for gov in (True, False):
         t0 = time.perf_counter()
         tr = sc.run("lisa", governor=gov)

@@ -51,7 +51,9 @@ __all__ = [
     "settling_time",
     "PENDULUM_Q",
     "PENDULUM_R",
+    "TABLE_12_3",
     "THESIS_ALPHA_L",
+    "THESIS_C_ONE_TIME",
     "TrackingScenario",
     "ballbot_scenario",
     "pendulum_scenario",
@@ -738,6 +740,16 @@ PENDULUM_Q = np.diag([67680.0, 24770.0, 0.0, 0.0])
 """Q_LQR,2 of Table 7.1 (the angle-error oriented controller), used in Sec. 12.1."""
 PENDULUM_R = 10.0
 """R_LQR of Table 7.1."""
+TABLE_12_3 = {
+    "u_e_demand": ("unsaturated amplitude", (30.0, 93.0)),
+    "u_e": ("saturated amplitude", (25.0, 25.0)),
+    "rate_demand": ("unsaturated rate", (152.0, 250.0)),
+    "udot": ("saturated rate", (45.0, 45.0)),
+}
+"""Thesis-reported Table 12.3: maxima of |.| of the VTOL's error-compensation
+inputs [v1, v2] from e0 = [-50, 0, -20, 0, ...], keyed by ``TrackingTrace.peaks``."""
+THESIS_C_ONE_TIME = {"vtol": 9.6}
+"""Thesis-reported (Fig. 12.8): c reaches 1 at about 9.6 s [s]."""
 THESIS_ALPHA_L = {"pendulum": 1.0, "vtol": 0.33}
 """alpha_L as the thesis prints it (Sec. 12.1, 12.3): shown beside the computed
 value, never used (methods-tracking O21)."""
