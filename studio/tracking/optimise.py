@@ -35,13 +35,13 @@ from tsstudio.tracking.waypoints import (
     FlatPlant,
     Piece,
     TrajectoryResult,
-    _check_waypoints,
     _flat_boundary,
     _piece_coefficients,
     _ratios,
     _stack,
     _stationary_peak,
     algorithm_821,
+    check_waypoints,
 )
 
 Array = np.ndarray
@@ -269,7 +269,7 @@ def optimise(
     (TrajectoryResult with the same Piece structure as Algorithm 8.2.1's, OptimiseInfo)
     """
     t_start = time.perf_counter()
-    W = _check_waypoints(plant, waypoints)
+    W = check_waypoints(waypoints, plant.m)
     if method not in ("compass", "powell", "nelder-mead"):
         raise SpecError(
             f"method: must be 'compass', 'powell' or 'nelder-mead', got {method!r}"

@@ -39,6 +39,7 @@ from tsstudio.tracking.waypoints import (
     _stack,
     algorithm_821,
     ballbot_plant,
+    check_waypoints,
     make_plant,
     sample,
     state_at,
@@ -524,7 +525,7 @@ def _notes(scene: Any, plant: FlatPlant) -> tuple[str, ...]:
 def _vtol_plan(scene: Any, waypoints: Any) -> Plan:
     from tsstudio.tracking.vtol import LIMIT_NAMES, VtolLimits, evasive_trajectory
 
-    W = _waypoints(scene, waypoints)
+    W = check_waypoints(_waypoints(scene, waypoints), 2)
     if W.shape != (2, 2):
         raise SpecError(
             f"waypoints: the evasive manoeuvre is one piece between two [x, y] "

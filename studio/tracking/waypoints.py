@@ -57,6 +57,7 @@ __all__ = [
     "algorithm_821",
     "ballbot_plant",
     "bisect_time",
+    "check_waypoints",
     "replan",
     "sample",
     "split_limits",
@@ -484,12 +485,12 @@ def bisect_time(
 # Algorithm 8.2.1
 
 
-def _check_waypoints(plant: FlatPlant, waypoints: Array) -> Array:
+def check_waypoints(waypoints: Array, m: int) -> Array:
+    """(w + 1, m) finite waypoints, no two equal in a row, else a SpecError
+    naming ``waypoints[i][j]`` or ``waypoints[i]``."""
     W = np.asarray(waypoints, dtype=float)
-    if W.ndim != 2 or W.shape[1] != plant.m or W.shape[0] < 2:
-        raise SpecError(
-            f"waypoints: shape must be (w + 1 >= 2, {plant.m}), got {W.shape}"
-        )
+    if W.ndim != 2 or W.shape[1] != m or W.shape[0] < 2:
+        raise SpecError(f"waypoints: shape must be (w + 1 >= 2, {m}), got {W.shape}")
     bad = np.argwhere(~np.isfinite(W))
     if bad.size:
         i, j = bad[0]
@@ -559,7 +560,7 @@ def algorithm_821(
         constraint (naming the constraint).
     """
     t_start = time.perf_counter()
-    W = _check_waypoints(plant, waypoints)
+    W = check_waypoints(waypoints, plant.m)
     if not (isinstance(grid, int) and grid >= 10):
         raise SpecError(f"grid: must be an integer >= 10, got {grid}")
     if not 0.0 < clamp < 1.0:

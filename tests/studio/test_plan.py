@@ -169,3 +169,19 @@ def test_unreachable_constraint_names_it() -> None:
         plan(scene)
     with pytest.raises(SpecError, match="budget"):
         plan(_scene("ballbot/waypoints"), optimise=True, budget=0.0)
+
+
+@pytest.mark.parametrize(
+    ("waypoints", "field"),
+    [
+        (
+            [[100.0, 100.0], [np.nan, 1.0]],
+            r"waypoints\[1\]\[0\]: must be a finite number",
+        ),
+        ([[100.0, 100.0], [100.0, 100.0]], r"waypoints\[1\]: equal"),
+        ([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], r"waypoints: the evasive manoeuvre"),
+    ],
+)
+def test_vtol_bad_waypoints_name_the_field(waypoints, field) -> None:  # noqa: ANN001
+    with pytest.raises(SpecError, match=field):
+        plan(_scene("vtol/evasive-trajectory"), waypoints=waypoints)
