@@ -46,6 +46,7 @@ from tsstudio.panels import (
     sweep,
     switching,
     synthesis,
+    tracking,
     trajectory,
     view,
 )
@@ -182,6 +183,8 @@ class StudioUI:
         """The Design tab of a Ballbot scene (yaw models, Design units)."""
         self.trajectory_view: object | None = None
         """The scene of a trajectory preset (``tsstudio.panels.trajectory``)."""
+        self.tracking_view: object | None = None
+        """The scene of a tracking preset (``tsstudio.panels.tracking``)."""
         self._axes_kept = self.da.options.axes
         self.active: np.ndarray | None = None
         """(K,) the active level per frame of the played trace (switched runs)."""
@@ -232,6 +235,8 @@ class StudioUI:
             with holder:
                 if self.session.trajectory is not None:
                     self._build_trajectory(label)
+                elif self.session.tracking is not None:
+                    self._build_tracking(label)
                 elif self.session.ballbot is not None:
                     self._build_ballbot(label)
                 elif self.session.acc is not None:
@@ -257,11 +262,13 @@ class StudioUI:
                     self.project = project.build(gui, self)
         bb = self.session.ballbot is not None
         traj = self.session.trajectory is not None
+        trk = self.session.tracking is not None
         pendulum = (
             self.session.spec.plant == "pendulum"
             and self.session.acc is None
             and not bb
             and not traj
+            and not trk
         )
         if pendulum and self.pendulum is None:
             self.pendulum = PendulumView(self.client.scene)
@@ -284,9 +291,12 @@ class StudioUI:
         if bb:
             ballbot.refresh_points(self, self.sim)
         trajectory.sync_scene(self)
+        tracking.sync_scene(self)
         for (label, _, _), hint in zip(plots.TABS, self.plot_panel.hints, strict=True):
             hint.content = (
-                trajectory.PLOT_HINT
+                tracking.PLOT_HINT
+                if trk
+                else trajectory.PLOT_HINT
                 if traj
                 else ballbot.PLOT_HINT
                 if bb
@@ -295,7 +305,9 @@ class StudioUI:
                 else plots.HINT
             )
         self.refresh_scene()
-        if self.client.camera is not None and not traj:
+        if trk:
+            tracking.prepare(self)
+        if self.client.camera is not None and not traj and not trk:
             self.camera(
                 "Ballbot" if bb else "Cars" if self.session.acc is not None else "Both"
             )
@@ -345,6 +357,27 @@ class StudioUI:
             self.levels = None
         elif label == "View":
             trajectory.build_view(gui, self)
+        else:
+            self.project = project.build(gui, self)
+
+    def _build_tracking(self, label: str) -> None:
+        """The tabs of a tracking scene (Ch. 10-12): its summary, run and player."""
+        gui = self.client.gui
+        if label == "Model":
+            self.plant = plant.build(gui, self)
+            self.plant.info.content = tracking.describe(self.session.tracking)
+        elif label == "Design":
+            self.rules = None
+            gui.add_markdown(
+                "A tracking case is prepared by the engine (the error gain, its "
+                "DA with a verdict, the LISA level): its summary, allocation, "
+                "GINA, e0 and Run are in the Run tab."
+            )
+        elif label == "Run":
+            self.sim = tracking.build(gui, self)
+            self.levels = None
+        elif label == "View":
+            tracking.build_view(gui, self)
         else:
             self.project = project.build(gui, self)
 
@@ -454,7 +487,7 @@ class StudioUI:
     def refresh_scene(self) -> None:
         """Redraw the DA view from the session's design (or clear it)."""
         s = self.session
-        if s.trajectory is not None:
+        if s.trajectory is not None or s.tracking is not None:
             self.nested.clear()
             self.da.clear()
             return
@@ -569,6 +602,9 @@ class StudioUI:
             return
         if self.session.trajectory is not None:
             trajectory.show_frame(self, k)
+            return
+        if self.session.tracking is not None:
+            tracking.show_frame(self, k)
             return
         if self.session.ballbot is not None:
             self._show_ballbot_frame(k)

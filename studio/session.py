@@ -51,6 +51,7 @@ __all__ = [
     "Session",
     "acc_kind",
     "ballbot_variant",
+    "tracking_scene",
     "trajectory_scene",
     "preset_spec",
     "rules_rows",
@@ -128,6 +129,15 @@ def trajectory_scene(name: str | None) -> Any | None:
         return None
     spec = get_preset(name).spec
     return spec if type(spec).__name__ == "TrajectoryScene" else None
+
+
+def tracking_scene(name: str | None) -> Any | None:
+    """The ``TrackingScene`` of preset ``name`` (a LISA-GINA tracking case of
+    Ch. 12, ``tsstudio.tracking.lisa_gina``), else None."""
+    if name is None or name not in preset_names():
+        return None
+    spec = get_preset(name).spec
+    return spec if type(spec).__name__ == "TrackingScene" else None
 
 
 FLOOR_HALF = 10.0
@@ -240,6 +250,15 @@ class Session:
         """The last ``tsstudio.tracking.plan.Plan`` of it, or None."""
         if self.trajectory is not None and spec is None:
             spec = get_preset("pendulum/exp-1").spec  # kept, not shown
+        self.tracking: Any | None = tracking_scene(preset)
+        """The ``TrackingScene`` shown in the Tracking panel while a tracking
+        preset is loaded, else None."""
+        self.tracking_scenario: Any | None = None
+        """Its prepared ``TrackingScenario`` (built once, 1-5 s), or None."""
+        self.tracking_trace: Any | None = None
+        """The last ``TrackingTrace`` of it, or None."""
+        if self.tracking is not None and spec is None:
+            spec = get_preset("pendulum/exp-1").spec  # kept, not shown
         self.preset = preset
         self.structured: Any | None = None
         """The preset's nested / switched spec (its ``outer`` is replaced by
@@ -295,7 +314,9 @@ class Session:
             kind = acc_kind(preset)
             self.ballbot = ballbot_variant(preset)
             self.trajectory = trajectory_scene(preset)
-            if self.trajectory is not None:  # the settings stay, the path shows
+            self.tracking = tracking_scene(preset)
+            if self.trajectory is not None or self.tracking is not None:
+                # the settings stay, the path shows
                 self.acc = None
                 self.structured = None
                 self.rule_base = None
@@ -605,6 +626,8 @@ class Session:
     # -- history and project files ----------------------------------------------------
     def _reset_results(self) -> None:
         self.ballbot_trace = None
+        self.tracking_scenario = None
+        self.tracking_trace = None
         self.trajectory_plan = None
         self.design = None
         self.switched = None
@@ -667,6 +690,7 @@ class Session:
                 self.acc is not None
                 or self.ballbot is not None
                 or self.trajectory is not None
+                or self.tracking is not None
             )
             obj = spec_to_json(self.spec) if not scene else {}
             obj["schema_version"] = 2
@@ -696,7 +720,8 @@ class Session:
             self.acc = acc_kind(project.preset)
             self.ballbot = ballbot_variant(project.preset)
             self.trajectory = trajectory_scene(project.preset)
-            if self.trajectory is not None:
+            self.tracking = tracking_scene(project.preset)
+            if self.trajectory is not None or self.tracking is not None:
                 self.structured = None
             elif self.ballbot is not None:
                 self.ballbot_points = list(get_preset(project.preset).spec.set_points)

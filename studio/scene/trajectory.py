@@ -298,8 +298,9 @@ def peak_table(plan: Any) -> list[tuple[str, float, float | None]]:
 # -- the scene -----------------------------------------------------------------------
 class TrajectoryView:
     """The plane, waypoints, path, velocity arrows, reference and plant of a
-    trajectory ``kind`` in ``scene`` under ``ROOT``; ``on_click(x, y)`` gets the
-    plane point [m] of a click on the plane (viser's per-node ``on_click``)."""
+    trajectory ``kind`` in ``scene`` under ``root`` (default ``ROOT``);
+    ``on_click(x, y)`` gets the plane point [m] of a click on the plane
+    (viser's per-node ``on_click``)."""
 
     def __init__(
         self,
@@ -307,11 +308,15 @@ class TrajectoryView:
         kind: str,
         points: Array,
         on_click: Callable[[float, float], None] | None = None,
+        root: str = ROOT,
     ) -> None:
         self.scene = scene
+        self.root = root
+        """The scene node everything is under (``ROOT``; the tracking scene
+        uses its own)."""
         self.kind = kind
         self.on_click = on_click
-        self.frame = scene.add_frame(ROOT, position=OFFSET, show_axes=False)
+        self.frame = scene.add_frame(self.root, position=OFFSET, show_axes=False)
         self.plane: Any = None
         self.markers: list[Any] = []
         self.path: Any = None
@@ -320,10 +325,10 @@ class TrajectoryView:
         self.sample = -1
         self.fit(points)
         self.reference = scene.add_icosphere(
-            f"{ROOT}/reference", radius=self._size(0.06), color=(150, 60, 200)
+            f"{self.root}/reference", radius=self._size(0.06), color=(150, 60, 200)
         )
         self.reference.visible = False
-        self.plant = scene.add_frame(f"{ROOT}/plant", show_axes=False)
+        self.plant = scene.add_frame(f"{self.root}/plant", show_axes=False)
         self._add_plant()
 
     def _size(self, base: float) -> float:
@@ -352,7 +357,7 @@ class TrajectoryView:
             box.apply_translation([centre[0], centre[1], -0.006])
             color = (215, 215, 205)
         self.plane = self.scene.add_mesh_simple(
-            f"{ROOT}/plane", box.vertices, box.faces, color=color
+            f"{self.root}/plane", box.vertices, box.faces, color=color
         )
 
         @self.plane.on_click
@@ -366,7 +371,7 @@ class TrajectoryView:
             self.on_click(*p)
 
     def _add_plant(self) -> None:
-        sc, root = self.scene, f"{ROOT}/plant"
+        sc, root = self.scene, f"{self.root}/plant"
         self.parts: dict[str, Any] = {}
         if self.kind == "ballbot-waypoints":
             colors = {
@@ -428,7 +433,7 @@ class TrajectoryView:
             col = (220, 30, 30) if k == selected else (240, 150, 30)
             self.markers.append(
                 self.scene.add_icosphere(
-                    f"{ROOT}/wp{k}",
+                    f"{self.root}/wp{k}",
                     radius=self._size(0.07),
                     color=col,
                     position=tuple(float(v) for v in q),
@@ -445,7 +450,7 @@ class TrajectoryView:
                 q[2] += 3 * lift
             self.markers.append(
                 self.scene.add_label(
-                    f"{ROOT}/wp-label{g}",
+                    f"{self.root}/wp-label{g}",
                     ", ".join(ks),
                     position=tuple(float(v) for v in q),
                 )  # fmt: skip
@@ -465,7 +470,7 @@ class TrajectoryView:
         pts = np.vstack([pts[::step], pts[-1:]])
         if pts.shape[0] >= 2:
             self.path = self.scene.add_line_segments(
-                f"{ROOT}/path",
+                f"{self.root}/path",
                 np.stack([pts[:-1], pts[1:]], axis=1),
                 colors=(20, 120, 220),
                 thickness=3.0,
@@ -477,7 +482,7 @@ class TrajectoryView:
                 -self._size(0.01) if self.kind == "vtol-evasive" else 0.01
             )
             self.arrows = self.scene.add_line_segments(
-                f"{ROOT}/arrows",
+                f"{self.root}/arrows",
                 segs,
                 colors=(20, 150, 60),
                 thickness=2.5,

@@ -1,0 +1,595 @@
+"""The Tracking panel (Ch. 10-12, Framework 11.2.1): a LISA-GINA run of a
+tracking preset, its summary, the player and the plots.
+
+A tracking preset (``pendulum/tracking``, ``ballbot/tracking``,
+``vtol/evasive``, ``vtol/evasive-small``, each a ``TrackingScene``) is
+prepared by ``scene.scenario()`` (``tsstudio.tracking.lisa_gina``: the
+trajectory, the error gain, its DA with the verdict of the error-domain
+design, eta0(t), alpha_L; 1-5 s) as a job when the preset opens; Run runs
+``scenario.run(allocation, governor, e0)`` as a job (2-3 s). The summary shows
+alpha_L computed beside the thesis-reported value, the DA's decay alpha and
+whether the LISA condition alpha > alpha_L holds, the verdict and what it
+covers, the notes; the result the c = 1 time (beside the thesis-reported one
+for the VTOL's large error), the settling time of the position error, the peak
+demands (beside Table 12.3 for the VTOL's large error) and the failure if any.
+The initial error e0 is edited in text fields named by the error states; a
+value that is not a finite number is refused with a message naming the field,
+and nothing changes.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+
+from tsstudio.errors import SpecError
+from tsstudio.jobs import Busy
+from tsstudio.panels.playback import add_player_controls
+from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
+from tsstudio.scene.tracking import (
+    TrackingView,
+    plane_positions,
+    position_axes,
+    position_settling,
+    tracking_camera,
+    trajectory_of,
+)
+
+if TYPE_CHECKING:
+    from tsstudio.panels.context import StudioContext
+
+__all__ = [
+    "ALLOCATIONS",
+    "PLOT_HINT",
+    "THESIS_VTOL_E0",
+    "TrackingHandles",
+    "build",
+    "build_view",
+    "describe",
+    "error_labels",
+    "prepare",
+    "read_e0",
+    "result_text",
+    "run",
+    "scenario_text",
+    "show_frame",
+    "show_plots",
+    "sync_scene",
+]
+
+ALLOCATIONS = {"LISA (10.4)": "lisa", "static (2.50)": "static"}
+"""The allocation choice: its label -> ``scenario.run(allocation=...)``."""
+SPEEDS = ("0.5x", "1x", "2x", "4x", "8x")
+PLOT_HINT = "no tracking run yet: Run ▸ Run tracking"
+_BUILDING = threading.Lock()
+"""Held while a scenario is built (one at a time)."""
+THESIS_VTOL_E0 = (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""The initial error of Sec. 12.3 for which the thesis reports c = 1 at 9.6 s
+(``THESIS_C_ONE_TIME``) and Table 12.3."""
+
+
+@dataclass
+class TrackingHandles:
+    """The Tracking panel's widgets (``time``, ``play``, ``clock`` as the
+    Simulate panel's: the player drives them)."""
+
+    summary: viser.GuiMarkdownHandle
+    allocation: viser.GuiDropdownHandle
+    gina: viser.GuiCheckboxHandle
+    e0_folder: viser.GuiFolderHandle
+    e0: dict[str, viser.GuiTextHandle]
+    run: viser.GuiButtonHandle
+    status: viser.GuiMarkdownHandle
+    result: viser.GuiMarkdownHandle
+    play: viser.GuiButtonHandle
+    time: viser.GuiSliderHandle
+    speed: viser.GuiDropdownHandle
+    clock: viser.GuiMarkdownHandle
+    readout: viser.GuiMarkdownHandle
+    shown: dict[str, Any] = field(default_factory=dict)
+
+
+# -- texts ---------------------------------------------------------------------------
+def describe(scene: Any) -> str:
+    """Markdown of the tracking scene for the Model tab."""
+    return "\n".join(
+        [
+            "**Trajectory tracking (Ch. 10-12): LISA-GINA, Framework 11.2.1**",
+            "",
+            "The plant follows a planned trajectory (x_T, u_T) under "
+            "u = u_T + σ_t(u_e), u_e = F (e − e_t*), e = x_T − x: LISA splits "
+            "each limit between the feedforward and the error share (10.4), "
+            "the error DA E(P, η0(t)) breathes with it, GINA shifts the error's "
+            "temporary set point e_t* until c = 1. Nothing to design here: "
+            "Run ▸ Tracking prepares and runs it.",
+            *([""] + [f"*{scene.title}*"] if scene.title else []),
+            *(["", scene.note] if scene.note else []),
+        ]
+    )
+
+
+def error_labels(scenario: Any) -> tuple[str, ...]:
+    """The e0 fields' names: the error states e = x_T - x in the scenario's
+    order (the VTOL's actuator errors last)."""
+    return tuple(n if n.startswith("e_") else f"e_{n}" for n in scenario.state_names)
+
+
+def _num(v: float, fmt: str = ".4g") -> str:
+    return "—" if not math.isfinite(v) else format(v, fmt)
+
+
+def scenario_text(scenario: Any) -> str:
+    """Markdown of a prepared scenario: alpha_L (computed, thesis-reported),
+    the DA's decay alpha and level, the LISA condition, the error-domain
+    design's verdict with what it covers, the notes."""
+    sc, da = scenario, scenario.da
+    thesis = (
+        f" · thesis-reported {sc.alpha_L_thesis:g}"
+        if math.isfinite(sc.alpha_L_thesis)
+        else " · no thesis value"
+    )
+    held = da.alpha > sc.alpha_L
+    sat = (
+        "over-saturating (3.24)"
+        if da.saturation == "over"
+        else "avoiding saturation (2.41)"
+    )
+    cond = (
+        f"✔ LISA condition holds: α = {da.alpha:.4g} > α_L = {sc.alpha_L:.4g} "
+        "(Thm 11.2.1)"
+        if held
+        else f"✘ LISA condition NOT met: α = {da.alpha:.4g} ≤ α_L = "
+        f"{sc.alpha_L:.4g}; the breathing DA is not proven invariant (Thm 10.4.1)"
+    )
+    lines = [
+        f"**α_L = {sc.alpha_L:.4g}** computed{thesis}",
+        "",
+        f"error DA: decay α = {da.alpha:.4g}, η0 = {da.eta0:.4g}, "
+        f"{sat}, ρ = {sc.rho:.4g}",
+        "",
+        cond,
+        "",
+        f"error-domain design: **{da.verdict or 'no verdict'}**",
+        *[f"- {r}" for r in da.reasons],
+    ]
+    if sc.notes:
+        lines += ["", "notes:", *[f"- {n}" for n in sc.notes]]
+    return "\n".join(lines)
+
+
+def _is_thesis_vtol(scenario: Any, trace: Any) -> bool:
+    e0 = np.asarray(trace.e[0], dtype=float)
+    return (
+        scenario.name.startswith("vtol")
+        and e0.shape == (len(THESIS_VTOL_E0),)
+        and bool(np.allclose(e0, THESIS_VTOL_E0))
+    )
+
+
+def result_text(scenario: Any, trace: Any) -> str:
+    """Markdown of a run: what ran, the c = 1 time, the settling time of the
+    position error, the peaks of the demands (and Table 12.3 for the VTOL's
+    large error), the failure if any."""
+    from tsstudio.tracking.lisa_gina import TABLE_12_3, THESIS_C_ONE_TIME
+
+    sc, tr = scenario, trace
+    thesis = _is_thesis_vtol(sc, tr)
+    axes = position_axes(sc.N)
+    names = [error_labels(sc)[i] for i in axes]
+    e0 = ", ".join(f"{v:.4g}" for v in np.asarray(tr.e[0]))
+    lines = [
+        f"allocation **{tr.allocation}**, GINA **{'on' if tr.governor else 'off'}**, "
+        f"e0 = [{e0}]",
+        "",
+    ]
+    if tr.failure:
+        lines += [f"✘ **failure**: {tr.failure}", ""]
+    c1 = tr.c_one_time()
+    if not tr.governor:
+        lines.append("GINA off: no c(t)")
+    elif math.isfinite(c1):
+        ref = f" (thesis-reported {THESIS_C_ONE_TIME['vtol']:g} s)" if thesis else ""
+        lines.append(f"**c = 1 at {c1:.3f} s**{ref}")
+    else:
+        lines.append("**c never reaches 1**")
+    settle, tol = position_settling(tr, axes)
+    lines += [
+        "",
+        f"position error |{', '.join(names)}| within {tol:.3g} m (1 % of its "
+        f"start) for good after **{_num(settle, '.3f')} s**",
+        "",
+    ]
+    m = len(tr.input_names)
+    head = "| peak of |·| | " + " | ".join(tr.input_names) + " |"
+    if thesis:
+        head += " Table 12.3 |"
+    lines += [head, "|---|" + "---|" * (m + (1 if thesis else 0))]
+    for key, val in tr.peaks.items():
+        v = np.atleast_1d(np.asarray(val, dtype=float))
+        row = f"| {key} | " + " | ".join(f"{x:.4g}" for x in v) + " |"
+        if thesis:
+            ref = TABLE_12_3.get(key)
+            row += (
+                " " + ", ".join(f"{x:g}" for x in ref[1]) + f" ({ref[0]}) |"
+                if ref
+                else " — |"
+            )
+        lines.append(row)
+    lines.append(
+        "| limit u_max | "
+        + " | ".join(f"{x:.4g}" for x in np.atleast_1d(sc.u_max))
+        + (" |  |" if thesis else " |")
+    )
+    return "\n".join(lines)
+
+
+# -- the engine calls ----------------------------------------------------------------
+def _ensure_scenario(ctx: StudioContext, scene: Any) -> Any:
+    """The session's prepared scenario of ``scene`` (built here, once)."""
+    s = ctx.session
+    with _BUILDING:
+        sc = s.tracking_scenario
+        if sc is None or s.tracking is not scene:
+            sc = scene.scenario()
+            with s.lock:
+                if s.tracking is scene:
+                    s.tracking_scenario = sc
+        return sc
+
+
+def _handles(ctx: Any) -> TrackingHandles | None:
+    h = getattr(ctx, "sim", None)
+    return h if isinstance(h, TrackingHandles) else None
+
+
+def _refuse(ctx: Any, h: TrackingHandles, title: str, err: Exception) -> None:
+    """Show a refusal verbatim (status and a red notification); nothing changes."""
+    text = str(err)
+    h.status.content = f"⚠ {title}: {text} — nothing changed"
+    ctx.notify(title, f"{text}; nothing changed", "red")
+
+
+def prepare(ctx: StudioContext) -> None:
+    """Prepare the session's scenario as a job (the summary and the e0 fields
+    appear when it is ready); nothing if it is ready."""
+    s = ctx.session
+    scene = s.tracking
+    if scene is None:
+        return
+    if s.tracking_scenario is not None:
+        _ready(ctx, s.tracking_scenario)
+        return
+
+    def work(progress: Any) -> Any:
+        progress("preparing the scenario", 0.1)
+        return _ensure_scenario(ctx, scene)
+
+    def done(sc: Any) -> None:
+        if ctx.session.tracking is scene:
+            _ready(ctx, sc)
+
+    def failed(err: BaseException) -> None:
+        h = _handles(ctx)
+        if h is not None:
+            h.status.content = f"⚠ the scenario failed: {type(err).__name__}: {err}"
+
+    ctx.compute.jobs.submit("tracking scenario", work, on_done=done, on_error=failed)
+
+
+def _ready(ctx: Any, sc: Any) -> None:
+    """Show a prepared scenario: the summary, the e0 fields, Run enabled."""
+    with ctx.gui_lock:
+        h = _handles(ctx)
+        if h is None:
+            return
+        h.summary.content = scenario_text(sc)
+        if not h.e0:
+            tr = ctx.session.tracking_trace
+            e0 = np.asarray(sc.e0 if tr is None else tr.e[0], dtype=float)
+            gui = ctx.client.gui
+            with h.e0_folder:
+                for name, v in zip(error_labels(sc), e0, strict=True):
+                    h.e0[name] = gui.add_text(name, initial_value=f"{v:.10g}")
+        h.run.disabled = False
+        if ctx.session.tracking_trace is None:
+            h.status.content = "ready: Run tracking"
+
+
+def read_e0(h: TrackingHandles) -> np.ndarray:
+    """The e0 fields' values.
+
+    Raises
+    ------
+    SpecError
+        Naming the field if a value is not a finite number.
+    """
+    out = []
+    for name, w in h.e0.items():
+        text = str(w.value).strip()
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            raise SpecError(
+                f"e0['{name}'] = {text!r}: must be a finite number (the initial "
+                "error x_T - x in SI units)"
+            )
+        out.append(v)
+    return np.array(out)
+
+
+def run(ctx: StudioContext, h: TrackingHandles) -> bool:
+    """Run: ``scenario.run`` with the panel's allocation, GINA and e0 as a job;
+    False (and a message, nothing changed) if e0 is refused or a job runs."""
+    s = ctx.session
+    scene, sc = s.tracking, s.tracking_scenario
+    if scene is None or sc is None:
+        _refuse(ctx, h, "Cannot run", SpecError("the scenario is still being prepared"))
+        return False
+    try:
+        e0 = read_e0(h)
+    except SpecError as err:
+        _refuse(ctx, h, "Initial error refused", err)
+        return False
+    allocation = ALLOCATIONS[h.allocation.value]
+    gina = bool(h.gina.value)
+    h.status.content = f"running ({allocation}, GINA {'on' if gina else 'off'}) ..."
+
+    def work(progress: Any) -> Any:
+        progress("tracking run", 0.1)
+        return sc.run(allocation=allocation, governor=gina, e0=e0)
+
+    def done(trace: Any) -> None:
+        if ctx.session.tracking is not scene:
+            return  # the preset changed meanwhile
+        with ctx.session.lock:
+            ctx.session.tracking_trace = trace
+        with ctx.gui_lock:
+            hh = _handles(ctx)
+            if hh is not None:
+                _show_run(ctx, hh, sc, trace)
+                hh.status.content = (
+                    f"ran: {trace.allocation}, GINA {'on' if trace.governor else 'off'}"
+                    + (f" — failed: {trace.failure}" if trace.failure else "")
+                )
+
+    def failed(err: BaseException) -> None:
+        hh = _handles(ctx)
+        if hh is None:
+            return
+        if isinstance(err, SpecError):
+            _refuse(ctx, hh, "Run refused", err)
+        else:
+            hh.status.content = f"⚠ the run stopped: {type(err).__name__}: {err}"
+
+    try:
+        ctx.compute.jobs.submit(
+            "tracking run", work, on_done=done, on_error=failed, exclusive=True
+        )
+    except Busy as err:
+        _refuse(ctx, h, "Cannot run", err)
+        return False
+    return True
+
+
+# -- scene, player, plots ------------------------------------------------------------
+def sync_scene(ctx: Any) -> None:
+    """Create, replace or remove the client's ``tracking_view`` for the
+    session's tracking scene (call after each build, after the trajectory
+    scene's own ``sync_scene``)."""
+    s = ctx.session
+    view = getattr(ctx, "tracking_view", None)
+    kind = None if s.tracking is None else s.tracking.kind
+    if view is not None and (view.kind != kind or s.tracking_trace is None):
+        view.remove()
+        view = None
+    if kind is not None and view is None:
+        from tsstudio.tracking.plan import plan
+
+        view = TrackingView(ctx.client.scene, kind, plan(trajectory_of(kind)))
+    ctx.tracking_view = view
+    h = _handles(ctx)
+    if h is not None:
+        sc, tr = s.tracking_scenario, s.tracking_trace
+        if sc is not None and tr is not None:
+            _show_run(ctx, h, sc, tr, play=False)
+    if view is not None and ctx.client.camera is not None:
+        camera(ctx)
+
+
+def camera(ctx: Any) -> None:
+    """Look at the trajectory's plane (the waypoints and the path)."""
+    view = ctx.tracking_view
+    pos, look = tracking_camera(view.kind, view.points)
+    cam = ctx.client.camera
+    cam.position = pos
+    cam.look_at = look
+
+
+def _show_run(
+    ctx: Any, h: TrackingHandles, sc: Any, trace: Any, play: bool = True
+) -> None:
+    view = getattr(ctx, "tracking_view", None)
+    if view is not None:
+        view.load(trace, sc.da.P, position_axes(sc.N))
+    h.result.content = result_text(sc, trace)
+    show_plots(ctx.client.gui, ctx.plot_panel, sc, trace)
+    h.time.max = float(trace.t[-1])
+    h.time.disabled = False
+    h.play.disabled = False
+    ctx.player.load(SimpleNamespace(t=trace.t))
+    ctx.player.playing = play
+
+
+def show_frame(ctx: Any, k: int) -> None:
+    """Frame ``k`` of the run played: the plant, the markers, the DA, the read-out."""
+    h = _handles(ctx)
+    tr = ctx.session.tracking_trace
+    if h is None or tr is None:
+        return
+    k = int(min(max(k, 0), tr.t.size - 1))
+    view = getattr(ctx, "tracking_view", None)
+    if view is not None:
+        view.show(k)
+    names = tuple(tr.state_names)
+    p, r = (
+        plane_positions(tr.x[k : k + 1], names)[0],
+        plane_positions(tr.x_T[k : k + 1], names)[0],
+    )
+    h.readout.content = (
+        f"plant at ({p[0]:.3f}, {p[1]:.3f}) m · reference ({r[0]:.3f}, {r[1]:.3f}) m"
+        f" · c = {tr.c[k]:.3f} · η0 = {tr.eta[k]:.4g}"
+    )
+    h.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
+    if ctx.player.playing:
+        h.time.value = float(tr.t[k])
+
+
+def show_plots(gui: viser.GuiApi, p: PlotsPanel, sc: Any, tr: Any) -> None:
+    """Replace the plots by the run's: every input against its time-varying
+    limit (u, u_T, the LISA band u_T + lo .. u_T + hi, ±u_max, the unsaturated
+    demand u_T + u_e_demand), the position errors, c(t), alpha(t) with alpha_L
+    and the DA's alpha, eta0(t) with V."""
+    p.clear()
+    t = tr.t
+    dashed = {"dash": [4, 4], "width": 1.0}
+    one = np.ones(t.size)
+    plots: dict[str, tuple[str, str, Any, tuple[Any, ...], tuple[dict, ...]]] = {}
+    for i, name in enumerate(tr.input_names):
+        umax = float(np.atleast_1d(sc.u_max)[i])
+        u_T = tr.u_T[:, i]
+        plots[f"input:{name}"] = (
+            "input",
+            f"{name}: applied, feedforward, LISA band, ±limit, demand",
+            t,
+            (
+                tr.u[:, i],
+                u_T,
+                u_T + tr.lo[:, i],
+                u_T + tr.hi[:, i],
+                umax * one,
+                -umax * one,
+                u_T + tr.u_e_demand[:, i],
+            ),
+            (
+                {"label": name, "stroke": COLORS[0], "width": 2},
+                {"label": f"{name}_T", "stroke": "#555555", "width": 1},
+                {"label": f"{name}_T + lo", "stroke": COLORS[2], **dashed},
+                {"label": f"{name}_T + hi", "stroke": COLORS[2], **dashed},
+                {"label": f"+{name} max", "stroke": "#d62728", **dashed},
+                {"label": f"-{name} max", "stroke": "#d62728", **dashed},
+                {"label": "unsaturated demand", "stroke": COLORS[1], "width": 1},
+            ),
+        )
+    axes = position_axes(sc.N)
+    labels = [
+        n if n.startswith("e_") else f"e_{n}" for n in (tr.state_names[i] for i in axes)
+    ]
+    plots["states"] = (
+        "states",
+        "position error e = x_T − x [m]",
+        t,
+        tuple(tr.e[:, i] for i in axes),
+        tuple(
+            {"label": n, "stroke": COLORS[j % len(COLORS)], "width": 1.5}
+            for j, n in enumerate(labels)
+        ),
+    )
+    c1 = tr.c_one_time()
+    plots["c"] = (
+        "c",
+        "GINA c(t)" + (f" (c = 1 at {c1:.3f} s)" if math.isfinite(c1) else ""),
+        t,
+        (tr.c,),
+        ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
+    )
+    ta = np.asarray(sc.t, dtype=float)
+    plots["alpha"] = (
+        "c",
+        "α(t) of the level law, α_L and the DA's α",
+        ta,
+        (
+            np.asarray(sc.alpha_t, dtype=float),
+            sc.alpha_L * np.ones(ta.size),
+            sc.da.alpha * np.ones(ta.size),
+        ),
+        (
+            {"label": "α(t)", "stroke": COLORS[4], "width": 1.5},
+            {"label": f"α_L = {sc.alpha_L:.4g}", "stroke": "#d62728", **dashed},
+            {"label": f"α = {sc.da.alpha:.4g}", "stroke": COLORS[2], **dashed},
+        ),
+    )
+    plots["eta"] = (
+        "c",
+        "η0(t) and V = (e − e_t*)ᵀ P (e − e_t*)",
+        t,
+        (tr.eta, tr.V),
+        (
+            {"label": "η0(t)", "stroke": COLORS[4], "width": 2},
+            {"label": "V", "stroke": COLORS[0], "width": 1.5},
+        ),
+    )
+    used = {tab for tab, *_ in plots.values()}
+    for (_, _, keys), hint in zip(TABS, p.hints, strict=True):
+        hint.visible = not any(k in used for k in keys)
+    for key, (tab, title, x, ys, sr) in plots.items():
+        with p.tabs[tab]:
+            p.plots[key] = gui.add_uplot(
+                (x, *ys),
+                ({"label": "t [s]"}, *sr),
+                title=title,
+                scales={"x": {"time": False}},
+                height=HEIGHT,
+                padding=(12, 24, 0, 0),
+            )
+
+
+# -- the panel -----------------------------------------------------------------------
+def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
+    """The Run tab of a tracking scene: the summary, allocation, GINA, e0, Run,
+    the result, the player and the read-out."""
+    with gui.add_folder("Scenario"):
+        summary = gui.add_markdown("preparing the scenario (1-5 s) ...")
+    with gui.add_folder("Run"):
+        allocation = gui.add_dropdown(
+            "Allocation", options=tuple(ALLOCATIONS), initial_value="LISA (10.4)"
+        )
+        gina = gui.add_checkbox(
+            "GINA", initial_value=True, hint="the governor (Alg. 6.3.1 on the error)"
+        )
+        e0_folder = gui.add_folder("Initial error e0 = x_T − x (SI)")
+        run_b = gui.add_button("Run tracking", disabled=True)
+        status = gui.add_markdown("preparing the scenario ...")
+    with gui.add_folder("Result"):
+        result = gui.add_markdown("no run yet")
+        pc = add_player_controls(gui, ctx, 60.0, 0.01, SPEEDS, "2x")
+        readout = gui.add_markdown("plant: — (Run first)")
+    h = TrackingHandles(
+        summary, allocation, gina, e0_folder, {}, run_b, status, result,
+        pc.play, pc.time, pc.speed, pc.clock, readout,
+    )  # fmt: skip
+    ctx.player.speed = float(pc.speed.value.rstrip("x"))
+    run_b.on_click(lambda _: run(ctx, h))
+    return h
+
+
+def build_view(gui: viser.GuiApi, ctx: StudioContext) -> None:
+    """The View tab of a tracking scene: the legend and the camera."""
+    gui.add_markdown(
+        "The trajectory's plane: its path (blue) and waypoints (orange), the "
+        "reference x_T(t) (purple), the plant at its actual state x(t), GINA's "
+        "displayed set point x_T − e_t* (teal) and the shadow of the error DA "
+        "E(P, η0(t)) on the position plane around it (magenta), scaled with "
+        "√η0(t). The VTOL flies in the vertical x-z plane, 10 m per unit."
+    )
+    cams = gui.add_button_group("Camera", options=("Tracking", "DA"))
+    cams.on_click(
+        lambda _: camera(ctx) if cams.value == "Tracking" else ctx.camera("DA")
+    )

@@ -1,0 +1,181 @@
+"""The Tracking panel (issue 14): the tracking presets open in the studio, the
+scenario's summary and a run show what ``scenario.run`` gives, a bad initial
+error is refused and changes nothing, and the scene's geometry (the DA's
+shadow, the plant at the actual state, the set point)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.helpers import wait_for
+from tsstudio.ellipsoid import projection_shape
+from tsstudio.panels import tracking as panel
+from tsstudio.presets import get_preset, tracking_names
+from tsstudio.scene.trajectory import VTOL_LIFT, to_world
+from tsstudio.scene.tracking import (
+    da_outline,
+    plane_positions,
+    plant_names,
+    position_axes,
+)
+from tsstudio.session import Session
+
+
+# -- geometry (no server) --------------------------------------------------------------
+def test_da_outline_is_the_shadow_of_the_ellipsoid():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(5, 5))
+    P = A @ A.T + 0.5 * np.eye(5)
+    out = da_outline(P, (0, 2), count=64)
+    S = projection_shape(P, 1.0, (0, 2))
+    vals = np.einsum("ki,ij,kj->k", out, np.linalg.inv(S), out)
+    np.testing.assert_allclose(vals, 1.0, rtol=1e-10)
+    np.testing.assert_allclose(out[0], out[-1])  # closed
+    # the shadow's extent along e_0 is sqrt(P^-1[0, 0]) (support function)
+    assert np.max(out[:, 0]) == pytest.approx(np.sqrt(np.linalg.inv(P)[0, 0]), 1e-3)
+    bar = da_outline(P, (1,))
+    r = np.sqrt(np.linalg.inv(P)[1, 1])
+    np.testing.assert_allclose(bar, [[-r, 0.0], [r, 0.0]])
+
+
+def test_position_axes_and_plane_positions():
+    N = np.zeros((8, 2))
+    N[0, 0] = N[2, 1] = 1.0
+    assert position_axes(N) == (0, 2)
+    names = ("e_x", "e_x_dot", "e_y", "e_y_dot", "e_theta", "e_theta_dot", "u1", "u2")
+    assert plant_names(names)[:5] == ("x", "x_dot", "y", "y_dot", "theta")
+    X = np.arange(16.0).reshape(2, 8)
+    np.testing.assert_allclose(plane_positions(X, names), [[0, 2], [8, 10]])
+    pend = ("phi", "x", "x_dot", "phi_dot")
+    np.testing.assert_allclose(plane_positions(X[:, :4], pend), [[1, 0], [9, 0]])
+
+
+@pytest.mark.parametrize("name", tracking_names())
+def test_a_tracking_preset_opens_a_session(name, tmp_path):
+    s = Session(name)  # was: "a TrackingScene has no outer DesignSpec to edit"
+    assert s.tracking is get_preset(name).spec and s.trajectory is None
+    assert s.to_project().preset == name
+
+
+# -- the panel (headless server) -------------------------------------------------------
+def _ready(ui):
+    wait_for(lambda: ui.session.tracking_scenario is not None, timeout=60)
+    wait_for(lambda: not ui.sim.run.disabled and ui.sim.e0, timeout=10)
+    return ui.session.tracking_scenario
+
+
+def _run(ui, before=None):
+    assert panel.run(ui, ui.sim)
+    wait_for(
+        lambda: ui.session.tracking_trace is not before
+        and ui.session.tracking_trace is not None
+        and not ui.compute.jobs.busy(),
+        timeout=60,
+    )
+    wait_for(lambda: ui.sim.status.content.startswith("ran"), timeout=10)
+    return ui.session.tracking_trace
+
+
+def test_vtol_evasive_run_c_one_and_the_aircraft_follows(make_ui):
+    ui = make_ui("vtol/evasive")
+    h = ui.sim
+    assert isinstance(h, panel.TrackingHandles) and ui.pendulum is None
+    sc = _ready(ui)
+    text = h.summary.content
+    assert f"**α_L = {sc.alpha_L:.4g}** computed · thesis-reported 0.33" in text
+    assert f"decay α = {sc.da.alpha:.4g}" in text
+    assert "LISA condition NOT met" in text  # alpha 0.1007 < alpha_L 0.7334
+    assert f"**{sc.da.verdict}**" in text
+    for r in sc.da.reasons:
+        assert f"- {r}" in text
+    assert tuple(h.e0) == panel.error_labels(sc)
+    assert tuple(h.e0)[:3] == ("e_x", "e_x_dot", "e_y")
+    assert h.e0["e_x"].value == "-50" and h.e0["e_y"].value == "-20"
+    tr = _run(ui)
+    want = sc.run()
+    assert tr.c_one_time() == pytest.approx(want.c_one_time(), abs=1e-12)
+    assert 1.0 < want.c_one_time() < 20.0
+    res = h.result.content
+    assert f"**c = 1 at {want.c_one_time():.3f} s** (thesis-reported 9.6 s)" in res
+    assert "| u_e_demand |" in res and "30, 93 (unsaturated amplitude)" in res
+    for v in want.peaks["u_e_demand"]:
+        assert f"{v:.4g}" in res
+    assert {"input:v1", "input:v2", "states", "c", "alpha", "eta"} <= set(ui.plots)
+    labels = [s_["label"] for s_ in ui.plots["input:v1"].series]
+    assert {"v1_T + lo", "v1_T + hi", "+v1 max", "unsaturated demand"} <= set(labels)
+    # the aircraft at the ACTUAL state, the DA scaled with sqrt(eta0(t))
+    view = ui.tracking_view
+    ui.player.playing = False
+    node = view.plant["aircraft"]
+    path, gap = [], []
+    for k in np.linspace(0, tr.t.size - 1, 11).astype(int):
+        view.show(k)
+        p = np.array(node.position, dtype=float)  # a copy
+        want_p = to_world("vtol-evasive", tr.x[k : k + 1, [0, 2]], VTOL_LIFT)[0]
+        np.testing.assert_allclose(p, want_p, atol=1e-6)
+        ref = np.array(view.view.reference.position, dtype=float)
+        gap.append(np.hypot(*(p - ref)[[0, 2]]) / 0.1)  # [m] in the plane
+        assert view.da.scale == pytest.approx(np.sqrt(tr.eta[k]))
+        np.testing.assert_allclose(
+            np.asarray(view.da.position), np.asarray(view.set_point.position)
+        )
+        np.testing.assert_allclose(
+            np.asarray(view.set_point.position)[[0, 2]],
+            0.1 * tr.x_set[k, [0, 2]],
+            atol=1e-6,
+        )
+        path.append(p)
+    end = to_world("vtol-evasive", np.array([[200.0, 100.0]]), VTOL_LIFT)[0]
+    np.testing.assert_allclose(path[-1], end, atol=0.01)  # 0.1 m of 224 m
+    assert gap[0] == pytest.approx(np.hypot(50.0, 20.0), rel=1e-6)  # e0
+    assert max(gap[6:]) < 1.0  # on the path from t = 12 s on, within 1 m
+    assert np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)) > 5.0  # 50 m flown
+    # a bad e0: the message names the field, nothing changes
+    kept = (ui.session.tracking_trace, h.result.content, view.da, view.sample)
+    h.e0["e_y"].value = "abc"
+    assert not panel.run(ui, h)
+    assert "e0['e_y'] = 'abc': must be a finite number" in h.status.content
+    assert "nothing changed" in h.status.content
+    assert (ui.session.tracking_trace, h.result.content, view.da, view.sample) == kept
+    h.e0["e_y"].value = "nan"
+    assert not panel.run(ui, h)
+    assert "e0['e_y'] = 'nan'" in h.status.content
+
+
+def test_pendulum_static_without_gina_and_ballbot(make_ui):
+    ui = make_ui("pendulum/tracking")
+    sc = _ready(ui)
+    h = ui.sim
+    assert "thesis-reported 1" in h.summary.content
+    assert "LISA condition holds" in h.summary.content
+    assert tuple(h.e0) == ("e_phi", "e_x", "e_x_dot", "e_phi_dot")
+    h.allocation.value = "static (2.50)"
+    h.gina.value = False
+    h.e0["e_x"].value = "0.8"
+    tr = _run(ui)
+    want = sc.run(allocation="static", governor=False, e0=[0, 0.8, 0, 0])
+    assert tr.allocation == "static" and not tr.governor
+    np.testing.assert_allclose(tr.e[0], [0, 0.8, 0, 0])
+    np.testing.assert_allclose(tr.peaks["u"], want.peaks["u"], rtol=1e-12)
+    assert "GINA off" in h.result.content and "thesis-reported" not in h.result.content
+    assert f"| u | {want.peaks['u'][0]:.4g} |" in h.result.content
+    view = ui.tracking_view
+    assert view.kind == "pendulum" and view.da is not None
+    # a rebuild keeps the run shown; the fields show its e0
+    ui.build()
+    assert ui.sim.e0["e_x"].value == "0.8" and ui.tracking_view.run is not None
+    # the Ballbot: tracked within 12 V
+    ui.plant.preset.value = "ballbot/tracking"
+    assert ui.session.tracking_trace is None and ui.tracking_view.kind == "ballbot"
+    sc = _ready(ui)
+    assert "no thesis value" in ui.sim.summary.content
+    tr = _run(ui)
+    assert not tr.failure and np.all(np.asarray(tr.peaks["u"]) <= 12.0 + 1e-9)
+    assert {"input:u1", "input:u2", "input:u3"} <= set(ui.plots)
+    ui.player.playing = False
+    ui.tracking_view.show(tr.t.size - 1)
+    # back to a design preset: the tracking scene goes, the pendulum comes
+    ui.plant.preset.value = "pendulum/exp-1"
+    assert ui.session.tracking is None and ui.tracking_view is None
+    assert ui.pendulum is not None
