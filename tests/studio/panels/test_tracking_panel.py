@@ -12,13 +12,13 @@ from tests.helpers import wait_for
 from tsstudio.ellipsoid import projection_shape
 from tsstudio.panels import tracking as panel
 from tsstudio.presets import get_preset, tracking_names
-from tsstudio.scene.trajectory import VTOL_LIFT, to_world
 from tsstudio.scene.tracking import (
     da_outline,
     plane_positions,
     plant_names,
     position_axes,
 )
+from tsstudio.scene.trajectory import VTOL_LIFT, to_world
 from tsstudio.session import Session
 
 
@@ -68,9 +68,11 @@ def _ready(ui):
 def _run(ui, before=None):
     assert panel.run(ui, ui.sim)
     wait_for(
-        lambda: ui.session.tracking_trace is not before
-        and ui.session.tracking_trace is not None
-        and not ui.compute.jobs.busy(),
+        lambda: (
+            ui.session.tracking_trace is not before
+            and ui.session.tracking_trace is not None
+            and not ui.compute.jobs.busy()
+        ),
         timeout=60,
     )
     wait_for(lambda: ui.sim.status.content.startswith("ran"), timeout=10)
