@@ -82,6 +82,8 @@ class TrackingScene:
     name: str = ""
     title: str = ""
     note: str = ""
+    gains: str = "printed"
+    """The VTOL's error gains: "printed" (12.21) or "co-design" (per LO sample)."""
 
     def scenario(self) -> Any:
         """The prepared ``tsstudio.tracking.lisa_gina.TrackingScenario``."""
@@ -93,7 +95,7 @@ class TrackingScene:
         if self.kind == "ballbot":
             return lisa_gina.ballbot_scenario(e0=e0)
         if self.kind == "vtol":
-            return lisa_gina.vtol_scenario(e0=e0)
+            return lisa_gina.vtol_scenario(e0=e0, gains=self.gains)
         raise KeyError(f"tracking kind {self.kind!r}")
 
 
@@ -458,11 +460,29 @@ def _tracking(kind: str, small: bool = False) -> Preset:
     return Preset(name, title, note, scene)
 
 
+def _vtol_codesigned() -> Preset:
+    name = "vtol/evasive-codesigned"
+    title = "VTOL: co-designed error gains meet the LISA condition (Sec. 12.3)"
+    note = (
+        "As vtol/evasive, but one error gain per LO sample designed with the DA "
+        "(over-saturating, decay 2 alpha_L = 1.47, which the printed (12.21) "
+        "cannot reach), blended in t: the LISA condition holds and the design is "
+        "certified on the LO model; its DA is small, so GINA is slow (c < 1 after "
+        "20 s), and without GINA the aircraft rolls over. Not in the thesis."
+    )
+    e0 = (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    scene = TrackingScene(
+        "vtol", e0, plant="vtol", name=name, title=title, note=note, gains="co-design"
+    )
+    return Preset(name, title, note, scene)
+
+
 _TRACKING = {
     "pendulum/tracking": lambda: _tracking("pendulum"),
     "ballbot/tracking": lambda: _tracking("ballbot"),
     "vtol/evasive": lambda: _tracking("vtol"),
     "vtol/evasive-small": lambda: _tracking("vtol", small=True),
+    "vtol/evasive-codesigned": _vtol_codesigned,
 }
 """Tracking presets (``tsstudio simulate``): LISA-GINA runs of Ch. 12."""
 

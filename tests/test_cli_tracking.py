@@ -17,6 +17,7 @@ def test_tracking_presets_are_listed() -> None:
         "ballbot/tracking",
         "vtol/evasive",
         "vtol/evasive-small",
+        "vtol/evasive-codesigned",
     ]
     for name in tracking_names():
         assert name in preset_names()
@@ -58,8 +59,8 @@ def test_pendulum_lisa_gina_against_static(tmp_path, capsys) -> None:  # noqa: A
     rc, text, bad = _run(
         capsys, tmp_path, "--allocation", "static", "--governor", "none"
     )
-    assert rc == EXIT_UNVERIFIED and "FAILED" in text and "diverged" in text
-    assert bad["summary"]["failure"].startswith("diverged")
+    assert rc == EXIT_UNVERIFIED and "FAILED" in text and "|phi|" in text
+    assert bad["summary"]["failure"].startswith("failed at")
     assert max(bad["summary"]["peaks"]["u_e_demand"]) > 30.0
 
 

@@ -414,6 +414,8 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     blowup: float = 1e6,
     state_names: tuple[str, ...] = (),
     input_names: tuple[str, ...] = (),
+    gain_times: Array | None = None,
+    state_bounds: Array | None = None,
 ) -> TrackingTrace:
     """Run the LISA-GINA loop of Framework 11.2.1 (methods-tracking §3.4).
 
@@ -433,8 +435,10 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
         The feedforward command u_T(t) (v_T with an actuator).
     vector_field : callable (x (n,), v (m,)) -> (n,)
         The plant (with its actuator states, e.g. ``plants.vtol.augmented_field``).
-    F : (m, n) float
-        Error gain, u_e = F e.
+    F : (m, n) float, or (r, m, n) with ``gain_times``
+        Error gain, u_e = F e; or the gains F_i of an error model that is LO
+        over time (Thm 9.2.1), blended by triangular memberships in t (Def.
+        2.1.2): F(t) = sum_i h_i(t) F_i, the PDC controller of premise z = t.
     u_max : (m,) float
         Amplitude limits of the command.
     e0 : (n,) float
@@ -463,6 +467,12 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     blowup : float
         The run stops ("diverged") when max |e| exceeds this.
     state_names, input_names : tuple of str
+    gain_times : (r,) float or None
+        The sample times t_i of the gains F_i (increasing); F(t) is held
+        outside [t_1, t_r].
+    state_bounds : (n,) float or None
+        |x_i| beyond which the plant has failed (the VTOL rolled over, the
+        Ballbot fell; inf: no bound): the run stops there with ``failure``.
 
     Returns
     -------
@@ -487,7 +497,20 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     if u_ref.ndim != 2 or u_ref.shape[0] != K:
         raise SpecError(f"u_ref: shape {u_ref.shape}, need ({K}, m)")
     m = u_ref.shape[1]
-    F = _check("F", np.atleast_2d(F), (m, n))
+    F = np.asarray(F, dtype=float)
+    if gain_times is None:
+        F = _check("F", np.atleast_2d(F), (m, n))
+        F_of: Callable[[float], Array] = lambda _t: F  # noqa: E731
+    else:
+        tg = np.asarray(gain_times, dtype=float)
+        if tg.ndim != 1 or tg.size < 2 or np.any(np.diff(tg) <= 0):
+            raise SpecError("gain_times: need an increasing (r,) grid with r >= 2")
+        F = _check("F", F, (tg.size, m, n))
+        Fflat = F.reshape(tg.size, -1)
+
+        def F_of(t: float) -> Array:  # triangular memberships in t (Def. 2.1.2)
+            return _interp(t, tg, Fflat).reshape(m, n)
+
     u_max = _check("u_max", np.atleast_1d(u_max), (m,))
     if np.any(u_max <= 0):
         raise SpecError(f"u_max: got {u_max.tolist()}, need values > 0")
@@ -514,6 +537,13 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
         eta_ref = _check("eta", eta, (K,))
     if governor and np.any(eta_ref <= 0):
         raise SpecError("eta: need levels > 0 along the trajectory")
+    bounds = None
+    if state_bounds is not None:
+        bounds = np.atleast_1d(np.asarray(state_bounds, dtype=float))
+        if bounds.shape != (n,):
+            raise SpecError(f"state_bounds: shape {bounds.shape}, need ({n},)")
+        if np.any(~(bounds > 0)):
+            raise SpecError("state_bounds: need values > 0 (inf: no bound)")
     act_sl = slice(n - m, n)
     tau = udot_max = None
     if actuator is not None:
@@ -581,7 +611,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     def control(t: float, x: Array, e_t: Array) -> tuple[Array, ...]:
         xT, uT, lo, hi, rT, rlo, rhi = at(t)
         e = xT - x
-        dem = F @ (e - e_t)
+        dem = F_of(t) @ (e - e_t)
         ue = np.clip(dem, lo, hi)  # sigma_t, (10.2); (2.21) when symmetric
         v = saturate(uT + ue, u_max)  # the physical limit (no-op within the share)
         if actuator is None:
@@ -687,6 +717,15 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
                 break
             if not np.all(np.isfinite(x)) or np.max(np.abs(e)) > blowup:
                 failure = f"diverged at t = {t:.3f} s (max |e| > {blowup:g})"
+                events.append((t, failure))
+                break
+            if bounds is not None and np.any(np.abs(x) > bounds):
+                i = int(np.argmax(np.abs(x) - bounds))
+                name = state_names[i] if len(state_names) == n else f"x[{i}]"
+                failure = (
+                    f"failed at t = {t:.3f} s: |{name}| = {abs(x[i]):.4g} > "
+                    f"{bounds[i]:.4g}"
+                )
                 events.append((t, failure))
                 break
 
@@ -802,6 +841,10 @@ class TrackingScenario:
     state_names: tuple[str, ...] = ()
     input_names: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
+    gain_times: Array | None = None
+    """The sample times of the gains when ``F`` is (r, m, n) (LO over time)."""
+    state_bounds: Array | None = None
+    """(n,) |x_i| beyond which the plant has failed (inf: no bound)."""
 
     def run(
         self,
@@ -841,6 +884,8 @@ class TrackingScenario:
             record_every=record_every,
             state_names=self.state_names,
             input_names=self.input_names,
+            gain_times=self.gain_times,
+            state_bounds=self.state_bounds,
         )
 
 
@@ -915,6 +960,7 @@ def pendulum_scenario(
         t_end=float(t_end),
         dt=float(dt),
         state_names=("phi", "x", "x_dot", "phi_dot"),
+        state_bounds=np.array([np.pi / 2, np.inf, np.inf, np.inf]),  # fallen rod
         input_names=("u",),
         notes=(
             f"trajectory: {p.method}, {t[-1]:.3g} s, max |u_T| = "
@@ -932,6 +978,7 @@ def vtol_scenario(
     dt: float = 2e-3,
     r: int = 11,
     allocation: str = "lisa",
+    gains: str = "printed",
 ) -> TrackingScenario:
     """Sec. 12.3: the VTOL (12.14) with its actuator on ``evasive_trajectory``.
 
@@ -961,7 +1008,15 @@ def vtol_scenario(
     r : int
         LO samples (Thm 9.2.1).
     allocation : "lisa" or "lisa-asymmetric"
+    gains : "printed" or "co-design"
+        "printed": the one gain (12.21) as above. "co-design": one gain per LO
+        sample, designed with the DA by the pipeline (over-saturating (3.24),
+        decay 2 alpha_L, the full limits 25 / 45 that LISA allocates), blended
+        by the triangular memberships in t (the PDC controller of Thm 9.2.1's
+        model); the level law holds for it by the same homogeneity (the blend
+        depends on t, not on e).
     """
+    from tsstudio.plants.vtol import STATE_NAMES as VTOL_STATE_NAMES
     from tsstudio.plants.vtol import VtolParams, augmented_field
     from tsstudio.tracking.error import VTOL_F_12_21, project_gain, vtol_error_model
     from tsstudio.tracking.vtol import evaluate, evasive_trajectory
@@ -998,7 +1053,18 @@ def vtol_scenario(
         f"{float(em.t[int(np.argmax(abscissa))]):.3g} s, spectral abscissa "
         f"{float(np.max(abscissa)):.4g})"
     ]
-    if alpha is None:
+    if gains not in ("printed", "co-design"):
+        raise SpecError(f"gains: got {gains!r}, use 'printed' or 'co-design'")
+    gain_times = None
+    if gains == "co-design":
+        alpha = 2.0 * alpha_L if alpha is None else float(alpha)
+        da, F, gain_times = _codesigned_da(em, u_max, udot_max, alpha)
+        notes = [
+            f"alpha_L = {alpha_L:.4g} computed (thesis-reported "
+            f"{THESIS_ALPHA_L['vtol']}); gains co-designed per LO sample at "
+            f"alpha = {alpha:.4g} (the printed (12.21) reaches at most {bound:.4g})"
+        ]
+    elif alpha is None:
         want = 2.0 * alpha_L
         if want < bound:
             alpha = want
@@ -1010,7 +1076,8 @@ def vtol_scenario(
                 f"{alpha:.4g} < alpha_L: the LISA condition (Thm 10.4.1) is NOT "
                 "certified, the run shows what happens"
             )
-    da = fixed_gain_da(em, F, u_max, float(alpha), "over", udot_max)
+    if gains == "printed":
+        da = fixed_gain_da(em, F, u_max, float(alpha), "over", udot_max)
     eta_t, alpha_t, _ = lisa_level(
         t, da.eta0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
     )
@@ -1040,10 +1107,44 @@ def vtol_scenario(
         t_end=float(t_end),
         dt=float(dt),
         lisa_allocation=allocation,
-        state_names=(*em.state_names, "u1", "u2"),
+        state_names=(*VTOL_STATE_NAMES, "u1", "u2"),
         input_names=("v1", "v2"),
         notes=tuple(notes),
+        gain_times=gain_times,
+        # |theta| > pi/2: rolled past the horizontal, the thrust points down
+        state_bounds=np.array([np.inf] * 4 + [np.pi / 2] + [np.inf] * 3),
     )
+
+
+def _codesigned_da(
+    model: object, u_max: Array, udot_max: Array, alpha: float
+) -> tuple[ErrorDA, Array, Array]:
+    """One gain per LO sample with a common P (the pipeline, over-saturating),
+    in the run's coordinates [e; u_T - u]: (DA, (r, m, n) gains, sample times)."""
+    from tsstudio.tracking.error import design_error
+
+    ed = design_error(
+        model,  # type: ignore[arg-type]
+        u_max,
+        udot_max,
+        float(alpha),
+        saturation="over",
+    )
+    d = ed.design
+    D = np.ones(model.n_hat)  # type: ignore[attr-defined]
+    D[model.n :] = -1.0  # type: ignore[attr-defined]
+    G = np.asarray(d.gains, dtype=float) * D[None, None, :]
+    P = D[:, None] * np.asarray(d.P, dtype=float) * D[None, :]
+    da = ErrorDA(
+        P=0.5 * (P + P.T),
+        eta0=float(d.eta),
+        F=G,
+        alpha=float(alpha),
+        saturation="over",
+        verdict=ed.verdict,
+        reasons=ed.reasons(),
+    )
+    return da, G, np.asarray(model.t, dtype=float)  # type: ignore[attr-defined]
 
 
 BALLBOT_E0 = (0.5, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0)
@@ -1080,7 +1181,7 @@ def ballbot_scenario(
     import scipy.linalg
 
     from tsstudio.plants.ballbot import PCU_STATES, planar_matrices
-    from tsstudio.setpoint.ballbot import PCU_LQR_Q, PCU_LQR_R
+    from tsstudio.setpoint.ballbot import PCU_LQR_Q, PCU_LQR_R, BallbotSettings
     from tsstudio.tracking.error import ErrorModel
     from tsstudio.tracking.plan import BALLBOT_WAYPOINTS_SCENE, plan
 
@@ -1152,6 +1253,12 @@ def ballbot_scenario(
         t_end=float(t[-1]) + 5.0 if t_end is None else float(t_end),
         dt=float(dt),
         state_names=tuple(p.state_names),
+        state_bounds=np.array(
+            [
+                BallbotSettings().tilt_limit if n in ("alpha", "beta") else np.inf
+                for n in p.state_names
+            ]
+        ),  # fallen: the tilt of the Ballbot's set-point runs
         input_names=tuple(p.input_names),
         notes=(
             f"trajectory: {p.method}, {t[-1]:.4g} s, max |u_T| = "

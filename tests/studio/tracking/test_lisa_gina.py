@@ -221,7 +221,9 @@ def test_pendulum_static_without_governor_diverges(pendulum) -> None:
     """Sec. 12.1: the static allocation alone is unstable from 1.2 m (> 30 V)."""
     sc, _, _ = pendulum
     tr = sc.run("static", governor=False, t_end=6.0)
-    assert tr.failure.startswith("diverged")
+    # the rod falls (|phi| > pi/2, the scenario's bound) within the first second
+    assert tr.failure.startswith("failed at") and "|phi|" in tr.failure
+    assert tr.t[-1] < 1.0
     assert tr.peaks["u_e_demand"][0] > 30.0
 
 
@@ -279,3 +281,31 @@ def test_vtol_small_error_within_transition(vtol) -> None:
     # 1 % only at 12.3 s: the report says so)
     assert settling_time(tr.t, d, 0.05 * d[0]) < 10.0
     assert tr.peaks["u_e"][1] == pytest.approx(25.0, abs=1e-6)  # v2 saturates
+
+
+@pytest.fixture(scope="module")
+def vtol_codesign():
+    sc = vtol_scenario(gains="co-design", t_end=20.0)
+    return sc, sc.run("lisa"), sc.run("lisa", governor=False)
+
+
+def test_vtol_codesigned_gains_meet_the_lisa_condition(vtol_codesign) -> None:
+    """Gains per LO sample designed with the DA at alpha = 2 alpha_L (which the
+    printed (12.21) cannot reach): certified on the LO model, the LISA condition
+    alpha > alpha_L holds; without GINA the aircraft rolls over (|theta| > pi/2),
+    with GINA the error stays in the breathing DA and the attitude stays below
+    1 rad. GINA is slow here: the DA at that decay is small (V(e0) / eta0 about
+    5e4), so c does not reach 1 within 20 s (not the thesis's 9.6 s)."""
+    sc, tr, ng = vtol_codesign
+    assert sc.gain_times is not None and sc.F.shape == (11, 2, 8)
+    assert sc.da.verdict == "certified"
+    assert sc.da.alpha == pytest.approx(2.0 * sc.alpha_L) and sc.da.alpha > sc.alpha_L
+    assert float(sc.e0 @ sc.da.P @ sc.e0) > 100 * sc.eta_t[0]  # far outside
+    assert tr.failure == "" and tr.inside.all()
+    assert np.all(np.diff(tr.c) >= -1e-12) and tr.c[-1] > tr.c[0]
+    assert np.max(np.abs(tr.x[:, 4])) < 1.0
+    assert np.all(tr.peaks["u"] <= sc.u_max + 1e-9)
+    # rolled over without the governor: the run stops at |theta| > pi/2
+    assert ng.failure.startswith("failed at") and "|theta|" in ng.failure
+    with pytest.raises(SpecError, match="gains"):
+        vtol_scenario(gains="nope")
