@@ -206,7 +206,7 @@ def result_text(scenario: Any, trace: Any) -> str:
         "",
     ]
     m = len(tr.input_names)
-    head = "| peak of |·| | " + " | ".join(tr.input_names) + " |"
+    head = "| peak of ∣·∣ | " + " | ".join(tr.input_names) + " |"
     if thesis:
         head += " Table 12.3 |"
     lines += [head, "|---|" + "---|" * (m + (1 if thesis else 0))]
