@@ -295,7 +295,7 @@ class StudioUI:
         for (label, _, _), hint in zip(plots.TABS, self.plot_panel.hints, strict=True):
             hint.content = (
                 tracking.PLOT_HINT
-                if trk
+                if trk and label != "Switching"
                 else trajectory.PLOT_HINT
                 if traj
                 else ballbot.PLOT_HINT
