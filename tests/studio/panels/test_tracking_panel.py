@@ -53,9 +53,17 @@ def test_position_axes_and_plane_positions():
 
 @pytest.mark.parametrize("name", tracking_names())
 def test_a_tracking_preset_opens_a_session(name, tmp_path):
+    from tsstudio.storage.store import Store
+
     s = Session(name)  # was: "a TrackingScene has no outer DesignSpec to edit"
     assert s.tracking is get_preset(name).spec and s.trajectory is None
-    assert s.to_project().preset == name
+    store = Store(tmp_path / "store")
+    store.save("p", s.to_project())  # the project file carries the preset's name
+    t = Session("pendulum/exp-1", store=store)
+    t.load_project(store.load("p"), "p")
+    assert t.preset == name and t.tracking is s.tracking
+    t.choose("pendulum/exp-1")
+    assert t.tracking is None and t.tracking_scenario is None
 
 
 # -- the panel (headless server) -------------------------------------------------------
