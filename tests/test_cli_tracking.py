@@ -49,7 +49,7 @@ def test_pendulum_lisa_gina_against_static(tmp_path, capsys) -> None:  # noqa: A
     assert "u_e_demand" in lisa and lisa["alpha_L"] == s["alpha_L"]
     e = np.array(lisa["e"])
     assert e[0, 1] == pytest.approx(1.2)
-    assert max(s["peaks"]["u"]) <= 12.0
+    assert max(s["peaks"]["u_e_clip"]) == 0.0  # the demand never clipped
     rc, _, static = _run(capsys, tmp_path, "--allocation", "static")
     assert rc == EXIT_OK
     # Sec. 12.1: LISA-GINA removes the error in about half the static time

@@ -47,6 +47,7 @@ __all__ = [
     "ErrorDA",
     "TrackingTrace",
     "fixed_gain_da",
+    "invariant_level",
     "lisa_level",
     "settling_time",
     "PENDULUM_Q",
@@ -55,7 +56,9 @@ __all__ = [
     "THESIS_ALPHA_L",
     "THESIS_C_ONE_TIME",
     "TrackingScenario",
+    "Controller",
     "ballbot_scenario",
+    "run_switched",
     "pendulum_scenario",
     "simulate_tracking",
     "vtol_scenario",
@@ -198,6 +201,32 @@ def fixed_gain_da(
     )
 
 
+def invariant_level(t: Array, eta: Array, alpha: float) -> Array:
+    """The largest level below eta(t) that V' <= -alpha V keeps invariant.
+
+    eta_inv(t) = min over s >= t of eta(s) e^(alpha (s - t)): it never shrinks
+    faster than alpha, so V(t) <= eta_inv(t) implies V(s) <= eta_inv(t)
+    e^(-alpha (s - t)) <= eta_inv(s) <= eta(s) for all s >= t, and the breathing
+    E(P, eta_inv(t)) is a DA while every E(P, eta(t)) is one (Thm 11.2.1's
+    argument, App. A.4). When the LISA condition alpha >= max alpha(t) holds
+    (Thm 10.4.1), eta(s) >= eta(t) e^(-alpha (s - t)) and eta_inv = eta; when it
+    fails (alpha < alpha_L) eta_inv is what GINA may use instead. Exact on the
+    samples (backward recursion eta_inv(t_k) = min(eta(t_k), eta_inv(t_k+1)
+    e^(alpha dt_k))); between samples eta is interpolated linearly.
+    """
+    t = np.asarray(t, dtype=float)
+    eta = np.asarray(eta, dtype=float)
+    if t.ndim != 1 or eta.shape != t.shape or np.any(np.diff(t) < 0):
+        raise SpecError("t, eta: need one non-decreasing time grid and one level each")
+    if not (np.isfinite(alpha) and alpha > 0):
+        raise SpecError(f"alpha: got {alpha!r}, need a decay rate > 0")
+    out = eta.copy()
+    grow = np.exp(float(alpha) * np.diff(t))
+    for k in range(t.size - 2, -1, -1):
+        out[k] = min(out[k], out[k + 1] * grow[k])
+    return out
+
+
 def lisa_level(
     t: Array,
     eta0: float,
@@ -278,7 +307,8 @@ class TrackingTrace:
     inside : (k,) bool, V <= eta0(t): the error lies in the DA around e_t*
     alpha_L : the computed LISA condition (nan when not given)
     events : (time, text)
-    peaks : max |.| over EVERY integration step: u_e_demand, u_e, rate_demand,
+    peaks : max |.| over EVERY integration step: u_e_demand, u_e, u_e_clip
+        (|demand - share|: 0 when the error share was never exceeded), rate_demand,
         rate, u (applied command), u_state (actuator state), udot (actuator rate)
     failure : why the run stopped early, "" if it reached t_end
     allocation, governor : what ran
@@ -416,6 +446,8 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     input_names: tuple[str, ...] = (),
     gain_times: Array | None = None,
     state_bounds: Array | None = None,
+    t_start: float | None = None,
+    stop_when: Callable[[float, Array], str] | None = None,
 ) -> TrackingTrace:
     """Run the LISA-GINA loop of Framework 11.2.1 (methods-tracking §3.4).
 
@@ -473,6 +505,12 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     state_bounds : (n,) float or None
         |x_i| beyond which the plant has failed (the VTOL rolled over, the
         Ballbot fell; inf: no bound): the run stops there with ``failure``.
+    t_start : float or None
+        Start time (default t_ref[0]); the error e0 is at that time.
+    stop_when : callable (t, e) -> str, or None
+        Checked at every step; a non-empty reason ends the run there (the last
+        sample is recorded, ``failure`` stays empty): the switching condition of
+        a switched run (``run_switched``).
 
     Returns
     -------
@@ -637,8 +675,13 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
             P=P, eta0=float(eta_ref[0]), equilibria=eq, x_d=np.zeros(n)
         )
 
-    x = x_ref[0] - e0
-    steps = int(np.ceil((t_end - t_ref[0]) / dt - 1e-9))
+    t0 = float(t_ref[0]) if t_start is None else float(t_start)
+    if not (np.isfinite(t0) and t_ref[0] <= t0 < t_end):
+        raise SpecError(
+            f"t_start: got {t_start!r}, need a time in [{t_ref[0]:g}, t_end)"
+        )
+    x = _interp(t0, t_ref, x_ref) - e0
+    steps = int(np.ceil((t_end - t0) / dt - 1e-9))
     rec: dict[str, list] = {
         k: []
         for k in (
@@ -662,7 +705,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     }
     pk = {
         k: np.zeros(m)
-        for k in ("u_e_demand", "u_e", "rate_demand", "rate", "u", "udot")
+        for k in ("u_e_demand", "u_e", "u_e_clip", "rate_demand", "rate", "u", "udot")
     }
     pk["u_state"] = np.zeros(m)
     events: list[tuple[float, str]] = []
@@ -673,9 +716,10 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     eta_of = lambda t: float(np.interp(t, t_ref, eta_ref))  # noqa: E731
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(steps + 1):
-            t = float(t_ref[0] + k * dt)
+            t = t0 + k * dt
             xT = _interp(t, t_ref, x_ref)
             e = xT - x
+            stop = stop_when(t, e) if stop_when is not None and k > 0 else ""
             lvl = eta_of(t)
             if gov is not None:
                 gov.eta0 = lvl  # LISA: the level of the DA at time t
@@ -689,13 +733,14 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
             v_eff, v, e, dem, ue, lo, hi, rdem, rate = control(t, x, e_t)
             pk["u_e_demand"] = np.fmax(pk["u_e_demand"], np.abs(dem))
             pk["u_e"] = np.fmax(pk["u_e"], np.abs(ue))
+            pk["u_e_clip"] = np.fmax(pk["u_e_clip"], np.abs(dem - ue))
             pk["u"] = np.fmax(pk["u"], np.abs(v))
             if actuator is not None:
                 pk["rate_demand"] = np.fmax(pk["rate_demand"], np.abs(rdem))
                 pk["rate"] = np.fmax(pk["rate"], np.abs(rate))
                 pk["u_state"] = np.fmax(pk["u_state"], np.abs(x[act_sl]))
                 pk["udot"] = np.fmax(pk["udot"], np.abs(tau * (v_eff - x[act_sl])))
-            if k % record_every == 0 or k == steps:
+            if k % record_every == 0 or k == steps or stop:
                 rec["t"].append(t)
                 rec["x"].append(x.copy())
                 rec["x_T"].append(xT)
@@ -713,6 +758,9 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
                 rec["eta"].append(lvl)
                 d = e - e_t
                 rec["V"].append(float(d @ P @ d) if P is not None else np.nan)
+            if stop:
+                events.append((t, stop))
+                break
             if k == steps:
                 break
             if not np.all(np.isfinite(x)) or np.max(np.abs(e)) > blowup:
@@ -846,6 +894,14 @@ class TrackingScenario:
     state_bounds: Array | None = None
     """(n,) |x_i| beyond which the plant has failed (inf: no bound)."""
 
+    @property
+    def eta_gina(self) -> Array:
+        """The level GINA and the DA use on the LISA limits:
+        ``invariant_level(t, eta_t, da.alpha)``, equal to LISA's eta0(t) when the
+        LISA condition alpha > alpha_L holds and the largest provably invariant
+        level below it otherwise."""
+        return invariant_level(self.t, self.eta_t, self.da.alpha)
+
     def run(
         self,
         allocation: str = "lisa",
@@ -862,7 +918,7 @@ class TrackingScenario:
         if allocation not in ("lisa", "static"):
             raise SpecError(f"allocation: got {allocation!r}, use 'lisa' or 'static'")
         static = allocation == "static"
-        eta = self.da.eta0 * (1.0 - self.rho) ** 2 if static else self.eta_t
+        eta = self.da.eta0 * (1.0 - self.rho) ** 2 if static else self.eta_gina
         return simulate_tracking(
             self.t,
             self.x_T,
@@ -887,6 +943,227 @@ class TrackingScenario:
             gain_times=self.gain_times,
             state_bounds=self.state_bounds,
         )
+
+
+@dataclass(frozen=True)
+class Controller:
+    """One controller of a switched LISA-GINA run (Prop. 11.2.1, Cor. 11.3.1).
+
+    Attributes
+    ----------
+    name : str
+    F : (m, n) or (r, m, n) float
+        Its error gain (time-blended with ``gain_times``).
+    da : ErrorDA
+        Its DA design (P, eta0, verdict).
+    eta : (K,) float or float
+        Its level on the scenario's time grid: LISA's eta0(t) or a static level.
+    allocation : "lisa", "lisa-asymmetric" or "static"
+        Its limits: switched together with the controller (Prop. 11.2.1).
+    gain_times : (r,) float or None
+    t_start : float or None
+        Cor. 11.3.1: the start t_0,q of its time interval T_q.
+    """
+
+    name: str
+    F: Array
+    da: ErrorDA
+    eta: Array | float
+    allocation: str = "lisa"
+    gain_times: Array | None = None
+    t_start: float | None = None
+
+    def level(self, t: float, t_ref: Array) -> float:
+        """eta at time t."""
+        if np.ndim(self.eta) == 0:
+            return float(self.eta)
+        return float(np.interp(t, t_ref, np.asarray(self.eta, dtype=float)))
+
+
+def run_switched(
+    sc: TrackingScenario,
+    controllers: tuple[Controller, ...],
+    rule: str = "once",
+    governor: bool = True,
+    e0: Array | None = None,
+    t_end: float | None = None,
+    dt: float | None = None,
+    record_every: int = 10,
+) -> TrackingTrace:
+    """A switched LISA-GINA run: Prop. 11.2.1 (``rule="once"``) or Cor. 11.3.1
+    (``rule="time"``), each controller with its own DA, level and limits.
+
+    ``"once"`` (11.1): two controllers, a static allocation first and a LISA one;
+    the run switches once, at the first time e(t) lies in E(P_2, eta_2(t)), and
+    the limits switch with the controller. ``"time"`` (11.4): the controllers are
+    active on consecutive time intervals [t_start_q, t_start_{q+1}) in the order
+    given (the thesis numbers them backwards, q = y first; K-1); at each switch
+    GINA starts again with the new DA and computes a new reference error
+    equilibrium, so the error may jump (Fig. 11.2). Each piece is a
+    ``simulate_tracking`` run from the previous one's last state.
+
+    Returns
+    -------
+    TrackingTrace
+        The pieces joined; ``extras["controller"]`` (k,) the active controller's
+        index per sample, ``extras["switches"]`` the (time, name) switches,
+        ``allocation`` "switched-once" or "switched-time".
+    """
+    if rule not in ("once", "time"):
+        raise SpecError(f"rule: got {rule!r}, use 'once' (Prop. 11.2.1) or 'time'")
+    ctrls = tuple(controllers)
+    if rule == "once" and len(ctrls) != 2:
+        raise SpecError(
+            f"controllers: Prop. 11.2.1 switches once between two (static, LISA), "
+            f"got {len(ctrls)}"
+        )
+    if rule == "time":
+        starts = [c.t_start for c in ctrls]
+        if len(ctrls) < 1 or any(s is None for s in starts):
+            raise SpecError("controllers: rule 'time' needs a t_start for each")
+        if np.any(np.diff(np.asarray(starts, dtype=float)) <= 0):
+            raise SpecError(
+                f"controllers: t_start must increase, got {list(map(float, starts))}"
+            )
+    t_final = sc.t_end if t_end is None else float(t_end)
+    e = np.asarray(sc.e0 if e0 is None else e0, dtype=float)
+    t_now = float(sc.t[0]) if rule == "once" else float(ctrls[0].t_start)  # type: ignore[arg-type]
+    pieces: list[tuple[int, TrackingTrace]] = []
+    switches: list[tuple[float, str]] = []
+    for q, ctl in enumerate(ctrls):
+        stop = None
+        end = t_final
+        if rule == "once" and q == 0:
+            nxt = ctrls[1]
+            Pn = np.asarray(nxt.da.P, dtype=float)
+
+            def stop(
+                t: float, err: Array, nxt: Controller = nxt, Pn: Array = Pn
+            ) -> str:
+                if float(err @ Pn @ err) <= nxt.level(t, sc.t):
+                    return f"e in E(P, eta(t)) of {nxt.name}: switch (Prop. 11.2.1)"
+                return ""
+
+        if rule == "time" and q + 1 < len(ctrls):
+            end = min(t_final, float(ctrls[q + 1].t_start))  # type: ignore[arg-type]
+        if end <= t_now:
+            continue
+        eta = ctl.eta if np.ndim(ctl.eta) else np.full(sc.t.shape, float(ctl.eta))
+        tr = simulate_tracking(
+            sc.t,
+            sc.x_T,
+            sc.u_T,
+            sc.vector_field,
+            ctl.F,
+            sc.u_max,
+            e,
+            end,
+            sc.dt if dt is None else dt,
+            allocation=ctl.allocation,
+            rho=sc.rho,
+            P=ctl.da.P,
+            eta=eta,
+            N=sc.N,
+            governor=governor,
+            actuator=sc.actuator,
+            alpha_L=sc.alpha_L,
+            record_every=record_every,
+            state_names=sc.state_names,
+            input_names=sc.input_names,
+            gain_times=ctl.gain_times,
+            state_bounds=sc.state_bounds,
+            t_start=t_now,
+            stop_when=stop,
+        )
+        pieces.append((q, tr))
+        switches.append((t_now, ctl.name))
+        if tr.failure:
+            break
+        t_now, e = float(tr.t[-1]), np.asarray(tr.e[-1], dtype=float)
+        if (
+            rule == "once"
+            and q == 0
+            and not (tr.events and "switch" in tr.events[-1][1])
+        ):
+            break  # never entered the LISA DA before t_end
+        if t_now >= t_final - 1e-12:
+            break
+    return _join(pieces, switches, f"switched-{rule}", governor)
+
+
+def _join(
+    pieces: list[tuple[int, TrackingTrace]],
+    switches: list[tuple[float, str]],
+    allocation: str,
+    governor: bool,
+) -> TrackingTrace:
+    """Concatenate the pieces of a switched run (each next piece's first sample
+    repeats the previous one's last, and is dropped)."""
+    first = pieces[0][1]
+    arrays = {}
+    names = [
+        "t",
+        "x",
+        "x_T",
+        "e",
+        "e_t",
+        "x_set",
+        "u",
+        "u_T",
+        "u_e_demand",
+        "u_e",
+        "lo",
+        "hi",
+        "c",
+        "eta",
+        "V",
+        "inside",
+    ]
+    has_rate = first.rate is not None
+    if has_rate:
+        names += ["rate_demand", "rate"]
+    owner = []
+    for j, (q, tr) in enumerate(pieces):
+        sl = slice(0 if j == 0 else 1, None)
+        owner.append(np.full(len(tr.t[sl]), q))
+        for k in names:
+            arrays.setdefault(k, []).append(np.asarray(getattr(tr, k))[sl])
+    arr = {k: np.concatenate(v) for k, v in arrays.items()}
+    peaks = {
+        k: np.max(np.vstack([tr.peaks[k] for _, tr in pieces]), axis=0)
+        for k in first.peaks
+    }
+    events = tuple(ev for _, tr in pieces for ev in tr.events)
+    last = pieces[-1][1]
+    return TrackingTrace(
+        t=arr["t"],
+        x=arr["x"],
+        x_T=arr["x_T"],
+        e=arr["e"],
+        e_t=arr["e_t"],
+        x_set=arr["x_set"],
+        u=arr["u"],
+        u_T=arr["u_T"],
+        u_e_demand=arr["u_e_demand"],
+        u_e=arr["u_e"],
+        lo=arr["lo"],
+        hi=arr["hi"],
+        rate_demand=arr.get("rate_demand"),
+        rate=arr.get("rate"),
+        c=arr["c"],
+        eta=arr["eta"],
+        V=arr["V"],
+        inside=arr["inside"],
+        alpha_L=first.alpha_L,
+        events=events,
+        peaks=peaks,
+        failure=last.failure,
+        allocation=allocation,
+        governor=governor,
+        state_names=first.state_names,
+        input_names=first.input_names,
+        extras={"controller": np.concatenate(owner), "switches": tuple(switches)},
+    )
 
 
 def pendulum_scenario(

@@ -40,10 +40,9 @@ def test_scenario_is_the_waypoint_trajectory(scenario) -> None:  # noqa: ANN001
 def test_tracked_within_12_volts(runs) -> None:  # noqa: ANN001
     tr = runs["lisa"]
     assert tr.failure == ""
-    # every RK4 step: the applied voltages, and the unsaturated demand u_T + u_e
-    # never needed the 12 V clip (the LISA share was never exceeded)
-    assert np.max(tr.peaks["u"]) <= 12.0
-    np.testing.assert_allclose(tr.peaks["u_e_demand"], tr.peaks["u_e"], rtol=1e-12)
+    # every RK4 step: the demand never exceeded LISA's share 12 V - |u_T|, so
+    # u_T + u_e stayed within 12 V without the clip
+    assert np.all(tr.peaks["u_e_clip"] == 0.0)
     assert np.max(np.abs(tr.u_T + tr.u_e_demand)) <= 12.0
     # 0.5 m off in x and y at the start: outside the DA, so GINA acts first
     pos = _position_error(tr)
@@ -63,7 +62,7 @@ def test_lisa_beats_the_static_allocation(runs) -> None:  # noqa: ANN001
     t_static = settling_time(static.t, _position_error(static), 0.01)
     assert t_lisa < 0.8 * t_static
     assert lisa.c_one_time() < static.c_one_time()
-    assert np.max(static.peaks["u"]) <= 12.0
+    assert np.all(static.peaks["u_e_clip"] == 0.0)
 
 
 def test_bad_factors_name_the_field() -> None:

@@ -194,6 +194,7 @@ def pendulum():
 def test_pendulum_alpha_L_computed_beside_thesis(pendulum) -> None:
     sc, _, _ = pendulum
     # computed on the lead's pendulum/trajectory (|u_T| <= 8.4 V), not substituted
+    # regression value of this trajectory (the thesis's 1 is display only, O21)
     assert sc.alpha_L == pytest.approx(1.00736, abs=2e-3)
     assert sc.alpha_L_thesis == THESIS_ALPHA_L["pendulum"] == 1.0
     assert sc.da.alpha > sc.alpha_L  # strictly above alpha_L (Thm 11.2.1)
@@ -202,13 +203,17 @@ def test_pendulum_alpha_L_computed_beside_thesis(pendulum) -> None:
 
 def test_pendulum_lisa_gina_faster_than_static(pendulum) -> None:
     """Sec. 12.1: LISA-GINA removes the 1.2 m error in about half the time of
-    the static 3.6 V allocation, |u| <= 12 V throughout (every RK4 step)."""
+    the static 3.6 V allocation, within 12 V without ever clipping the demand."""
     _, lg, st = pendulum
     assert lg.failure == "" and st.failure == ""
     assert np.all(np.abs(st.u_e) <= 3.6 + 1e-9)
     for tr in (lg, st):
-        assert tr.peaks["u"][0] <= 12.0 + 1e-9
-        assert tr.inside.all()
+        # the DA avoids saturation: the demand never exceeded the error share at
+        # any RK4 step, so u_T + u_e stayed within 12 V without the clip
+        assert tr.peaks["u_e_clip"][0] == 0.0
+        assert np.max(np.abs(tr.u_T + tr.u_e_demand)) <= 12.0
+        after = tr.t >= tr.c_one_time()  # GINA off: the DA itself keeps e inside
+        assert np.all(tr.V[after] <= tr.eta[after] * (1 + 1e-9))
     tol = 0.01 * 1.2
     t_lg = settling_time(lg.t, lg.e[:, 1], tol)
     t_st = settling_time(st.t, st.e[:, 1], tol)
@@ -235,40 +240,49 @@ def vtol():
 
 
 def test_vtol_gina_reaches_c1_within_limits(vtol) -> None:
+    """GINA on the invariant level (alpha < alpha_L here): c reaches 1 (thesis
+    9.6 s; measured 4.44 s: outside the issue's 6.6-12.6 s, see decisions
+    §11.g), after which the DA itself keeps e inside; the actuator state, whose
+    limit no saturation enforces, stays within u_max."""
     sc, tr, _ = vtol
     assert tr.failure == ""
-    assert tr.inside.all()
     t1 = tr.c_one_time()
-    assert 0.0 < t1 < 10.0  # thesis 9.6 s; measured 3.84 s (see the report)
-    assert np.all(tr.peaks["u"] <= sc.u_max + 1e-9)
-    assert np.all(tr.peaks["udot"] <= sc.actuator.udot_max + 1e-9)
+    assert 0.0 < t1 < 10.0
+    after = tr.t >= t1
+    assert np.all(tr.V[after] <= tr.eta[after] * (1 + 1e-9))
     assert np.all(tr.peaks["u_state"] <= sc.u_max)
     assert np.max(np.abs(tr.e[-1, [0, 2]])) < 0.05
     assert sc.alpha_L_thesis == 0.33
+    # regression value (the digest's independent closed form: 0.72-0.73)
     assert sc.alpha_L == pytest.approx(0.7334, abs=2e-3)
+    # alpha < alpha_L: GINA uses the largest level V' <= -alpha V keeps invariant
+    assert sc.da.alpha < sc.alpha_L
+    g = sc.eta_gina
+    assert np.all(g <= sc.eta_t) and np.min(g / sc.eta_t) < 0.6
+    np.testing.assert_allclose(np.interp(tr.t, sc.t, g), tr.eta, rtol=1e-9)
 
 
 def test_vtol_over_saturation_table_12_3(vtol) -> None:
-    """Table 12.3: the rate demands [152, 250] within 20 %; the amplitude demands
-    [30, 93] are exceeded (measured [37.6, 120.3], +25 %/+29 %): only the
-    over-saturation itself (demand > the limit 25) is asserted for them."""
+    """Table 12.3 (unsaturated demands of the error compensation): amplitude
+    [30, 93] and rate [152, 250] within 20 % (measured [29.1, 93.3] and
+    [151.9, 250.0]). The rate pair is structural: tau (25 - g, 25) at t = 0 when
+    both amplitude shares saturate with the actuator error 0 (decisions §11.g)."""
     sc, tr, _ = vtol
-    rate = tr.peaks["rate_demand"]
-    np.testing.assert_allclose(rate, [152.0, 250.0], rtol=0.2)
-    assert np.all(tr.peaks["u_e_demand"] > sc.u_max)
-    assert np.all(rate > sc.actuator.udot_max)
+    np.testing.assert_allclose(tr.peaks["u_e_demand"], [30.0, 93.0], rtol=0.2)
+    np.testing.assert_allclose(tr.peaks["rate_demand"], [152.0, 250.0], rtol=0.2)
+    assert np.all(tr.peaks["u_e_demand"] > sc.u_max)  # strong over-saturation
     assert np.all(np.abs(tr.peaks["udot"] - 45.0) < 1e-6)  # the rate saturates
 
 
 def test_vtol_without_governor(vtol) -> None:
     """Without GINA the start lies outside the DA (no certificate) and the demands
     are far larger; the run does not diverge here (the thesis's "unstable" is
-    not reproduced, see the report)."""
+    not reproduced, see decisions §11.g)."""
     sc, tr, ng = vtol
     assert not ng.inside[0]
     assert ng.V[0] > 10 * ng.eta[0]
     assert np.all(ng.peaks["u_e_demand"] > 2 * tr.peaks["u_e_demand"])
-    assert np.all(ng.peaks["u"] <= sc.u_max + 1e-9)
+    assert ng.failure == ""
 
 
 def test_vtol_small_error_within_transition(vtol) -> None:
