@@ -612,6 +612,11 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         )
     if args.t_end is not None and not 0 < args.t_end <= 600:
         raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+    if args.mc is not None:
+        raise SpecError(
+            "--mc: a tracking preset's error DA is verified with the pipeline's "
+            "default Monte-Carlo runs; --mc is for set-point designs"
+        )
     sc = scene.scenario()  # type: ignore[attr-defined]
     allocation = args.allocation or "lisa"
     gina = args.governor != "none"
@@ -633,9 +638,14 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         "alpha_L_thesis": num(sc.alpha_L_thesis),
         "alpha": sc.da.alpha,
         "eta0": sc.da.eta0,
-        "verdict": sc.da.verdict,
+        "verdict": sc.verdict,
+        "error_model_verdict": sc.da.verdict,
+        "error_model_kind": sc.da.kind,
+        "between_margin": num(sc.da.between_margin)
+        if sc.da.between_margin is not None
+        else None,
         "verdict_reasons": list(sc.da.reasons),
-        "lisa_condition": bool(sc.da.alpha > sc.alpha_L),
+        "lisa_condition": sc.lisa_condition,
         "c_one_time": num(tr.c_one_time()),
         "settling_time_1pct": num(settle),
         "peaks": {k: np.asarray(v).tolist() for k, v in tr.peaks.items()},
@@ -662,14 +672,15 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         f"LISA         alpha_L = {sc.alpha_L:.4g}{thesis}; DA decay alpha = "
         f"{sc.da.alpha:.4g}, eta0 = {sc.da.eta0:.4g}"
     )
-    held = sc.da.alpha > sc.alpha_L
+    held = sc.lisa_condition
     print(
         "LISA cond.   "
         + (
             f"holds: alpha {sc.da.alpha:.4g} > alpha_L {sc.alpha_L:.4g} (Thm 11.2.1)"
             if held
             else f"NOT met: alpha {sc.da.alpha:.4g} <= alpha_L {sc.alpha_L:.4g}; "
-            "the breathing DA is not proven invariant (Thm 10.4.1)"
+            "E(P, eta0(t)) is not proven (Thm 10.4.1): GINA uses the largest "
+            "level V' <= -alpha V keeps invariant"
         )
     )
     covers = [r for r in sc.da.reasons if r.startswith("covers:")]
@@ -677,6 +688,14 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         f"error DA     {sc.da.verdict} on the error model"
         + (f" ({covers[0]})" if covers else "")
     )
+    if sc.da.between_margin is not None:
+        bm = sc.da.between_margin
+        print(
+            f"between      samples of the LO model: the decay claim "
+            f"{'holds' if bm >= 0 else 'FAILS'} on the true linearisation "
+            f"(spare decay {bm:.3g} 1/s, sampled)"
+        )
+    print(f"verdict      {sc.verdict} (the tracking design, on the plant)")
     c1 = tr.c_one_time()
     if not gina:
         print("GINA         off (--governor none)")
@@ -695,6 +714,14 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
     if tr.failure:
         print(f"FAILED       {tr.failure}")
     print(f"wrote        {out}")
+    order = ("unverified", "refuted", "sample-backed", "certified")
+    if order.index(sc.verdict) < order.index(args.require):
+        print(
+            f"tsstudio: warning: the tracking design is {sc.verdict}, below "
+            f"--require {args.require}",
+            file=sys.stderr,
+        )
+        return EXIT_UNVERIFIED
     return EXIT_OK if not tr.failure else EXIT_UNVERIFIED
 
 

@@ -119,6 +119,12 @@ class ErrorDA:
         model, from ``tracking.error.design_error``.
     reasons : tuple of str
         The verdict's reasons and what the error model covers.
+    kind : str
+        The error model's kind: "lti", "lo-time" (exact at its samples only) or
+        "se-nl" (exact along the trajectory's bounds).
+    between_margin : float or None
+        An LO model's smallest spare decay rate on the true A(t), B(t) between
+        its samples (``tracking.error.between_margin``), None when not checked.
     """
 
     P: Array
@@ -128,6 +134,22 @@ class ErrorDA:
     saturation: str
     verdict: str = ""
     reasons: tuple[str, ...] = ()
+    kind: str = "lti"
+    between_margin: float | None = None
+
+    @property
+    def plant_verdict(self) -> str:
+        """The verdict for the plant the error model stands for (§6a: certified
+        needs the DA where the model is exact). An LTI or SE-NL model keeps the
+        model's verdict. An LO model is exact at its samples only: at best
+        sample-backed (the decay claim checked between the samples), refuted
+        when that check fails (negative ``between_margin``), unverified when it
+        was not made."""
+        if self.kind in ("lti", "se-nl") or self.verdict == "refuted":
+            return self.verdict
+        if self.between_margin is None:
+            return "unverified"
+        return "refuted" if self.between_margin < 0 else "sample-backed"
 
 
 def fixed_gain_da(
@@ -137,6 +159,8 @@ def fixed_gain_da(
     alpha: float,
     saturation: str = "avoid",
     udot_max: Array | None = None,
+    A_of_t: Callable[[float], Array] | None = None,
+    B_of_t: Callable[[float], Array] | None = None,
 ) -> ErrorDA:
     """The largest DA (max log det) of a fixed linear error gain, with its verdict.
 
@@ -160,6 +184,9 @@ def fixed_gain_da(
     saturation : "avoid" or "over"
     udot_max : (m,) float or None
         Rate limits (required with an actuator).
+    A_of_t, B_of_t : callables t -> (n, n), (n, m), or None
+        An LO model's true Jacobians along the trajectory: the decay claim is
+        then checked between the samples (``ErrorDA.between_margin``).
 
     Raises
     ------
@@ -187,17 +214,28 @@ def fixed_gain_da(
         float(alpha),
         gains=gains,
         saturation=saturation,
+        A_of_t=A_of_t,
+        B_of_t=B_of_t,
     )
-    d = ed.design
+    return _error_da(model, ed, F, D, float(alpha), saturation)
+
+
+def _error_da(
+    model: object, ed: object, F: Array, D: Array, alpha: float, saturation: str
+) -> ErrorDA:
+    """An ErrorDA in the run's coordinates from ``design_error``'s result."""
+    d = ed.design  # type: ignore[attr-defined]
     P = D[:, None] * np.asarray(d.P, dtype=float) * D[None, :]
     return ErrorDA(
         P=0.5 * (P + P.T),
         eta0=float(d.eta),
         F=F,
-        alpha=float(alpha),
+        alpha=alpha,
         saturation=saturation,
-        verdict=ed.verdict,
-        reasons=ed.reasons(),
+        verdict=ed.verdict,  # type: ignore[attr-defined]
+        reasons=ed.reasons(),  # type: ignore[attr-defined]
+        kind=str(model.kind),  # type: ignore[attr-defined]
+        between_margin=ed.between_margin,  # type: ignore[attr-defined]
     )
 
 
@@ -895,6 +933,22 @@ class TrackingScenario:
     """(n,) |x_i| beyond which the plant has failed (inf: no bound)."""
 
     @property
+    def lisa_condition(self) -> bool:
+        """Thm 11.2.1: the DA's decay is strictly above alpha_L."""
+        return bool(self.da.alpha > self.alpha_L)
+
+    @property
+    def verdict(self) -> str:
+        """The tracking design's verdict: the error DA's verdict on the plant
+        (``ErrorDA.plant_verdict``), at most sample-backed when the LISA
+        condition fails (the breathing DA E(P, eta0(t)) is then not proven;
+        GINA runs on ``eta_gina`` instead, which is)."""
+        v = self.da.plant_verdict
+        if v == "certified" and not self.lisa_condition:
+            return "sample-backed"
+        return v
+
+    @property
     def eta_gina(self) -> Array:
         """The level GINA and the DA use on the LISA limits:
         ``invariant_level(t, eta_t, da.alpha)``, equal to LISA's eta0(t) when the
@@ -1295,7 +1349,12 @@ def vtol_scenario(
     """
     from tsstudio.plants.vtol import STATE_NAMES as VTOL_STATE_NAMES
     from tsstudio.plants.vtol import VtolParams, augmented_field
-    from tsstudio.tracking.error import VTOL_F_12_21, project_gain, vtol_error_model
+    from tsstudio.tracking.error import (
+        VTOL_F_12_21,
+        project_gain,
+        vtol_error_model,
+        vtol_jacobians,
+    )
     from tsstudio.tracking.vtol import evaluate, evasive_trajectory
 
     if allocation not in ("lisa", "lisa-asymmetric"):
@@ -1333,9 +1392,21 @@ def vtol_scenario(
     if gains not in ("printed", "co-design"):
         raise SpecError(f"gains: got {gains!r}, use 'printed' or 'co-design'")
     gain_times = None
+    def jac(tt: float) -> tuple[Array, Array]:
+        o = evaluate(traj.coefficients, traj.t_e, np.array([tt]), p)
+        return vtol_jacobians(o["x"][:, 0], o["u"][:, 0], p.eps)
+
+    def A_of_t(tt: float) -> Array:
+        return jac(tt)[0]
+
+    def B_of_t(tt: float) -> Array:
+        return jac(tt)[1]
+
     if gains == "co-design":
         alpha = 2.0 * alpha_L if alpha is None else float(alpha)
-        da, F, gain_times = _codesigned_da(em, u_max, udot_max, alpha)
+        da, F, gain_times = _codesigned_da(
+            em, u_max, udot_max, alpha, A_of_t, B_of_t
+        )
         notes = [
             f"alpha_L = {alpha_L:.4g} computed (thesis-reported "
             f"{THESIS_ALPHA_L['vtol']}); gains co-designed per LO sample at "
@@ -1354,7 +1425,9 @@ def vtol_scenario(
                 "certified, the run shows what happens"
             )
     if gains == "printed":
-        da = fixed_gain_da(em, F, u_max, float(alpha), "over", udot_max)
+        da = fixed_gain_da(
+            em, F, u_max, float(alpha), "over", udot_max, A_of_t, B_of_t
+        )
     eta_t, alpha_t, _ = lisa_level(
         t, da.eta0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
     )
@@ -1394,7 +1467,12 @@ def vtol_scenario(
 
 
 def _codesigned_da(
-    model: object, u_max: Array, udot_max: Array, alpha: float
+    model: object,
+    u_max: Array,
+    udot_max: Array,
+    alpha: float,
+    A_of_t: Callable[[float], Array] | None = None,
+    B_of_t: Callable[[float], Array] | None = None,
 ) -> tuple[ErrorDA, Array, Array]:
     """One gain per LO sample with a common P (the pipeline, over-saturating),
     in the run's coordinates [e; u_T - u]: (DA, (r, m, n) gains, sample times)."""
@@ -1406,21 +1484,13 @@ def _codesigned_da(
         udot_max,
         float(alpha),
         saturation="over",
+        A_of_t=A_of_t,
+        B_of_t=B_of_t,
     )
-    d = ed.design
     D = np.ones(model.n_hat)  # type: ignore[attr-defined]
     D[model.n :] = -1.0  # type: ignore[attr-defined]
-    G = np.asarray(d.gains, dtype=float) * D[None, None, :]
-    P = D[:, None] * np.asarray(d.P, dtype=float) * D[None, :]
-    da = ErrorDA(
-        P=0.5 * (P + P.T),
-        eta0=float(d.eta),
-        F=G,
-        alpha=float(alpha),
-        saturation="over",
-        verdict=ed.verdict,
-        reasons=ed.reasons(),
-    )
+    G = np.asarray(ed.design.gains, dtype=float) * D[None, None, :]
+    da = _error_da(model, ed, G, D, float(alpha), "over")
     return da, G, np.asarray(model.t, dtype=float)  # type: ignore[attr-defined]
 
 

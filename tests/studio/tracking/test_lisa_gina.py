@@ -198,6 +198,7 @@ def test_pendulum_alpha_L_computed_beside_thesis(pendulum) -> None:
     assert sc.alpha_L == pytest.approx(1.00736, abs=2e-3)
     assert sc.alpha_L_thesis == THESIS_ALPHA_L["pendulum"] == 1.0
     assert sc.da.alpha > sc.alpha_L  # strictly above alpha_L (Thm 11.2.1)
+    assert sc.lisa_condition and sc.da.kind == "lti" and sc.verdict == "certified"
     assert float(np.max(np.abs(sc.u_T))) <= 0.7 * 12.0 + 1e-9
 
 
@@ -256,7 +257,12 @@ def test_vtol_gina_reaches_c1_within_limits(vtol) -> None:
     # regression value (the digest's independent closed form: 0.72-0.73)
     assert sc.alpha_L == pytest.approx(0.7334, abs=2e-3)
     # alpha < alpha_L: GINA uses the largest level V' <= -alpha V keeps invariant
-    assert sc.da.alpha < sc.alpha_L
+    assert sc.da.alpha < sc.alpha_L and not sc.lisa_condition
+    # certified on the LO model at its samples, but between them the true
+    # linearisation breaks the decay claim (t near 6.7 s): refuted on the plant
+    assert sc.da.verdict == "certified" and sc.da.kind == "lo-time"
+    assert sc.da.between_margin is not None and sc.da.between_margin < -0.05
+    assert sc.da.plant_verdict == "refuted" and sc.verdict == "refuted"
     g = sc.eta_gina
     assert np.all(g <= sc.eta_t) and np.min(g / sc.eta_t) < 0.6
     np.testing.assert_allclose(np.interp(tr.t, sc.t, g), tr.eta, rtol=1e-9)
@@ -306,14 +312,17 @@ def vtol_codesign():
 def test_vtol_codesigned_gains_meet_the_lisa_condition(vtol_codesign) -> None:
     """Gains per LO sample designed with the DA at alpha = 2 alpha_L (which the
     printed (12.21) cannot reach): certified on the LO model, the LISA condition
-    alpha > alpha_L holds; without GINA the aircraft rolls over (|theta| > pi/2),
-    with GINA the error stays in the breathing DA and the attitude stays below
-    1 rad. GINA is slow here: the DA at that decay is small (V(e0) / eta0 about
-    5e4), so c does not reach 1 within 20 s (not the thesis's 9.6 s)."""
+    alpha > alpha_L holds, refuted on the plant between the samples; without
+    GINA the aircraft rolls over (|theta| > pi/2), with GINA the error stays in
+    the breathing DA and the attitude stays below 1 rad. GINA is slow here: the
+    DA at that decay is small (V(e0) / eta0 about 5e4), so c does not reach 1
+    within 20 s (not the thesis's 9.6 s)."""
     sc, tr, ng = vtol_codesign
     assert sc.gain_times is not None and sc.F.shape == (11, 2, 8)
-    assert sc.da.verdict == "certified"
+    assert sc.da.verdict == "certified" and sc.lisa_condition
     assert sc.da.alpha == pytest.approx(2.0 * sc.alpha_L) and sc.da.alpha > sc.alpha_L
+    # at 11 samples the co-designed gains break the decay between them
+    assert sc.da.between_margin < 0 and sc.verdict == "refuted"
     assert float(sc.e0 @ sc.da.P @ sc.e0) > 100 * sc.eta_t[0]  # far outside
     assert tr.failure == "" and tr.inside.all()
     assert np.all(np.diff(tr.c) >= -1e-12) and tr.c[-1] > tr.c[0]
