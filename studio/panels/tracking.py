@@ -134,7 +134,7 @@ def scenario_text(scenario: Any) -> str:
         if math.isfinite(sc.alpha_L_thesis)
         else " · no thesis value"
     )
-    held = da.alpha > sc.alpha_L
+    held = sc.lisa_condition
     sat = (
         "over-saturating (3.24)"
         if da.saturation == "over"
@@ -145,7 +145,18 @@ def scenario_text(scenario: Any) -> str:
         "(Thm 11.2.1)"
         if held
         else f"✘ LISA condition NOT met: α = {da.alpha:.4g} ≤ α_L = "
-        f"{sc.alpha_L:.4g}; the breathing DA is not proven invariant (Thm 10.4.1)"
+        f"{sc.alpha_L:.4g}; E(P, η0(t)) is not proven (Thm 10.4.1): GINA uses the "
+        "largest level V̇ ≤ −αV keeps invariant"
+    )
+    between = (
+        []
+        if da.between_margin is None
+        else [
+            "",
+            f"between the LO samples the decay claim "
+            f"{'holds' if da.between_margin >= 0 else '**fails**'} on the true "
+            f"linearisation (spare decay {da.between_margin:.3g} 1/s, sampled)",
+        ]
     )
     lines = [
         f"**α_L = {sc.alpha_L:.4g}** computed{thesis}",
@@ -155,8 +166,10 @@ def scenario_text(scenario: Any) -> str:
         "",
         cond,
         "",
-        f"error-domain design: **{da.verdict or 'no verdict'}**",
+        f"tracking design on the plant: **{sc.verdict}** · on the error model: "
+        f"{da.verdict or 'no verdict'}",
         *[f"- {r}" for r in da.reasons],
+        *between,
     ]
     if sc.notes:
         lines += ["", "notes:", *[f"- {n}" for n in sc.notes]]
