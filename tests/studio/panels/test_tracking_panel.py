@@ -96,7 +96,8 @@ def test_vtol_evasive_run_c_one_and_the_aircraft_follows(make_ui):
     assert f"**α_L = {sc.alpha_L:.4g}** computed · thesis-reported 0.33" in text
     assert f"decay α = {sc.da.alpha:.4g}" in text
     assert "LISA condition NOT met" in text  # alpha 0.1007 < alpha_L 0.7334
-    assert f"**{sc.da.verdict}**" in text
+    assert f"on the plant: **{sc.verdict}**" in text and sc.verdict == "refuted"
+    assert f"on the error model: {sc.da.verdict}" in text and "**fails**" in text
     for r in sc.da.reasons:
         assert f"- {r}" in text
     assert tuple(h.e0) == panel.error_labels(sc)
