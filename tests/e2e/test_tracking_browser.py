@@ -90,7 +90,7 @@ def test_vtol_evasive_c_reaches_one_and_the_aircraft_follows(page, studio):
     wait_ready(page)
     sc = _open(page, ui, "vtol/evasive")
     page.get_by_text("LISA condition NOT met").first.wait_for()
-    page.get_by_text(sc.da.verdict, exact=True).first.wait_for()
+    page.get_by_text(sc.verdict, exact=True).first.wait_for()  # bold: on the plant
     want = sc.run()  # what the engine gives, beside the studio's run
     c1 = want.c_one_time()
     assert np.isfinite(c1)
