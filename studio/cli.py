@@ -612,6 +612,7 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         )
     if args.t_end is not None and not 0 < args.t_end <= 600:
         raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+    _out_name(args.out)
     if args.mc is not None:
         raise SpecError(
             "--mc: a tracking preset's error DA is verified with the pipeline's "
@@ -726,13 +727,19 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
 
 
 def _not_trajectory(spec: object, arg: str, what: str) -> None:
-    """SpecError when ``spec`` is a trajectory preset (planned, not designed)."""
-    from tsstudio.presets import TrajectoryScene
+    """SpecError when ``spec`` is a trajectory preset (planned, not designed), or
+    a tracking preset where the command is not ``simulate``."""
+    from tsstudio.presets import TrackingScene, TrajectoryScene
 
     if isinstance(spec, TrajectoryScene):
         raise SpecError(
             f"SPEC {arg!r}: a trajectory preset (Ch. 8), nothing to {what}; "
             f"use 'tsstudio trajectory {arg}'"
+        )
+    if isinstance(spec, TrackingScene) and what != "simulate":
+        raise SpecError(
+            f"SPEC {arg!r}: a tracking preset (Ch. 10-12), its error DA is designed "
+            f"and run together; use 'tsstudio simulate {arg}'"
         )
 
 
@@ -835,9 +842,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_INFEASIBLE if failed == len(sweep.points) else EXIT_OK
 
 
+def _out_name(path: str) -> None:
+    """SpecError for an --out without a file name ('' or a folder)."""
+    if not path or not Path(path).name or path.endswith(("/", "\\")):
+        raise SpecError(f"--out {path!r}: needs a file name")
+
+
 def _write_json(path: str, obj: object) -> Path:
     from tsstudio.storage.store import write_json
 
+    _out_name(path)
     try:
         return write_json(path, obj)
     except OSError as err:
@@ -1182,6 +1196,7 @@ def _write_trajectory(path: str, obj: object) -> None:
     """The trajectory JSON at ``path`` (its folder must exist)."""
     import json
 
+    _out_name(path)
     try:
         Path(path).write_text(json.dumps(obj))
     except OSError as err:
@@ -1202,6 +1217,8 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         )
     if not (np.isfinite(args.budget) and 0.0 < args.budget <= 600.0):
         raise SpecError(f"--budget = {args.budget:g} s: must be in (0, 600] s")
+    if args.out is not None:
+        _out_name(args.out)
     pre = get_preset(args.spec)
     scene = pre.spec
     assert isinstance(scene, TrajectoryScene)
@@ -1241,7 +1258,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     for line in p.notes:
         print(f"note         {line}")
     print(f"compute time {elapsed:.3f} s")
-    if args.out:
+    if args.out is not None:
         obj = dict(p.json)
         obj["compute_time"] = elapsed
         _write_trajectory(args.out, obj)

@@ -76,3 +76,21 @@ def test_bad_options(argv, field, capsys) -> None:  # noqa: ANN001
     assert main(argv) == EXIT_SPEC
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and field in err[0]
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["design", "vtol/evasive"], "tsstudio simulate vtol/evasive"),
+        (["export", "pendulum/tracking", "--out", "b"], "tsstudio simulate"),
+        (["simulate", "pendulum/tracking", "--out", ""], "--out ''"),
+        (["simulate", "pendulum/tracking", "--mc", "5"], "--mc"),
+        (["trajectory", "pendulum/trajectory", "--out", ""], "--out ''"),
+    ],
+)
+def test_tracking_presets_refused_elsewhere(argv, field, capsys) -> None:  # noqa: ANN001
+    assert main(argv) == EXIT_SPEC
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and field in err[0]
+    assert captured.out == ""  # refused before any work
