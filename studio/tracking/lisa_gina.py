@@ -486,6 +486,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     state_bounds: Array | None = None,
     t_start: float | None = None,
     stop_when: Callable[[float, Array], str] | None = None,
+    over_saturating: bool = False,
 ) -> TrackingTrace:
     """Run the LISA-GINA loop of Framework 11.2.1 (methods-tracking §3.4).
 
@@ -545,6 +546,9 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
         Ballbot fell; inf: no bound): the run stops there with ``failure``.
     t_start : float or None
         Start time (default t_ref[0]); the error e0 is at that time.
+    over_saturating : bool
+        The DA over-saturates (3.24) (``ErrorDA.saturation == "over"``): only
+        then may ``"lisa-asymmetric"`` use (10.1) (Thm 10.3.1).
     stop_when : callable (t, e) -> str, or None
         Checked at every step; a non-empty reason ends the run there (the last
         sample is recorded, ``failure`` stays empty): the switching condition of
@@ -638,7 +642,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
             u_max,
             u_ref,
             symmetric=allocation == "lisa",
-            over_saturating=allocation == "lisa-asymmetric",
+            over_saturating=over_saturating,
         )
         lo_ref = np.broadcast_to(np.asarray(lo_ref, dtype=float), (K, m))
         hi_ref = np.broadcast_to(np.asarray(hi_ref, dtype=float), (K, m))
@@ -656,7 +660,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
                 udot_max,
                 rate_T_ref,
                 symmetric=allocation == "lisa",
-                over_saturating=allocation == "lisa-asymmetric",
+                over_saturating=over_saturating,
                 kind="rate",
             )
             rlo_ref = np.broadcast_to(np.asarray(rlo_ref, dtype=float), (K, m))
@@ -869,10 +873,14 @@ TABLE_12_3 = {
     "u_e_demand": ("unsaturated amplitude", (30.0, 93.0)),
     "u_e": ("saturated amplitude", (25.0, 25.0)),
     "rate_demand": ("unsaturated rate", (152.0, 250.0)),
-    "udot": ("saturated rate", (45.0, 45.0)),
+    "rate": ("saturated rate", (45.0, 45.0)),
 }
 """Thesis-reported Table 12.3: maxima of |.| of the VTOL's error-compensation
-inputs [v1, v2] from e0 = [-50, 0, -20, 0, ...], keyed by ``TrackingTrace.peaks``."""
+inputs [v1, v2] from e0 = [-50, 0, -20, 0, ...], keyed by ``TrackingTrace.peaks``:
+all four read as the error shares (the demand F e_hat and its amplitude /
+rate share after LISA's saturation). Under (10.4) the saturated amplitude
+share of v1 is at most 25 - |v_T1| (v_T1 is about g), so its 25 cannot be
+reached on this reading; the thesis may have tabulated the total command."""
 THESIS_C_ONE_TIME = {"vtol": 9.6}
 """Thesis-reported (Fig. 12.8): c reaches 1 at about 9.6 s [s]."""
 THESIS_ALPHA_L = {"pendulum": 1.0, "vtol": 0.33}
@@ -996,6 +1004,7 @@ class TrackingScenario:
             input_names=self.input_names,
             gain_times=self.gain_times,
             state_bounds=self.state_bounds,
+            over_saturating=self.da.saturation == "over",
         )
 
 
@@ -1128,6 +1137,7 @@ def run_switched(
             state_bounds=sc.state_bounds,
             t_start=t_now,
             stop_when=stop,
+            over_saturating=ctl.da.saturation == "over",
         )
         pieces.append((q, tr))
         switches.append((t_now, ctl.name))
