@@ -251,8 +251,13 @@ def eta_closed_form(
     (A.18); alpha(t) = -eta0'/eta0 = 2 s_p' sgn(s_p)/(s_max,p - |s_p|), which
     does not depend on eta0.
 
-    Valid for a linear error controller whose DA is limited by tangency to the
-    saturation hyperplanes; otherwise use ``eta_numerical``.
+    Scope (one rule, also in ``alpha_lisa`` and ``tracking.lisa_gina``): exact
+    for a linear error controller whose DA is limited by tangency to the
+    saturation hyperplanes (App. A.4); valid (not exact) by homogeneity for any
+    DA of a controller linear in e (one gain, or gains blended by premises that
+    do not depend on e, e.g. time) certified by LMIs that scale with the limits
+    ((2.41) or (3.24) without UoD boxes): limits scaled by s give the DA
+    E(P, s^2 eta0). Otherwise (premises of e, UoD boxes) use ``eta_numerical``.
 
     Parameters
     ----------
@@ -380,9 +385,9 @@ def alpha_lisa(
     Amplitude (Lemma 10.2.1, (A.16)-(A.20)) when ``u_max`` is given, rate
     (Lemma 10.2.3, (10.15)-(10.21)) when ``udot_max`` is given, state
     (Lemma 10.2.5, (10.24)-(10.29)) when ``x_max`` is given; alpha_L =
-    max(alpha_u, alpha_udot, alpha_x, beta) (10.35). Closed form: valid for a
-    linear error controller whose DA is limited by tangency (use
-    ``eta_numerical`` for T-S or over-saturating designs).
+    max(alpha_u, alpha_udot, alpha_x, beta) (10.35). Closed form: see the scope
+    rule of ``eta_closed_form`` (exact at tangency, valid by homogeneity for
+    controllers linear in e; ``eta_numerical`` otherwise).
 
     ``relax=True`` (Thm 10.3.1) returns the asymmetric limits (10.1) for
     amplitude and rate; it requires ``over_saturating=True`` (the caller's
@@ -929,6 +934,9 @@ def example_10_2_1(
     DA synthesis (``tsstudio.synthesis.pipeline.synthesize``) twice: with
     u_e,max = (1 - rho) u_max (static allocation (2.50)) and with u_max.
     P_min = P_max with eta = eta_max ((u_max - rho u_max)/u_max)^2 (A.16).
+    The PDC gains are blended by theta1(e1) and the DA keeps the UoD box, so the
+    homogeneity argument of ``eta_closed_form`` does not cover P_min: it is the
+    thesis's construction, shown, not verified as a DA.
 
     Parameters
     ----------

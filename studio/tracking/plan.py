@@ -202,7 +202,8 @@ def pendulum_plant(
     Parameters
     ----------
     u_max : the voltage limit [V]; the trajectory keeps |u_T| <= rho u_max (2.51).
-    rho : share of every limit given to the trajectory, in (0, 1).
+    rho : share of the input limit (and of ``rate_limit``) given to the
+        trajectory, in (0, 1); ``phi_limit`` is not scaled.
     phi_limit : |phi_T| bound [rad] (the UoD (7.3), 0.44 rad).
     rate_limit : optional |u_dot_T| bound [V/s] (also scaled by rho).
     """

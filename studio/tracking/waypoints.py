@@ -108,7 +108,10 @@ class FlatPlant:
     constraints : the limits ĉ(x_T, u_T) <= 0 as bounds.
     order : 0 when the constraints act on v = [x; u]; 1 when they act on
         [v; v_dot] (rate limits such as |u_dot_T| <= u_dot_T,max (12.18)); u_dot
-        needs y_f^(n+1), which the degree-(2n+1) pieces have.
+        needs y_f^(n+1), which the degree-(2n+1) pieces have. The pieces fix
+        y_f^(0..n) at their ends only, so u_dot_T may jump at a joint (C^1
+        only, where the rate law (10.15) asks C^2, Assumption 10.2.3; on the
+        presets the jumps are about 1e-3 V/s).
     """
 
     subsystems: tuple[FlatSystem, ...]
