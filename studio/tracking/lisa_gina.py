@@ -379,6 +379,9 @@ class TrackingTrace:
     state_names: tuple[str, ...] = ()
     input_names: tuple[str, ...] = ()
     extras: dict[str, object] = field(default_factory=dict)
+    certified: Array | None = None
+    """(k,) bool: GINA's certificate (6.4) held at the sample (the error in a DA
+    the governor can reach); None without the governor."""
 
     def c_one_time(self) -> float:
         """The first recorded time at which c = 1 (nan if never)."""
@@ -419,6 +422,7 @@ class TrackingTrace:
             "failure": self.failure,
             "allocation": self.allocation,
             "governor": self.governor,
+            "certified": lst(self.certified),
         }
 
 
@@ -743,6 +747,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
             "c",
             "eta",
             "V",
+            "cert",
         )
     }
     pk = {
@@ -753,6 +758,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
     events: list[tuple[float, str]] = []
     e_t = np.zeros(n)
     c = 1.0
+    cert = True
     failure = ""
     c_one = False
     eta_of = lambda t: float(np.interp(t, t_ref, eta_ref))  # noqa: E731
@@ -767,6 +773,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
                 gov.eta0 = lvl  # LISA: the level of the DA at time t
                 st = gov.step(e)
                 e_t, c = np.asarray(st.x_t, dtype=float), float(st.c)
+                cert = bool(st.certified)
                 if st.event:
                     events.append((t, st.event))
                 if c >= 1.0 and not c_one:
@@ -798,6 +805,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
                 rec["rate"].append(rate if rate is not None else np.zeros(m))
                 rec["c"].append(c)
                 rec["eta"].append(lvl)
+                rec["cert"].append(cert)
                 d = e - e_t
                 rec["V"].append(float(d @ P @ d) if P is not None else np.nan)
             if stop:
@@ -861,6 +869,7 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
         governor=bool(governor),
         state_names=tuple(state_names),
         input_names=tuple(input_names),
+        certified=arr["cert"].astype(bool) if governor else None,
     )
 
 
@@ -1227,6 +1236,14 @@ def _join(
         state_names=first.state_names,
         input_names=first.input_names,
         extras={"controller": np.concatenate(owner), "switches": tuple(switches)},
+        certified=None
+        if first.certified is None
+        else np.concatenate(
+            [
+                np.asarray(tr.certified)[0 if j == 0 else 1 :]
+                for j, (_, tr) in enumerate(pieces)
+            ]
+        ),
     )
 
 
@@ -1402,6 +1419,7 @@ def vtol_scenario(
     if gains not in ("printed", "co-design"):
         raise SpecError(f"gains: got {gains!r}, use 'printed' or 'co-design'")
     gain_times = None
+
     def jac(tt: float) -> tuple[Array, Array]:
         o = evaluate(traj.coefficients, traj.t_e, np.array([tt]), p)
         return vtol_jacobians(o["x"][:, 0], o["u"][:, 0], p.eps)
@@ -1414,9 +1432,7 @@ def vtol_scenario(
 
     if gains == "co-design":
         alpha = 2.0 * alpha_L if alpha is None else float(alpha)
-        da, F, gain_times = _codesigned_da(
-            em, u_max, udot_max, alpha, A_of_t, B_of_t
-        )
+        da, F, gain_times = _codesigned_da(em, u_max, udot_max, alpha, A_of_t, B_of_t)
         notes = [
             f"alpha_L = {alpha_L:.4g} computed (thesis-reported "
             f"{THESIS_ALPHA_L['vtol']}); gains co-designed per LO sample at "
@@ -1435,9 +1451,7 @@ def vtol_scenario(
                 "certified, the run shows what happens"
             )
     if gains == "printed":
-        da = fixed_gain_da(
-            em, F, u_max, float(alpha), "over", udot_max, A_of_t, B_of_t
-        )
+        da = fixed_gain_da(em, F, u_max, float(alpha), "over", udot_max, A_of_t, B_of_t)
     eta_t, alpha_t, _ = lisa_level(
         t, da.eta0, v_T, out["v_dot"].T, u_max, u_dot, u_ddot, udot_max
     )

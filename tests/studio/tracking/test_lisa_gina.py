@@ -215,6 +215,7 @@ def test_pendulum_lisa_gina_faster_than_static(pendulum) -> None:
         assert np.max(np.abs(tr.u_T + tr.u_e_demand)) <= 12.0
         after = tr.t >= tr.c_one_time()  # GINA off: the DA itself keeps e inside
         assert np.all(tr.V[after] <= tr.eta[after] * (1 + 1e-9))
+        assert tr.certified is not None and tr.certified.all()  # GINA's (6.4)
     tol = 0.01 * 1.2
     t_lg = settling_time(lg.t, lg.e[:, 1], tol)
     t_st = settling_time(st.t, st.e[:, 1], tol)
@@ -251,6 +252,7 @@ def test_vtol_gina_reaches_c1_within_limits(vtol) -> None:
     assert 0.0 < t1 < 10.0
     after = tr.t >= t1
     assert np.all(tr.V[after] <= tr.eta[after] * (1 + 1e-9))
+    assert tr.certified.all()  # GINA's certificate (6.4) at every sample
     assert np.all(tr.peaks["u_state"] <= sc.u_max)
     assert np.max(np.abs(tr.e[-1, [0, 2]])) < 0.05
     assert sc.alpha_L_thesis == 0.33
