@@ -1281,25 +1281,79 @@ def pendulum_scenario(
     if not np.isfinite(alpha_factor) or alpha_factor <= 1.0:
         raise SpecError(f"alpha_factor: got {alpha_factor!r}, need > 1 (Thm 11.2.1)")
     p = plan(PENDULUM_TRAJECTORY)
-    t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)
-    x_T = np.asarray(p.x, dtype=float).T[keep]
-    u_T = np.asarray(p.u, dtype=float).T[keep]
-    u_dot = np.asarray(p.u_dot, dtype=float).T[keep]
-    u_max = np.array([12.0])
     rho = 0.7
     A, b = linearised()
     S = scipy.linalg.solve_continuous_are(A, b, PENDULUM_Q, np.array([[PENDULUM_R]]))
     K = (b.T @ S) / PENDULUM_R  # u = -K x; u_e = K e for e = x_T - x
+    return _linear_scenario(
+        "pendulum/tracking",
+        p,
+        pendulum_error_model(),
+        lambda _a_L: K,
+        np.array([12.0]),
+        lambda a_L: alpha_factor * a_L,
+        np.array([[0.0], [1.0], [0.0], [0.0]]),
+        rho,
+        np.array([0.0, float(e0_cart), 0.0, 0.0]),
+        float(t_end),
+        float(dt),
+        THESIS_ALPHA_L["pendulum"],
+        np.array([np.pi / 2, np.inf, np.inf, np.inf]),  # the rod fell
+        lambda _a_L, a, t, _K: (
+            f"trajectory: {p.method}, {t[-1]:.3g} s, max |u_T| = "
+            f"{float(np.max(np.abs(p.u))):.4g} V (rho u_max = {rho * 12:.3g} V)",
+            f"alpha = {alpha_factor:g} alpha_L = {a:.4g} (the thesis prints no "
+            "alpha for Sec. 12.1)",
+        ),
+    )
+
+
+def _samples(p: object) -> tuple[Array, Array, Array, Array]:
+    """(t, x_T, u_T, u_dot_T) of a ``tracking.plan.Plan`` on strictly increasing
+    times (a piece's end sample repeats the next one's start: dropped)."""
+    t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)  # type: ignore[attr-defined]
+    return (
+        t,
+        np.asarray(p.x, dtype=float).T[keep],  # type: ignore[attr-defined]
+        np.asarray(p.u, dtype=float).T[keep],  # type: ignore[attr-defined]
+        np.asarray(p.u_dot, dtype=float).T[keep],  # type: ignore[attr-defined]
+    )
+
+
+def _linear_scenario(
+    name: str,
+    p: object,
+    model: object,
+    gain_of: Callable[[float], Array],
+    u_max: Array,
+    alpha_of: Callable[[float], float],
+    N: Array,
+    rho: float,
+    e0: Array,
+    t_end: float,
+    dt: float,
+    alpha_L_thesis: float,
+    state_bounds: Array,
+    notes_of: Callable[[float, float, Array, Array], tuple[str, ...]],
+) -> TrackingScenario:
+    """A linear plant (the LTI error ``model``'s A, B_plant) tracking a planned
+    trajectory ``p`` with a fixed gain u_e = K e, K = ``gain_of(alpha_L)``:
+    alpha_L from (A.16) on u_T, the DA avoiding saturation at decay
+    ``alpha_of(alpha_L)``, eta0(t) (A.16); ``notes_of(alpha_L, alpha, t, K)``."""
+    t, x_T, u_T, u_dot = _samples(p)
+    A = np.asarray(model.A, dtype=float)[0]  # type: ignore[attr-defined]
+    B = np.asarray(model.B_plant, dtype=float)[0]  # type: ignore[attr-defined]
     _, _, alpha_L = lisa_level(t, 1.0, u_T, u_dot, u_max)
-    alpha = alpha_factor * alpha_L
-    da = fixed_gain_da(pendulum_error_model(), K, u_max, alpha, "avoid")
+    K = np.atleast_2d(np.asarray(gain_of(alpha_L), dtype=float))
+    alpha = float(alpha_of(alpha_L))
+    da = fixed_gain_da(model, K, u_max, alpha, "avoid")
     eta_t, alpha_t, _ = lisa_level(t, da.eta0, u_T, u_dot, u_max)
 
     def field(x: Array, u: Array) -> Array:
-        return A @ x + b @ u
+        return A @ x + B @ u
 
     return TrackingScenario(
-        name="pendulum/tracking",
+        name=name,
         t=t,
         x_T=x_T,
         u_T=u_T,
@@ -1310,22 +1364,17 @@ def pendulum_scenario(
         eta_t=eta_t,
         alpha_t=alpha_t,
         alpha_L=alpha_L,
-        alpha_L_thesis=THESIS_ALPHA_L["pendulum"],
-        N=np.array([[0.0], [1.0], [0.0], [0.0]]),
+        alpha_L_thesis=alpha_L_thesis,
+        N=N,
         actuator=None,
         rho=rho,
-        e0=np.array([0.0, float(e0_cart), 0.0, 0.0]),
-        t_end=float(t_end),
-        dt=float(dt),
-        state_names=("phi", "x", "x_dot", "phi_dot"),
-        state_bounds=np.array([np.pi / 2, np.inf, np.inf, np.inf]),  # fallen rod
-        input_names=("u",),
-        notes=(
-            f"trajectory: {p.method}, {t[-1]:.3g} s, max |u_T| = "
-            f"{float(np.max(np.abs(u_T))):.4g} V (rho u_max = {rho * 12:.3g} V)",
-            f"alpha = {alpha_factor:g} alpha_L = {alpha:.4g} (the thesis prints no "
-            "alpha for Sec. 12.1)",
-        ),
+        e0=np.asarray(e0, dtype=float),
+        t_end=t_end,
+        dt=dt,
+        state_names=tuple(p.state_names),  # type: ignore[attr-defined]
+        input_names=tuple(p.input_names),  # type: ignore[attr-defined]
+        state_bounds=state_bounds,
+        notes=notes_of(alpha_L, alpha, t, K),
     )
 
 
@@ -1568,21 +1617,19 @@ def ballbot_scenario(
         )
     scene = BALLBOT_WAYPOINTS_SCENE
     p = plan(scene)
-    t, keep = np.unique(np.asarray(p.t, dtype=float), return_index=True)
-    x_T = np.asarray(p.x, dtype=float).T[keep]
-    u_T = np.asarray(p.u, dtype=float).T[keep]
-    u_dot = np.asarray(p.u_dot, dtype=float).T[keep]
-    u_max = np.full(3, 12.0)
     A0, B0 = planar_matrices(scene.d_rot)
     perm = [PCU_STATES.index(name) for name in p.state_names]
     A = A0[np.ix_(perm, perm)]
     B = B0[perm]
     Q = PCU_LQR_Q[np.ix_(perm, perm)]
-    _, _, alpha_L = lisa_level(t, 1.0, u_T, u_dot, u_max)
-    a_c = shift_factor * alpha_L
-    S = scipy.linalg.solve_continuous_are(A + 0.5 * a_c * np.eye(8), B, Q, PCU_LQR_R)
-    K = np.linalg.solve(PCU_LQR_R, B.T @ S)  # u = -K x, so u_e = K e
-    alpha = decay_factor * alpha_L
+
+    def gain(alpha_L: float) -> Array:  # prescribed stability a_c/2
+        a_c = shift_factor * alpha_L
+        S = scipy.linalg.solve_continuous_are(
+            A + 0.5 * a_c * np.eye(8), B, Q, PCU_LQR_R
+        )
+        return np.linalg.solve(PCU_LQR_R, B.T @ S)  # u = -K x, so u_e = K e
+
     model = ErrorModel(
         A=A[None],
         B_plant=B[None],
@@ -1595,49 +1642,35 @@ def ballbot_scenario(
         ),
         source="Sec. 12.2, (12.7)-(12.9)",
     )
-    da = fixed_gain_da(model, K, u_max, alpha, "avoid")
-    eta_t, alpha_t, _ = lisa_level(t, da.eta0, u_T, u_dot, u_max)
     N = np.zeros((8, 2))
     N[p.state_names.index("x"), 0] = N[p.state_names.index("y"), 1] = 1.0
-    poles = np.linalg.eigvals(A - B @ K)
 
-    def field(x: Array, u: Array) -> Array:
-        return A @ x + B @ u
-
-    return TrackingScenario(
-        name="ballbot/tracking",
-        t=t,
-        x_T=x_T,
-        u_T=u_T,
-        vector_field=field,
-        F=K,
-        u_max=u_max,
-        da=da,
-        eta_t=eta_t,
-        alpha_t=alpha_t,
-        alpha_L=alpha_L,
-        alpha_L_thesis=float("nan"),
-        N=N,
-        actuator=None,
-        rho=2.0 / 3.0,
-        e0=np.asarray(e0, dtype=float),
-        t_end=float(t[-1]) + 5.0 if t_end is None else float(t_end),
-        dt=float(dt),
-        state_names=tuple(p.state_names),
-        state_bounds=np.array(
-            [
-                BallbotSettings().tilt_limit if n in ("alpha", "beta") else np.inf
-                for n in p.state_names
-            ]
-        ),  # fallen: the tilt of the Ballbot's set-point runs
-        input_names=tuple(p.input_names),
-        notes=(
+    def notes(alpha_L: float, alpha: float, t: Array, K: Array) -> tuple[str, ...]:
+        poles = np.linalg.eigvals(A - B @ K)
+        return (
             f"trajectory: {p.method}, {t[-1]:.4g} s, max |u_T| = "
-            f"{float(np.max(np.abs(u_T))):.4g} V (limit 8 V of 12 V)",
+            f"{float(np.max(np.abs(p.u))):.4g} V (limit 8 V of 12 V)",
             f"controller: LQR (7.31) with prescribed stability a_c/2, a_c = "
-            f"{shift_factor:g} alpha_L = {a_c:.4g}; slowest pole "
+            f"{shift_factor:g} alpha_L = {shift_factor * alpha_L:.4g}; slowest pole "
             f"{float(np.max(poles.real)):.4g} 1/s; DA decay alpha = "
             f"{decay_factor:g} alpha_L = {alpha:.4g} (the thesis tracks nothing "
             "on the Ballbot: no thesis value)",
-        ),
+        )
+
+    tilt = BallbotSettings().tilt_limit  # fallen: the set-point runs' bound
+    return _linear_scenario(
+        "ballbot/tracking",
+        p,
+        model,
+        gain,
+        np.full(3, 12.0),
+        lambda a_L: decay_factor * a_L,
+        N,
+        2.0 / 3.0,
+        np.asarray(e0, dtype=float),
+        float(p.t[-1]) + 5.0 if t_end is None else float(t_end),
+        float(dt),
+        float("nan"),
+        np.array([tilt if n in ("alpha", "beta") else np.inf for n in p.state_names]),
+        notes,
     )

@@ -9,20 +9,28 @@ from tests.browser import CHROMIUM_FLAGS, chromium_path
 from tests.e2e.gui import wait_ready
 
 
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
+def serve_studio(tmp_path_factory, **kw):  # noqa: ANN001, ANN201
+    """A studio on 127.0.0.1 (port 0: read back) with a fresh store, the client
+    build patched out; ``kw`` go to ``Studio`` (e.g. ``workers=0``: the runs go
+    in the GUI's job thread). A generator for module fixtures."""
     from tsstudio.app import Studio
-    from tsstudio.presets import get_preset
     from tsstudio.storage.store import Store
 
     mp = pytest.MonkeyPatch()
     mp.setattr(viser._client_autobuild, "ensure_client_is_built", lambda: None)
-    spec = get_preset("pendulum/exp-1").spec.replace(mc_runs=300, samples=20_000)
     store = Store(tmp_path_factory.mktemp("store"))
-    st = Studio(host="127.0.0.1", port=0, spec=spec, store=store)
+    st = Studio(host="127.0.0.1", port=0, store=store, **kw)
     yield st
     st.stop()
     mp.undo()
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    from tsstudio.presets import get_preset
+
+    spec = get_preset("pendulum/exp-1").spec.replace(mc_runs=300, samples=20_000)
+    yield from serve_studio(tmp_path_factory, spec=spec)
 
 
 @pytest.fixture(scope="module")

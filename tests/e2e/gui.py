@@ -29,3 +29,11 @@ def set_number(page, label: str, value: str) -> None:  # noqa: ANN001
     box = page.get_by_label(label, exact=True)
     box.fill(value)
     box.press("Tab")
+
+
+def last_ui(studio):  # noqa: ANN001, ANN201
+    """The newest browser session's UI (the page just opened)."""
+    from tests.helpers import wait_for
+
+    wait_for(lambda: len(studio.uis) > 0, timeout=30)
+    return list(studio.uis.values())[-1]

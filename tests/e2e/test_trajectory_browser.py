@@ -11,9 +11,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import viser._client_autobuild
 
-from tests.e2e.gui import open_tab, wait_ready
+from tests.e2e.conftest import serve_studio
+from tests.e2e.gui import last_ui, open_tab, wait_ready
 from tests.helpers import wait_for
 from tsstudio.errors import SpecError
 from tsstudio.presets import get_preset
@@ -23,21 +23,11 @@ from tsstudio.tracking.plan import plan
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
     """A studio without worker processes (planning runs in the GUI's threads)."""
-    from tsstudio.app import Studio
-    from tsstudio.storage.store import Store
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(viser._client_autobuild, "ensure_client_is_built", lambda: None)
-    store = Store(tmp_path_factory.mktemp("store"))
-    st = Studio(host="127.0.0.1", port=0, store=store, workers=0)
-    yield st
-    st.stop()
-    mp.undo()
+    yield from serve_studio(tmp_path_factory, workers=0)
 
 
 def _ui(studio):
-    wait_for(lambda: len(studio.uis) > 0, timeout=30)
-    return list(studio.uis.values())[-1]
+    return last_ui(studio)
 
 
 def _preset(page, ui, name: str) -> None:
