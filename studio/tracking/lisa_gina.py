@@ -973,6 +973,26 @@ class TrackingScenario:
         level below it otherwise."""
         return invariant_level(self.t, self.eta_t, self.da.alpha)
 
+    def controller(self, allocation: str = "lisa") -> Controller:
+        """The scenario's controller with ``allocation`` "lisa" (LISA's limits,
+        the level ``eta_gina``) or "static" (u_e,max = (1 - rho) u_max with the
+        constant level eta0 (1 - rho)^2 of the same DA, by homogeneity)."""
+        if allocation not in ("lisa", "static"):
+            raise SpecError(f"allocation: got {allocation!r}, use 'lisa' or 'static'")
+        if allocation == "static":
+            level = self.da.eta0 * (1.0 - self.rho) ** 2
+            return Controller(
+                "static", self.F, self.da, level, "static", self.gain_times
+            )
+        return Controller(
+            "LISA",
+            self.F,
+            self.da,
+            self.eta_gina,
+            self.lisa_allocation,
+            self.gain_times,
+        )
+
     def run(
         self,
         allocation: str = "lisa",
@@ -982,28 +1002,39 @@ class TrackingScenario:
         dt: float | None = None,
         record_every: int = 10,
     ) -> TrackingTrace:
-        """Simulate: ``allocation`` "lisa" (LISA-GINA, the scenario's LISA
-        limits) or "static" (u_e,max = (1 - rho) u_max with the constant level
-        eta0 (1 - rho)^2 of the same DA, homogeneity); ``governor`` False is
-        "no governor"."""
-        if allocation not in ("lisa", "static"):
-            raise SpecError(f"allocation: got {allocation!r}, use 'lisa' or 'static'")
-        static = allocation == "static"
-        eta = self.da.eta0 * (1.0 - self.rho) ** 2 if static else self.eta_gina
+        """Simulate with ``controller(allocation)``; ``governor`` False is "no
+        governor"."""
+        return self.simulate(
+            self.controller(allocation), governor, e0, t_end, dt, record_every
+        )
+
+    def simulate(
+        self,
+        ctl: Controller,
+        governor: bool = True,
+        e0: Array | None = None,
+        t_end: float | None = None,
+        dt: float | None = None,
+        record_every: int = 10,
+        t_start: float | None = None,
+        stop_when: Callable[[float, Array], str] | None = None,
+    ) -> TrackingTrace:
+        """``simulate_tracking`` of this scenario's plant and trajectory with the
+        controller ``ctl`` (its gain, DA, level and limits)."""
         return simulate_tracking(
             self.t,
             self.x_T,
             self.u_T,
             self.vector_field,
-            self.F,
+            ctl.F,
             self.u_max,
             self.e0 if e0 is None else e0,
             self.t_end if t_end is None else t_end,
             self.dt if dt is None else dt,
-            allocation="static" if static else self.lisa_allocation,
+            allocation=ctl.allocation,
             rho=self.rho,
-            P=self.da.P,
-            eta=eta,
+            P=ctl.da.P,
+            eta=ctl.eta,
             N=self.N,
             governor=governor,
             actuator=self.actuator,
@@ -1011,9 +1042,11 @@ class TrackingScenario:
             record_every=record_every,
             state_names=self.state_names,
             input_names=self.input_names,
-            gain_times=self.gain_times,
+            gain_times=ctl.gain_times,
             state_bounds=self.state_bounds,
-            over_saturating=self.da.saturation == "over",
+            over_saturating=ctl.da.saturation == "over",
+            t_start=t_start,
+            stop_when=stop_when,
         )
 
 
@@ -1120,33 +1153,8 @@ def run_switched(
             end = min(t_final, float(ctrls[q + 1].t_start))  # type: ignore[arg-type]
         if end <= t_now:
             continue
-        eta = ctl.eta if np.ndim(ctl.eta) else np.full(sc.t.shape, float(ctl.eta))
-        tr = simulate_tracking(
-            sc.t,
-            sc.x_T,
-            sc.u_T,
-            sc.vector_field,
-            ctl.F,
-            sc.u_max,
-            e,
-            end,
-            sc.dt if dt is None else dt,
-            allocation=ctl.allocation,
-            rho=sc.rho,
-            P=ctl.da.P,
-            eta=eta,
-            N=sc.N,
-            governor=governor,
-            actuator=sc.actuator,
-            alpha_L=sc.alpha_L,
-            record_every=record_every,
-            state_names=sc.state_names,
-            input_names=sc.input_names,
-            gain_times=ctl.gain_times,
-            state_bounds=sc.state_bounds,
-            t_start=t_now,
-            stop_when=stop,
-            over_saturating=ctl.da.saturation == "over",
+        tr = sc.simulate(
+            ctl, governor, e, end, dt, record_every, t_start=t_now, stop_when=stop
         )
         pieces.append((q, tr))
         switches.append((t_now, ctl.name))
