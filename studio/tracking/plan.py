@@ -326,7 +326,9 @@ def replan(
     The thesis only times replanning (0.76 s, Sec. 12.2); it is Algorithm 8.2.1
     from the current state and input (methods-tracking §3.1, pitfall 6). The
     returned plan keeps ``previous`` up to t and continues with the new pieces;
-    ``remaining`` defaults to the waypoints not yet passed at t.
+    ``remaining`` defaults to the waypoints not yet passed at t, and then the
+    plan's velocities at them are kept. The first piece's bisection starts at
+    the time the plan had left for it, where the plan itself is feasible.
     """
     if previous.plant is None or previous.result is None:
         raise SpecError(
@@ -345,8 +347,17 @@ def replan(
     R = res.waypoints[passed:] if remaining is None else np.asarray(remaining, float)
     if R.ndim == 1:
         R = R[:, None]
+    kw: dict[str, Any] = {"T0_first": float(ends[passed - 1] - t)}
+    if remaining is None and R.shape[0] >= 1:
+        # the same waypoints: keep the plan's velocities at them, so the replan
+        # can return the rest of the plan (the Hermite piece through the same
+        # boundary values over the time left is the plan's own, F-2)
+        k = R.shape[0]
+        Vk = np.zeros((k + 1, R.shape[1]))
+        Vk[1:k] = res.velocities[passed : passed + k - 1]
+        kw["velocities"] = Vk
     t_start = time.perf_counter()
-    new = replan_821(plant, x[:, 0], u[:, 0], R)
+    new = replan_821(plant, x[:, 0], u[:, 0], R, **kw)
     elapsed = time.perf_counter() - t_start
     tail = _flat_plan(scene, plant, new, "Algorithm 8.2.1 (replan)", elapsed, per_piece)
     keep = previous.t < t

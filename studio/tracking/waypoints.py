@@ -440,13 +440,19 @@ def bisect_time(
         (an unreachable constraint); names the worst constraint.
     """
     t_prev, t = 0.0, float(T0)
-    r = ratio_of(t)
+    r0 = r = ratio_of(t)
     evals = 1
     d = 0
     factor = 2.0
+    turned = False
     tried = [(float(np.max(r)), t, r)]
     while np.max(r) > band[1]:
         if d >= max_doublings:
+            if not turned:
+                # the first direction never got feasible: search the other one
+                # (a piece between moving waypoints can get worse before better)
+                turned, factor, t, r, d = True, 1.0 / factor, float(T0), r0, 0
+                continue
             if fallback:
                 _, tb, rb = min(tried, key=lambda e: e[0])
                 return tb, rb, evals
@@ -454,13 +460,16 @@ def bisect_time(
             raise SpecError(
                 f"constraints[{names[k]!r}]: unreachable on the {what}: no duration "
                 f"between {T0 / 2**max_doublings:g} s and {T0 * 2**max_doublings:g} s "
-                f"keeps it (at {t:g} s it uses {r[k]:.3g} times the limit)"
+                f"keeps it (the least use of a limit is "
+                f"{min(e[0] for e in tried):.3g} times, at "
+                f"{min(tried, key=lambda e: e[0])[1]:g} s)"
             )
         r_next = ratio_of(t * factor)
         evals += 1
-        if d == 0 and np.max(r_next) > np.max(r):
+        if d == 0 and not turned and np.max(r_next) > np.max(r):
             # a piece that starts moving (replanning) gets worse when longer: its
             # fixed start derivatives scale with T^k; search shorter durations
+            # first (the other direction follows if this one fails)
             factor = 0.5
             r_next = ratio_of(t * factor)
             evals += 1
@@ -531,6 +540,8 @@ def algorithm_821(
     band: tuple[float, float] = (0.95, 1.0),
     start: tuple[Array, Array] | None = None,
     auxiliary: str = "joint",
+    velocities: Array | None = None,
+    T0_first: float | None = None,
 ) -> TrajectoryResult:
     """Algorithm 8.2.1 with BISECT (8.8), the 90 % clamp and the final piece.
 
@@ -551,6 +562,17 @@ def algorithm_821(
         constraints together) or "per-component" (one per monotone component,
         the others at rest at Gamma_{i-1}; the literal reading of line 3; with a
         replan start it is not used for the first waypoint's components).
+    velocities : optional (w + 1, m) waypoint velocities to keep (a replan through
+        the same waypoints keeps the plan's); rows 1..w-1 replace lines 2-9 of
+        the algorithm, rows 0 and w are ignored (the start's, and rest).
+    T0_first : t(1) of the first piece's bisection (a replan: the time the plan
+        had left for that piece), default ``T0``.
+
+    When a piece is infeasible for every duration with the waypoint velocity
+    the algorithm chose at its end (the auxiliary piece of line 5 does not see
+    the next piece; pitfall 2), that velocity is halved until it is feasible,
+    down to rest (always feasible from rest or a clamped stationary motion);
+    ``TrajectoryResult.clamped`` lists those waypoints too.
 
     Returns
     -------
@@ -578,6 +600,16 @@ def algorithm_821(
     w = W.shape[0] - 1
     m = plant.m
     V = np.zeros((w + 1, m))
+    fixed = velocities is not None
+    if fixed:
+        Vg = np.asarray(velocities, dtype=float)
+        if Vg.shape != (w + 1, m) or not np.all(np.isfinite(Vg)):
+            raise SpecError(
+                f"velocities: need ({w + 1}, {m}) finite numbers, got {Vg.shape}"
+            )
+        V[1:w] = Vg[1:w]
+    if T0_first is not None and not (np.isfinite(T0_first) and T0_first > 0.0):
+        raise SpecError(f"T0_first: must be a finite number > 0 s, got {T0_first}")
     y_start = None
     if start is not None:
         y_start, V[0] = _start_flat(plant, W[0], *start)
@@ -592,6 +624,7 @@ def algorithm_821(
         what: str,
         y0: tuple | None,
         fallback: bool = False,
+        t1: float = T0,
     ) -> tuple[float, Array]:
         nonlocal evals
 
@@ -600,7 +633,7 @@ def algorithm_821(
             return _ratios(plant, _stack(plant, co, T, grid))
 
         T, r, k = bisect_time(
-            ratio_of, names, T0=T0, chi=chi, band=band, what=what, fallback=fallback
+            ratio_of, names, T0=t1, chi=chi, band=band, what=what, fallback=fallback
         )
         evals += k
         return T, r
@@ -608,7 +641,7 @@ def algorithm_821(
     pieces: list[Piece] = []
     t0 = 0.0
     for i in range(1, w + 1):
-        if i < w:
+        if i < w and not fixed:
             mono = [
                 (W[i - 1, l] < W[i, l] < W[i + 1, l])
                 or (W[i - 1, l] > W[i, l] > W[i + 1, l])
@@ -663,7 +696,19 @@ def algorithm_821(
                 V[i] *= clamp / peak
                 clamped.append(i)
         y0 = y_start if i == 1 else None
-        T, r = timer(W[i - 1], V[i - 1], W[i], V[i], f"piece {i}", y0)
+        t1 = T0_first if (i == 1 and T0_first is not None) else T0
+        for attempt in range(8):
+            try:
+                T, r = timer(W[i - 1], V[i - 1], W[i], V[i], f"piece {i}", y0, t1=t1)
+                break
+            except SpecError:
+                # the chosen end velocity makes the piece infeasible for every
+                # duration: halve it (rest after 7 halvings), then give up
+                if i == w or attempt == 7 or not np.any(V[i]):
+                    raise
+                V[i] = 0.0 if attempt == 6 else 0.5 * V[i]
+                if i not in clamped:
+                    clamped.append(i)
         co = _piece_coefficients(plant, W[i - 1], V[i - 1], W[i], V[i], T, y0)
         pieces.append(Piece(t0, T, co, V[i - 1].copy(), V[i].copy(), r))
         t0 += T

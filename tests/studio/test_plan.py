@@ -185,3 +185,27 @@ def test_unreachable_constraint_names_it() -> None:
 def test_vtol_bad_waypoints_name_the_field(waypoints, field) -> None:  # noqa: ANN001
     with pytest.raises(SpecError, match=field):
         plan(_scene("vtol/evasive-trajectory"), waypoints=waypoints)
+
+
+@pytest.mark.parametrize("t", [5.0, 15.0, 19.0, 21.0, 40.0])
+def test_replan_on_the_plan_returns_about_the_plan(t) -> None:  # noqa: ANN001
+    """Replanning from x_T(t) through the same waypoints keeps the plan's
+    velocities and starts the first bisection at the time the plan had left:
+    about the plan's own total (the walk found +18 s, or a refusal at 19 s,
+    before), every constraint kept."""
+    scene = _scene("ballbot/waypoints")
+    p = plan(scene)
+    q = replan(scene, p, t)
+    assert abs(q.total_time - p.total_time) <= 0.05 * p.total_time
+    assert np.max(q.peak) <= 1.0
+
+
+def test_infeasible_waypoint_velocity_is_halved() -> None:
+    """A waypoint whose computed velocity makes the next piece infeasible for
+    every duration (pitfall 2): the velocity is halved until the piece is
+    feasible (found by clicking (6.841, 1.359) in the studio)."""
+    W = [(-2.0, 0.0), (0.0, 4.0), (6.841, 1.359), (10.0, 5.0), (12.0, 0.0)]
+    p = plan(_scene("ballbot/waypoints"), waypoints=W)
+    assert 3 in p.result.clamped
+    assert np.max(p.peak) <= 1.0
+    np.testing.assert_allclose(p.path[-1], [12.0, 0.0], atol=1e-9)
