@@ -81,7 +81,7 @@ def test_pendulum_trajectory(tmp_path, capsys) -> None:  # noqa: ANN001
     assert main(["trajectory", "pendulum/trajectory", "--out", str(out)]) == EXIT_OK
     text = capsys.readouterr().out
     assert "piece 2" in text and "waypoint 2" in text
-    assert "x - (0.25667) phi" in text and "10.53 V" in text
+    assert "y_f = x - 0.25667 phi, computed" in text and "10.53 V" in text
     obj = json.loads(out.read_text())
     assert obj["state_names"] == ["phi", "x", "x_dot", "phi_dot"]
     assert np.max(np.abs(np.array(obj["u_T"]))) <= 8.4

@@ -658,7 +658,7 @@ class ErrorDesign:
                 f"between samples: the blended controller on A(t), B(t) {held} "
                 f"the decay alpha = {float(self.design.alpha):.4g} at "
                 f"{self.between_samples} times (spare {self.between_margin:.3g} 1/s, "
-                f"V' <= -{self.between_decay:.3g} V; unsaturated, sampled, no proof)"
+                f"V' <= {-self.between_decay:.3g} V; unsaturated, sampled, no proof)"
             )
         return tuple(out)
 

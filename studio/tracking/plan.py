@@ -511,10 +511,20 @@ def _notes(scene: Any, plant: FlatPlant) -> tuple[str, ...]:
     if scene.kind == "ballbot-waypoints":
         from tsstudio.tracking.waypoints import THESIS_FLAT_COEFFICIENT
 
-        c = -plant.subsystems[0].psi[1]
-        return (
-            f"flat output y_f1 = x - ({c:.5f}) beta, computed by Ex. 2.5.1 "
-            f"(thesis-reported (12.10): {THESIS_FLAT_COEFFICIENT})",
+        return tuple(
+            f"flat output {_linear_form(f'y_f{l + 1}', fs.psi, plant, l)}, computed "
+            f"by Ex. 2.5.1 (thesis-reported (12.10{'ab'[l]}): "
+            f"{_linear_form('', th, plant, l)[3:]})"
+            for l, (fs, th) in enumerate(
+                zip(
+                    plant.subsystems,
+                    (
+                        np.array([1.0, THESIS_FLAT_COEFFICIENT, 0.0, 0.0]),
+                        np.array([1.0, -THESIS_FLAT_COEFFICIENT, 0.0, 0.0]),
+                    ),
+                    strict=True,
+                )
+            )
         )
     if scene.kind == "pendulum-trajectory":
         from tsstudio.tracking.waypoints import _piece_coefficients
@@ -525,13 +535,28 @@ def _notes(scene: Any, plant: FlatPlant) -> tuple[str, ...]:
         )
         peak_u = float(np.max(np.abs(_stack(plant, co, PENDULUM_THESIS_8S, 2000)[4])))
         return (
-            f"flat output y_f = x - ({-fs.psi[0]:.5f}) phi, computed by Ex. 2.5.1 "
-            "(thesis (12.2): x - 0.25667 phi)",
+            f"flat output {_linear_form('y_f', fs.psi, plant, 0)}, computed by Ex. "
+            "2.5.1 (thesis (12.2): y_f = x - 0.25667 phi)",
             f"the thesis's 0 -> 1 m in {PENDULUM_THESIS_8S:g} s needs max |u_T| = "
             f"{peak_u:.2f} V, i.e. rho = {peak_u / PENDULUM_U_MAX:.2f} of 12 V "
             f"(thesis-reported rho = {PENDULUM_RHO})",
         )
     return ()
+
+
+def _linear_form(name: str, psi: Any, plant: FlatPlant, l: int) -> str:
+    """'name = x + 0.30184 beta': the lead state first, then the others with
+    their signs (coefficients below 1e-4 of the lead left out)."""
+    names = plant.state_names
+    off = sum(fs.n for fs in plant.subsystems[:l])
+    states = names[off : off + plant.subsystems[l].n]
+    lead = plant.pos_index[l]
+    terms = [states[lead]]
+    for k, c in enumerate(np.asarray(psi, dtype=float)):
+        if k == lead or abs(c) < 1e-4:
+            continue
+        terms.append(f"{'-' if c < 0 else '+'} {abs(c):.5g} {states[k]}")
+    return f"{name} = " + " ".join(terms)
 
 
 def _vtol_plan(scene: Any, waypoints: Any) -> Plan:
