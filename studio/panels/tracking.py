@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import viser
 
 from tsstudio.errors import SpecError
@@ -33,10 +32,17 @@ from tsstudio.jobs import Busy
 from tsstudio.panels.playback import add_player_controls
 from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
 from tsstudio.scene.tracking import (
+    E0_MAX,
     TrackingView,
+    alpha_series,
+    initial_error,
+    input_series,
+    is_thesis_run,
+    limits,
+    peak_rows,
     plane_positions,
     position_axes,
-    position_settling,
+    run_key,
     tracking_camera,
     trajectory_of,
 )
@@ -48,11 +54,14 @@ __all__ = [
     "ALLOCATIONS",
     "PLOT_HINT",
     "THESIS_VTOL_E0",
+    "E0_HINT",
     "TrackingHandles",
+    "band_name",
     "build",
     "build_view",
     "describe",
     "error_labels",
+    "key_line",
     "prepare",
     "read_e0",
     "result_text",
@@ -69,6 +78,10 @@ SPEEDS = ("0.5x", "1x", "2x", "4x", "8x")
 PLOT_HINT = "no tracking run yet: Run ▸ Run tracking"
 _BUILDING = threading.Lock()
 """Held while a scenario is built (one at a time)."""
+E0_HINT = (
+    f"the initial error x_T − x in SI units (m, m/s, rad, rad/s, N); "
+    f"|e0_i| ≤ {E0_MAX:g}"
+)
 THESIS_VTOL_E0 = (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 """The initial error of Sec. 12.3 for which the thesis reports c = 1 at 9.6 s
 (``THESIS_C_ONE_TIME``) and Table 12.3."""
@@ -177,25 +190,44 @@ def scenario_text(scenario: Any) -> str:
 
 
 def _is_thesis_vtol(scenario: Any, trace: Any) -> bool:
-    e0 = np.asarray(trace.e[0], dtype=float)
-    return (
-        scenario.name.startswith("vtol")
-        and e0.shape == (len(THESIS_VTOL_E0),)
-        and bool(np.allclose(e0, THESIS_VTOL_E0))
+    """The thesis's configuration of Table 12.3 (``is_thesis_run``)."""
+    return is_thesis_run(scenario, trace, THESIS_VTOL_E0)
+
+
+def key_line(key: dict[str, Any]) -> str:
+    """One line of a run's key numbers (``scene.tracking.run_key``)."""
+    gina = "on" if key["governor"] else "off"
+    c1 = (
+        "GINA off"
+        if not key["governor"]
+        else f"c = 1 at {key['c_one']:.3f} s"
+        if math.isfinite(key["c_one"])
+        else "c never 1"
     )
+    settle = (
+        f"settled at {key['settling']:.3f} s"
+        if math.isfinite(key["settling"])
+        else f"not settled ({key['final_error']:.3g} m left)"
+    )
+    return f"allocation {key['allocation']}, GINA {gina}, {c1}, {settle}"
 
 
-def result_text(scenario: Any, trace: Any) -> str:
+def result_text(
+    scenario: Any, trace: Any, previous: dict[str, Any] | None = None
+) -> str:
     """Markdown of a run: what ran, the c = 1 time, the settling time of the
-    position error, the peaks of the demands (and Table 12.3 for the VTOL's
-    large error), the failure if any."""
+    position error, ✘ lines (c never 1, error not removed by the end, the
+    design refuted on the plant, a failure), the peaks of the demands (and
+    Table 12.3 for the thesis's configuration only), and the ``previous`` run's
+    key numbers (``run_key``) when given."""
     from tsstudio.tracking.lisa_gina import TABLE_12_3, THESIS_C_ONE_TIME
 
     sc, tr = scenario, trace
     thesis = _is_thesis_vtol(sc, tr)
     axes = position_axes(sc.N)
     names = [error_labels(sc)[i] for i in axes]
-    e0 = ", ".join(f"{v:.4g}" for v in np.asarray(tr.e[0]))
+    e0 = ", ".join(f"{v:.4g}" for v in initial_error(tr))
+    key = run_key(sc, tr)
     lines = [
         f"allocation **{tr.allocation}**, GINA **{'on' if tr.governor else 'off'}**, "
         f"e0 = [{e0}]",
@@ -210,24 +242,39 @@ def result_text(scenario: Any, trace: Any) -> str:
         ref = f" (thesis-reported {THESIS_C_ONE_TIME['vtol']:g} s)" if thesis else ""
         lines.append(f"**c = 1 at {c1:.3f} s**{ref}")
     else:
-        lines.append("**c never reaches 1**")
-    settle, tol = position_settling(tr, axes)
+        lines.append(
+            f"✘ **c never reached 1 in {key['t_end']:.3g} s**: GINA too slow for "
+            "this DA (the error stayed outside the DA the full limits allow)"
+        )
+    settle, tol = key["settling"], key["tolerance"]
     lines += [
         "",
         f"position error |{', '.join(names)}| within {tol:.3g} m (1 % of its "
         f"start) for good after **{_num(settle, '.3f')} s**",
-        "",
     ]
+    if not math.isfinite(settle):
+        lines += [
+            "",
+            f"✘ **the position error is not removed by the end** "
+            f"(t = {key['t_end']:.3g} s): |{', '.join(names)}| = "
+            f"{key['final_error']:.3g} m left",
+        ]
+    if sc.verdict == "refuted":
+        lines += [
+            "",
+            "✘ **the tracking design is refuted on the plant** (see the summary): "
+            "this run shows what happens, it proves nothing",
+        ]
+    lines.append("")
     m = len(tr.input_names)
     head = "| peak of ∣·∣ | " + " | ".join(tr.input_names) + " |"
     if thesis:
         head += " Table 12.3 |"
     lines += [head, "|---|" + "---|" * (m + (1 if thesis else 0))]
-    for key, val in tr.peaks.items():
-        v = np.atleast_1d(np.asarray(val, dtype=float))
-        row = f"| {key} | " + " | ".join(f"{x:.4g}" for x in v) + " |"
+    for name, v in peak_rows(tr):
+        row = f"| {name} | " + " | ".join(f"{x:.4g}" for x in v) + " |"
         if thesis:
-            ref = TABLE_12_3.get(key)
+            ref = TABLE_12_3.get(name)
             row += (
                 " " + ", ".join(f"{x:g}" for x in ref[1]) + f" ({ref[0]}) |"
                 if ref
@@ -236,9 +283,11 @@ def result_text(scenario: Any, trace: Any) -> str:
         lines.append(row)
     lines.append(
         "| limit u_max | "
-        + " | ".join(f"{x:.4g}" for x in np.atleast_1d(sc.u_max))
+        + " | ".join(f"{x:.4g}" for x in limits(sc))
         + (" |  |" if thesis else " |")
     )
+    if previous is not None:
+        lines += ["", f"previous run: {key_line(previous)}"]
     return "\n".join(lines)
 
 
@@ -304,23 +353,28 @@ def _ready(ctx: Any, sc: Any) -> None:
         h.summary.content = scenario_text(sc)
         if not h.e0:
             tr = ctx.session.tracking_trace
-            e0 = np.asarray(sc.e0 if tr is None else tr.e[0], dtype=float)
+            e0 = tuple(float(v) for v in sc.e0) if tr is None else initial_error(tr)
             gui = ctx.client.gui
             with h.e0_folder:
                 for name, v in zip(error_labels(sc), e0, strict=True):
-                    h.e0[name] = gui.add_text(name, initial_value=f"{v:.10g}")
+                    h.e0[name] = gui.add_text(
+                        name, initial_value=f"{v:.10g}", hint=E0_HINT
+                    )
         h.run.disabled = False
         if ctx.session.tracking_trace is None:
             h.status.content = "ready: Run tracking"
+            view = getattr(ctx, "tracking_view", None)
+            if view is not None and view.run is None:
+                view.preview(sc)
 
 
-def read_e0(h: TrackingHandles) -> np.ndarray:
+def read_e0(h: TrackingHandles) -> tuple[float, ...]:
     """The e0 fields' values.
 
     Raises
     ------
     SpecError
-        Naming the field if a value is not a finite number.
+        Naming the field if a value is not a finite number or |value| > E0_MAX.
     """
     out = []
     for name, w in h.e0.items():
@@ -334,8 +388,14 @@ def read_e0(h: TrackingHandles) -> np.ndarray:
                 f"e0['{name}'] = {text!r}: must be a finite number (the initial "
                 "error x_T - x in SI units)"
             )
+        if abs(v) > E0_MAX:
+            raise SpecError(
+                f"e0['{name}'] = {text}: must lie in [-{E0_MAX:g}, {E0_MAX:g}] "
+                "(SI units: m, m/s, rad, rad/s, N); a larger error is a different "
+                "trajectory, not a tracking error"
+            )
         out.append(v)
-    return np.array(out)
+    return tuple(out)
 
 
 def run(ctx: StudioContext, h: TrackingHandles) -> bool:
@@ -362,11 +422,15 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
     def done(trace: Any) -> None:
         if ctx.session.tracking is not scene:
             return  # the preset changed meanwhile
+        old = ctx.session.tracking_trace
+        prev = None if old is None else run_key(sc, old)
         with ctx.session.lock:
             ctx.session.tracking_trace = trace
         with ctx.gui_lock:
             hh = _handles(ctx)
             if hh is not None:
+                if prev is not None:
+                    hh.shown["previous"] = prev
                 _show_run(ctx, hh, sc, trace)
                 hh.status.content = (
                     f"ran: {trace.allocation}, GINA {'on' if trace.governor else 'off'}"
@@ -432,7 +496,8 @@ def _show_run(
     view = getattr(ctx, "tracking_view", None)
     if view is not None:
         view.load(trace, sc.da.P, position_axes(sc.N))
-    h.result.content = result_text(sc, trace)
+    prev = h.shown.get("previous")
+    h.result.content = result_text(sc, trace, prev)
     show_plots(ctx.client.gui, ctx.plot_panel, sc, trace)
     h.time.max = float(trace.t[-1])
     h.time.disabled = False
@@ -465,32 +530,33 @@ def show_frame(ctx: Any, k: int) -> None:
         h.time.value = float(tr.t[k])
 
 
+def band_name(allocation: str) -> str:
+    """The error share's band by the allocation that set it: "LISA (10.4)",
+    "LISA asymmetric (10.1)" or "static (2.50)"."""
+    return {
+        "lisa": "LISA (10.4)",
+        "lisa-asymmetric": "LISA asymmetric (10.1)",
+        "static": "static (2.50)",
+    }.get(str(allocation), str(allocation))
+
+
 def show_plots(gui: viser.GuiApi, p: PlotsPanel, sc: Any, tr: Any) -> None:
     """Replace the plots by the run's: every input against its time-varying
-    limit (u, u_T, the LISA band u_T + lo .. u_T + hi, ±u_max, the unsaturated
-    demand u_T + u_e_demand), the position errors, c(t), alpha(t) with alpha_L
-    and the DA's alpha, eta0(t) with V."""
+    limit (u, u_T, the allocation's band u_T + lo .. u_T + hi, named by the
+    allocation, ±u_max, the unsaturated demand u_T + u_e_demand), the position
+    errors, c(t), alpha(t) with alpha_L and the DA's alpha, eta0(t) with V."""
     p.clear()
     t = tr.t
     dashed = {"dash": [4, 4], "width": 1.0}
-    one = np.ones(t.size)
+    band = band_name(tr.allocation)
     plots: dict[str, tuple[str, str, Any, tuple[Any, ...], tuple[dict, ...]]] = {}
     for i, name in enumerate(tr.input_names):
-        umax = float(np.atleast_1d(sc.u_max)[i])
-        u_T = tr.u_T[:, i]
+        _, *ys = input_series(sc, tr, i)
         plots[f"input:{name}"] = (
             "input",
-            f"{name}: applied, feedforward, LISA band, ±limit, demand",
+            f"{name}: applied, feedforward, {band} band, ±limit, demand",
             t,
-            (
-                tr.u[:, i],
-                u_T,
-                u_T + tr.lo[:, i],
-                u_T + tr.hi[:, i],
-                umax * one,
-                -umax * one,
-                u_T + tr.u_e_demand[:, i],
-            ),
+            tuple(ys),
             (
                 {"label": name, "stroke": COLORS[0], "width": 2},
                 {"label": f"{name}_T", "stroke": "#555555", "width": 1},
@@ -523,16 +589,12 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, sc: Any, tr: Any) -> None:
         (tr.c,),
         ({"label": "c", "stroke": "#ff7f0e", "width": 2},),
     )
-    ta = np.asarray(sc.t, dtype=float)
+    ta, *alphas = alpha_series(sc)
     plots["alpha"] = (
         "c",
         "α(t) of the level law, α_L and the DA's α",
         ta,
-        (
-            np.asarray(sc.alpha_t, dtype=float),
-            sc.alpha_L * np.ones(ta.size),
-            sc.da.alpha * np.ones(ta.size),
-        ),
+        tuple(alphas),
         (
             {"label": "α(t)", "stroke": COLORS[4], "width": 1.5},
             {"label": f"α_L = {sc.alpha_L:.4g}", "stroke": "#d62728", **dashed},

@@ -40,15 +40,24 @@ from tsstudio.scene.trajectory import (
 )
 
 __all__ = [
+    "E0_MAX",
     "ROOT",
     "TRAJECTORY_KIND",
     "TrackingView",
+    "alpha_series",
     "da_outline",
+    "initial_error",
+    "input_series",
+    "is_thesis_run",
+    "limits",
+    "peak_rows",
     "plan_like",
     "plane_positions",
     "plant_names",
     "position_axes",
     "position_settling",
+    "preview_like",
+    "run_key",
     "trajectory_of",
     "tracking_camera",
 ]
@@ -61,6 +70,9 @@ TRAJECTORY_KIND = {
 """The trajectory scene's kind (its plane and mesh) of each tracking kind."""
 ROOT = "/tracking"
 """The tracking scene's node (the trajectory scene's plane offset, its own root)."""
+E0_MAX = 1e4
+"""The largest |e0_i| (SI units: m, m/s, rad, rad/s, N) a run accepts: beyond
+it the error is no tracking problem but a different trajectory."""
 SET_POINT_COLOR = (20, 170, 170)
 DA_COLOR = (230, 60, 120)
 
@@ -129,6 +141,108 @@ def position_settling(trace: Any, axes: tuple[int, ...]) -> tuple[float, float]:
     return settling_time(trace.t, err, tol), tol
 
 
+def initial_error(trace: Any) -> tuple[float, ...]:
+    """The run's initial error e(0) = x_T(0) - x(0)."""
+    return tuple(float(v) for v in np.asarray(trace.e[0], dtype=float))
+
+
+def is_thesis_run(scenario: Any, trace: Any, e0_thesis: tuple[float, ...]) -> bool:
+    """True iff ``trace`` is the run Table 12.3 and the reported c = 1 time
+    describe: the ``vtol/evasive`` scenario with the printed gain (12.21)
+    (``gain_times is None``), LISA's allocation, GINA on and e0 = ``e0_thesis``."""
+    e0 = np.asarray(trace.e[0], dtype=float)
+    return (
+        scenario.name == "vtol/evasive"
+        and scenario.gain_times is None
+        and str(trace.allocation).startswith("lisa")
+        and bool(trace.governor)
+        and e0.shape == (len(e0_thesis),)
+        and bool(np.allclose(e0, e0_thesis))
+    )
+
+
+def peak_rows(trace: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
+    """(name, per-input peaks) of ``trace.peaks``, in its order."""
+    return tuple(
+        (str(k), tuple(float(x) for x in np.atleast_1d(np.asarray(v, dtype=float))))
+        for k, v in trace.peaks.items()
+    )
+
+
+def limits(scenario: Any) -> tuple[float, ...]:
+    """The scenario's input limits u_max, one per input."""
+    return tuple(float(x) for x in np.atleast_1d(np.asarray(scenario.u_max)))
+
+
+def run_key(scenario: Any, trace: Any) -> dict[str, Any]:
+    """The key numbers of a run (to compare it with the next one): allocation,
+    GINA, the c = 1 time (nan: never / GINA off), the settling time of the
+    position error (nan: not settled by the end), the final position error
+    [m], the end time [s]."""
+    axes = position_axes(scenario.N)
+    settle, tol = position_settling(trace, axes)
+    err = np.linalg.norm(np.asarray(trace.e)[-1, list(axes)])
+    return {
+        "allocation": str(trace.allocation),
+        "governor": bool(trace.governor),
+        "c_one": float(trace.c_one_time()) if trace.governor else float("nan"),
+        "settling": float(settle),
+        "tolerance": float(tol),
+        "final_error": float(err),
+        "t_end": float(np.asarray(trace.t)[-1]),
+    }
+
+
+def input_series(scenario: Any, trace: Any, i: int) -> tuple[Array, ...]:
+    """The plot of input ``i``: (t, applied u, feedforward u_T, the allocation's
+    band u_T + lo and u_T + hi, +u_max, -u_max, the unsaturated demand
+    u_T + F (e - e_t*))."""
+    t = np.asarray(trace.t, dtype=float)
+    one = np.ones(t.size)
+    umax = limits(scenario)[i]
+    u_T = np.asarray(trace.u_T, dtype=float)[:, i]
+    return (
+        t,
+        np.asarray(trace.u, dtype=float)[:, i],
+        u_T,
+        u_T + np.asarray(trace.lo, dtype=float)[:, i],
+        u_T + np.asarray(trace.hi, dtype=float)[:, i],
+        umax * one,
+        -umax * one,
+        u_T + np.asarray(trace.u_e_demand, dtype=float)[:, i],
+    )
+
+
+def alpha_series(scenario: Any) -> tuple[Array, ...]:
+    """(t, alpha(t) of the level law, alpha_L, the DA's alpha) on the
+    trajectory's samples."""
+    ta = np.asarray(scenario.t, dtype=float)
+    one = np.ones(ta.size)
+    return (
+        ta,
+        np.asarray(scenario.alpha_t, dtype=float),
+        scenario.alpha_L * one,
+        scenario.da.alpha * one,
+    )
+
+
+def preview_like(scenario: Any, plan: Any) -> Any:
+    """The record ``TrajectoryView.load`` draws before a run: the reference
+    x_T(t) as the path, the plant posed on it (at x_T(0) when shown at 0)."""
+    from types import SimpleNamespace
+
+    names = plant_names(tuple(scenario.state_names))
+    x_T = np.asarray(scenario.x_T, dtype=float)
+    return SimpleNamespace(
+        t=np.asarray(scenario.t, dtype=float),
+        x=x_T.T,
+        state_names=names,
+        path=plane_positions(x_T, names),
+        waypoints=plan.waypoints,
+        velocities=plan.velocities,
+    )
+
+
 def plan_like(trace: Any, plan: Any) -> Any:
     """The record ``TrajectoryView.load`` draws, from a run: its times, the
     plant's state x(t) (the mesh), the reference's position x_T(t) (the path
@@ -187,6 +301,7 @@ class TrackingView:
         self.run: Any = None
         self.frames: _Frame | None = None
         self.sample = -1
+        self.previewed = False
 
     @property
     def plant(self) -> dict[str, Any]:
@@ -232,6 +347,15 @@ class TrackingView:
         )
         self.set_point.visible = True
         self.show(0)
+
+    def preview(self, scenario: Any) -> None:
+        """Before a run: the reference's path and the plant at x_T(0) (no set
+        point, no DA); a ``load`` replaces it."""
+        rec = preview_like(scenario, self.plan)
+        self.view.fit(np.vstack([self.points, rec.path]))
+        self.view.load(rec)
+        self.view.show(0)
+        self.previewed = True
 
     def show(self, k: int) -> None:
         """Frame ``k`` of the run: the plant at x(t), the reference at x_T(t),
