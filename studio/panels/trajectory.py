@@ -23,7 +23,6 @@ from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import viser
 
 from tsstudio.errors import SpecError
@@ -34,10 +33,15 @@ from tsstudio.scene.trajectory import (
     TrajectoryView,
     camera_view,
     input_series,
-    passed_count,
+    limit_line,
+    path_series,
     peak_table,
+    plane_points,
+    remaining_waypoints,
     use_series,
+    waypoint_rows,
 )
+from tsstudio.tracking.waypoints import TABLE_12_1
 
 if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
@@ -45,6 +49,8 @@ if TYPE_CHECKING:
 __all__ = [
     "CONSTRAINTS",
     "NEW",
+    "NO_SWITCHING",
+    "OPTIMISE_BUDGET",
     "PLOT_HINT",
     "TrajectoryHandles",
     "apply_constraints",
@@ -53,10 +59,13 @@ __all__ = [
     "describe",
     "floor_clicked",
     "generate",
+    "limit_text",
     "move_waypoint",
     "optimise",
     "replan",
+    "reset_limits",
     "show_frame",
+    "show_point",
     "summary_text",
     "sync_scene",
     "waypoint_table",
@@ -66,6 +75,13 @@ NEW = "new (append)"
 """The waypoint choice under which Apply or a click appends."""
 SPEEDS = ("0.5x", "1x", "2x", "4x", "8x")
 PLOT_HINT = "no trajectory yet: Run ▸ Generate"
+NO_SWITCHING = (
+    "a planned trajectory has no switching: it is a reference x_T, u_T "
+    "(Ch. 8) with no controller; see Response and Rate, c(t)"
+)
+"""The hint of a plot tab the plan has nothing for (the Switching tab)."""
+OPTIMISE_BUDGET = 5.0
+"""The optimiser's wall-time budget [s] (``tracking.plan.plan``'s ``budget``)."""
 CONSTRAINTS: dict[str, tuple[tuple[str, str, str, float, float, bool], ...]] = {
     "ballbot-waypoints": (
         ("tilt_limit_deg", "|α_T|, |β_T| max [deg]", "tilt", 0.0, 90.0, False),
@@ -73,14 +89,22 @@ CONSTRAINTS: dict[str, tuple[tuple[str, str, str, float, float, bool], ...]] = {
     ),
     "pendulum-trajectory": (
         ("tilt_limit_deg", "|φ_T| max [deg]", "tilt", 0.0, 90.0, False),
-        ("u_limit", "u_max [V]", "u_limit", 0.0, math.inf, False),
+        ("u_limit", "u_max [V]", "u_limit", 0.0, 45.0, True),
         ("rho", "ρ (share of u_max) (2.51)", "rho", 0.0, 1.0, False),
     ),
     "vtol-evasive": (),
 }
 """Per kind the editable constraints: (scene field, label, name in messages,
 lower bound (excluded), upper bound, upper included). The engine checks what
-these ranges do not (rho < 1, unreachable limits)."""
+these ranges do not (rho < 1, unreachable limits). The pendulum's u_max is
+Table C.1's range (0, 45] V."""
+FORMATS = {("pendulum-trajectory", "tilt_limit_deg"): ".2f"}
+"""How a constraint field shows its value (default ".10g")."""
+
+
+def limit_text(kind: str, key: str, value: float) -> str:
+    """The text of constraint field ``key`` showing ``value`` (``FORMATS``)."""
+    return format(float(value), FORMATS.get((kind, key), ".10g"))
 
 
 @dataclass
@@ -140,36 +164,29 @@ def _dims(scene: Any) -> int:
 def waypoint_table(waypoints: Any, plan: Any = None, stale: bool = False) -> str:
     """Markdown table of the waypoints [m] (with the plan's velocities [m/s] at
     them and each piece's end time when the plan went through these waypoints)."""
-    W = np.asarray(waypoints, dtype=float)
-    if W.ndim == 1:
-        W = W[:, None]
-    d = W.shape[1]
-    same = (
-        plan is not None
-        and not stale
-        and np.asarray(plan.waypoints).shape == W.shape
-        and np.allclose(np.asarray(plan.waypoints, dtype=float), W)
-    )
+    data = waypoint_rows(waypoints, None if stale else plan)
+    d = len(data[0][0]) if data else 1
+    same = bool(data) and data[0][1] is not None
     cols = ["x [m]", "y [m]"][:d]
     head = "| # | " + " | ".join(cols) + " |"
     if same:
         head += " v [m/s] | reached [s] |"
     rows = [head, "|---|" + "---|" * (len(cols) + (2 if same else 0))]
-    for k, w in enumerate(W):
-        line = f"| {k + 1} | " + " | ".join(f"{v:.4g}" for v in w) + " |"
-        if same:
-            v = np.asarray(plan.velocities, dtype=float)[k]
-            t = 0.0 if k == 0 else float(plan.piece_ends[k - 1])
-            line += (
-                " " + ", ".join(f"{c:.3g}" for c in np.atleast_1d(v)) + f" | {t:.3f} |"
-            )
+    for k, (w, v, t) in enumerate(data):
+        line = f"| {k + 1} | " + " | ".join(f"{c:.4g}" for c in w) + " |"
+        if v is not None and t is not None:
+            line += " " + ", ".join(f"{c:.3g}" for c in v) + f" | {t:.3f} |"
         rows.append(line)
     return "\n".join(rows)
 
 
-def summary_text(plan: Any, stale: bool = False) -> str:
+def summary_text(
+    plan: Any, stale: bool = False, budget: float = OPTIMISE_BUDGET
+) -> str:
     """Markdown of a plan: the method, the total time, the pieces, the peak use
-    of every limit (with the limit), the compute time and the notes."""
+    of every limit (with the limit), the compute time and the notes; an
+    optimised plan beside the thesis's pattern search (Table 12.1) and, when
+    the optimiser's ``budget`` [s] stopped it, saying so."""
     lines = []
     if stale:
         lines += ["⚠ *the waypoints or constraints changed: Generate to plan them*", ""]
@@ -192,6 +209,21 @@ def summary_text(plan: Any, stale: bool = False) -> str:
         mark = " ✘" if r > 1.0 + 1e-6 else ""
         lines.append(f"| {name} | {100 * r:.2f} %{mark} | {ls} |")
     lines += ["", f"compute time {1000 * plan.compute_time:.1f} ms"]
+    if plan.method.startswith("optimiser"):
+        ps, alg = TABLE_12_1["pattern_search"], TABLE_12_1["algorithm_821"]
+        lines += [
+            "",
+            f"thesis (Table 12.1): pattern search {ps['transition_time']:.2f} s "
+            f"in {ps['computation_time']:.2f} s; Algorithm 8.2.1 "
+            f"{alg['transition_time']:.2f} s in {alg['computation_time']:.2f} s "
+            "(Intel Core i5-3230M, MATLAB)",
+        ]
+        if plan.method.endswith("budget)"):
+            lines += [
+                "",
+                f"stopped at the {budget:g} s budget: the result is the best "
+                "found so far",
+            ]
     lines += [f"- {n}" for n in plan.notes] if plan.notes else []
     return "\n".join(lines)
 
@@ -200,7 +232,9 @@ def summary_text(plan: Any, stale: bool = False) -> str:
 def _plan(scene: Any, waypoints: Any = None, optimise: bool = False) -> Any:
     from tsstudio.tracking.plan import plan
 
-    return plan(scene, waypoints, optimise=optimise)
+    if optimise:
+        return plan(scene, waypoints, optimise=True, budget=OPTIMISE_BUDGET)
+    return plan(scene, waypoints)
 
 
 def _refuse(
@@ -250,7 +284,7 @@ def refresh(ctx: StudioContext, h: TrajectoryHandles, select: str = "") -> None:
     view = getattr(ctx, "trajectory_view", None)
     if view is not None:
         sel = -1 if h.select.value == NEW else int(h.select.value) - 1
-        view.set_waypoints(np.asarray(scene.waypoints, dtype=float), sel)
+        view.set_waypoints(plane_points(scene.waypoints), sel)
 
 
 def move_waypoint(
@@ -297,23 +331,42 @@ def delete_waypoint(ctx: StudioContext, h: TrajectoryHandles, index: int) -> boo
     return _check_waypoints(ctx, h, W, f"waypoint {index + 1} deleted")
 
 
+def reset_limits(ctx: StudioContext, h: TrajectoryHandles) -> None:
+    """Return every constraint field to the session scene's (last valid) value."""
+    scene = ctx.session.trajectory
+    for key, *_ in CONSTRAINTS.get(scene.kind, ()):
+        h.limits[key].value = limit_text(scene.kind, key, getattr(scene, key))
+
+
 def apply_constraints(ctx: StudioContext, h: TrajectoryHandles) -> Any | None:
     """The scene with the constraint fields' values, or None (and a message
-    naming the field and its range) if one is not a number in its range."""
+    naming the field: "must be a number" or its range) if one is not a number
+    in its range; the fields then return to the last valid values. A field
+    still showing the scene's value (rounded, ``FORMATS``) keeps it exactly."""
     scene = ctx.session.trajectory
     changes: dict[str, float] = {}
     for key, label, name, lo, hi, closed in CONSTRAINTS.get(scene.kind, ()):
         text = str(h.limits[key].value).strip()
+        last = float(getattr(scene, key))
+        if text == limit_text(scene.kind, key, last):
+            changes[key] = last
+            continue
         try:
             v = float(text)
         except ValueError:
-            v = math.nan
-        inside = math.isfinite(v) and v > lo and (v <= hi if closed else v < hi)
-        if not inside:
-            rng = f"({lo:g}, {hi:g}{']' if closed else ')'}"
-            err = SpecError(
-                f"constraints['{name}'] = {text!r} ({label}): must be in {rng}"
+            why = "must be a number"
+        else:
+            inside = math.isfinite(v) and v > lo and (v <= hi if closed else v < hi)
+            why = (
+                "" if inside else f"must be in ({lo:g}, {hi:g}{']' if closed else ')'}"
             )
+        if why:
+            back = limit_text(scene.kind, key, last)
+            err = SpecError(
+                f"constraints['{name}'] = {text!r} ({label}): {why}; the field is "
+                f"back at {back}"
+            )
+            reset_limits(ctx, h)
             _refuse(ctx, h, "Constraint refused", err)
             return None
         changes[key] = v
@@ -328,9 +381,11 @@ def generate(ctx: StudioContext, h: TrajectoryHandles) -> bool:
     try:
         plan = _plan(scene)
     except SpecError as err:
+        reset_limits(ctx, h)
         _refuse(ctx, h, "Trajectory refused", err)
         return False
     _commit(ctx, h, scene, plan, f"planned: {plan.method}")
+    reset_limits(ctx, h)  # the values planned, as the fields show them
     return True
 
 
@@ -350,9 +405,11 @@ def optimise(ctx: StudioContext, h: TrajectoryHandles) -> None:
         if ctx.session.trajectory is None or ctx.session.trajectory.kind != scene.kind:
             return  # the preset changed meanwhile
         _commit(ctx, h, scene, plan, f"optimised: {plan.method}")
+        reset_limits(ctx, h)
 
     def failed(err: BaseException) -> None:
         if isinstance(err, SpecError):
+            reset_limits(ctx, h)
             _refuse(ctx, h, "Optimisation refused", err)
         else:
             h.status.content = f"⚠ optimisation stopped: {type(err).__name__}: {err}"
@@ -378,13 +435,7 @@ def replan(ctx: StudioContext, h: TrajectoryHandles, t: float | None = None) -> 
         )
         return False
     t = float(ctx.player.t if t is None else t)
-    W = np.asarray(s.trajectory.waypoints, dtype=float)
-    if W.ndim == 1:
-        W = W[:, None]
-    same = W.shape == prev.waypoints.shape and np.allclose(W, prev.waypoints)
-    remaining = None
-    if not same:
-        remaining = W[min(passed_count(prev, t), len(W)) :]
+    remaining = remaining_waypoints(s.trajectory.waypoints, prev, t)
     try:
         plan = replan_plan(s.trajectory, prev, t, remaining)
     except SpecError as err:
@@ -406,9 +457,18 @@ def floor_clicked(ctx: StudioContext, x: float, y: float) -> None:
         return
     n = len(ctx.session.trajectory.waypoints)
     index = n if h.select.value == NEW else int(h.select.value) - 1
-    if move_waypoint(ctx, h, index, (round(float(x), 3), round(float(y), 3))):
+    point = (round(float(x), 3), round(float(y), 3))
+    if move_waypoint(ctx, h, index, point):
         with ctx.gui_lock:
             refresh(ctx, h, NEW if index >= n else str(index + 1))
+            show_point(h, point)  # the fields show the point placed
+
+
+def show_point(h: TrajectoryHandles, point: Any) -> None:
+    """Show ``point`` [m] in the x (, y) fields; None empties them."""
+    h.x.value = "" if point is None else f"{float(point[0]):.10g}"
+    if h.y is not None:
+        h.y.value = "" if point is None else f"{float(point[1]):.10g}"
 
 
 # -- scene, player, plots ------------------------------------------------------------
@@ -422,10 +482,11 @@ def sync_scene(ctx: Any) -> None:
         view.remove()
         view = None
     if kind is not None and view is None:
-        W = np.asarray(s.trajectory.waypoints, dtype=float)
-        W = np.column_stack([W, np.zeros(len(W))]) if W.shape[1] == 1 else W
         view = TrajectoryView(
-            ctx.client.scene, kind, W, lambda x, y: floor_clicked(ctx, x, y)
+            ctx.client.scene,
+            kind,
+            plane_points(s.trajectory.waypoints),
+            lambda x, y: floor_clicked(ctx, x, y),
         )
     ctx.trajectory_view = view
     h = getattr(ctx, "sim", None)
@@ -440,10 +501,8 @@ def sync_scene(ctx: Any) -> None:
 def camera(ctx: Any) -> None:
     """Look at the trajectory's plane (the waypoints and the path)."""
     s = ctx.session
-    W = np.asarray(s.trajectory.waypoints, dtype=float)
-    W = np.column_stack([W, np.zeros(len(W))]) if W.shape[1] == 1 else W
-    if s.trajectory_plan is not None:
-        W = np.vstack([W, s.trajectory_plan.path])
+    plan = s.trajectory_plan
+    W = plane_points(s.trajectory.waypoints, None if plan is None else plan.path)
     pos, look = camera_view(s.trajectory.kind, W)
     cam = ctx.client.camera
     cam.position = pos
@@ -453,9 +512,7 @@ def camera(ctx: Any) -> None:
 def _show_plan(ctx: Any, h: TrajectoryHandles, plan: Any, play: bool = True) -> None:
     view = getattr(ctx, "trajectory_view", None)
     if view is not None:
-        W = np.asarray(ctx.session.trajectory.waypoints, dtype=float)
-        W = np.column_stack([W, np.zeros(len(W))]) if W.shape[1] == 1 else W
-        view.fit(np.vstack([W, plan.path]))
+        view.fit(plane_points(ctx.session.trajectory.waypoints, plan.path))
         view.load(plan)
     show_plots(ctx.client.gui, ctx.plot_panel, plan)
     h.time.max = float(plan.t[-1])
@@ -520,14 +577,15 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, plan: Any) -> None:
             rates.append(plan.u_dot[i])
             rser.append({"label": f"{name}_dot (no limit)", "stroke": col, "width": 1})
     use = use_series(plan)
+    path = path_series(plan.kind, plan)
     peaks = {n: r for n, r, _ in peak_table(plan)}
     plots: dict[str, tuple[str, tuple[Any, ...], tuple[dict[str, Any], ...]]] = {
         "states": (
             "reference position [m]",
-            (plan.path[:, 0], plan.path[:, 1]),
-            (
-                {"label": "x [m]", "stroke": COLORS[0], "width": 1.5},
-                {"label": "y [m]", "stroke": COLORS[1], "width": 1.5},
+            tuple(y for _, y in path),
+            tuple(
+                {"label": lab, "stroke": COLORS[j], "width": 1.5}
+                for j, (lab, _) in enumerate(path)
             ),
         ),
         "input": ("inputs and their limits", tuple(inputs), tuple(ser)),
@@ -539,7 +597,7 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, plan: Any) -> None:
         ),
         "level": (
             "use |.| / limit of each constraint (peak in the label)",
-            (*use.values(), np.ones(t.size)),
+            (*use.values(), limit_line(plan)),
             (
                 *(
                     {
@@ -555,6 +613,8 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, plan: Any) -> None:
     }
     for (_, _, keys), hint in zip(TABS, p.hints, strict=True):
         hint.visible = not any(k in plots for k in keys)
+        if hint.visible:
+            hint.content = NO_SWITCHING
     for key, (title, ys, sr) in plots.items():
         with p.tabs[key]:
             p.plots[key] = gui.add_uplot(
@@ -591,7 +651,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrajectoryHandles:
     with gui.add_folder("Constraints"):
         for key, label, _, _, _, _ in CONSTRAINTS.get(scene.kind, ()):
             limits[key] = gui.add_text(
-                label, initial_value=f"{getattr(scene, key):.10g}"
+                label, initial_value=limit_text(scene.kind, key, getattr(scene, key))
             )
         if scene.kind == "vtol-evasive":
             gui.add_markdown(
@@ -622,15 +682,14 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrajectoryHandles:
     def _(_: viser.GuiEvent) -> None:
         W = s.trajectory.waypoints
         if select.value != NEW and W:
-            w = W[min(int(select.value) - 1, len(W) - 1)]
-            x.value = f"{w[0]:.10g}"
-            if y is not None:
-                y.value = f"{w[1]:.10g}"
+            show_point(h, W[min(int(select.value) - 1, len(W) - 1)])
+        elif select.value == NEW:
+            show_point(h, None)  # a new point: type it or click the plane
         with ctx.gui_lock:
             view = getattr(ctx, "trajectory_view", None)
             if view is not None:
                 sel = -1 if select.value == NEW else int(select.value) - 1
-                view.set_waypoints(np.asarray(s.trajectory.waypoints, dtype=float), sel)
+                view.set_waypoints(plane_points(s.trajectory.waypoints), sel)
 
     @apply.on_click
     def _(_: viser.GuiEvent) -> None:

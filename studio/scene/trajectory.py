@@ -51,13 +51,20 @@ __all__ = [
     "extent",
     "from_world",
     "input_series",
+    "limit_line",
     "passed_count",
+    "path_series",
     "peak_table",
     "plane_point",
+    "plane_points",
+    "remaining_waypoints",
+    "same_waypoints",
     "to_world",
     "use_series",
     "vtol_meshes",
     "vtol_pose",
+    "waypoint_array",
+    "waypoint_rows",
 ]
 
 ROOT = "/trajectory"
@@ -244,6 +251,72 @@ def vtol_meshes(span: float = 2.0) -> dict[str, trimesh.Trimesh]:
 
 
 # -- the numbers the panel shows -----------------------------------------------------
+def waypoint_array(waypoints: Any) -> Array:
+    """(w + 1, d) float array of waypoints [m] (a 1-D sequence: d = 1)."""
+    W = np.asarray(waypoints, dtype=float)
+    return W[:, None] if W.ndim == 1 else W
+
+
+def same_waypoints(a: Any, b: Any) -> bool:
+    """Whether two waypoint sequences are the same (shape and values)."""
+    A, B = waypoint_array(a), waypoint_array(b)
+    return A.shape == B.shape and bool(np.allclose(A, B))
+
+
+def plane_points(waypoints: Any, path: Array | None = None) -> Array:
+    """(K, 2) plane points [m] of the waypoints (the pendulum's cart positions
+    get y = 0) and, if given, the (K', 2) ``path`` below them."""
+    W = waypoint_array(waypoints)
+    if W.shape[1] == 1:
+        W = np.column_stack([W[:, 0], np.zeros(len(W))])
+    return W if path is None else np.vstack([W, np.asarray(path, dtype=float)])
+
+
+def waypoint_rows(
+    waypoints: Any, plan: Any = None
+) -> list[tuple[tuple[float, ...], tuple[float, ...] | None, float | None]]:
+    """Per waypoint (its coordinates [m], the plan's velocity there [m/s], the
+    time the plan reaches it [s]); the last two None unless ``plan`` went
+    through these waypoints."""
+    W = waypoint_array(waypoints)
+    through = plan is not None and same_waypoints(plan.waypoints, W)
+    V = np.asarray(plan.velocities, dtype=float) if through else None
+    rows: list[tuple[tuple[float, ...], tuple[float, ...] | None, float | None]] = []
+    for k, w in enumerate(W):
+        pt = tuple(float(c) for c in w)
+        if V is None:
+            rows.append((pt, None, None))
+            continue
+        v = tuple(float(c) for c in np.atleast_1d(V[k]))
+        t = 0.0 if k == 0 else float(plan.piece_ends[k - 1])
+        rows.append((pt, v, t))
+    return rows
+
+
+def remaining_waypoints(waypoints: Any, plan: Any, t: float) -> Array | None:
+    """The waypoints a replan at time t goes through: None (those of ``plan``
+    not yet passed) if they are the plan's, else the edited ``waypoints`` from
+    the first one not yet passed at t."""
+    W = waypoint_array(waypoints)
+    if same_waypoints(W, plan.waypoints):
+        return None
+    return W[min(passed_count(plan, t), len(W)) :]
+
+
+def path_series(kind: str, plan: Any) -> tuple[tuple[str, Array], ...]:
+    """(label, series) of the reference position plotted: x and y [m]; the
+    pendulum's cart position x only (its path's y is 0)."""
+    path = np.asarray(plan.path, dtype=float)
+    if kind == "pendulum-trajectory":
+        return (("x [m]", path[:, 0]),)
+    return (("x [m]", path[:, 0]), ("y [m]", path[:, 1]))
+
+
+def limit_line(plan: Any) -> Array:
+    """The constant line 1 (a use |.| / limit at the limit) over ``plan.t``."""
+    return np.ones(np.asarray(plan.t).size)
+
+
 def input_series(plan: Any) -> dict[str, tuple[Array, ...]]:
     """Per limited input its series for a plot: "input:<name>" -> (u, +limit,
     -limit) and, where a rate limit exists, "rate:<name>" -> (u_dot, +rate,
