@@ -13,6 +13,7 @@ import pytest
 
 from tests.helpers import wait_for
 from tsstudio.panels import trajectory as panel
+from tsstudio.panels.plots import TABS
 from tsstudio.presets import get_preset
 from tsstudio.scene.trajectory import (
     OFFSET,
@@ -306,3 +307,90 @@ def test_constraint_fields_reach_the_plan(make_ui):
     want = plan(replace(get_preset("ballbot/waypoints").spec, u_limit=6.0))
     assert ui.session.trajectory_plan.total_time == pytest.approx(want.total_time)
     assert "| u1 |" in h.summary.content and "| 6 |" in h.summary.content
+
+
+# -- a new user's walk (issue 14) ----------------------------------------------------
+def test_pendulum_constraint_fields_ranges_and_last_valid_value(make_ui):
+    ui = make_ui("pendulum/trajectory")
+    h, scene = ui.sim, ui.session.trajectory
+    # |phi_T| shown with two decimals; kept exactly while it shows the scene's
+    assert h.limits["tilt_limit_deg"].value == f"{scene.tilt_limit_deg:.2f}" == "25.21"
+    assert panel.generate(ui, h)
+    assert ui.session.trajectory.tilt_limit_deg == scene.tilt_limit_deg
+    assert ui.session.trajectory_plan.total_time == pytest.approx(
+        plan(scene).total_time, rel=1e-12
+    )
+    kept = _state(ui)
+    # u_max: Table C.1's (0, 45] V; 45 passes, 46 is refused and the field returns
+    h.limits["u_limit"].value = "46"
+    assert not panel.generate(ui, h)
+    assert "constraints['u_limit'] = '46'" in h.status.content
+    assert "must be in (0, 45]" in h.status.content and _state(ui) == kept
+    assert h.limits["u_limit"].value == f"{scene.u_limit:.10g}"
+    assert panel.generate(ui, h)  # the next Generate is not refused again
+    # not a number: says so, not the range
+    h.limits["tilt_limit_deg"].value = "abc"
+    assert not panel.generate(ui, h)
+    assert "constraints['tilt'] = 'abc'" in h.status.content
+    assert "must be a number" in h.status.content
+    assert "must be in" not in h.status.content
+    assert h.limits["tilt_limit_deg"].value == "25.21"
+    # refused by the engine (unreachable): the fields return as well
+    h.limits["tilt_limit_deg"].value = "1e-9"
+    assert not panel.generate(ui, h) and "unreachable" in h.status.content
+    assert h.limits["tilt_limit_deg"].value == "25.21"
+    h.limits["u_limit"].value = "45"
+    assert panel.generate(ui, h)
+    assert ui.session.trajectory.u_limit == 45.0
+    assert h.limits["u_limit"].value == "45"
+
+
+def test_new_append_fields_follow_the_choice_and_the_click(make_ui):
+    ui = make_ui("ballbot/waypoints")
+    h, s = ui.sim, ui.session
+    h.select.value = "3"
+    assert (h.x.value, h.y.value) == ("5", "10")
+    h.select.value = panel.NEW
+    assert (h.x.value, h.y.value) == ("", "")  # not the previous waypoint's
+    _click(ui, 14.0, 3.0)
+    assert h.select.value == panel.NEW
+    assert (float(h.x.value), float(h.y.value)) == pytest.approx(
+        s.trajectory.waypoints[-1]
+    )
+    assert s.trajectory.waypoints[-1] == pytest.approx((14.0, 3.0), abs=2e-3)
+    h.select.value = "2"
+    _click(ui, 1.0, 3.0)  # move the chosen one: the fields show it
+    assert (float(h.x.value), float(h.y.value)) == pytest.approx(
+        s.trajectory.waypoints[1]
+    )
+
+
+def test_plots_of_a_plan_position_and_switching_tab(make_ui):
+    ui = make_ui("pendulum/trajectory")
+    assert panel.generate(ui, ui.sim)
+    labels = [s_["label"] for s_ in ui.plots["states"].series]
+    assert labels == ["t [s]", "x [m]"]  # the pendulum's path has no y
+    switching = [
+        hint
+        for (label, _, _), hint in zip(TABS, ui.plot_panel.hints, strict=True)
+        if label == "Switching"
+    ][0]
+    assert switching.content == panel.NO_SWITCHING != panel.PLOT_HINT
+    ui.plant.preset.value = "ballbot/waypoints"
+    assert panel.generate(ui, ui.sim)
+    labels = [s_["label"] for s_ in ui.plots["states"].series]
+    assert labels == ["t [s]", "x [m]", "y [m]"]
+
+
+def test_optimised_summary_beside_table_12_1_and_a_budget_stop():
+    p = plan(get_preset("ballbot/waypoints").spec)
+    assert "Table 12.1" not in panel.summary_text(p)
+    opt = replace(p, method="optimiser (Powell ...; 12 evaluations, converged)")
+    text = panel.summary_text(opt)
+    assert "pattern search 43.25 s in 279.92 s" in text
+    assert "Algorithm 8.2.1 44.93 s in 0.76 s" in text and "budget" not in text
+    opt = replace(p, method="optimiser (Powell ...; 12 evaluations, budget)")
+    assert (
+        "stopped at the 5 s budget: the result is the best found so far"
+        in panel.summary_text(opt)
+    )
