@@ -103,6 +103,21 @@ def test_vtol_evasive_run_c_one_and_the_aircraft_follows(make_ui):
     assert tuple(h.e0) == panel.error_labels(sc)
     assert tuple(h.e0)[:3] == ("e_x", "e_x_dot", "e_y")
     assert h.e0["e_x"].value == "-50" and h.e0["e_y"].value == "-20"
+    assert "|e0_i| ≤ 10000" in h.e0["e_x"].hint
+    # before Run: the reference's path and the aircraft at x_T(0)
+    view = ui.tracking_view
+    assert view.run is None and view.previewed and view.view.path is not None
+    np.testing.assert_allclose(
+        np.array(view.plant["aircraft"].position, dtype=float),
+        to_world("vtol-evasive", sc.x_T[:1, [0, 2]], VTOL_LIFT)[0],
+        atol=1e-6,
+    )
+    # e0 = 1e9 is refused before the run, naming the field and the range
+    h.e0["e_x"].value = "1e9"
+    assert not panel.run(ui, h)
+    assert "e0['e_x'] = 1e9: must lie in [-10000, 10000]" in h.status.content
+    assert ui.session.tracking_trace is None
+    h.e0["e_x"].value = "-50"
     tr = _run(ui)
     want = sc.run()
     assert tr.c_one_time() == pytest.approx(want.c_one_time(), abs=1e-12)
@@ -115,6 +130,9 @@ def test_vtol_evasive_run_c_one_and_the_aircraft_follows(make_ui):
     assert {"input:v1", "input:v2", "states", "c", "alpha", "eta"} <= set(ui.plots)
     labels = [s_["label"] for s_ in ui.plots["input:v1"].series]
     assert {"v1_T + lo", "v1_T + hi", "+v1 max", "unsaturated demand"} <= set(labels)
+    assert ui.plots["input:v1"].title.startswith(
+        "v1: applied, feedforward, LISA (10.4)"
+    )
     # the aircraft at the ACTUAL state, the DA scaled with sqrt(eta0(t))
     view = ui.tracking_view
     ui.player.playing = False
@@ -152,6 +170,20 @@ def test_vtol_evasive_run_c_one_and_the_aircraft_follows(make_ui):
     h.e0["e_y"].value = "nan"
     assert not panel.run(ui, h)
     assert "e0['e_y'] = 'nan'" in h.status.content
+    # the static allocation: its band named, no Table 12.3, the LISA run kept
+    h.e0["e_y"].value = "-20"
+    h.allocation.value = "static (2.50)"
+    st = _run(ui, before=tr)
+    assert st.allocation == "static"
+    res = h.result.content
+    assert "Table 12.3" not in res and "thesis-reported" not in res
+    assert (
+        f"previous run: allocation lisa, GINA on, c = 1 at {want.c_one_time():.3f} s"
+        in res
+    )
+    assert ui.plots["input:v1"].title.startswith(
+        "v1: applied, feedforward, static (2.50) band"
+    )
 
 
 def test_pendulum_static_without_gina_and_ballbot(make_ui):
@@ -190,3 +222,93 @@ def test_pendulum_static_without_gina_and_ballbot(make_ui):
     ui.plant.preset.value = "pendulum/exp-1"
     assert ui.session.tracking is None and ui.tracking_view is None
     assert ui.pendulum is not None
+
+
+# -- the texts on small runs (no server) -----------------------------------------------
+def _fake(name="vtol/evasive", gain_times=None, verdict="sample-backed"):
+    from types import SimpleNamespace
+
+    N = np.zeros((8, 2))
+    N[0, 0] = N[2, 1] = 1.0
+    names = ("e_x", "e_x_dot", "e_y", "e_y_dot", "e_theta", "e_theta_dot", "u1", "u2")
+    return SimpleNamespace(
+        name=name, gain_times=gain_times, verdict=verdict, N=N, state_names=names,
+        u_max=np.array([40.0, 250.0]),
+    )  # fmt: skip
+
+
+def _trace(e0, allocation="lisa", governor=True, c_end=1.0, settle=True):
+    from types import SimpleNamespace
+
+    t = np.linspace(0.0, 20.0, 201)
+    decay = np.exp(-t) if settle else np.full(t.size, 0.5)
+    e = np.outer(decay, np.asarray(e0, dtype=float))
+    c = np.minimum(t / 5.0, c_end) if governor else np.ones(t.size)
+
+    def c_one_time():
+        hit = np.flatnonzero(c >= 1.0 - 1e-12)
+        return float(t[hit[0]]) if hit.size else float("nan")
+
+    return SimpleNamespace(
+        t=t, e=e, c=c, c_one_time=c_one_time, allocation=allocation,
+        governor=governor, failure="", input_names=("v1", "v2"),
+        peaks={"u_e_demand": np.array([29.1, 93.3]), "u_e_clip": np.zeros(2)},
+    )  # fmt: skip
+
+
+def test_table_12_3_only_beside_the_thesis_configuration():
+    e0 = panel.THESIS_VTOL_E0
+    assert "Table 12.3" in panel.result_text(_fake(), _trace(e0))
+    assert "30, 93 (unsaturated amplitude)" in panel.result_text(_fake(), _trace(e0))
+    for sc, tr in (
+        (_fake(), _trace(e0, allocation="static")),
+        (_fake(), _trace(e0, governor=False)),
+        (_fake(gain_times=np.linspace(0, 12, 11)), _trace(e0)),  # co-designed
+        (_fake(), _trace((-5.0, 0, -0.5, 0, 0, 0, 0, 0))),  # vtol/evasive-small
+        (_fake(name="ballbot/tracking"), _trace(e0)),
+    ):
+        text = panel.result_text(sc, tr)
+        assert "Table 12.3" not in text and "thesis-reported" not in text
+        assert "| u_e_demand | 29.1 | 93.3 |" in text
+
+
+def test_warnings_c_never_one_not_settled_refuted_and_the_previous_run():
+    e0 = panel.THESIS_VTOL_E0
+    ok = panel.result_text(_fake(), _trace(e0))
+    assert "✘" not in ok and "**c = 1 at 5.000 s**" in ok
+    slow = panel.result_text(_fake(), _trace(e0, c_end=0.7, settle=False))
+    assert "✘ **c never reached 1 in 20 s**: GINA too slow for this DA" in slow
+    assert "✘ **the position error is not removed by the end** (t = 20 s)" in slow
+    left = 0.5 * np.hypot(50.0, 20.0)
+    assert f"= {left:.3g} m left" in slow
+    bad = panel.result_text(_fake(verdict="refuted"), _trace(e0))
+    assert "✘ **the tracking design is refuted on the plant**" in bad
+    from tsstudio.scene.tracking import run_key
+
+    key = run_key(_fake(), _trace(e0, allocation="static", c_end=0.7, settle=False))
+    assert key["allocation"] == "static" and np.isnan(key["c_one"])
+    text = panel.result_text(_fake(), _trace(e0), previous=key)
+    assert text.endswith(
+        f"previous run: allocation static, GINA on, c never 1, not settled "
+        f"({left:.3g} m left)"
+    )
+    key = run_key(_fake(), _trace(e0))
+    assert key["c_one"] == 5.0 and 4.0 < key["settling"] < 20.0
+    assert panel.key_line(key).startswith("allocation lisa, GINA on, c = 1 at 5.000 s")
+    assert panel.band_name("static") == "static (2.50)"
+    assert panel.band_name("lisa") == "LISA (10.4)"
+
+
+def test_e0_beyond_the_range_is_refused_naming_the_field():
+    from types import SimpleNamespace
+
+    from tsstudio.errors import SpecError
+
+    h = SimpleNamespace(e0={"e_x": SimpleNamespace(value="1e9")})
+    with pytest.raises(
+        SpecError, match=r"e0\['e_x'\] = 1e9: must lie in \[-10000, 10000\]"
+    ):
+        panel.read_e0(h)
+    h.e0["e_x"].value = "-1e4"
+    assert panel.read_e0(h) == (-1e4,)
+    assert "|e0_i| ≤ 10000" in panel.E0_HINT
