@@ -80,6 +80,9 @@ def test_vtol_evasive_c_reaches_one_and_the_aircraft_follows(page, studio):
     wait_ready(page)
     sc = _open(page, ui, "vtol/evasive")
     page.get_by_text("LISA condition NOT met").first.wait_for()
+    # before Run: the path and the aircraft at x_T(0) (server side)
+    wait_for(lambda: ui.tracking_view.previewed, timeout=10)
+    assert ui.tracking_view.view.path is not None
     page.get_by_text(sc.verdict, exact=True).first.wait_for()  # bold: on the plant
     want = sc.run()  # what the engine gives, beside the studio's run
     c1 = want.c_one_time()
@@ -92,6 +95,7 @@ def test_vtol_evasive_c_reaches_one_and_the_aircraft_follows(page, studio):
     for v in want.peaks["u_e_demand"]:  # the peaks' table beside Table 12.3
         page.get_by_role("cell", name=f"{v:.4g}", exact=True).first.wait_for()
     page.get_by_role("cell", name="30, 93 (unsaturated amplitude)").first.wait_for()
+    page.get_by_text("the tracking design is refuted on the plant").first.wait_for()
     # the aircraft follows the path: its node while the run plays
     node = ui.tracking_view.plant["aircraft"]
     path = tr.x_T[:, [0, 2]]
@@ -130,6 +134,11 @@ def test_vtol_evasive_c_reaches_one_and_the_aircraft_follows(page, studio):
         ui.sim.result.content,
         ui.tracking_view.da,
     ) == kept
+    _type(page, "e_y", "-20", ui.sim.e0["e_y"])
+    _type(page, "e_x", "1e9", ui.sim.e0["e_x"])  # beyond the range: refused
+    page.get_by_role("button", name="Run tracking").click()
+    page.get_by_text("e0['e_x'] = 1e9: must lie in [-10000, 10000]").first.wait_for()
+    assert ui.session.tracking_trace is kept[0]
     page.get_by_text(f"c = 1 at {c1:.3f} s").first.wait_for()
     page.screenshot(path="/tmp/tsstudio-e2e-tracking.png")
 
