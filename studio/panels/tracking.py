@@ -12,9 +12,16 @@ whether the LISA condition alpha > alpha_L holds, the verdict and what it
 covers, the notes; the result the c = 1 time (beside the thesis-reported one
 for the VTOL's large error), the settling time of the position error, the peak
 demands (beside Table 12.3 for the VTOL's large error) and the failure if any.
-The initial error e0 is edited in text fields named by the error states; a
-value that is not a finite number is refused with a message naming the field,
-and nothing changes.
+Table 12.3 and the thesis-reported c = 1 time appear only for the thesis's
+configuration (vtol/evasive, the printed gain, LISA, GINA on, e0 of Sec. 12.3);
+✘ lines say when c never reaches 1, when the position error is not removed by
+the end and when the design is refuted on the plant; a "previous run" line keeps
+the last run's key numbers for a comparison (LISA vs static). Before a run the
+scene shows the reference's path and the plant at x_T(0). The initial error e0
+is edited in text fields named by the error states; a value that is not a
+finite number, or beyond |e0_i| <= 1e4 (SI units), is refused with a message
+naming the field, and nothing changes. No numpy here: the arrays are read by
+``tsstudio.scene.tracking``'s small functions.
 """
 
 from __future__ import annotations
