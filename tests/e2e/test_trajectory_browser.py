@@ -136,3 +136,23 @@ def test_other_trajectory_presets_generate(page, studio, name):
     want = plan(get_preset(name).spec)
     _generate(page, ui, want)
     assert ui.trajectory_view.kind == want.kind and ui.trajectory_view.path is not None
+
+
+def test_pendulum_walk_fields_return_and_the_switching_tab(page, studio):
+    """Issue 14's walk: a refused u_max returns the field to the last valid
+    value (the next Generate plans), and after Generate the plots' Switching
+    tab says that a plan has no switching."""
+    from tsstudio.panels.trajectory import NO_SWITCHING
+
+    ui = _ui(studio)
+    wait_ready(page)
+    _preset(page, ui, "pendulum/trajectory")
+    scene = get_preset("pendulum/trajectory").spec
+    field = ui.sim.limits["u_limit"]
+    _type(page, ui, "u_max [V]", "46", field)
+    page.get_by_role("button", name="Generate").click()
+    page.get_by_text("must be in (0, 45]").first.wait_for()
+    wait_for(lambda: field.value == f"{scene.u_limit:.10g}", timeout=10)
+    _generate(page, ui, plan(scene))
+    page.get_by_role("tab", name="Switching", exact=True).click()
+    page.get_by_text(NO_SWITCHING).first.wait_for()
