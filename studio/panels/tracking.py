@@ -251,7 +251,7 @@ def result_text(
     else:
         lines.append(
             f"✘ **c never reached 1 in {key['t_end']:.3g} s**: GINA too slow for "
-            "this DA (the error stayed outside the DA the full limits allow)"
+            "this DA (the shifted set point e_t* never reached zero)"
         )
     settle, tol = key["settling"], key["tolerance"]
     lines += [
