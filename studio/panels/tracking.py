@@ -367,12 +367,12 @@ def _ready(ctx: Any, sc: Any) -> None:
                     h.e0[name] = gui.add_text(
                         name, initial_value=f"{v:.10g}", hint=E0_HINT
                     )
-        h.run.disabled = False
         if ctx.session.tracking_trace is None:
-            h.status.content = "ready: Run tracking"
             view = getattr(ctx, "tracking_view", None)
             if view is not None and view.run is None:
-                view.preview(sc)
+                view.preview(sc)  # drawn before Run is enabled: no race with it
+            h.status.content = "ready: Run tracking"
+        h.run.disabled = False
 
 
 def read_e0(h: TrackingHandles) -> tuple[float, ...]:
