@@ -50,6 +50,8 @@ def test_ballbot_click_a_set_point_run_and_watch(page, studio):
     page.get_by_role("option", name="ballbot/exp-ts", exact=True).click()
     page.get_by_text("Ballbot experiment (7.33)").first.wait_for()
     s = ui.session
+    # the scene is built after the Model text (a first, cold page can lag)
+    wait_for(lambda: ui.ballbot is not None, timeout=30)
     assert s.ballbot == "ts" and ui.ballbot is not None
     assert s.ballbot_models in (None, YAW_MODELS)  # the preset's own (None: 360)
     open_tab(page, "Run")
