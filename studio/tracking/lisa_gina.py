@@ -635,40 +635,32 @@ def simulate_tracking(  # noqa: PLR0913, PLR0915
         if tau.shape != (m,) or udot_max.shape != (m,):
             raise SpecError(f"actuator: need tau and udot_max of length {m}")
 
-    # error-share limits on the trajectory grid: (10.4)/(10.1) or the static share
-    if allocation == "static":
-        lo_ref = np.broadcast_to(-(1.0 - rho) * u_max, (K, m))
-        hi_ref = -lo_ref
-    else:
+    def bands(limit: Array, signal: Array, share: float | None, kind: str):  # noqa: ANN202
+        """Error-share band on the trajectory grid: (10.4)/(10.1), or the static
+        share (1 - rho) limit (2.50)/(2.51)."""
+        if allocation == "static":
+            lo = np.broadcast_to(-(1.0 - float(share)) * limit, (K, m))  # type: ignore[arg-type]
+            return lo, -lo
         from tsstudio.tracking.lisa import error_limits
 
-        lo_ref, hi_ref = error_limits(
-            u_max,
-            u_ref,
+        lo, hi = error_limits(
+            limit,
+            signal,
             symmetric=allocation == "lisa",
             over_saturating=over_saturating,
+            kind=kind,
         )
-        lo_ref = np.broadcast_to(np.asarray(lo_ref, dtype=float), (K, m))
-        hi_ref = np.broadcast_to(np.asarray(hi_ref, dtype=float), (K, m))
+        return (
+            np.broadcast_to(np.asarray(lo, dtype=float), (K, m)),
+            np.broadcast_to(np.asarray(hi, dtype=float), (K, m)),
+        )
+
+    lo_ref, hi_ref = bands(u_max, u_ref, rho, "input")
     rate_T_ref = None
     if actuator is not None:
         rate_T_ref = tau * (u_ref - x_ref[:, act_sl])  # u_T' = tau (v_T - u_T)
-        if allocation == "static":
-            rr = rho if rho_rate is None else rho_rate
-            rlo_ref = np.broadcast_to(-(1.0 - rr) * udot_max, (K, m))
-            rhi_ref = -rlo_ref
-        else:
-            from tsstudio.tracking.lisa import error_limits
-
-            rlo_ref, rhi_ref = error_limits(
-                udot_max,
-                rate_T_ref,
-                symmetric=allocation == "lisa",
-                over_saturating=over_saturating,
-                kind="rate",
-            )
-            rlo_ref = np.broadcast_to(np.asarray(rlo_ref, dtype=float), (K, m))
-            rhi_ref = np.broadcast_to(np.asarray(rhi_ref, dtype=float), (K, m))
+        rr = rho if rho_rate is None else rho_rate
+        rlo_ref, rhi_ref = bands(udot_max, rate_T_ref, rr, "rate")
         table = np.concatenate(
             [x_ref, u_ref, lo_ref, hi_ref, rate_T_ref, rlo_ref, rhi_ref], axis=1
         )
