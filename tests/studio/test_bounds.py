@@ -70,7 +70,9 @@ def _reference(nl: Nonlinearity, z: np.ndarray) -> arb:
 
 
 def _boxes(q: int, lim: float = 4.0) -> st.SearchStrategy[np.ndarray]:
-    edge = st.floats(-lim, lim, allow_nan=False)
+    # + 0.0 turns -0.0 into 0.0: sorted() keeps (0.0, -0.0), whose width -0.0
+    # numpy's uniform refuses as "high - low < 0"
+    edge = st.floats(-lim, lim, allow_nan=False).map(lambda v: v + 0.0)
     pair = st.tuples(edge, edge).map(sorted)
     return st.lists(pair, min_size=q, max_size=q).map(np.array)
 
