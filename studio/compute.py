@@ -44,7 +44,7 @@ from tsstudio.jobs import Cancelled, FairGate, Job, JobRunner, Progress
 from tsstudio.presets import get_preset
 from tsstudio.session import MCPaths, Session, synthesis_takes_rules
 from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
-from tsstudio.sim.integrate import simulate, simulate_batch, stable_step
+from tsstudio.sim.integrate import plant_step, simulate, simulate_batch, stable_step
 from tsstudio.sim.trace import Trace
 from tsstudio.synthesis.design import Design, DesignSpec
 from tsstudio.synthesis.pipeline import synthesize
@@ -283,7 +283,7 @@ def scene_paths(
     Returns
     -------
     MCPaths
-        States every 50 ms, and whether each run stayed in the DA.
+        States about every 50 ms, and whether each run stayed in the DA.
     """
     if progress is not None:
         progress("paths for the scene", 0.0)
@@ -293,7 +293,11 @@ def scene_paths(
     if loop.tau is not None:
         x0 = x0[np.all(np.abs(x0[:, loop.n :]) <= loop.u_max, axis=1)]
     x0 = x0[:count]
-    dt = stable_step(loop, design.model.A, design.model.B)
+    # with an actuator (3.10) the verification's integrator: exact at the plant's
+    # step, so the same continuous loop costs ~10x less than RK4 at 1 ms
+    exact = loop.tau is not None
+    A, B = design.model.A, design.model.B
+    dt = plant_step(loop, A, B) if exact else stable_step(loop, A, B)
     every = max(1, int(round(0.05 / dt)))
     rec: list[Array] = []
 
@@ -302,7 +306,16 @@ def scene_paths(
         return False
 
     w = loop.sample_weights(len(x0), rng)  # a vertex plant: weights on its groups
-    simulate_batch(loop, x0, t_end, dt, w=w, observe=observe, every=every)
+    simulate_batch(
+        loop,
+        x0,
+        t_end,
+        dt,
+        w=w,
+        observe=observe,
+        every=every,
+        method="exact-actuator" if exact else "rk4",
+    )
     X = np.array(rec)
     V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])
     ok = np.all(design.eta * (1 + 1e-6) >= V, axis=0)
