@@ -8,7 +8,10 @@ serve`` starts it):
 * Run -> verdict (goal <= 2 s), and beside it the engine alone on the same
   cluster (``synthesize`` and the scene's paths called in this process): their
   ratio is what the studio's path adds;
-* the server's CPU load while animating at 30 frames per second.
+* the server's CPU load while animating at 30 frames per second;
+* where the cores went during Run -> verdict: CPU seconds of Chromium (its
+  software WebGL renders on the same two cores here), of this process (the
+  studio's server and the bench) and of the worker processes.
 
     python bench/bench_studio.py             (--workers 0: the jobs in threads)
     (screenshots: make screenshot, docs/screenshot.py)
@@ -69,6 +72,7 @@ def main() -> None:
 
             ui.compute.start_synthesis = timed_start  # type: ignore[method-assign]
             t0 = time.perf_counter()
+            cpu0 = _cpu_by_group()
             pg.get_by_role("button", name="Run synthesis").click()
             pg.get_by_text("verifying…").wait_for()
             browser_s = time.perf_counter() - pressed[0]
@@ -77,6 +81,7 @@ def main() -> None:
             pg.get_by_text("certified", exact=True).wait_for()
             total_s = time.perf_counter() - t0
             verdict_s = time.perf_counter() - pressed[0]
+            cpu1 = _cpu_by_group()
             print(
                 f"Run -> DA mesh in the scene (server):  {server_s:.3f} s  "
                 f"ratio to goal {server_s / GOAL_S:.2f}"
@@ -96,7 +101,11 @@ def main() -> None:
                 f"({total_s:.2f} s from Playwright's click)  ratio to goal "
                 f"{verdict_s / VERDICT_GOAL_S:.2f}"
             )
+            _say_cpu(cpu0, cpu1, total_s)
+            cpu0 = _cpu_by_group()
+            t0 = time.perf_counter()
             engine_s = _engine_alone(st, spec)
+            _say_cpu(cpu0, _cpu_by_group(), time.perf_counter() - t0, "engine alone")
             print(
                 f"engine alone (synthesize + scene paths, same cluster): "
                 f"{engine_s:.2f} s; the studio's path adds "
@@ -117,6 +126,51 @@ def main() -> None:
             br.close()
     finally:
         st.stop()
+
+
+def _cpu_by_group() -> dict[int, tuple[str, float]]:
+    """Per process: its group and CPU seconds (user + system) so far. Groups:
+    "chromium" (this bench's browser), "server" (this process: the studio's
+    server and the bench), "workers" (its other descendants: the studio's worker
+    processes and Playwright's driver), "other" (the rest of the machine)."""
+    import os
+
+    import psutil
+
+    me = psutil.Process(os.getpid())
+    kids = {p.pid for p in me.children(recursive=True)}
+    out: dict[int, tuple[str, float]] = {}
+    for p in psutil.process_iter(["name", "cpu_times"]):
+        ct = p.info["cpu_times"]
+        if ct is None:
+            continue
+        name = (p.info["name"] or "").lower()
+        if p.pid == me.pid:
+            group = "server"
+        elif p.pid in kids:
+            group = "chromium" if ("chrom" in name or "headless" in name) else "workers"
+        else:
+            group = "other"
+        out[p.pid] = (group, ct.user + ct.system)
+    return out
+
+
+def _say_cpu(
+    before: dict[int, tuple[str, float]],
+    after: dict[int, tuple[str, float]],
+    wall: float,
+    label: str = "",
+) -> None:
+    """Print where the cores went over ``wall`` seconds (a process that ended in
+    between is not counted; one that started counts from 0)."""
+    used = {"chromium": 0.0, "server": 0.0, "workers": 0.0, "other": 0.0}
+    for pid, (group, cpu) in after.items():
+        used[group] += cpu - before.get(pid, (group, 0.0))[1]
+    parts = ", ".join(f"{k} {v:.2f}" for k, v in used.items())
+    print(
+        f"  CPU s over {label + ': ' if label else ''}{wall:.2f} s wall "
+        f"({2 * wall:.2f} core-s on 2 cores): {parts}"
+    )
 
 
 def _engine_alone(st: object, spec: object) -> float:
