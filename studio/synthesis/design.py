@@ -251,6 +251,41 @@ class Design:
     """The solved LMI problem behind the design (not serialised): what ``verify``
     re-checks, so a verification never solves the problem again."""
 
+    @classmethod
+    def of(
+        cls,
+        syn: Synthesis,
+        spec: DesignSpec,
+        P: Array,
+        level: LevelInfo,
+        loop: ClosedLoop,
+        alpha: float | None = None,
+    ) -> Design:
+        """The (unverified) Design of a solved synthesis at the level ``level.eta``.
+
+        The one place a Design is assembled from a Synthesis (pipeline, switched
+        Lyapunov designs); ``alpha`` defaults to ``spec.alpha``.
+        """
+        return cls(
+            spec=spec,
+            P=P,
+            eta=level.eta,
+            gains=syn.sol.F,
+            H=syn.sol.H,
+            J=syn.sol.J,
+            alpha=float(spec.alpha if alpha is None else alpha),
+            uod=syn.uod,
+            controller_uod=syn.controller_uod,
+            state_names=syn.model.state_names,
+            solver=syn.solver,
+            level=level,
+            families=syn.families,
+            notes=syn.notes,
+            loop=loop,
+            model=syn.model,
+            synthesis=syn,
+        )
+
     @property
     def Q(self) -> Array:
         """Q = eta P^-1 in plant coordinates."""

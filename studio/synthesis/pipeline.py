@@ -74,25 +74,7 @@ def synthesize(
             nest=spec.nest_within,
         )
         lvl = dataclasses.replace(lvl, eta=eta, samples=spec.samples, stop=stop)
-    design = Design(
-        spec=spec,
-        P=P,
-        eta=lvl.eta,
-        gains=syn.sol.F,
-        H=syn.sol.H,
-        J=syn.sol.J,
-        alpha=float(spec.alpha),
-        uod=syn.uod,
-        controller_uod=syn.controller_uod,
-        state_names=syn.model.state_names,
-        solver=syn.solver,
-        level=lvl,
-        families=syn.families,
-        notes=syn.notes,
-        loop=loop,
-        model=syn.model,
-        synthesis=syn,
-    )
+    design = Design.of(syn, spec, P, lvl, loop)
     if on_solved is not None:
         on_solved(design)
     if verify:

@@ -453,27 +453,10 @@ def _lyapunov_design(
             + ", ".join(spec.controllers[k].name for k in lv.controllers),
         )
         loop = build_loop(syn, dspec)
-        d = Design(
-            spec=dspec,
-            P=P,
-            eta=1.0,
-            gains=syn.sol.F,
-            H=syn.sol.H,
-            J=syn.sol.J,
-            alpha=float(lv.alpha),
-            uod=syn.uod,
-            controller_uod=syn.controller_uod,
-            state_names=syn.model.state_names,
-            solver=syn.solver,
-            level=LevelInfo(
-                eta0=1.0, eta=1.0, samples=0, step=base.level_step, stop="not run"
-            ),
-            families=syn.families,
-            notes=syn.notes,
-            loop=loop,
-            model=syn.model,
-            synthesis=syn,
+        level = LevelInfo(
+            eta0=1.0, eta=1.0, samples=0, step=base.level_step, stop="not run"
         )
+        d = Design.of(syn, dspec, P, level, loop, alpha=lv.alpha)
         if verify:
             if progress is not None:
                 progress(f"verification of {lv.name} with {c.name}", 0.5)
