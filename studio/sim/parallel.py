@@ -129,7 +129,11 @@ def _on_cluster(
     if not in_worker:  # a client process: all on the cluster, this one waits
         futures = _spread(client, fn, parts)
         return _gather(client, futures, progress)
-    futures = _spread(client, fn, parts[1:])
+    from distributed import get_worker
+
+    # parts[0] runs here: the others go to the other workers first (placed on
+    # this one, a part would wait until parts[0] is done)
+    futures = _spread(client, fn, parts[1:], last=get_worker().address)
     try:
         head = first(parts[0])
     except BaseException:
@@ -146,8 +150,13 @@ def _on_cluster(
     return [head, *rest]
 
 
-def _spread(client: Any, fn: Callable[[Array], Array], parts: list[Array]) -> list[Any]:
-    """Submit the parts round-robin over the workers.
+def _spread(
+    client: Any,
+    fn: Callable[[Array], Array],
+    parts: list[Array],
+    last: str | None = None,
+) -> list[Any]:
+    """Submit the parts round-robin over the workers, the worker ``last`` last.
 
     Left to itself the scheduler puts tasks of unknown duration on one worker
     and only steals them later (measured: exp-1's verification took 12 s on two
@@ -155,6 +164,8 @@ def _spread(client: Any, fn: Callable[[Array], Array], parts: list[Array]) -> li
     workers allowed) uses every worker from the start.
     """
     addrs = sorted(client.scheduler_info().get("workers", {}))
+    if last in addrs:
+        addrs = [a for a in addrs if a != last] + [last]
     if not addrs:
         return [client.submit(fn, p, pure=False) for p in parts]
     return [

@@ -90,6 +90,28 @@ def test_a_task_fans_out_from_inside_a_worker(client):
     assert got[0].dtype == float  # the parent's part (float) joined the others
 
 
+def test_a_tasks_other_parts_go_to_the_other_worker(client):
+    """Inside a task parts[0] runs in the task; the rest must not queue behind it
+    on the task's own worker (placed there they waited for parts[0]: up to 3 s of
+    exp-1's Monte-Carlo, measured)."""
+
+    def port() -> np.ndarray:
+        from distributed import get_worker
+
+        return np.array([float(get_worker().address.rsplit(":", 1)[1])])
+
+    def outer(p: np.ndarray) -> np.ndarray:
+        here = port()
+        rest = map_parts(lambda q: port(), [p, p], parent=lambda q: here)
+        return np.concatenate([here, *rest])
+
+    for addr in sorted(client.scheduler_info()["workers"]):
+        got = client.submit(outer, np.zeros(1), pure=False, workers=[addr]).result()
+        assert got[0] == float(addr.rsplit(":", 1)[1])
+        assert got[1] == got[0]  # parts[0]: in the task
+        assert got[2] != got[0]  # parts[1]: on the other worker
+
+
 def test_monte_carlo_on_the_cluster_equals_in_process(client):
     spec = get_preset("textbook/ex-3.2.2").spec.replace(mc_runs=120, samples=2000)
     with cluster.use(None):
