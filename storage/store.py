@@ -9,6 +9,7 @@ store. ``Autosaver`` debounces saves after each change.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import threading
@@ -79,22 +80,45 @@ def _fsync_dir(path: Path) -> None:
 def atomic_write(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that a crash leaves the old or the new file."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # a refused write leaves nothing behind
+        raise
     _fsync_dir(path.parent)
+
+
+def _finite(obj: object) -> object:
+    """``obj`` with every non-finite float replaced by None (dicts, lists, tuples)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
 
 
 def write_json(path: str | Path, obj: object) -> Path:
     """Write ``obj`` as indented JSON atomically (``atomic_write``), making the folder.
 
-    Raises OSError as the file system reports it (callers name their field).
+    Strict JSON: a NaN or an infinity is written as null (Python's default would
+    write the tokens NaN / Infinity, which other readers, jq or a browser's
+    JSON.parse, refuse). Raises OSError as the file system reports it (callers
+    name their field).
     """
     out = Path(path)
+    try:
+        text = json.dumps(obj, indent=1, allow_nan=False)
+    except ValueError:
+        text = json.dumps(_finite(obj), indent=1, allow_nan=False)
+    data = text.encode()
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(out, json.dumps(obj, indent=1).encode())
+    atomic_write(out, data)
     return out
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import re
 import sys
 from collections.abc import Iterator
 from typing import Any
@@ -105,6 +106,7 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
     address = str(scheduler).strip()
     if not address:
         raise ClusterError("--scheduler: empty address; use e.g. tcp://host:8786")
+    _reachable(address)
     try:
         return _Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
     except Exception as err:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
@@ -112,6 +114,35 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
             f"--scheduler {address}: no dask scheduler reachable within "
             f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__})"
         ) from err
+
+
+_ADDRESS = re.compile(r"^(?:tcp://)?(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
+"""A scheduler address: tcp://host:port or host:port (an IPv6 host in brackets)."""
+
+
+def _reachable(address: str) -> None:
+    """ClusterError unless ``address`` is host:port and something listens there.
+
+    Checked with a plain TCP connection before a dask Client is built: a Client
+    that fails to connect is closed again at exit, which waits 20 s and prints a
+    traceback.
+    """
+    import socket
+
+    m = _ADDRESS.match(address)
+    if m is None or not 0 < int(m.group(2)) < 65536:
+        raise ClusterError(
+            f"--scheduler {address}: not an address; use tcp://host:port or "
+            "host:port (port 1-65535), e.g. tcp://127.0.0.1:8786"
+        )
+    host, port = m.group(1).strip("[]"), int(m.group(2))
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as err:
+        raise ClusterError(
+            f"--scheduler {address}: nothing answers at {host}:{port} "
+            f"({err.strerror or type(err).__name__})"
+        ) from None
 
 
 def _import_engine() -> None:

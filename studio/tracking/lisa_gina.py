@@ -70,6 +70,11 @@ ALLOCATIONS: tuple[str, ...] = ("lisa", "lisa-asymmetric", "static")
 with an over-saturating DA); ``static``: (2.50)/(2.51), (1 - rho) limit."""
 
 
+
+def _or_none(v: float) -> float | None:
+    """A JSON number, or null for "never" (NaN / inf)."""
+    return float(v) if np.isfinite(v) else None
+
 @dataclass(frozen=True, slots=True)
 class Actuator:
     """The actuator (3.10) u' = tau (v - u) with the rate limit |u'| <= udot_max (3.9).
@@ -416,7 +421,7 @@ class TrackingTrace:
             "V": lst(self.V),
             "inside": lst(self.inside),
             "alpha_L": self.alpha_L,
-            "c_one_time": self.c_one_time(),
+            "c_one_time": _or_none(self.c_one_time()),
             "events": [[t, s] for t, s in self.events],
             "peaks": {k: lst(v) for k, v in self.peaks.items()},
             "failure": self.failure,

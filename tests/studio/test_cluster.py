@@ -148,3 +148,25 @@ def test_an_unreachable_scheduler_is_one_line_naming_the_option(monkeypatch):
         cluster.connect("tcp://127.0.0.1:9")
     with pytest.raises(cluster.ClusterError, match="--scheduler"):
         cluster.connect("  ")
+
+
+@pytest.mark.parametrize("address", ["bogus", "host:notaport", "127.0.0.1:99999", "tcp://h:"])
+def test_a_malformed_scheduler_address_is_refused_at_once(address):
+    with pytest.raises(cluster.ClusterError, match=r"not an address; use tcp://host:port"):
+        cluster.connect(address)
+
+
+def test_a_cli_with_a_dead_scheduler_exits_in_one_line_without_traceback():
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-m", "tsstudio.cli", "simulate", "pendulum/exp-1",
+         "--scheduler", "tcp://127.0.0.1:1"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "tsstudio: error: --scheduler tcp://127.0.0.1:1: nothing answers at "
+        "127.0.0.1:1 (Connection refused)"
+    ]
