@@ -14,6 +14,7 @@ import hashlib
 import html
 import io
 import json
+import math
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -194,6 +195,15 @@ Re-run with <code>python reproduce.py</code> or
 """
 
 
+def _positive(saved: dict, key: str, diffs: list[str]) -> float | None:
+    """design.json's ``key`` as a positive finite number, else a listed difference."""
+    v = saved.get(key) if isinstance(saved, dict) else None
+    if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < math.inf:
+        diffs.append(f"design.json: {key} = {v!r}, not a positive number")
+        return None
+    return float(v)
+
+
 def export_bundle(
     out: str | Path,
     design: Any,
@@ -274,6 +284,7 @@ def verify_bundle(folder: str | Path, mc_runs: int | None = None) -> list[str]:
     """Differences between a bundle and a fresh run of its project ([] = reproduced)."""
     from tsstudio.storage.schema import decode_project
     from tsstudio.storage.validate import project_to_spec
+    from tsstudio.synthesis.design import DesignSpec
     from tsstudio.synthesis.pipeline import synthesize
 
     folder = Path(folder)
@@ -307,24 +318,51 @@ def verify_bundle(folder: str | Path, mc_runs: int | None = None) -> list[str]:
             diffs.append(f"{name}: missing")
         elif _sha256(p) != digest:
             diffs.append(f"{name}: changed since export (SHA-256 differs)")
+    # an edited bundle is a difference to report, never a crash: what is missing
+    # or unreadable is listed and nothing is re-run without it
+    for name in ("project.json", "design.json"):
+        if not (folder / name).is_file():
+            diffs.append(f"{name}: missing, nothing to reproduce")
+            return diffs
     project = decode_project(
         (folder / "project.json").read_bytes(), where="bundle project.json"
     )
     spec, _ = project_to_spec(project)
+    if not isinstance(spec, DesignSpec):
+        raise SpecError(
+            "bundle project.json: not a single set-point design; a bundle holds one "
+            "(tsstudio export)"
+        )
     if mc_runs is not None:
         spec = spec.replace(mc_runs=mc_runs)
-    saved = json.loads((folder / "design.json").read_text())
+    try:
+        saved = json.loads((folder / "design.json").read_text())
+    except (ValueError, UnicodeDecodeError) as err:
+        diffs.append(f"design.json: not JSON ({type(err).__name__}), nothing compared")
+        return diffs
+    det_q0 = _positive(saved, "det_Q", diffs)
+    eta0 = _positive(saved, "eta", diffs)
+    try:
+        P0 = np.array(saved["P"], dtype=float)
+        if P0.ndim != 2 or P0.shape[0] != P0.shape[1] or not np.isfinite(P0).all():
+            raise ValueError(f"shape {P0.shape}")
+    except (KeyError, TypeError, ValueError) as err:
+        diffs.append(f"design.json: P missing or not a finite n x n matrix ({err})")
+        P0 = None
     d = synthesize(spec)
     tol = TOLERANCES
-    rel = abs(d.det_Q / saved["det_Q"] - 1)
-    if not rel <= tol["det_Q"]:
-        diffs.append(f"det_Q: {d.det_Q:.8g} vs {saved['det_Q']:.8g} (rel {rel:.2g})")
-    if not abs(d.eta - saved["eta"]) <= tol["eta"] * max(1.0, abs(saved["eta"])):
-        diffs.append(f"eta: {d.eta:.8g} vs {saved['eta']:.8g}")
-    P0 = np.array(saved["P"])
-    relP = np.linalg.norm(d.P - P0) / np.linalg.norm(P0)
-    if not relP <= tol["P"]:
-        diffs.append(f"P: relative difference {relP:.2g}")
+    if det_q0 is not None:
+        rel = abs(d.det_Q / det_q0 - 1)
+        if not rel <= tol["det_Q"]:
+            diffs.append(f"det_Q: {d.det_Q:.8g} vs {det_q0:.8g} (rel {rel:.2g})")
+    if eta0 is not None and not abs(d.eta - eta0) <= tol["eta"] * max(1.0, eta0):
+        diffs.append(f"eta: {d.eta:.8g} vs {eta0:.8g}")
+    if P0 is not None and P0.shape != d.P.shape:
+        diffs.append(f"P: shape {P0.shape} in design.json, {d.P.shape} now")
+    elif P0 is not None:
+        relP = np.linalg.norm(d.P - P0) / np.linalg.norm(P0)
+        if not relP <= tol["P"]:
+            diffs.append(f"P: relative difference {relP:.2g}")
     was = (saved.get("verification") or {}).get("verdict")
     ver = d.verification
     if ver is not None and not ver.ok:

@@ -16,6 +16,7 @@ Version history
 from __future__ import annotations
 
 import json
+import re
 from typing import Any
 
 import msgspec
@@ -323,6 +324,14 @@ def decode_project(data: bytes | str, where: str = "project") -> Project:
         raise SpecError(f"{where}: not UTF-8 text (byte {err.start})") from None
     try:
         obj = json.loads(text, parse_constant=_reject_constant)
+    except SpecError as err:  # NaN / Infinity: say where it stands
+        m = re.search(r"-?Infinity|NaN", text)
+        at = ""
+        if m is not None:
+            line = text.count("\n", 0, m.start()) + 1
+            col = m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1
+            at = f" line {line} column {col}:"
+        raise SpecError(f"{where}:{at} {err}") from None
     except json.JSONDecodeError as err:
         raise SpecError(
             f"{where}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"

@@ -166,7 +166,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--out", help="trajectory JSON to write")
     tr.add_argument(
-        "--budget", type=float, default=1.0, help="optimiser budget [s] (default 1)"
+        "--budget",
+        type=float,
+        default=None,
+        help="optimiser budget [s] (default 1; with --optimise only)",
     )
     return p
 
@@ -416,6 +419,7 @@ def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
         )
     if args.t_end is not None and not 0 < args.t_end <= 600:
         raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
+    _in_process(args, "a Ballbot run")
     bd = _ballbot_design(scene, args)
     gina = args.governor != "none"
     tr = run_ballbot(bd, scene.set_points, gina=gina, t_end=args.t_end)  # type: ignore[attr-defined,arg-type]
@@ -601,9 +605,22 @@ def _is_tracking(spec: object) -> bool:
     return isinstance(spec, TrackingScene)
 
 
+def _in_process(args: argparse.Namespace, what: str) -> None:
+    """SpecError for --scheduler/--workers where ``what`` runs in this process
+    only (the option would be ignored)."""
+    choice = str(getattr(args, "scheduler", "none") or "none").strip().lower()
+    if choice != "none" or getattr(args, "workers", 2) != 2:
+        raise SpecError(
+            f"--scheduler/--workers: {what} runs in this process (no batch work "
+            "to distribute); leave them out"
+        )
+
+
 def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
     """``tsstudio simulate`` of a tracking preset: a LISA-GINA run (Ch. 10-12)."""
     from tsstudio.tracking.lisa_gina import settling_time
+
+    _in_process(args, "a tracking run")
 
     if args.governor not in (None, "optimal", "none"):
         raise SpecError(
@@ -723,6 +740,13 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_UNVERIFIED
+    if not np.isfinite(settle):
+        print(
+            "tsstudio: warning: the error was not removed within the run "
+            f"(t_end = {float(tr.t[-1]):g} s)",
+            file=sys.stderr,
+        )
+        return EXIT_UNVERIFIED
     return EXIT_OK if not tr.failure else EXIT_UNVERIFIED
 
 
@@ -734,7 +758,7 @@ def _not_trajectory(spec: object, arg: str, what: str) -> None:
     if isinstance(spec, TrajectoryScene):
         raise SpecError(
             f"SPEC {arg!r}: a trajectory preset (Ch. 8), nothing to {what}; "
-            f"use 'tsstudio trajectory {arg}'"
+            f"use 'tsstudio trajectory {getattr(spec, 'name', '') or arg}'"
         )
     if isinstance(spec, TrackingScene) and what != "simulate":
         raise SpecError(
@@ -756,7 +780,11 @@ def _single(spec: object, arg: str, what: str) -> None:
         )
     if not isinstance(spec, DesignSpec):
         kind = (
-            "a scene without an LMI design" if _is_scene(spec) else "a switched design"
+            "a scene without an LMI design"
+            if _is_scene(spec)
+            else "a Ballbot scene (three units)"
+            if _is_ballbot(spec)
+            else "a switched design"
         )
         raise SpecError(
             f"SPEC {arg!r}: {kind}; '{what}' takes a single design "
@@ -778,10 +806,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from tsstudio.storage.validate import design_to_json, load_spec, spec_to_json
     from tsstudio.synthesis.sweep import Sweep, parse_param, run_sweep
 
-    spec = _overrides(load_spec(args.spec), args)
+    spec = load_spec(args.spec)
     _single(spec, args.spec, "sweep")
+    spec = _overrides(spec, args)
     name, values = parse_param(args.param, spec)
-    paths = _sweep_paths(args.out) if args.out else None
+    paths = _sweep_paths(args.out) if args.out is not None else None
     with _cluster(args) as client:
         where = (
             "in this process"
@@ -796,12 +825,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if paths is not None:
         csv_path, json_path = paths
         rows = sweep.rows()
-        try:
-            write_csv(csv_path, Sweep.COLUMNS, rows)
-        except OSError as err:
-            raise SpecError(
-                f"--out {str(csv_path)!r}: cannot write: {err.strerror}"
-            ) from None
+        # the JSON first: a refused write leaves both files as they were
         _write_json(
             str(json_path),
             {
@@ -825,6 +849,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 ],
             },
         )
+        try:
+            write_csv(csv_path, Sweep.COLUMNS, rows)
+        except OSError as err:
+            raise SpecError(
+                f"--out {str(csv_path)!r}: cannot write: {err.strerror}"
+            ) from None
 
     def fmt(v: float) -> str:
         return f"{v:.6g}" if np.isfinite(v) else "-"
@@ -846,6 +876,37 @@ def _out_name(path: str) -> None:
     """SpecError for an --out without a file name ('' or a folder)."""
     if not path or not Path(path).name or path.endswith(("/", "\\")):
         raise SpecError(f"--out {path!r}: needs a file name")
+
+
+def _out_file(path: str) -> None:
+    """SpecError, before any work, for an --out file that cannot be written: no
+    file name, an existing folder, or a folder on the way that is a file."""
+    _out_name(path)
+    p = Path(path)
+    if p.is_dir():
+        raise SpecError(f"--out {path!r}: is a folder; give a file name")
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise SpecError(f"--out {path!r}: {str(parent)!r} is not a folder")
+            break
+
+
+def _check_out(args: argparse.Namespace) -> None:
+    """Every command's --out checked before it runs (nothing is computed for an
+    output that could not be written)."""
+    out = getattr(args, "out", None)
+    if args.cmd == "export":
+        if not out:
+            raise SpecError(f"--out {out!r}: needs a folder name")
+        if Path(out).exists() and not Path(out).is_dir():
+            raise SpecError(f"--out {out!r}: exists and is not a folder")
+    elif args.cmd == "sweep":
+        if out is not None:
+            for p in _sweep_paths(out):
+                _out_file(str(p))
+    elif out is not None:
+        _out_file(out)
 
 
 def _write_json(path: str, obj: object) -> Path:
@@ -1193,15 +1254,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
 
 def _write_trajectory(path: str, obj: object) -> None:
-    """The trajectory JSON at ``path`` (its folder must exist)."""
-    import json
-
-    _out_name(path)
-    try:
-        Path(path).write_text(json.dumps(obj))
-    except OSError as err:
-        raise SpecError(f"--out {path!r}: cannot write: {err.strerror}") from None
-    print(f"wrote        {path}")
+    """The trajectory JSON at ``path``, written as every --out is (atomic)."""
+    print(f"wrote        {_write_json(path, obj)}")
 
 
 def _cmd_trajectory(args: argparse.Namespace) -> int:
@@ -1215,8 +1269,11 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
             f"SPEC {args.spec!r}: not a trajectory preset "
             f"({', '.join(trajectory_names())})"
         )
-    if not (np.isfinite(args.budget) and 0.0 < args.budget <= 600.0):
-        raise SpecError(f"--budget = {args.budget:g} s: must be in (0, 600] s")
+    if args.budget is not None and not args.optimise:
+        raise SpecError("--budget: the optimiser's budget, given without --optimise")
+    budget = 1.0 if args.budget is None else args.budget
+    if not (np.isfinite(budget) and 0.0 < budget <= 600.0):
+        raise SpecError(f"--budget = {budget:g} s: must be in (0, 600] s")
     if args.out is not None:
         _out_name(args.out)
     pre = get_preset(args.spec)
@@ -1228,7 +1285,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
             "optimise (its BISECT time is already on the limit)"
         )
     t_start = time.perf_counter()
-    p = plan(scene, optimise=args.optimise, budget=args.budget)
+    p = plan(scene, optimise=args.optimise, budget=budget)
     elapsed = time.perf_counter() - t_start
     print(pre.title)
     print(f"method       {p.method}")
@@ -1271,6 +1328,7 @@ def main(argv: list[str] | None = None) -> int:
     warnings.filterwarnings("ignore", module="cvxpy")
     args = _parser().parse_args(argv)
     try:
+        _check_out(args)
         if args.cmd == "presets":
             from tsstudio.presets import preset_names
 

@@ -291,7 +291,10 @@ def test_unwritable_out(tmp_path, capsys):
     )
     assert code == 2
     err = capsys.readouterr().err
-    assert "--out" in err and "cannot write" in err and err.count("\n") == 1
+    # refused before any work: a file stands where a folder is needed
+    assert err == f"tsstudio: error: --out {str(blocker / 'x.json')!r}: " + (
+        f"{str(blocker)!r} is not a folder\n"
+    )
 
 
 def test_simulate_writes_the_trace_json(tmp_path):

@@ -112,7 +112,9 @@ def test_vtol_evasive(tmp_path, capsys) -> None:  # noqa: ANN001
             ["trajectory", "ballbot/waypoints", "--optimise", "--budget", "0"],
             "--budget",
         ),
-        (["trajectory", "ballbot/waypoints", "--out", "/no/such/dir/t.json"], "--out"),
+        # a file where the folder should be (a missing folder is made, as for
+        # every command's --out)
+        (["trajectory", "ballbot/waypoints", "--out", f"{__file__}/t.json"], "--out"),
     ],
 )
 def test_errors(argv, field, capsys) -> None:  # noqa: ANN001

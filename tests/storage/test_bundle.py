@@ -121,3 +121,46 @@ def test_export_refuses_a_non_empty_folder(tmp_path, capsys):
     with pytest.raises(SpecError, match="no manifest"):
         verify_bundle(tmp_path)
     assert main(["verify-bundle", str(Path(tmp_path) / "nothing")]) == 2
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        ("rm project.json", "project.json: missing, nothing to reproduce"),
+        ("det_Q str", "design.json: det_Q = '3.1', not a positive number"),
+        ("det_Q gone", "design.json: det_Q = None, not a positive number"),
+        ("det_Q zero", "design.json: det_Q = 0, not a positive number"),
+        ("not json", "design.json: not JSON (JSONDecodeError), nothing compared"),
+    ],
+)
+def test_an_edited_bundle_is_a_difference_never_a_crash(
+    bundle, tmp_path, capsys, edit, expected
+):
+    bad = tmp_path / "edited"
+    shutil.copytree(bundle, bad)
+    d = json.loads((bad / "design.json").read_text())
+    if edit == "rm project.json":
+        (bad / "project.json").unlink()
+    elif edit == "not json":
+        (bad / "design.json").write_text("{not json")
+    else:
+        if edit == "det_Q gone":
+            del d["det_Q"]
+        else:
+            d["det_Q"] = "3.1" if edit == "det_Q str" else 0
+        (bad / "design.json").write_text(json.dumps(d))
+    assert main(["verify-bundle", str(bad)]) == 4
+    out = capsys.readouterr().out
+    assert out.startswith("NOT reproduced:") and f"  - {expected}" in out
+
+
+def test_export_checks_out_before_any_work(tmp_path, capsys):
+    f = tmp_path / "a-file.json"
+    f.write_text("keep")
+    assert main(["export", "textbook/ex-3.2.2", "--out", str(f)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"tsstudio: error: --out {str(f)!r}: exists and is not a folder"
+    )
+    assert f.read_text() == "keep"
+    assert main(["export", "textbook/ex-3.2.2", "--out", ""]) == 2
+    assert "--out '': needs a folder name" in capsys.readouterr().err
