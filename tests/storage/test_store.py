@@ -1,5 +1,6 @@
 """The project store: atomic saves, history, names, confinement, crashes, autosave."""
 
+import math
 import os
 import random
 import signal
@@ -182,3 +183,18 @@ def test_saves_killed_at_random_moments_never_lose_the_project(tmp_path):
     assert last > 0
     for v in st.versions("crash"):
         decode_project(v.read_bytes())  # the history is intact too
+
+
+def test_a_failed_atomic_write_leaves_no_temp_file(tmp_path):
+    from tsstudio.storage.store import atomic_write, write_json
+
+    target = tmp_path / "taken"
+    target.mkdir()  # os.replace onto a folder fails after the data is written
+    with pytest.raises(OSError):
+        atomic_write(target, b"data")
+    assert [p.name for p in tmp_path.iterdir()] == ["taken"]
+    assert list(target.iterdir()) == []
+    # strict JSON: NaN and infinities are written as null
+    out = write_json(tmp_path / "n.json", {"a": float("nan"), "b": [1.0, -math.inf]})
+    text = out.read_text().replace(" ", "").replace("\n", "")
+    assert text == '{"a":null,"b":[1.0,null]}'
