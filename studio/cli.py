@@ -169,7 +169,8 @@ def _parser() -> argparse.ArgumentParser:
         "--budget",
         type=float,
         default=None,
-        help="optimiser budget [s] (default 1; with --optimise only)",
+        help="the optimiser's search budget [s] (default 1; with --optimise only; "
+        "the final re-timing of the best point comes on top)",
     )
     return p
 
