@@ -227,6 +227,10 @@ class StudioUI:
         for holder in self._holders.values():
             holder.remove()
         self._holders = {}
+        # the removed panels' widgets: no job view may draw into them (the new
+        # panels bind their own; a view with none only keeps its state)
+        for v in self._views.values():
+            v.controls = None
         self.da.units = self.session.plant_info().state_units
         for label, _ in TABS:
             with self.tab[label]:
