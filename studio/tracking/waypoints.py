@@ -445,8 +445,8 @@ def bisect_time(
     d = 0
     factor = 2.0
     turned = False
-    tried = [(float(np.max(r)), t, r)]
-    while np.max(r) > band[1]:
+    tried = [(float(_worst(r)), t, r)]
+    while _worst(r) > band[1]:
         if d >= max_doublings:
             if not turned:
                 # the first direction never got feasible: search the other one
@@ -466,7 +466,7 @@ def bisect_time(
             )
         r_next = ratio_of(t * factor)
         evals += 1
-        if d == 0 and not turned and np.max(r_next) > np.max(r):
+        if d == 0 and not turned and _worst(r_next) > _worst(r):
             # a piece that starts moving (replanning) gets worse when longer: its
             # fixed start derivatives scale with T^k; search shorter durations
             # first (the other direction follows if this one fails)
@@ -476,13 +476,13 @@ def bisect_time(
         t *= factor
         r = r_next
         d += 1
-        tried.append((float(np.max(r)), t, r))
+        tried.append((float(_worst(r)), t, r))
     best, best_r = t, r
     for k in range(1, chi + 1):
         if k > 1:
             r = ratio_of(t)
             evals += 1
-        peak = float(np.max(r))
+        peak = float(_worst(r))
         kept = peak <= band[1]
         if kept and t <= best:
             best, best_r = t, r
@@ -497,16 +497,39 @@ def bisect_time(
 # Algorithm 8.2.1
 
 
+WAYPOINT_MAX = 1e5
+"""|waypoint coordinate| bound [m] (100 km: beyond every plant's workspace here, and
+far below where the polynomial pieces' arithmetic overflows)."""
+
+
+def _worst(r: Array) -> float:
+    """The largest limit use, inf where any is NaN (an overflowed piece is not
+    feasible: ``NaN > 1`` is False)."""
+    r = np.asarray(r, dtype=float)
+    return float(np.inf) if np.isnan(r).any() else float(np.max(r))
+
+
 def check_waypoints(waypoints: Array, m: int) -> Array:
-    """(w + 1, m) finite waypoints, no two equal in a row, else a SpecError
-    naming ``waypoints[i][j]`` or ``waypoints[i]``."""
+    """(w + 1, m) finite waypoints within ``WAYPOINT_MAX``, no two equal in a row,
+    else a SpecError naming ``waypoints[i][j]`` or ``waypoints[i]``."""
     W = np.asarray(waypoints, dtype=float)
     if W.ndim != 2 or W.shape[1] != m or W.shape[0] < 2:
-        raise SpecError(f"waypoints: shape must be (w + 1 >= 2, {m}), got {W.shape}")
+        raise SpecError(
+            f"waypoints: need at least 2 waypoints of {m} coordinates, got "
+            f"{W.shape[0] if W.ndim == 2 else 'none'}"
+            + ("" if W.ndim == 2 and W.shape[1] == m else f" of shape {W.shape}")
+        )
     bad = np.argwhere(~np.isfinite(W))
     if bad.size:
         i, j = bad[0]
         raise SpecError(f"waypoints[{i}][{j}]: must be a finite number, got {W[i, j]}")
+    far = np.argwhere(np.abs(W) > WAYPOINT_MAX)
+    if far.size:
+        i, j = far[0]
+        raise SpecError(
+            f"waypoints[{i}][{j}] = {W[i, j]:g}: must lie in "
+            f"[-{WAYPOINT_MAX:g}, {WAYPOINT_MAX:g}]"
+        )
     for i in range(1, W.shape[0]):
         if np.all(W[i] == W[i - 1]):
             raise SpecError(

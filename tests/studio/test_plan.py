@@ -155,7 +155,7 @@ def test_replan_continues_the_plan() -> None:
     [
         ([[0.0, 0.0], [np.nan, 1.0]], r"waypoints\[1\]\[0\]: must be a finite number"),
         ([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0]], r"waypoints\[2\]: equal"),
-        ([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], r"waypoints: shape"),
+        ([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], r"waypoints: need .* of shape \(2, 3\)"),
     ],
 )
 def test_bad_waypoints_name_the_field(waypoints, field) -> None:  # noqa: ANN001

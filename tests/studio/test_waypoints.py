@@ -101,8 +101,10 @@ def test_bad_waypoints_name_the_field() -> None:
     W = np.insert(BALLBOT_WAYPOINTS, 3, BALLBOT_WAYPOINTS[2], axis=0)
     with pytest.raises(SpecError, match=r"waypoints\[3\].*equal"):
         algorithm_821(plant, W)
-    with pytest.raises(SpecError, match="waypoints: shape"):
+    with pytest.raises(SpecError, match="waypoints: need at least 2 waypoints of 2 "):
         algorithm_821(plant, BALLBOT_WAYPOINTS[:, :1])
+    with pytest.raises(SpecError, match="of 2 coordinates, got 1$"):
+        algorithm_821(plant, BALLBOT_WAYPOINTS[:1])
 
 
 def test_unreachable_constraint_names_it() -> None:

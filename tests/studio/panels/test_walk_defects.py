@@ -22,3 +22,35 @@ def test_a_ballbot_preset_after_one_without_a_design_panel_builds(make_ui, first
     assert ui.job_view("synthesis").controls is not None  # bound to the new panel
     ui.choose("pendulum/exp-1")  # and back to a set-point preset
     assert ui.session.ballbot is None and ui.synthesis is not None
+
+
+@pytest.mark.parametrize(
+    ("preset", "W"),
+    [
+        ("ballbot/waypoints", [[-2, 0], [0, 4], [1e300, 10], [10, 5], [12, 0]]),
+        ("pendulum/trajectory", [[0.0], [1e300]]),
+        ("vtol/evasive-trajectory", [[100, 100], [1e300, 100]]),
+    ],
+)
+def test_a_far_waypoint_is_refused_naming_it(preset, W):
+    # was: accepted, planned with every peak use NaN (NaN > 1 is False in BISECT)
+    from tsstudio.errors import SpecError
+    from tsstudio.presets import get_preset
+    from tsstudio.tracking.plan import plan
+
+    i = next(k for k, w in enumerate(W) if 1e300 in w)
+    j = W[i].index(1e300)
+    want = rf"waypoints\[{i}\]\[{j}\] = 1e\+300: must lie in \[-100000, 100000\]"
+    with pytest.raises(SpecError, match=want):
+        plan(get_preset(preset).spec, W)
+
+
+def test_bisect_counts_an_overflowed_piece_as_infeasible():
+    import numpy as np
+
+    from tsstudio.errors import SpecError
+    from tsstudio.tracking.waypoints import bisect_time
+
+    # a ratio that is NaN at every duration: never feasible, so "unreachable"
+    with pytest.raises(SpecError, match="unreachable"):
+        bisect_time(lambda t: np.array([np.nan, 0.5]), ("a", "b"), T0=20.0)
