@@ -392,6 +392,7 @@ def generate(ctx: StudioContext, h: TrajectoryHandles) -> bool:
 def optimise(ctx: StudioContext, h: TrajectoryHandles) -> None:
     """Optimise (the Ballbot): ``plan(optimise=True)`` as a job; its result is
     shown when it arrives (a refusal as Generate's)."""
+    base = ctx.session.trajectory  # what the table showed when Optimise was pressed
     scene = apply_constraints(ctx, h)
     if scene is None:
         return
@@ -401,13 +402,26 @@ def optimise(ctx: StudioContext, h: TrajectoryHandles) -> None:
         progress("optimising", 0.1)
         return _plan(scene, optimise=True)
 
+    def enable() -> None:
+        if h.optimise is not None and ctx.session.trajectory is not None:
+            h.optimise.disabled = False
+
     def done(plan: Any) -> None:
         if ctx.session.trajectory is None or ctx.session.trajectory.kind != scene.kind:
             return  # the preset changed meanwhile
+        enable()
+        if ctx.session.trajectory is not base:
+            # a waypoint or constraint applied meanwhile: it stays, the result goes
+            h.status.content = (
+                "optimiser result dropped: the waypoints or constraints changed "
+                "while it ran; Optimise again to optimise these"
+            )
+            return
         _commit(ctx, h, scene, plan, f"optimised: {plan.method}")
         reset_limits(ctx, h)
 
     def failed(err: BaseException) -> None:
+        enable()
         if isinstance(err, SpecError):
             reset_limits(ctx, h)
             _refuse(ctx, h, "Optimisation refused", err)
@@ -420,6 +434,9 @@ def optimise(ctx: StudioContext, h: TrajectoryHandles) -> None:
         )
     except Busy as err:
         _refuse(ctx, h, "Cannot optimise", err)
+        return
+    if h.optimise is not None:
+        h.optimise.disabled = True  # one optimisation at a time
 
 
 def replan(ctx: StudioContext, h: TrajectoryHandles, t: float | None = None) -> bool:

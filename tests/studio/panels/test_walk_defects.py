@@ -54,3 +54,20 @@ def test_bisect_counts_an_overflowed_piece_as_infeasible():
     # a ratio that is NaN at every duration: never feasible, so "unreachable"
     with pytest.raises(SpecError, match="unreachable"):
         bisect_time(lambda t: np.array([np.nan, 0.5]), ("a", "b"), T0=20.0)
+
+
+def test_an_edit_during_optimise_stays_and_the_result_is_dropped(make_ui):
+    # was: the optimiser's result overwrote the waypoint applied while it ran
+    from tests.helpers import wait_for
+    from tsstudio.panels import trajectory as panel
+
+    ui = make_ui("ballbot/waypoints")
+    h = ui.sim
+    panel.optimise(ui, h)
+    assert h.optimise.disabled  # one optimisation at a time
+    assert panel.move_waypoint(ui, h, 2, (6.0, 8.0))
+    wait_for(lambda: "optimiser result dropped" in h.status.content, timeout=60)
+    assert ui.session.trajectory.waypoints[2] == (6.0, 8.0)
+    shown = ui.session.trajectory_plan  # the plan before, marked stale, or none
+    assert shown is None or not shown.method.startswith("optimiser")
+    assert not h.optimise.disabled
