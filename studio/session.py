@@ -214,6 +214,9 @@ class Session:
     ) -> None:
         self.lock = threading.RLock()
         self.store = store
+        self.choices = 0
+        """How many presets were chosen: a job's result is shown only in the
+        choice it was started in (a preset left and chosen again is a new one)."""
         self.name: str | None = None
         """The project's name in the store (None: not saved yet)."""
         self.undo_stack: list[DesignSpec] = []
@@ -310,6 +313,7 @@ class Session:
             )
         with self.lock:
             self._push()
+            self.choices += 1
             self.preset = preset
             kind = acc_kind(preset)
             self.ballbot = ballbot_variant(preset)

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 import viser
 
 from tsstudio.errors import SpecError
-from tsstudio.jobs import Busy
+from tsstudio.jobs import Busy, Cancelled
 from tsstudio.panels.playback import add_player_controls
 from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
 from tsstudio.scene.tracking import (
@@ -113,6 +113,7 @@ class TrackingHandles:
     clock: viser.GuiMarkdownHandle
     readout: viser.GuiMarkdownHandle
     shown: dict[str, Any] = field(default_factory=dict)
+    cancel: viser.GuiButtonHandle | None = None
 
 
 # -- texts ---------------------------------------------------------------------------
@@ -335,15 +336,19 @@ def prepare(ctx: StudioContext) -> None:
         _ready(ctx, s.tracking_scenario)
         return
 
+    token = s.choices
+
     def work(progress: Any) -> Any:
         progress("preparing the scenario", 0.1)
         return _ensure_scenario(ctx, scene)
 
     def done(sc: Any) -> None:
-        if ctx.session.tracking is scene:
+        if ctx.session.tracking is scene and ctx.session.choices == token:
             _ready(ctx, sc)
 
     def failed(err: BaseException) -> None:
+        if isinstance(err, Cancelled) or ctx.session.choices != token:
+            return  # the preset was left meanwhile: nothing failed here
         h = _handles(ctx)
         if h is not None:
             h.status.content = f"⚠ the scenario failed: {type(err).__name__}: {err}"
@@ -420,15 +425,29 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
         return False
     allocation = ALLOCATIONS[h.allocation.value]
     gina = bool(h.gina.value)
-    h.status.content = f"running ({allocation}, GINA {'on' if gina else 'off'}) ..."
+    token = s.choices
 
     def work(progress: Any) -> Any:
         progress("tracking run", 0.1)
-        return sc.run(allocation=allocation, governor=gina, e0=e0)
+        end = float(sc.t_end)
+
+        def check(t: float, e: Any) -> str:
+            progress("tracking run", 0.1 + 0.9 * min(1.0, t / end))  # Cancel
+            return ""
+
+        return sc.simulate(sc.controller(allocation), gina, e0, stop_when=check)
+
+    def idle(hh: TrackingHandles | None) -> None:
+        """Run enabled and Cancel disabled again (this choice's panel only)."""
+        if hh is not None and ctx.session.choices == token:
+            hh.run.disabled = False
+            if hh.cancel is not None:
+                hh.cancel.disabled = True
 
     def done(trace: Any) -> None:
-        if ctx.session.tracking is not scene:
+        if ctx.session.tracking is not scene or ctx.session.choices != token:
             return  # the preset changed meanwhile
+        idle(_handles(ctx))
         old = ctx.session.tracking_trace
         prev = None if old is None else run_key(sc, old)
         with ctx.session.lock:
@@ -445,10 +464,15 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
                 )
 
     def failed(err: BaseException) -> None:
+        if ctx.session.choices != token:
+            return  # the preset was left meanwhile
         hh = _handles(ctx)
         if hh is None:
             return
-        if isinstance(err, SpecError):
+        idle(hh)
+        if isinstance(err, Cancelled):
+            hh.status.content = "run cancelled — nothing changed"
+        elif isinstance(err, SpecError):
             _refuse(ctx, hh, "Run refused", err)
         else:
             hh.status.content = f"⚠ the run stopped: {type(err).__name__}: {err}"
@@ -460,6 +484,10 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
     except Busy as err:
         _refuse(ctx, h, "Cannot run", err)
         return False
+    h.status.content = f"running ({allocation}, GINA {'on' if gina else 'off'}) ..."
+    h.run.disabled = True  # one run at a time; Cancel stops it within a step
+    if h.cancel is not None:
+        h.cancel.disabled = False
     return True
 
 
@@ -648,6 +676,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
         )
         e0_folder = gui.add_folder("Initial error e0 = x_T − x (SI)")
         run_b = gui.add_button("Run tracking", disabled=True)
+        cancel_b = gui.add_button("Cancel run", disabled=True)
         status = gui.add_markdown("preparing the scenario ...")
     with gui.add_folder("Result"):
         result = gui.add_markdown("no run yet")
@@ -655,10 +684,11 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
         readout = gui.add_markdown("plant: — (Run first)")
     h = TrackingHandles(
         summary, allocation, gina, e0_folder, {}, run_b, status, result,
-        pc.play, pc.time, pc.speed, pc.clock, readout,
+        pc.play, pc.time, pc.speed, pc.clock, readout, cancel=cancel_b,
     )  # fmt: skip
     ctx.player.speed = float(pc.speed.value.rstrip("x"))
     run_b.on_click(lambda _: run(ctx, h))
+    cancel_b.on_click(lambda _: ctx.compute.jobs.cancel())
     return h
 
 

@@ -71,3 +71,31 @@ def test_an_edit_during_optimise_stays_and_the_result_is_dropped(make_ui):
     shown = ui.session.trajectory_plan  # the plan before, marked stale, or none
     assert shown is None or not shown.method.startswith("optimiser")
     assert not h.optimise.disabled
+
+
+def test_a_tracking_run_can_be_cancelled_and_a_left_preset_shows_nothing(make_ui):
+    # was: no Cancel, Run enabled during a run, the run not cancellable (a later
+    # job on another preset was "busy"), "the scenario failed: Cancelled" and a
+    # run started before leaving the preset shown after coming back
+    from tests.helpers import wait_for
+    from tsstudio.panels import tracking as panel
+
+    ui = make_ui("vtol/evasive")
+    h = ui.sim
+    wait_for(lambda: not h.run.disabled, timeout=120)
+    h.e0["e_x"].value = "-10"
+    assert panel.run(ui, h)
+    assert h.run.disabled and not h.cancel.disabled
+    h.cancel.value = True  # a click
+    wait_for(lambda: "run cancelled" in h.status.content, timeout=30)
+    assert not h.run.disabled and h.cancel.disabled
+    assert ui.session.tracking_trace is None
+    # a run, the preset left and chosen again at once: nothing of it is shown
+    assert panel.run(ui, h)
+    ui.choose("vtol/evasive-small")
+    ui.choose("vtol/evasive")
+    wait_for(lambda: not ui.compute.jobs.busy(), timeout=120)
+    h = ui.sim
+    wait_for(lambda: not h.run.disabled, timeout=120)
+    assert ui.session.tracking_trace is None
+    assert "failed" not in h.status.content and "Cancelled" not in h.status.content
