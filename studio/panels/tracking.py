@@ -255,10 +255,11 @@ def result_text(
             "this DA (the shifted set point e_t* never reached zero)"
         )
     settle, tol = key["settling"], key["tolerance"]
+    after = f"**{settle:.3f} s**" if math.isfinite(settle) else "**never**"
     lines += [
         "",
         f"position error |{', '.join(names)}| within {tol:.3g} m (1 % of its "
-        f"start) for good after **{_num(settle, '.3f')} s**",
+        f"start) for good after {after}",
     ]
     if not math.isfinite(settle):
         lines += [
@@ -410,6 +411,24 @@ def read_e0(h: TrackingHandles) -> tuple[float, ...]:
     return tuple(out)
 
 
+def check_start(sc: Any, e0: tuple[float, ...], names: tuple[str, ...]) -> None:
+    """SpecError naming ``e0[name]`` and its range when the start x = x_T(0) - e0
+    lies beyond a state's failure bound (the VTOL rolled over, the rod fell):
+    such a run fails at t = 0 and says nothing about GINA."""
+    bounds = getattr(sc, "state_bounds", None)
+    if bounds is None:
+        return
+    xT0 = [float(v) for v in sc.x_T[0]]
+    for i, (name, e, b) in enumerate(zip(names, e0, bounds, strict=False)):
+        b = float(b)
+        if math.isfinite(b) and not abs(xT0[i] - e) <= b:
+            raise SpecError(
+                f"e0['{name}'] = {e:g}: must lie in [{xT0[i] - b:.4g}, "
+                f"{xT0[i] + b:.4g}] (the start x = x_T(0) - e0 within the plant's "
+                f"bound |x| <= {b:.4g}, beyond which the run fails at once)"
+            )
+
+
 def run(ctx: StudioContext, h: TrackingHandles) -> bool:
     """Run: ``scenario.run`` with the panel's allocation, GINA and e0 as a job;
     False (and a message, nothing changed) if e0 is refused or a job runs."""
@@ -420,6 +439,7 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
         return False
     try:
         e0 = read_e0(h)
+        check_start(sc, e0, tuple(h.e0))
     except SpecError as err:
         _refuse(ctx, h, "Initial error refused", err)
         return False
@@ -619,7 +639,9 @@ def show_plots(gui: viser.GuiApi, p: PlotsPanel, sc: Any, tr: Any) -> None:
     c1 = tr.c_one_time()
     plots["c"] = (
         "c",
-        "GINA c(t)" + (f" (c = 1 at {c1:.3f} s)" if math.isfinite(c1) else ""),
+        "c(t): GINA off (the desired error 0 at once)"
+        if not tr.governor
+        else "GINA c(t)" + (f" (c = 1 at {c1:.3f} s)" if math.isfinite(c1) else ""),
         t,
         (tr.c,),
         ({"label": "c", "stroke": "#ff7f0e", "width": 2},),

@@ -202,6 +202,7 @@ def test_pendulum_static_without_gina_and_ballbot(make_ui):
     np.testing.assert_allclose(tr.e[0], [0, 0.8, 0, 0])
     np.testing.assert_allclose(tr.peaks["u"], want.peaks["u"], rtol=1e-12)
     assert "GINA off" in h.result.content and "thesis-reported" not in h.result.content
+    assert ui.plots["c"].title == "c(t): GINA off (the desired error 0 at once)"
     assert f"| u | {want.peaks['u'][0]:.4g} |" in h.result.content
     view = ui.tracking_view
     assert view.kind == "pendulum" and view.da is not None

@@ -99,3 +99,25 @@ def test_a_tracking_run_can_be_cancelled_and_a_left_preset_shows_nothing(make_ui
     wait_for(lambda: not h.run.disabled, timeout=120)
     assert ui.session.tracking_trace is None
     assert "failed" not in h.status.content and "Cancelled" not in h.status.content
+
+
+@pytest.mark.parametrize(
+    ("preset", "field", "value", "rng"),
+    [
+        ("pendulum/tracking", "e_phi", "3", "[-1.571, 1.571]"),
+        ("vtol/evasive", "e_theta", "2", "[-1.571, 1.571]"),
+    ],
+)
+def test_a_start_beyond_the_plants_bound_is_refused(make_ui, preset, field, value, rng):
+    # was: accepted; the run failed at t = 0 and the result blamed GINA
+    from tests.helpers import wait_for
+    from tsstudio.panels import tracking as panel
+
+    ui = make_ui(preset)
+    h = ui.sim
+    wait_for(lambda: not h.run.disabled, timeout=120)
+    h.e0[field].value = value
+    assert not panel.run(ui, h)
+    assert f"e0['{field}'] = {value}: must lie in {rng}" in h.status.content
+    assert ui.session.tracking_trace is None and not h.run.disabled
+
