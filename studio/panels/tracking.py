@@ -246,6 +246,14 @@ def result_text(
     c1 = tr.c_one_time()
     if not tr.governor:
         lines.append("GINA off: no c(t)")
+        if sc.name == "vtol/evasive" and not tr.failure:
+            lines += [
+                "",
+                "thesis-reported: unstable without GINA (Sec. 12.3); this run does "
+                "not diverge on the reconstructed model (docs/decisions.md §11.g "
+                "item 7): the governor's role shows as the guarantee it restores "
+                "(the start lies outside the DA), not as a fall here",
+            ]
     elif math.isfinite(c1):
         ref = f" (thesis-reported {THESIS_C_ONE_TIME['vtol']:g} s)" if thesis else ""
         lines.append(f"**c = 1 at {c1:.3f} s**{ref}")

@@ -298,6 +298,10 @@ def test_warnings_c_never_one_not_settled_refuted_and_the_previous_run():
     assert panel.key_line(key).startswith("allocation lisa, GINA on, c = 1 at 5.000 s")
     assert panel.band_name("static") == "static (2.50)"
     assert panel.band_name("lisa") == "LISA (10.4)"
+    # GINA off on the thesis's VTOL run: the thesis's "unstable" beside this run
+    off = panel.result_text(_fake(), _trace(e0, governor=False))
+    assert "thesis-reported: unstable without GINA (Sec. 12.3)" in off
+    assert "for good after **never**" in slow
 
 
 def test_e0_beyond_the_range_is_refused_naming_the_field():
