@@ -696,7 +696,9 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
     """The Run tab of a tracking scene: the summary, allocation, GINA, e0, Run,
     the result, the player and the read-out."""
     with gui.add_folder("Scenario"):
-        summary = gui.add_markdown("preparing the scenario (1-5 s) ...")
+        summary = gui.add_markdown(
+            "preparing the scenario (its error DA: seconds) ..."
+        )
     with gui.add_folder("Run"):
         allocation = gui.add_dropdown(
             "Allocation", options=tuple(ALLOCATIONS), initial_value="LISA (10.4)"

@@ -354,7 +354,7 @@ def apply_constraints(ctx: StudioContext, h: TrajectoryHandles) -> Any | None:
         try:
             v = float(text)
         except ValueError:
-            why = "must be a number"
+            why = f"must be a number in ({lo:g}, {hi:g}{']' if closed else ')'}"
         else:
             inside = math.isfinite(v) and v > lo and (v <= hi if closed else v < hi)
             why = (
