@@ -269,7 +269,10 @@ def test_table_12_3_only_beside_the_thesis_configuration():
         (_fake(name="ballbot/tracking"), _trace(e0)),
     ):
         text = panel.result_text(sc, tr)
-        assert "Table 12.3" not in text and "thesis-reported" not in text
+        # GINA off: the thesis's "unstable without GINA", not its Table 12.3
+        rest = text.replace("thesis-reported: unstable without GINA", "")
+        assert "Table 12.3" not in text and "thesis-reported" not in rest
+        assert ("unstable without GINA" in text) == (not tr.governor)
         assert "| u_e_demand | 29.1 | 93.3 |" in text
 
 
