@@ -100,13 +100,28 @@ class Player:
         self.trace: Trace | None = None
         self.t = 0.0
         self.speed = 1.0
-        self.playing = False
+        self._playing = False
         self.frame = 0
         self._stop = threading.Event()
+        self._tick = threading.Lock()
+        """Held by the player's thread while it shows one frame."""
         self._thread = threading.Thread(
             target=self._run, daemon=True, name="tsstudio-player"
         )
         self._thread.start()
+
+    @property
+    def playing(self) -> bool:
+        return self._playing
+
+    @playing.setter
+    def playing(self, value: bool) -> None:
+        """Play or pause; a pause returns after the frame in flight (if any) is
+        shown, so no frame of the player follows it (waits at most 0.2 s)."""
+        self._playing = bool(value)
+        waits = not value and threading.current_thread() is not self._thread
+        if waits and self._tick.acquire(timeout=0.2):
+            self._tick.release()
 
     def load(self, trace: Trace) -> None:
         """Play ``trace`` from its start."""
@@ -129,15 +144,16 @@ class Player:
     def _run(self) -> None:
         period = 1.0 / self.fps
         while not self._stop.wait(period):
-            if not self.playing or self.trace is None:
-                continue
-            t = self.t + self.speed * period
-            if t > self.trace.t[-1]:
-                t = 0.0  # loop (teacher's demo)
-            try:
-                self.seek(t)
-            except Exception:  # a frame lost (e.g. a closing client) must not stop it
-                log.debug("player frame skipped", exc_info=True)
+            with self._tick:
+                if not self._playing or self.trace is None:
+                    continue
+                t = self.t + self.speed * period
+                if t > self.trace.t[-1]:
+                    t = 0.0  # loop (teacher's demo)
+                try:
+                    self.seek(t)
+                except Exception:  # a lost frame (a closing client) must not stop it
+                    log.debug("player frame skipped", exc_info=True)
 
     def stop(self) -> None:
         """Stop the player's thread."""
