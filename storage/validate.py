@@ -684,6 +684,12 @@ def design_record(design: Any) -> DesignRecord:
     return msgspec.convert(design_to_json(design), DesignRecord)
 
 
+STATE_MAX = 1e6
+"""|x0_i|, |x_d_i| bound of a scenario (SI units): far beyond every plant's
+range here, and well below where a run's arithmetic overflows (1e300 gave an
+infinite summary)."""
+
+
 def scenario_from_json(obj: Any, spec: DesignSpec) -> Scenario | None:
     """The project's ``scenario`` (or its preset's), validated against the plant.
 
@@ -716,14 +722,21 @@ def scenario_from_json(obj: Any, spec: DesignSpec) -> Scenario | None:
                     raise SpecError(
                         f"scenario.{key}.{k}: unknown; choose from {', '.join(names)}"
                     )
-                out[names.index(k)] = _number(x, f"scenario.{key}.{k}")
+                out[names.index(k)] = _number(
+                    x, f"scenario.{key}.{k}", -STATE_MAX, STATE_MAX
+                )
             return out
         if not isinstance(v, list) or len(v) != n:
             raise SpecError(
                 f"scenario.{key}: need {n} values ({', '.join(names)}) "
                 "or an object state -> value"
             )
-        return np.array([_number(x, f"scenario.{key}[{i}]") for i, x in enumerate(v)])
+        return np.array(
+            [
+                _number(x, f"scenario.{key}[{i}]", -STATE_MAX, STATE_MAX)
+                for i, x in enumerate(v)
+            ]
+        )
 
     kw: dict[str, Any] = {"x0": vec("x0"), "x_d": vec("x_d")}
     if "governor" in sc:

@@ -360,6 +360,14 @@ def test_simulate_scenario_validation(tmp_path, capsys):
     f.write_text(json.dumps({"preset": "textbook/ex-3.2.2"}))
     assert main(["simulate", str(f)]) == 2
     assert "no scenario" in capsys.readouterr().err
+    # an absurd start is refused by name (was: run, with an infinite summary)
+    f.write_text(
+        json.dumps({"preset": "pendulum/exp-1", "scenario": {"x0": {"phi": 1e300}}})
+    )
+    assert main(["simulate", str(f)]) == 2
+    assert "scenario.x0.phi = 1e+300: must be in [-1e+06, 1e+06]" in (
+        capsys.readouterr().err
+    )
 
 
 def test_serve_starts_the_studio_and_reads_the_port_back(tmp_path):
