@@ -138,7 +138,7 @@ def describe(scene: Any) -> str:
 def error_labels(scenario: Any) -> tuple[str, ...]:
     """The e0 fields' names: the error states e = x_T - x in the scenario's
     order (the VTOL's actuator errors last)."""
-    return tuple(n if n.startswith("e_") else f"e_{n}" for n in scenario.state_names)
+    return tuple(scenario.error_names)
 
 
 def _num(v: float, fmt: str = ".4g") -> str:
@@ -419,24 +419,6 @@ def read_e0(h: TrackingHandles) -> tuple[float, ...]:
     return tuple(out)
 
 
-def check_start(sc: Any, e0: tuple[float, ...], names: tuple[str, ...]) -> None:
-    """SpecError naming ``e0[name]`` and its range when the start x = x_T(0) - e0
-    lies beyond a state's failure bound (the VTOL rolled over, the rod fell):
-    such a run fails at t = 0 and says nothing about GINA."""
-    bounds = getattr(sc, "state_bounds", None)
-    if bounds is None:
-        return
-    xT0 = [float(v) for v in sc.x_T[0]]
-    for i, (name, e, b) in enumerate(zip(names, e0, bounds, strict=False)):
-        b = float(b)
-        if math.isfinite(b) and not abs(xT0[i] - e) <= b:
-            raise SpecError(
-                f"e0['{name}'] = {e:g}: must lie in [{xT0[i] - b:.4g}, "
-                f"{xT0[i] + b:.4g}] (the start x = x_T(0) - e0 within the plant's "
-                f"bound |x| <= {b:.4g}, beyond which the run fails at once)"
-            )
-
-
 def run(ctx: StudioContext, h: TrackingHandles) -> bool:
     """Run: ``scenario.run`` with the panel's allocation, GINA and e0 as a job;
     False (and a message, nothing changed) if e0 is refused or a job runs."""
@@ -447,7 +429,7 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
         return False
     try:
         e0 = read_e0(h)
-        check_start(sc, e0, tuple(h.e0))
+        sc.check_e0(e0)  # a start beyond the plant's failure bound
     except SpecError as err:
         _refuse(ctx, h, "Initial error refused", err)
         return False

@@ -947,6 +947,29 @@ class TrackingScenario:
     """(n,) |x_i| beyond which the plant has failed (inf: no bound)."""
 
     @property
+    def error_names(self) -> tuple[str, ...]:
+        """The error states e = x_T - x by name ("e_<state>"), in state order."""
+        return tuple(n if n.startswith("e_") else f"e_{n}" for n in self.state_names)
+
+    def check_e0(self, e0: Array) -> None:
+        """SpecError naming ``e0['e_<state>']`` and its range when the start
+        x = x_T(0) - e0 lies beyond a failure bound ``state_bounds`` (the VTOL
+        rolled over, the rod fell): such a run fails at t = 0 and says nothing
+        about the controller or GINA."""
+        if self.state_bounds is None:
+            return
+        e0 = np.asarray(e0, dtype=float)
+        x0 = self.x_T[0] - e0
+        bounds = np.asarray(self.state_bounds, dtype=float)
+        for i in np.flatnonzero(~(np.abs(x0) <= bounds)):
+            b, xt = float(bounds[i]), float(self.x_T[0, i])
+            raise SpecError(
+                f"e0['{self.error_names[i]}'] = {e0[i]:g}: must lie in "
+                f"[{xt - b:.4g}, {xt + b:.4g}] (the start x = x_T(0) - e0 within the "
+                f"plant's bound |x| <= {b:.4g}, beyond which the run fails at once)"
+            )
+
+    @property
     def lisa_condition(self) -> bool:
         """Thm 11.2.1: the DA's decay is strictly above alpha_L."""
         return bool(self.da.alpha > self.alpha_L)

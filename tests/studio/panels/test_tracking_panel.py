@@ -234,6 +234,7 @@ def _fake(name="vtol/evasive", gain_times=None, verdict="sample-backed"):
     names = ("e_x", "e_x_dot", "e_y", "e_y_dot", "e_theta", "e_theta_dot", "u1", "u2")
     return SimpleNamespace(
         name=name, gain_times=gain_times, verdict=verdict, N=N, state_names=names,
+        error_names=tuple(n if n.startswith("e_") else f"e_{n}" for n in names),
         u_max=np.array([40.0, 250.0]),
     )  # fmt: skip
 
