@@ -112,8 +112,8 @@ class TrackingHandles:
     speed: viser.GuiDropdownHandle
     clock: viser.GuiMarkdownHandle
     readout: viser.GuiMarkdownHandle
+    cancel: viser.GuiButtonHandle
     shown: dict[str, Any] = field(default_factory=dict)
-    cancel: viser.GuiButtonHandle | None = None
 
 
 # -- texts ---------------------------------------------------------------------------
@@ -139,10 +139,6 @@ def error_labels(scenario: Any) -> tuple[str, ...]:
     """The e0 fields' names: the error states e = x_T - x in the scenario's
     order (the VTOL's actuator errors last)."""
     return tuple(scenario.error_names)
-
-
-def _num(v: float, fmt: str = ".4g") -> str:
-    return "—" if not math.isfinite(v) else format(v, fmt)
 
 
 def scenario_text(scenario: Any) -> str:
@@ -451,8 +447,7 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
         """Run enabled and Cancel disabled again (this choice's panel only)."""
         if hh is not None and ctx.session.choices == token:
             hh.run.disabled = False
-            if hh.cancel is not None:
-                hh.cancel.disabled = True
+            hh.cancel.disabled = True
 
     def done(trace: Any) -> None:
         if ctx.session.tracking is not scene or ctx.session.choices != token:
@@ -496,8 +491,7 @@ def run(ctx: StudioContext, h: TrackingHandles) -> bool:
         return False
     h.status.content = f"running ({allocation}, GINA {'on' if gina else 'off'}) ..."
     h.run.disabled = True  # one run at a time; Cancel stops it within a step
-    if h.cancel is not None:
-        h.cancel.disabled = False
+    h.cancel.disabled = False
     return True
 
 
@@ -698,7 +692,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
         readout = gui.add_markdown("plant: — (Run first)")
     h = TrackingHandles(
         summary, allocation, gina, e0_folder, {}, run_b, status, result,
-        pc.play, pc.time, pc.speed, pc.clock, readout, cancel=cancel_b,
+        pc.play, pc.time, pc.speed, pc.clock, readout, cancel_b,
     )  # fmt: skip
     ctx.player.speed = float(pc.speed.value.rstrip("x"))
     run_b.on_click(lambda _: run(ctx, h))
