@@ -630,7 +630,6 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         )
     if args.t_end is not None and not 0 < args.t_end <= 600:
         raise SpecError(f"--t-end = {args.t_end:g} s: must be in (0, 600] s")
-    _out_name(args.out)
     if args.mc is not None:
         raise SpecError(
             "--mc: a tracking preset's error DA is verified with the pipeline's "
@@ -1275,8 +1274,6 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     budget = 1.0 if args.budget is None else args.budget
     if not (np.isfinite(budget) and 0.0 < budget <= 600.0):
         raise SpecError(f"--budget = {budget:g} s: must be in (0, 600] s")
-    if args.out is not None:
-        _out_name(args.out)
     pre = get_preset(args.spec)
     scene = pre.spec
     assert isinstance(scene, TrajectoryScene)
