@@ -446,7 +446,9 @@ def _design_spec_from_json(
     if "seed" in d:
         kw["seed"] = _integer(d["seed"], "design.seed", 0, 2**32 - 1)
     if "backend" in d:
-        kw["backend"] = _choice(d["backend"], "design.backend", ("clarabel", "cvxpy"))
+        kw["backend"] = _choice(
+            d["backend"], "design.backend", ("auto", "clarabel", "cvxpy", "arrow")
+        )
     if kw.get("udot_max") is None and kw.get("tau") is not None and "tau" in d:
         raise SpecError(
             "design.tau: only used with design.udot_max (the actuator model)"

@@ -92,7 +92,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--samples", type=_positive_int, help="boundary samples (>= 100)")
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
-    d.add_argument("--backend", choices=("clarabel", "cvxpy"), help="LMI solver path")
+    d.add_argument(
+        "--backend",
+        choices=("auto", "clarabel", "cvxpy", "arrow"),
+        help="LMI solver path (auto: direct Clarabel below 200 LMIs, the arrow "
+        "interior-point method from 200 on)",
+    )
     _require(d)
     _scheduler(d, SCHEDULER_DEFAULT)
     sm = sub.add_parser("simulate", help="design, then run the set-point scenario")
@@ -345,7 +350,7 @@ def _ballbot_design(scene: object, args: argparse.Namespace) -> object:
     from tsstudio.setpoint.ballbot import design_units
 
     kw = _effort(args)
-    if getattr(args, "backend", None) not in (None, "clarabel"):
+    if getattr(args, "backend", None) not in (None, "auto", "clarabel"):
         raise SpecError(
             "--backend: the Ballbot units are solved on the direct path (their "
             "360-model problem by its rotation symmetry)"

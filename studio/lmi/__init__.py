@@ -1,5 +1,8 @@
-"""LMI problems: a small builder with a cvxpy path and a direct Clarabel path."""
+"""LMI problems: a small builder with a cvxpy path, a direct Clarabel path and the
+arrow interior-point method for large DA problems."""
 
+from tsstudio.lmi.arrow import ArrowBackend as ArrowBackend
+from tsstudio.lmi.arrow import AutoBackend as AutoBackend
 from tsstudio.lmi.backends import ClarabelBackend as ClarabelBackend
 from tsstudio.lmi.backends import CvxpyBackend as CvxpyBackend
 from tsstudio.lmi.backends import get_backend as get_backend
@@ -12,10 +15,10 @@ from tsstudio.lmi.problem import LMIProblem as LMIProblem
 from tsstudio.lmi.problem import LMISolution as LMISolution
 from tsstudio.lmi.problem import MatrixVar as MatrixVar
 from tsstudio.lmi.problem import Term as Term
-from tsstudio.lmi.workingset import AutoBackend as AutoBackend
 from tsstudio.lmi.workingset import WorkingSetBackend as WorkingSetBackend
 
 __all__ = [
+    "ArrowBackend",
     "AutoBackend",
     "BridgeResult",
     "ClarabelBackend",

@@ -560,19 +560,29 @@ class CvxpyBackend:
         )
 
 
-def get_backend(name: str) -> ClarabelBackend | CvxpyBackend:
-    """Backend by name: ``"clarabel"`` (direct) or ``"cvxpy"``."""
+BACKENDS = ("auto", "clarabel", "cvxpy", "arrow", "working-set")
+"""Names ``get_backend`` takes (``design.backend``, ``--backend``)."""
+
+
+def get_backend(name: str) -> Any:
+    """Backend by name (docs/decisions.md §4.7, §4.9).
+
+    ``"auto"`` (the default): the direct Clarabel path below
+    ``arrow.ARROW_BLOCKS`` LMIs, the arrow interior-point method from there;
+    ``"clarabel"`` the direct path always; ``"cvxpy"``; ``"arrow"`` the arrow
+    method always (the direct path where it cannot answer); ``"working-set"``
+    constraint generation.
+    """
     if name in ("clarabel", "clarabel-direct", "direct"):
         return ClarabelBackend()
     if name in ("cvxpy", "cvxpy-clarabel"):
         return CvxpyBackend()
-    if name in ("working-set", "auto"):  # constraint generation, docs/decisions.md
-        from tsstudio.lmi.workingset import AUTO_TOL, AutoBackend, WorkingSetBackend
+    if name in ("auto", "arrow", "arrow-ipm"):
+        from tsstudio.lmi.arrow import ArrowBackend, AutoBackend
 
-        if name == "working-set":
-            return WorkingSetBackend(ClarabelBackend())
-        return AutoBackend(ClarabelBackend(tol=AUTO_TOL))
-    raise ValueError(
-        f"unknown LMI backend {name!r}; use 'clarabel', 'cvxpy', 'working-set' "
-        "or 'auto'"
-    )
+        return AutoBackend() if name == "auto" else ArrowBackend()
+    if name == "working-set":
+        from tsstudio.lmi.workingset import WorkingSetBackend
+
+        return WorkingSetBackend(ClarabelBackend())
+    raise ValueError(f"unknown LMI backend {name!r}; use one of {', '.join(BACKENDS)}")

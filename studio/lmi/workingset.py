@@ -42,14 +42,7 @@ from tsstudio.lmi.problem import (
     block_operator,
 )
 
-__all__ = ["AutoBackend", "WorkingSetBackend", "block_groups"]
-
-AUTO_THRESHOLD = 5000
-"""Block count above which ``AutoBackend`` uses the working set.
-
-Above every size measured (docs/decisions.md §4.7): on the random and rotated
-families up to 4671 blocks the direct path was as fast or faster, because
-most vertices bind; the working set keeps memory small beyond that."""
+__all__ = ["WorkingSetBackend", "block_groups"]
 
 
 def block_groups(problem: LMIProblem) -> Array:
@@ -571,31 +564,3 @@ class WorkingSetBackend:
             iterations=iterations,
             info=info,
         )
-
-
-AUTO_TOL = 1e-7
-"""Clarabel tolerance of ``AutoBackend``'s direct path.
-
-At the default 1e-8 the random DA problems end "AlmostSolved" after ~39
-iterations and solve_da re-solves them re-scaled (up to three solves); at 1e-7
-they end "Solved" in ~36 with det Q within 0.001 % and every block >= 0
-(docs/decisions.md §4.7)."""
-
-
-class AutoBackend:
-    """The direct path below ``threshold`` blocks, the working set around it above.
-
-    ``get_backend("auto")`` passes the direct Clarabel path at ``AUTO_TOL``.
-    """
-
-    name = "auto"
-
-    def __init__(self, direct: Any, threshold: int = AUTO_THRESHOLD) -> None:
-        self.threshold = threshold
-        self.direct = direct
-        self.working = WorkingSetBackend(inner=direct)
-
-    def solve(self, problem: LMIProblem) -> LMISolution:
-        if len(problem.blocks) > self.threshold and not problem.subspace:
-            return self.working.solve(problem)
-        return self.direct.solve(problem)

@@ -100,7 +100,7 @@ class DesignSpec:
     mc_runs: int = 1000
     mc_t_end: float = 10.0
     seed: int = 0
-    backend: str = "clarabel"
+    backend: str = "auto"
     vertices_A: Array | None = None
     vertices_B: Array | None = None
     state_names: tuple[str, ...] = ()

@@ -23,6 +23,7 @@ import scipy.linalg
 
 from tsstudio.arrays import Array
 from tsstudio.errors import InfeasibleError, NumericallyHardError, SpecError
+from tsstudio.lmi.arrow import ArrowBackend, AutoBackend
 from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend, get_backend
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, Term
 from tsstudio.lmi.setpoint import (
@@ -65,7 +66,7 @@ __all__ = [
 ]
 
 
-Backend = ClarabelBackend | CvxpyBackend
+Backend = ClarabelBackend | CvxpyBackend | ArrowBackend | AutoBackend
 
 POINT_TOL = 1e-7
 """An optimal_inaccurate point is accepted when every block's smallest
@@ -134,9 +135,14 @@ class Cascade:
         self.build_s = 0.0
         self.solve_s = 0.0
 
-    def run(self, label: str, fn: object, problem: LMIProblem) -> LMISolution:
+    def run(
+        self, label: str | None, fn: object, problem: LMIProblem, suffix: str = ""
+    ) -> LMISolution:
+        """Solve and record; ``label`` None: the solver that answered (an
+        ``AutoBackend`` names the path it took)."""
         t0 = time.perf_counter()
         sol = fn(problem)  # type: ignore[operator]
+        label = (sol.solver if label is None else label) + suffix
         wall = time.perf_counter() - t0
         self.build_s += sol.build_s
         self.solve_s += sol.solve_s
@@ -583,11 +589,11 @@ def cascade(
                 tried=tuple(log.tried),
             )
 
-    def path(be: Backend, W: Array, name: str) -> None:
+    def path(be: Backend, W: Array, suffix: str = "") -> None:
         nonlocal best, last
         for k in range(3):
             problem = build(W)
-            sol = log.run(name + (" re-scaled" if k else ""), be.solve, problem)
+            sol = log.run(None, be.solve, problem, suffix + (" re-scaled" if k else ""))
             last = sol
             proven(sol, "Farkas ray of the DA problem")
             if accepted(problem, sol):
@@ -599,7 +605,7 @@ def cascade(
                 return
             W = W2
 
-    path(backend, W0, backend.name)
+    path(backend, W0)
     if best is None:
         log.escalated = True
         full = build(W0)
@@ -620,9 +626,9 @@ def cascade(
             proven(f, "ray of the DA blocks")
         W1 = sqrtm_scaling(W0, p1.values.get("Q")) if p1.objective > 0 else None
         other = _other_path(backend)
-        path(other, W1 if W1 is not None else W0, other.name)
+        path(other, W1 if W1 is not None else W0)
         if best is None and W1 is not None:
-            path(backend, W1, backend.name + " (phase-1 scaling)")
+            path(backend, W1, " (phase-1 scaling)")
     if best is None:
         assert last is not None
         msg, is_proof = explain(last, None, log.tried)

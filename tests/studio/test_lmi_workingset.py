@@ -6,8 +6,9 @@ import numpy as np
 
 from tests.helpers import random_vertex_spec
 from tsstudio.lmi import ClarabelBackend, WorkingSetBackend, get_backend
+from tsstudio.lmi.arrow import AutoBackend
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term, block_operator
-from tsstudio.lmi.workingset import AutoBackend, block_groups
+from tsstudio.lmi.workingset import block_groups
 from tsstudio.presets import get_preset
 from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.solve import solve_da

@@ -1,0 +1,154 @@
+"""The arrow interior-point method (studio/lmi/arrow.py, docs/decisions.md §4.9)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.helpers import random_vertex_spec
+from tsstudio.errors import InfeasibleError
+from tsstudio.lmi import ArrowBackend, AutoBackend, ClarabelBackend, get_backend
+from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
+from tsstudio.presets import get_preset
+from tsstudio.synthesis.solve import solve_da
+
+
+class Recorder:
+    """Passes solves through and keeps every (problem, solution)."""
+
+    def __init__(self, inner: object) -> None:
+        self.inner = inner
+        self.name = inner.name  # type: ignore[attr-defined]
+        self.calls: list = []
+
+    def solve(self, problem: LMIProblem):  # noqa: ANN201
+        sol = self.inner.solve(problem)  # type: ignore[attr-defined]
+        self.calls.append((problem, sol))
+        return sol
+
+
+@pytest.mark.parametrize(("r", "seed"), [(6, 0), (9, 1), (12, 2)])
+def test_random_designs_match_the_direct_path(r: int, seed: int) -> None:
+    spec = random_vertex_spec(r, 5, 2, seed, 0.2)
+    arrow = Recorder(ArrowBackend())
+    syn = solve_da(spec, backend=arrow)
+    ref = solve_da(spec, backend=ClarabelBackend())
+    problem, sol = arrow.calls[-1]
+    assert sol.solver == "arrow-ipm" and "arrow" not in sol.info  # no hand-off
+    assert sol.status == "optimal"
+    assert sol.info["components"] == r  # one per controller
+    # det Q as the direct path's, every LMI of the problem checked in numpy
+    assert abs(syn.det_Q / ref.det_Q - 1) < 1e-4
+    assert problem.min_eigenvalues(sol.values).min() >= 0.0
+    # the reported gap bounds how far log det Q is below the direct optimum
+    assert np.log(ref.det_Q) - np.log(syn.det_Q) <= sol.info["gap"] + 1e-6
+    gaps = [h[0] for h in sol.info["history"]]
+    assert gaps[-1] <= 1e-4 < gaps[0]
+
+
+def test_pendulum_exp1_reaches_the_thesis_det_q() -> None:
+    spec = get_preset("pendulum/exp-1").spec
+    syn = solve_da(spec, backend=ArrowBackend())
+    assert syn.solver.name == "arrow-ipm"
+    assert abs(syn.det_Q / 3.10705 - 1) < 1e-3
+
+
+def _two_blocks(lower_const: float, x_coef: float) -> LMIProblem:
+    # Q <= I/2 (Q alone) and Q + x_coef (X + X^T) >= c I
+    n = 2
+    eye = np.eye(n)
+    upper = LMIBlock("box", "Q <= I/2", 0.5 * eye, (Term("Q", -eye, 0.5 * eye),))
+    lower = LMIBlock(
+        "lyap",
+        "Q >= cI",
+        -lower_const * eye,
+        (Term("Q", eye, 0.5 * eye), Term("X", x_coef * eye, eye)),
+    )
+    return LMIProblem(
+        (MatrixVar("Q", n, n, symmetric=True), MatrixVar("X", n, n)),
+        (upper, lower),
+        "Q",
+    )
+
+
+def test_an_infeasible_problem_is_proven_by_the_direct_path_not_by_arrow() -> None:
+    sol = ArrowBackend().solve(_two_blocks(1.0, 0.0))
+    assert sol.solver == "arrow-ipm -> clarabel-direct"
+    assert sol.info["arrow"].startswith("handed to clarabel-direct")
+    assert sol.status == "infeasible" and sol.info["certificate"].ok
+
+
+def test_a_small_feasible_problem_is_solved_by_arrow() -> None:
+    problem = _two_blocks(1.0, 0.1)
+    sol = ArrowBackend().solve(problem)
+    assert sol.solver == "arrow-ipm" and sol.status == "optimal"
+    # max log det Q with Q <= I/2: Q = I/2 (only X makes the lower block hold)
+    assert np.allclose(sol.values["Q"], 0.5 * np.eye(2), atol=1e-4)
+    assert problem.min_eigenvalues(sol.values).min() >= 0.0
+
+
+def test_without_the_structure_the_problem_is_handed_on() -> None:
+    p = _two_blocks(1.0, 0.1)
+    sub = LMIProblem(p.variables, p.blocks, "Q", {"Q": np.eye(3)[:, :1]})
+    sol = ArrowBackend().solve(sub)
+    assert "restricted variable" in sol.info["arrow"] and sol.ok
+    # controllers with different block sets: X in both blocks, Y in one
+    n = 2
+    eye = np.eye(n)
+    b1 = LMIBlock(
+        "a", "1", eye, (Term("Q", -eye, 0.1 * eye), Term("X", 0.1 * eye, eye))
+    )
+    b2 = LMIBlock(
+        "a", "2", eye, (Term("Q", -eye, 0.1 * eye), Term("X", 0.1 * eye, eye))
+    )
+    b3 = LMIBlock(
+        "a", "3", eye, (Term("Q", -eye, 0.1 * eye), Term("Y", 0.1 * eye, eye))
+    )
+    uneven = LMIProblem(
+        (
+            MatrixVar("Q", n, n, symmetric=True),
+            MatrixVar("X", n, n),
+            MatrixVar("Y", n, n),
+        ),
+        (b1, b2, b3),
+        "Q",
+    )
+    sol = ArrowBackend().solve(uneven)
+    assert "different numbers of 2 x 2 blocks" in sol.info["arrow"] and sol.ok
+
+
+def test_auto_takes_arrow_from_the_threshold_on() -> None:
+    spec = get_preset("pendulum/exp-1").spec  # 82 LMIs
+    small = Recorder(AutoBackend(threshold=83))
+    large = Recorder(AutoBackend(threshold=82))
+    a = solve_da(spec, backend=small)
+    b = solve_da(spec, backend=large)
+    assert a.solver.name == "clarabel-direct" and b.solver.name == "arrow-ipm"
+    assert abs(a.det_Q / b.det_Q - 1) < 1e-4
+    assert isinstance(get_backend(spec.backend), AutoBackend)  # the default
+    assert isinstance(get_backend("arrow"), ArrowBackend)
+
+
+def test_the_cascade_names_the_path_that_answered() -> None:
+    # an infeasible DA problem through the default backend: the message names
+    # the direct path (below the threshold), as before the automatic choice
+    spec = get_preset("pendulum/exp-1").spec.replace(alpha=60.0)
+    with pytest.raises(InfeasibleError) as err:
+        solve_da(spec)
+    assert err.value.tried[0].startswith("clarabel-direct: ")
+
+
+@pytest.mark.parametrize(
+    ("kw", "field"),
+    [
+        ({"fraction": 1.0}, "fraction"),
+        ({"gap": 0.0}, "gap"),
+        ({"max_iter": 0}, "max_iter"),
+        ({"tol": -1.0}, "tol"),
+    ],
+)
+def test_bad_settings_are_refused_by_name(kw: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=f"ArrowBackend.{field}"):
+        ArrowBackend(**kw)
+    with pytest.raises(ValueError, match="AutoBackend.threshold"):
+        AutoBackend(threshold=0)
