@@ -1,8 +1,9 @@
 """LMI solve times per path, one run, every ratio of issue 10 (docs/decisions.md §4.7).
 
 Paths: plain cvxpy (CvxpyBackend(parametrize=False), rebuilt per call), the
-direct Clarabel path, the working-set backend (constraint generation) and
-``auto`` (direct below ``AUTO_THRESHOLD`` blocks, working set above). Every
+direct Clarabel path, the arrow interior-point method (studio/lmi/arrow.py,
+docs/decisions.md §4.9; ``auto``, the default, takes it from 200 LMIs on) and,
+with ``--levers``, the working-set backend (constraint generation). Every
 answer is verified against EVERY block of its full LMI problem (numpy smallest
 eigenvalue, column ``min eig``); ``det Q`` is the design's.
 
@@ -13,7 +14,7 @@ psi (r = 8, 16, 32, 359; n = 4 plant states, m = 2, a yaw-like symmetry); a
 random 30-state, 2-input, 2-vertex system (42 LMIs).
 
 Goal (issue 10): at r = 32 the winner >= 20x faster wall-to-wall than plain
-cvxpy, det Q within 0.1 %.
+cvxpy, det Q within 0.1 % (the "arrow vs plain cvxpy" line).
 
     python bench/bench_lmi.py            # everything (plain cvxpy at r = 32: minutes)
     python bench/bench_lmi.py --quick    # r = 8, 16; rotated r = 16, 90; no n = 30
@@ -30,8 +31,7 @@ import numpy as np
 
 from tests.helpers import random_vertex_spec
 from tsstudio.errors import InfeasibleError
-from tsstudio.lmi import ClarabelBackend, CvxpyBackend, get_backend
-from tsstudio.lmi.workingset import AUTO_THRESHOLD
+from tsstudio.lmi import ArrowBackend, ClarabelBackend, CvxpyBackend, get_backend
 from tsstudio.presets import get_preset
 from tsstudio.synthesis.design import DesignSpec
 from tsstudio.synthesis.solve import solve_da
@@ -121,6 +121,10 @@ def timed(spec: DesignSpec, backend) -> dict:
             f"/{sol.info['full_set']}"
             + (" (fallback: full)" if "note" in sol.info else "")
         )
+    if "arrow" in sol.info:
+        info = sol.info["arrow"]
+    elif "history" in sol.info:
+        info = f"{sol.iterations} it., gap {sol.info['gap']:.1e}"
     return {
         "wall": wall,
         "build": syn.solver.build_s,
@@ -192,10 +196,12 @@ def main() -> None:
     args = ap.parse_args()
     print(
         f"{'problem':<22} {'path':<16} {'LMIs':>5} {'build s':>8} {'solve s':>8} "
-        f"{'wall s':>8} {'det Q':>12} {'min eig':>10}  working set"
+        f"{'wall s':>8} {'det Q':>12} {'min eig':>10}  notes"
     )
     spec = get_preset("pendulum/exp-1").spec
     row("pendulum exp-1", "clarabel-direct", timed(spec, ClarabelBackend()))
+    row("pendulum exp-1", "arrow", timed(spec, ArrowBackend()))
+    row("pendulum exp-1", "auto (default)", timed(spec, get_backend("auto")))
     row("pendulum exp-1", "working-set", timed(spec, get_backend("working-set")))
     cv = CvxpyBackend()
     row("pendulum exp-1", "cvxpy first", timed(spec, cv))
@@ -206,35 +212,32 @@ def main() -> None:
         label = f"random n=8 m=3 r={r}"
         d = timed(spec, ClarabelBackend())
         row(label, "clarabel-direct", d)
-        w = timed(spec, get_backend("working-set"))
-        row(label, "working-set", w)
-        a = timed(spec, get_backend("auto"))
-        row(label, "auto" + (" (direct)" if d["count"] <= AUTO_THRESHOLD else ""), a)
+        a = timed(spec, ArrowBackend())
+        row(label, "arrow", a)
+        if args.levers:
+            row(label, "working-set", timed(spec, get_backend("working-set")))
         if args.quick and r > 8:
             continue
         p = timed(spec, CvxpyBackend(parametrize=False))
         row(label, "cvxpy plain", p)
         ratio(label, p, "plain cvxpy", d, "direct")
-        ratio(label, p, "plain cvxpy", w, "working-set")
-        ratio(label, p, "plain cvxpy", a, "auto")
+        ratio(label, p, "plain cvxpy", a, "arrow")
     for r in (16, 90) if args.quick else (8, 16, 32, 359):
         spec = rotated_spec(r)
         label = f"rotated r={r}"
         d = timed(spec, ClarabelBackend())
         row(label, "clarabel-direct", d)
-        w = timed(spec, get_backend("working-set"))
-        row(label, "working-set", w)
-        ratio(label, d, "direct", w, "working-set")
+        a = timed(spec, ArrowBackend())
+        row(label, "arrow", a)
+        ratio(label, d, "direct", a, "arrow")
     if not args.quick:
         spec = random_spec(2, n=30, m=2, seed=1, actuator=False)
         label = "random n=30 m=2 r=2"
         d = timed(spec, ClarabelBackend())
         row(label, "clarabel-direct", d)
-        w = timed(spec, get_backend("working-set"))
-        row(label, "working-set", w)
-        p = timed(spec, CvxpyBackend(parametrize=False))
-        row(label, "cvxpy plain", p)
-        ratio(label, p, "plain cvxpy", d, "direct")
+        a = timed(spec, ArrowBackend())
+        row(label, "arrow", a)
+        ratio(label, d, "direct", a, "arrow")
     if args.levers:
         levers(8)
 
