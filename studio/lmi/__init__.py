@@ -2,9 +2,10 @@
 arrow interior-point method for large DA problems."""
 
 from tsstudio.lmi.arrow import ArrowBackend as ArrowBackend
-from tsstudio.lmi.arrow import AutoBackend as AutoBackend
+from tsstudio.lmi.backends import AutoBackend as AutoBackend
 from tsstudio.lmi.backends import ClarabelBackend as ClarabelBackend
 from tsstudio.lmi.backends import CvxpyBackend as CvxpyBackend
+from tsstudio.lmi.backends import arrow_backend as arrow_backend
 from tsstudio.lmi.backends import get_backend as get_backend
 from tsstudio.lmi.bridge import BridgeResult as BridgeResult
 from tsstudio.lmi.bridge import check_bridge as check_bridge
@@ -29,6 +30,7 @@ __all__ = [
     "MatrixVar",
     "Term",
     "WorkingSetBackend",
+    "arrow_backend",
     "check_bridge",
     "design_bridge",
     "get_backend",

@@ -41,7 +41,7 @@ from threadpoolctl import threadpool_limits
 from tsstudio.arrays import Array
 from tsstudio.lmi.problem import LMIProblem, LMISolution, block_operator
 
-__all__ = ["ARROW_BLOCKS", "ArrowBackend", "AutoBackend"]
+__all__ = ["ARROW_BLOCKS", "FALLBACK_TOL", "ArrowBackend"]
 
 ARROW_BLOCKS = 200
 """Smallest number of LMIs for which ``AutoBackend`` takes the arrow method.
@@ -346,7 +346,9 @@ class ArrowBackend:
         "optimal" only at or below it.
     max_iter : int
     fallback : backend or None
-        The direct Clarabel path at ``FALLBACK_TOL`` if None.
+        Where a problem goes that this method cannot answer
+        (``get_backend("arrow")`` passes the direct Clarabel path at
+        ``FALLBACK_TOL``); None: such a problem is answered "numerically_hard".
     max_private : int
     parts : int or None
         Threads (default: the number of cores).
@@ -376,10 +378,6 @@ class ArrowBackend:
         self.max_iter = max_iter
         self.max_private = max_private
         self.parts = parts or max(1, os.cpu_count() or 1)
-        if fallback is None:
-            from tsstudio.lmi.backends import ClarabelBackend
-
-            fallback = ClarabelBackend(tol=FALLBACK_TOL)
         self.fallback = fallback
         for name, v in (("tol", tol), ("tol_dual", tol_dual), ("gap", gap)):
             if not v > 0:
@@ -444,6 +442,20 @@ class ArrowBackend:
     def _handoff(
         self, problem: LMIProblem, why: str, t0: float, iterations: int = 0
     ) -> LMISolution:
+        if self.fallback is None:
+            return LMISolution(
+                values={
+                    v.name: np.full((v.rows, v.cols), np.nan)
+                    for v in problem.variables
+                },
+                status="numerically_hard",
+                solver=self.name,
+                native_status=why,
+                build_s=0.0,
+                solve_s=time.perf_counter() - t0,
+                iterations=iterations,
+                info={"arrow": f"not answered: {why}"},
+            )
         sol = self.fallback.solve(problem)
         info = {**sol.info, "arrow": f"handed to {self.fallback.name}: {why}"}
         return LMISolution(
@@ -730,32 +742,3 @@ def _scaled_steps(
 
 def _part_step(sc: tuple, dS: Array, dZ: Array) -> float:
     return min(_step_to_boundary(sc[2], dS), _step_to_boundary(sc[2], dZ))
-
-
-class AutoBackend:
-    """The direct path below ``threshold`` LMIs, the arrow method from it on.
-
-    A problem with a restricted variable (a symmetry reduction) always takes
-    the direct path. The default of ``DesignSpec.backend`` (docs/decisions.md
-    §4.9).
-    """
-
-    name = "auto"
-
-    def __init__(
-        self, direct: Any = None, large: Any = None, threshold: int = ARROW_BLOCKS
-    ) -> None:
-        if threshold < 1:
-            raise ValueError(f"AutoBackend.threshold must be >= 1, got {threshold}")
-        if direct is None:
-            from tsstudio.lmi.backends import ClarabelBackend
-
-            direct = ClarabelBackend()
-        self.direct = direct
-        self.large = large if large is not None else ArrowBackend()
-        self.threshold = threshold
-
-    def solve(self, problem: LMIProblem) -> LMISolution:
-        if len(problem.blocks) >= self.threshold and not problem.subspace:
-            return self.large.solve(problem)
-        return self.direct.solve(problem)

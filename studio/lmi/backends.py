@@ -19,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tsstudio.arrays import Array
+from tsstudio.lmi.arrow import ARROW_BLOCKS, FALLBACK_TOL, ArrowBackend
 from tsstudio.lmi.certificate import (
     RayCheck,
     check_infeasibility,
@@ -33,7 +34,14 @@ from tsstudio.lmi.problem import (
     _term_coefficients,
 )
 
-__all__ = ["ClarabelBackend", "ConicData", "CvxpyBackend", "get_backend"]
+__all__ = [
+    "AutoBackend",
+    "ClarabelBackend",
+    "ConicData",
+    "CvxpyBackend",
+    "arrow_backend",
+    "get_backend",
+]
 
 _SQRT2 = np.sqrt(2.0)
 
@@ -560,6 +568,36 @@ class CvxpyBackend:
         )
 
 
+class AutoBackend:
+    """The direct path below ``threshold`` LMIs, the arrow method from it on.
+
+    A problem with a restricted variable (a symmetry reduction) always takes
+    the direct path. The default of ``DesignSpec.backend`` (docs/decisions.md
+    §4.9).
+    """
+
+    name = "auto"
+
+    def __init__(
+        self, direct: Any = None, large: Any = None, threshold: int = ARROW_BLOCKS
+    ) -> None:
+        if threshold < 1:
+            raise ValueError(f"AutoBackend.threshold must be >= 1, got {threshold}")
+        self.direct = direct if direct is not None else ClarabelBackend()
+        self.large = large if large is not None else arrow_backend()
+        self.threshold = threshold
+
+    def solve(self, problem: LMIProblem) -> LMISolution:
+        if len(problem.blocks) >= self.threshold and not problem.subspace:
+            return self.large.solve(problem)
+        return self.direct.solve(problem)
+
+
+def arrow_backend() -> ArrowBackend:
+    """The arrow method with the direct path (tol ``FALLBACK_TOL``) behind it."""
+    return ArrowBackend(fallback=ClarabelBackend(tol=FALLBACK_TOL))
+
+
 BACKENDS = ("auto", "clarabel", "cvxpy", "arrow", "working-set")
 """Names ``get_backend`` takes (``design.backend``, ``--backend``)."""
 
@@ -578,9 +616,7 @@ def get_backend(name: str) -> Any:
     if name in ("cvxpy", "cvxpy-clarabel"):
         return CvxpyBackend()
     if name in ("auto", "arrow", "arrow-ipm"):
-        from tsstudio.lmi.arrow import ArrowBackend, AutoBackend
-
-        return AutoBackend() if name == "auto" else ArrowBackend()
+        return AutoBackend() if name == "auto" else arrow_backend()
     if name == "working-set":
         from tsstudio.lmi.workingset import WorkingSetBackend
 

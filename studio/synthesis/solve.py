@@ -23,8 +23,13 @@ import scipy.linalg
 
 from tsstudio.arrays import Array
 from tsstudio.errors import InfeasibleError, NumericallyHardError, SpecError
-from tsstudio.lmi.arrow import ArrowBackend, AutoBackend
-from tsstudio.lmi.backends import ClarabelBackend, CvxpyBackend, get_backend
+from tsstudio.lmi.arrow import ArrowBackend
+from tsstudio.lmi.backends import (
+    AutoBackend,
+    ClarabelBackend,
+    CvxpyBackend,
+    get_backend,
+)
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, Term
 from tsstudio.lmi.setpoint import (
     BoxRow,

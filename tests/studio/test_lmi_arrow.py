@@ -7,7 +7,13 @@ import pytest
 
 from tests.helpers import random_vertex_spec
 from tsstudio.errors import InfeasibleError
-from tsstudio.lmi import ArrowBackend, AutoBackend, ClarabelBackend, get_backend
+from tsstudio.lmi import (
+    ArrowBackend,
+    AutoBackend,
+    ClarabelBackend,
+    arrow_backend,
+    get_backend,
+)
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term
 from tsstudio.presets import get_preset
 from tsstudio.synthesis.solve import solve_da
@@ -72,7 +78,7 @@ def _two_blocks(lower_const: float, x_coef: float) -> LMIProblem:
 
 
 def test_an_infeasible_problem_is_proven_by_the_direct_path_not_by_arrow() -> None:
-    sol = ArrowBackend().solve(_two_blocks(1.0, 0.0))
+    sol = arrow_backend().solve(_two_blocks(1.0, 0.0))
     assert sol.solver == "arrow-ipm -> clarabel-direct"
     assert sol.info["arrow"].startswith("handed to clarabel-direct")
     assert sol.status == "infeasible" and sol.info["certificate"].ok
@@ -90,7 +96,7 @@ def test_a_small_feasible_problem_is_solved_by_arrow() -> None:
 def test_without_the_structure_the_problem_is_handed_on() -> None:
     p = _two_blocks(1.0, 0.1)
     sub = LMIProblem(p.variables, p.blocks, "Q", {"Q": np.eye(3)[:, :1]})
-    sol = ArrowBackend().solve(sub)
+    sol = arrow_backend().solve(sub)
     assert "restricted variable" in sol.info["arrow"] and sol.ok
     # controllers with different block sets: X in both blocks, Y in one
     n = 2
@@ -113,7 +119,7 @@ def test_without_the_structure_the_problem_is_handed_on() -> None:
         (b1, b2, b3),
         "Q",
     )
-    sol = ArrowBackend().solve(uneven)
+    sol = arrow_backend().solve(uneven)
     assert "different numbers of 2 x 2 blocks" in sol.info["arrow"] and sol.ok
 
 
@@ -152,3 +158,11 @@ def test_bad_settings_are_refused_by_name(kw: dict, field: str) -> None:
         ArrowBackend(**kw)
     with pytest.raises(ValueError, match="AutoBackend.threshold"):
         AutoBackend(threshold=0)
+
+
+def test_without_a_fallback_an_unanswered_problem_is_numerically_hard() -> None:
+    p = _two_blocks(1.0, 0.0)  # infeasible: the iteration cannot finish
+    sol = ArrowBackend().solve(p)
+    assert sol.status == "numerically_hard" and not sol.ok
+    assert sol.info["arrow"].startswith("not answered: ")
+    assert np.isnan(sol.values["Q"]).all()

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tests.helpers import random_vertex_spec
-from tsstudio.lmi import ClarabelBackend, WorkingSetBackend, get_backend
-from tsstudio.lmi.arrow import AutoBackend
+from tsstudio.lmi import AutoBackend, ClarabelBackend, WorkingSetBackend, get_backend
 from tsstudio.lmi.problem import LMIBlock, LMIProblem, MatrixVar, Term, block_operator
 from tsstudio.lmi.workingset import block_groups
 from tsstudio.presets import get_preset
