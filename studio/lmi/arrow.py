@@ -56,6 +56,10 @@ and are re-solved; at 1e-7 "Solved", det Q within 0.001 %)."""
 
 _SQRT2 = np.sqrt(2.0)
 
+_STALL = 10
+"""Iterations without a tenfold drop of the gap, the primal or the dual residual
+after which the iteration ends (the direct path then answers)."""
+
 _DIVERGED = 1e12
 """A duality gap or relative dual residual above this ends the iteration (an
 infeasible or unbounded problem: the direct path then answers, with a proof)."""
@@ -445,8 +449,7 @@ class ArrowBackend:
         if self.fallback is None:
             return LMISolution(
                 values={
-                    v.name: np.full((v.rows, v.cols), np.nan)
-                    for v in problem.variables
+                    v.name: np.full((v.rows, v.cols), np.nan) for v in problem.variables
                 },
                 status="numerically_hard",
                 solver=self.name,
@@ -658,6 +661,18 @@ class _Run:
             raise _Breakdown(f"the iterates diverged at iteration {self.iterations}")
         if self.res_p <= be.tol and self.res_d <= be.tol_dual and self.gap <= be.gap:
             return None
+        if len(self.history) > _STALL:
+            # no tenfold drop of the gap or of a residual in _STALL iterations:
+            # an infeasible or numerically hard problem (the direct path decides)
+            then = self.history[-1 - _STALL]
+            if all(
+                now > then_k / 10
+                for now, then_k in zip(self.history[-1][:3], then[:3], strict=True)
+            ):
+                raise _Breakdown(
+                    f"no progress in {_STALL} iterations (gap {self.gap:.1e}, "
+                    f"residuals {self.res_p:.1e} / {self.res_d:.1e})"
+                )
         if (
             self.res_p <= be.tol
             and self.gap <= be.gap_stall
