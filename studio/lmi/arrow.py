@@ -133,8 +133,9 @@ def _cholesky(H: Array) -> Array:
     """Cholesky factor of a (stack of) Newton matrices, regularised if needed.
 
     The matrices are positive semidefinite in exact arithmetic; rounding can
-    make a nearly singular one indefinite. Up to three tries add
-    delta max(diag) I with delta = 1e-13, 1e-11, 1e-9.
+    make a nearly singular one indefinite. Up to five tries add
+    delta max(diag) I with delta = 1e-13 ... 1e-5 (the direction changes, the
+    step rule still keeps every iterate inside the cones).
     """
     try:
         return np.linalg.cholesky(H)
@@ -142,7 +143,7 @@ def _cholesky(H: Array) -> Array:
         pass
     scale = np.max(np.abs(np.diagonal(H, axis1=-2, axis2=-1)), axis=-1)
     eye = np.eye(H.shape[-1])
-    for delta in (1e-13, 1e-11, 1e-9):
+    for delta in (1e-13, 1e-11, 1e-9, 1e-7, 1e-5):
         try:
             return np.linalg.cholesky(H + (delta * scale)[..., None, None] * eye)
         except np.linalg.LinAlgError:
@@ -346,8 +347,8 @@ class ArrowBackend:
         bounds log det Q* - log det Q).
     gap_stall : float
         When the iteration stalls (a Newton matrix not positive definite),
-        its best point counts if its gap is below this; the status is
-        "optimal" only at or below it.
+        its best point (primal residual <= tol, dual <= 100 tol_dual) counts
+        if its gap is below this; the status is "optimal" only at or below it.
     max_iter : int
     fallback : backend or None
         Where a problem goes that this method cannot answer
@@ -582,6 +583,7 @@ class _Run:
         x = np.zeros(st.op.unknowns)
         r, c = np.tril_indices(st.nq)
         x[st.hub] = (r == c).astype(float)
+        # start: Q = I, gains 0, s_k = the blocks there shifted to >= I, z_k = I
         S, Z = [], []
         for pt, v in zip(parts, self._per_part(st.b - st.A @ x), strict=True):
             M = _smat(v, pt.n)
@@ -675,6 +677,7 @@ class _Run:
                 )
         if (
             self.res_p <= be.tol
+            and self.res_d <= 100 * be.tol_dual
             and self.gap <= be.gap_stall
             and self.gap < self._best[0]
         ):
