@@ -166,3 +166,43 @@ def test_without_a_fallback_an_unanswered_problem_is_numerically_hard() -> None:
     assert sol.status == "numerically_hard" and not sol.ok
     assert sol.info["arrow"].startswith("not answered: ")
     assert np.isnan(sol.values["Q"]).all()
+
+
+def test_tsstudio_design_takes_arrow_for_a_large_project(tmp_path) -> None:
+    import json
+
+    from tsstudio.cli import main
+
+    n, m, r = 4, 2, 20  # 264 LMIs: above the 200 of the automatic choice
+    rng = np.random.default_rng(3)
+    A0 = rng.normal(size=(n, n))
+    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
+    A = np.stack([A0 + 0.1 * rng.normal(size=(n, n)) for _ in range(r)])
+    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
+    names = [f"x{i + 1}" for i in range(n)]
+    project = tmp_path / "large.json"
+    project.write_text(
+        json.dumps(
+            {
+                "plant": {"type": "ts-vertices", "A": A.tolist(), "B": B.tolist()},
+                "design": {
+                    "u_max": [1.0] * m,
+                    "alpha": 0.1,
+                    "x_max": {s: 1.0 for s in names},
+                    "udot_max": [10.0] * m,
+                    "tau": [50.0] * m,
+                },
+            }
+        )
+    )
+    out = {}
+    for backend in ("auto", "clarabel"):
+        f = tmp_path / f"{backend}.json"
+        args = ["design", str(project), "--samples", "2000", "--mc", "20"]
+        assert main([*args, "--backend", backend, "--out", str(f)]) == 0
+        out[backend] = json.loads(f.read_text())
+    assert out["auto"]["solver"]["name"] == "arrow-ipm"
+    assert out["auto"]["solver"]["lmi_count"] == 264
+    assert out["clarabel"]["solver"]["name"] == "clarabel-direct"
+    assert abs(out["auto"]["det_Q"] / out["clarabel"]["det_Q"] - 1) < 1e-4
+    assert out["auto"]["verification"]["verdict"] == "certified"
