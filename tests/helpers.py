@@ -55,6 +55,31 @@ def random_vertex_spec(
     )
 
 
+def vertices_project(
+    path, r: int, n: int, m: int, seed: int, spread: float, actuator: bool
+) -> str:  # noqa: ANN001
+    """``random_vertex_spec``'s system written as a ts-vertices project JSON file."""
+    import json
+
+    spec = random_vertex_spec(r, n, m, seed, spread, actuator)
+    design: dict = {"u_max": [1.0] * m, "alpha": 0.1, "x_max": dict(spec.x_max)}
+    if actuator:
+        design |= {"udot_max": [10.0] * m, "tau": [50.0] * m}
+    path.write_text(
+        json.dumps(
+            {
+                "plant": {
+                    "type": "ts-vertices",
+                    "A": spec.vertices_A.tolist(),
+                    "B": spec.vertices_B.tolist(),
+                },
+                "design": design,
+            }
+        )
+    )
+    return str(path)
+
+
 def ex223_actuator_spec(alpha: float, x1: float):  # noqa: ANN201 - a DesignSpec
     """System (3.22): Ex. 2.2.3 with the actuator, u_max 7, u_dot_max 50, tau 50.
 

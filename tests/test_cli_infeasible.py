@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
+from tests.helpers import vertices_project
 from tsstudio.cli import main
 from tsstudio.lmi import ClarabelBackend
 from tsstudio.synthesis import pipeline
@@ -21,27 +21,9 @@ from tsstudio.synthesis import solve as solve_mod
 def _vertices_project(tmp_path, seed: int) -> str:
     """A ts-vertices project JSON: the random common-B system of
     tests/studio/test_lmi_robust.py (n = 5, m = 2, r = 4, spread 0.5)."""
-    n, m, r = 5, 2, 4
-    rng = np.random.default_rng(seed)
-    A0 = rng.normal(size=(n, n))
-    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + 0.5 * rng.normal(size=(n, n)) for _ in range(r)])
-    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
-    names = [f"x{i + 1}" for i in range(n)]
-    f = tmp_path / f"vertices-{seed}.json"
-    f.write_text(
-        json.dumps(
-            {
-                "plant": {"type": "ts-vertices", "A": A.tolist(), "B": B.tolist()},
-                "design": {
-                    "u_max": [1.0] * m,
-                    "alpha": 0.1,
-                    "x_max": {s: 1.0 for s in names},
-                },
-            }
-        )
+    return vertices_project(
+        tmp_path / f"vertices-{seed}.json", 4, 5, 2, seed, 0.5, False
     )
-    return str(f)
 
 
 def test_proven_infeasible_prints_the_certificate_and_exits_3(tmp_path, capsys):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.helpers import random_vertex_spec
+from tests.helpers import random_vertex_spec, vertices_project
 from tsstudio.errors import InfeasibleError
 from tsstudio.lmi import (
     ArrowBackend,
@@ -173,32 +173,12 @@ def test_tsstudio_design_takes_arrow_for_a_large_project(tmp_path) -> None:
 
     from tsstudio.cli import main
 
-    n, m, r = 4, 2, 20  # 264 LMIs: above the 200 of the automatic choice
-    rng = np.random.default_rng(3)
-    A0 = rng.normal(size=(n, n))
-    A0 -= (np.linalg.eigvals(A0).real.max() - 0.5) * np.eye(n)
-    A = np.stack([A0 + 0.1 * rng.normal(size=(n, n)) for _ in range(r)])
-    B = np.repeat(rng.normal(size=(1, n, m)), r, axis=0)
-    names = [f"x{i + 1}" for i in range(n)]
-    project = tmp_path / "large.json"
-    project.write_text(
-        json.dumps(
-            {
-                "plant": {"type": "ts-vertices", "A": A.tolist(), "B": B.tolist()},
-                "design": {
-                    "u_max": [1.0] * m,
-                    "alpha": 0.1,
-                    "x_max": {s: 1.0 for s in names},
-                    "udot_max": [10.0] * m,
-                    "tau": [50.0] * m,
-                },
-            }
-        )
-    )
+    # 264 LMIs: above the 200 of the automatic choice
+    project = vertices_project(tmp_path / "large.json", 20, 4, 2, 3, 0.1, True)
     out = {}
     for backend in ("auto", "clarabel"):
         f = tmp_path / f"{backend}.json"
-        args = ["design", str(project), "--samples", "2000", "--mc", "20"]
+        args = ["design", project, "--samples", "2000", "--mc", "20"]
         assert main([*args, "--backend", backend, "--out", str(f)]) == 0
         out[backend] = json.loads(f.read_text())
     assert out["auto"]["solver"]["name"] == "arrow-ipm"
