@@ -329,6 +329,15 @@ def _pool() -> ThreadPoolExecutor:
     return _POOL
 
 
+def _forget_pool() -> None:
+    # a forked child has none of the parent's threads: it starts its own pool
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
 class ArrowBackend:
     """Primal-dual interior-point method on the arrow structure of the DA problem.
 

@@ -186,3 +186,18 @@ def test_tsstudio_design_takes_arrow_for_a_large_project(tmp_path) -> None:
     assert out["clarabel"]["solver"]["name"] == "clarabel-direct"
     assert abs(out["auto"]["det_Q"] / out["clarabel"]["det_Q"] - 1) < 1e-4
     assert out["auto"]["verification"]["verdict"] == "certified"
+
+
+def test_a_forked_child_solves_with_its_own_threads() -> None:
+    import multiprocessing as mp
+
+    spec = random_vertex_spec(16, 4, 2, 0, 0.1)  # 208 LMIs: the threads are used
+    before = solve_da(spec, backend=ArrowBackend())
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        det = pool.apply(_det_q_in_child, (spec,))
+    assert det == pytest.approx(before.det_Q, rel=1e-9)
+
+
+def _det_q_in_child(spec: object) -> float:
+    return solve_da(spec, backend=ArrowBackend()).det_Q  # type: ignore[arg-type]
