@@ -28,6 +28,7 @@ claims infeasibility: that needs the direct path's certificate
 from __future__ import annotations
 
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import solve_triangular
 from scipy.sparse.csgraph import connected_components
 from threadpoolctl import threadpool_limits
 
@@ -56,7 +58,7 @@ and are re-solved; at 1e-7 "Solved", det Q within 0.001 %)."""
 
 _SQRT2 = np.sqrt(2.0)
 
-_STALL = 10
+_STALL = 15
 """Iterations without a tenfold drop of the gap, the primal or the dual residual
 after which the iteration ends (the direct path then answers)."""
 
@@ -151,6 +153,14 @@ def _cholesky(H: Array) -> Array:
     raise _Breakdown("the Newton matrix is not positive definite")
 
 
+def _trsolve(L: Array, B: Array, trans: int = 0) -> Array:
+    """L^-1 B (trans 1: L^-T B) for a stack of lower triangular L."""
+    out = np.empty_like(B)
+    for i in range(L.shape[0]):
+        out[i] = solve_triangular(L[i], B[i], lower=True, trans=trans)
+    return out
+
+
 def _step_to_boundary(lam: Array, dM: Array) -> float:
     """Largest a with Lambda + a dM >= 0 for a stack (Lambda > 0 diagonal)."""
     r = 1.0 / np.sqrt(lam)
@@ -181,11 +191,12 @@ class _Structure:
     """The arrow layout: hub columns (Q) and one component per controller.
 
     Components are the connected parts of the blocks' unknowns other than
-    Q's. ``layout_error`` is set when the controllers do not all have the
-    same numbers of blocks of each size.
+    Q's. ``layout_error`` is set (and nothing dense is built) when a
+    component has more than ``max_private`` unknowns or the controllers do
+    not all have the same numbers of blocks of each size.
     """
 
-    def __init__(self, problem: LMIProblem, parts: int) -> None:
+    def __init__(self, problem: LMIProblem, parts: int, max_private: int) -> None:
         op = block_operator(problem)
         self.op = op
         self.A = op.A.tocsr()
@@ -231,6 +242,9 @@ class _Structure:
         for cols in priv_cols:
             local[cols] = h + np.arange(cols.size)
         self.layout_error = ""
+        if p > max_private:
+            self.layout_error = f"{p} unknowns in one component (> {max_private})"
+            return
         bounds = np.linspace(0, C, max(1, min(parts, C)) + 1).astype(int)
         out: list[_Part] = []
         for n in np.unique(op.sizes):
@@ -320,13 +334,17 @@ class _Structure:
 _POOL: ThreadPoolExecutor | None = None
 
 
+_POOL_LOCK = threading.Lock()
+
+
 def _pool() -> ThreadPoolExecutor:
     global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(
-            max_workers=max(1, os.cpu_count() or 1), thread_name_prefix="arrow-ipm"
-        )
-    return _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(
+                max_workers=max(1, os.cpu_count() or 1), thread_name_prefix="arrow-ipm"
+            )
+        return _POOL
 
 
 def _forget_pool() -> None:
@@ -357,7 +375,8 @@ class ArrowBackend:
     gap_stall : float
         When the iteration stalls (a Newton matrix not positive definite),
         its best point (primal residual <= tol, dual <= 100 tol_dual) counts
-        if its gap is below this; the status is "optimal" only at or below it.
+        if its gap is below this, as "optimal_inaccurate" (the cascade then
+        checks every block and re-solves re-scaled).
     max_iter : int
     fallback : backend or None
         Where a problem goes that this method cannot answer
@@ -374,7 +393,7 @@ class ArrowBackend:
 
     def __init__(
         self,
-        tol: float = 1e-8,
+        tol: float = 1e-7,
         tol_dual: float = 1e-5,
         gap: float = 1e-4,
         gap_stall: float = 1e-4,
@@ -405,13 +424,14 @@ class ArrowBackend:
         t0 = time.perf_counter()
         if problem.subspace:
             return self._handoff(problem, "a restricted variable (subspace)", t0)
-        st = _Structure(problem, self.parts)
+        if not problem.blocks or not problem.var(problem.logdet).symmetric:
+            return self._handoff(problem, "no blocks or a non-symmetric Q", t0)
+        try:
+            st = _Structure(problem, self.parts, self.max_private)
+        except (ValueError, IndexError, np.linalg.LinAlgError) as err:
+            return self._handoff(problem, f"no arrow layout ({err})", t0)
         if st.layout_error:
             return self._handoff(problem, st.layout_error, t0)
-        if st.p > self.max_private:
-            return self._handoff(
-                problem, f"{st.p} unknowns in one component (> {self.max_private})", t0
-            )
         build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         run = _Run(st, self)
@@ -429,8 +449,12 @@ class ArrowBackend:
             )
         solve_s = time.perf_counter() - t1
         lmin = float(st.op.min_eigenvalues(x).min())
-        # "optimal" only when every block is positive semidefinite at the point
-        ok = lmin >= 0 and run.gap <= self.gap_stall
+        # "optimal": converged, and every block at the point positive
+        # semidefinite within the primal tolerance (b - A x = s - r_p, s > 0);
+        # a stalled run's best point is never more than "optimal_inaccurate"
+        ok = run.stop == "converged" and lmin >= -self.tol * (
+            1.0 + float(np.abs(st.b).max())
+        )
         return LMISolution(
             values=st.op.unpack(x),
             status="optimal" if ok else "optimal_inaccurate",
@@ -663,7 +687,12 @@ class _Run:
         self.res_p = max(float(np.abs(v).max()) for v in rp) / (
             1.0 + float(np.abs(st.b).max())
         )
-        self.res_d = float(np.abs(rd).max()) / (1.0 + float(np.abs(gf).max()))
+        # relative to the larger of the two terms, never below 1: with a large Q
+        # both are small, and r_d = grad f + A^T z would pass with any z
+        aTz = rd - gf
+        self.res_d = float(np.abs(rd).max()) / max(
+            1.0, float(np.abs(gf).max()), float(np.abs(aTz).max())
+        )
         self.logdet = float(2.0 * np.log(np.diag(LQ)).sum())
         self.history.append((self.gap, self.res_p, self.res_d, self.logdet))
         if not np.isfinite([self.gap, self.res_p, self.res_d, self.logdet]).all() or (
@@ -708,11 +737,12 @@ class _Run:
         Hpp[st.pad] = 0.0
         ci, pi = np.nonzero(st.pad)
         Hpp[ci, pi, pi] = 1.0
-        Lpi = np.linalg.inv(_cholesky(Hpp))
-        Hpp_inv = _tr(Lpi) @ Lpi
-        Y = Hpp_inv @ _tr(Hhp)
-        Lschi = np.linalg.inv(_cholesky(_sym(Hhh - np.einsum("cip,cpj->ij", Hhp, Y))))
-        return _System(scal, rp, rd, mu, PQ, Hpp_inv, Hhp, Y, Lschi)
+        # triangular solves, no explicit inverses (a controller's block reaches
+        # condition numbers of 1e16 near the end)
+        Lp = _cholesky(Hpp)
+        X = _trsolve(Lp, _tr(Hhp))
+        Lsch = _cholesky(_sym(Hhh - np.einsum("cpi,cpj->ij", X, X)))
+        return _System(scal, rp, rd, mu, PQ, Lp, X, Lsch)
 
     def _direction(
         self, sy: _System, rhs: list[Array]
@@ -722,9 +752,13 @@ class _Run:
         Wu = self._map(_scaled_rhs, sy.scal, rhs, sy.rp)
         bx = -sy.rd - st.AT @ self._global([u for _, u in Wu])
         bh, bp = bx[st.hub], st.private(bx)
-        y = np.matmul(sy.Hpp_inv, bp[:, :, None])[:, :, 0]
-        dh = sy.Lschi.T @ (sy.Lschi @ (bh - np.einsum("cip,cp->i", sy.Hhp, y)))
-        dx = st.join(dh, y - np.einsum("cpi,i->cp", sy.Y, dh))
+        v = _trsolve(sy.Lp, bp[:, :, None])[:, :, 0]
+        rh = bh - np.einsum("cpi,cp->i", sy.X, v)
+        dh = solve_triangular(
+            sy.Lsch, solve_triangular(sy.Lsch, rh, lower=True), lower=True, trans=1
+        )
+        dp = _trsolve(sy.Lp, (v - np.einsum("cpi,i->cp", sy.X, dh))[:, :, None], 1)
+        dx = st.join(dh, dp[:, :, 0])
         out = self._map(
             _scaled_steps, sy.scal, self._per_part(st.A @ dx), Wu, sy.rp, st.parts
         )
@@ -743,10 +777,9 @@ class _System(NamedTuple):
     rd: Array
     mu: float
     PQ: Array
-    Hpp_inv: Array
-    Hhp: Array
-    Y: Array
-    Lschi: Array
+    Lp: Array  # (C, p, p) Cholesky factors of the controllers' blocks
+    X: Array  # (C, p, h) Lp^-1 H_ph
+    Lsch: Array  # (h, h) Cholesky factor of Q's Schur complement
 
 
 def _scaled_rhs(sc: tuple, rk: Array, rpk: Array) -> tuple[Array, Array]:

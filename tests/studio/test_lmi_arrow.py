@@ -201,3 +201,36 @@ def test_a_forked_child_solves_with_its_own_threads() -> None:
 
 def _det_q_in_child(spec: object) -> float:
     return solve_da(spec, backend=ArrowBackend()).det_Q  # type: ignore[arg-type]
+
+
+def test_an_ill_conditioned_elimination_still_converges() -> None:
+    # controllers with two 2 x 2 blocks each, I - Q + sym(L X R) >= 0 and
+    # Q + sym(L X R) >= I/10 (the reviewer's generator, second problem): near
+    # the end a controller's block reaches a condition number of 1e16; with
+    # explicit inverses the Schur complement of Q came out indefinite and the
+    # run stopped at a point with dual residual 4e-4; triangular solves converge
+    rng = np.random.default_rng(1)
+    n = 2
+    eye = np.eye(n)
+
+    def problem(shapes: list[tuple[str, int, int]]) -> LMIProblem:
+        variables = [MatrixVar("Q", n, n, symmetric=True)]
+        blocks = []
+        for name, r, c in shapes:
+            variables.append(MatrixVar(name, r, c))
+            for upper in (True, False):
+                L = 0.3 * rng.standard_normal((n, r))
+                R = rng.standard_normal((c, n))
+                const, sign = (eye, -1.0) if upper else (-0.1 * eye, 1.0)
+                terms = (Term("Q", sign * eye, 0.5 * eye), Term(name, L, R))
+                blocks.append(LMIBlock("b", name, const, terms))
+        return LMIProblem(tuple(variables), tuple(blocks), "Q")
+
+    problem([("X", 2, 2), ("Y", 2, 1), ("W", 2, 2)])  # the first draw
+    p = problem([("X", 2, 2), ("Y", 2, 2), ("W", 2, 2)])
+    sol = ArrowBackend(parts=1).solve(p)
+    ref = ClarabelBackend().solve(p)
+    assert sol.solver == "arrow-ipm" and sol.native_status.startswith("converged")
+    # below the optimum by no more than the gap it reports (<= 1e-4)
+    assert -1e-7 <= ref.objective - sol.objective <= sol.info["gap"] <= 1e-4
+    assert p.min_eigenvalues(sol.values).min() >= -1e-7
