@@ -58,6 +58,10 @@ and are re-solved; at 1e-7 "Solved", det Q within 0.001 %)."""
 
 _SQRT2 = np.sqrt(2.0)
 
+POINT_TOL = 1e-7
+"""Smallest block eigenvalue of an "optimal" answer: the cascade's tolerance for
+accepting a point (``synthesis.solve.POINT_TOL``)."""
+
 _STALL = 15
 """Iterations without a tenfold drop of the gap, the primal or the dual residual
 after which the iteration ends (the direct path then answers)."""
@@ -449,12 +453,10 @@ class ArrowBackend:
             )
         solve_s = time.perf_counter() - t1
         lmin = float(st.op.min_eigenvalues(x).min())
-        # "optimal": converged, and every block at the point positive
-        # semidefinite within the primal tolerance (b - A x = s - r_p, s > 0);
+        # "optimal": converged, and every block at the point >= -POINT_TOL
+        # (b - A x = s - r_p with s > 0, so a bound block can dip below 0);
         # a stalled run's best point is never more than "optimal_inaccurate"
-        ok = run.stop == "converged" and lmin >= -self.tol * (
-            1.0 + float(np.abs(st.b).max())
-        )
+        ok = run.stop == "converged" and lmin >= -POINT_TOL
         return LMISolution(
             values=st.op.unpack(x),
             status="optimal" if ok else "optimal_inaccurate",
