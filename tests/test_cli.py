@@ -370,6 +370,18 @@ def test_simulate_scenario_validation(tmp_path, capsys):
     )
 
 
+def _ctrl_c_default() -> None:
+    """In the server child: SIGINT at its default, so Ctrl-C (SIGINT) stops it.
+
+    A test run started in the background of a non-interactive shell (``make
+    test &``) ignores SIGINT, and an ignored SIGINT is inherited: the server
+    then never saw the tests' Ctrl-C and the tests timed out waiting for it.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_serve_starts_the_studio_and_reads_the_port_back(tmp_path):
     import os
     import signal
@@ -391,6 +403,7 @@ def test_serve_starts_the_studio_and_reads_the_port_back(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=_ctrl_c_default,
     )
     try:
         deadline = time.monotonic() + 60
@@ -426,6 +439,7 @@ def test_serve_on_another_host_warns(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_ctrl_c_default,
     )
     try:
         err = proc.stderr.readline()
