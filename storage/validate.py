@@ -17,6 +17,7 @@ import numpy as np
 
 from tsstudio.arrays import Array
 from tsstudio.errors import SpecError
+from tsstudio.lmi.backends import DESIGN_BACKENDS
 from tsstudio.plants.registry import get_plant, plant_names
 from tsstudio.presets import get_preset, preset_names
 from tsstudio.setpoint.gina import STRATEGIES
@@ -446,9 +447,7 @@ def _design_spec_from_json(
     if "seed" in d:
         kw["seed"] = _integer(d["seed"], "design.seed", 0, 2**32 - 1)
     if "backend" in d:
-        kw["backend"] = _choice(
-            d["backend"], "design.backend", ("auto", "clarabel", "cvxpy", "arrow")
-        )
+        kw["backend"] = _choice(d["backend"], "design.backend", DESIGN_BACKENDS)
     if kw.get("udot_max") is None and kw.get("tau") is not None and "tau" in d:
         raise SpecError(
             "design.tau: only used with design.udot_max (the actuator model)"

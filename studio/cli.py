@@ -94,6 +94,8 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--mc", type=_positive_int, help="Monte-Carlo runs")
     d.add_argument(
         "--backend",
+        # lmi.backends.DESIGN_BACKENDS and arrow.ARROW_BLOCKS, spelled out: importing
+        # the engine here would cost every command a second (tested equal)
         choices=("auto", "clarabel", "cvxpy", "arrow"),
         help="LMI solver path (auto: direct Clarabel below 200 LMIs, the arrow "
         "interior-point method from 200 on)",

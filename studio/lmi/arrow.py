@@ -41,22 +41,26 @@ from scipy.sparse.csgraph import connected_components
 from threadpoolctl import threadpool_limits
 
 from tsstudio.arrays import Array
-from tsstudio.lmi.problem import LMIProblem, LMISolution, block_operator
+from tsstudio.lmi.problem import (
+    LMIProblem,
+    LMISolution,
+    _svec_index,
+    block_operator,
+)
 
 __all__ = ["ARROW_BLOCKS", "FALLBACK_TOL", "ArrowBackend"]
 
 ARROW_BLOCKS = 200
 """Smallest number of LMIs for which ``AutoBackend`` takes the arrow method.
 
-Every preset's DA problem has at most 82 (pendulum exp-1); below the
-threshold the direct path is as fast and its answers are the tested ones."""
+Every single-design preset's DA problem has at most 82 (pendulum exp-1), so
+those stay on the direct path and its tested answers; exp-3's common-Q
+problems (328) reach the arrow method (docs/decisions.md §4.9)."""
 
 FALLBACK_TOL = 1e-7
 """Clarabel tolerance of the direct path the arrow method hands problems to
 (docs/decisions.md §4.7: at 1e-8 the large random problems end "AlmostSolved"
 and are re-solved; at 1e-7 "Solved", det Q within 0.001 %)."""
-
-_SQRT2 = np.sqrt(2.0)
 
 POINT_TOL = 1e-7
 """Smallest block eigenvalue of an "optimal" answer: the cascade's tolerance for
@@ -71,14 +75,8 @@ _DIVERGED = 1e12
 infeasible or unbounded problem: the direct path then answers, with a proof)."""
 
 
-def _svec(n: int) -> tuple[Array, Array, Array]:
-    """Clarabel's svec order (lower triangle row-major), off-diagonals x sqrt 2."""
-    r, c = np.tril_indices(n)
-    return r, c, np.where(r == c, 1.0, _SQRT2)
-
-
 def _smat(v: Array, n: int) -> Array:
-    r, c, s = _svec(n)
+    r, c, s = _svec_index(n)
     M = np.empty(v.shape[:-1] + (n, n))
     M[..., r, c] = v / s
     M[..., c, r] = v / s
@@ -86,7 +84,7 @@ def _smat(v: Array, n: int) -> Array:
 
 
 def _sv(M: Array) -> Array:
-    r, c, s = _svec(M.shape[-1])
+    r, c, s = _svec_index(M.shape[-1])
     return M[..., r, c] * s
 
 
@@ -100,7 +98,7 @@ def _sym(M: Array) -> Array:
 
 def _kron_index(n: int) -> tuple[Any, ...]:
     """Flat indices into P (row-major) and weights for ``_symkron`` of side n."""
-    r, c, s = _svec(n)
+    r, c, s = _svec_index(n)
     a, b = r[:, None], c[:, None]
     cc, dd = r[None, :], c[None, :]
     w = (s[:, None] / s[None, :]) / np.where(cc == dd, 2.0, 1.0)
@@ -279,7 +277,7 @@ class _Structure:
         nq = problem.var(problem.logdet).rows
         self.nq = nq
         # svec(Q) = TQ @ x_hub (the packed lower triangle of the logdet variable)
-        self.TQ = np.diag(_svec(nq)[2])
+        self.TQ = np.diag(_svec_index(nq)[2])
         self.kronQ = _kron_index(nq)
 
     def _part(
@@ -541,8 +539,14 @@ class _Run:
         self._K = [(np.empty(k), np.empty(k)) for k in kshape]
         self._B = [np.empty(pt.T.shape) for pt in st.parts]
         self._Bp = [None if pt.Tp is None else np.empty(pt.Tp.shape) for pt in st.parts]
+        # the Gram matrices of the parts that form them in one product (the
+        # compact parts assemble theirs from per-block products)
         self._H = [
-            np.empty((pt.ncomp, w, w)) if pt.ncomp else np.empty((st.h, st.h))
+            np.empty((st.h, st.h))
+            if not pt.ncomp
+            else np.empty((pt.ncomp, w, w))
+            if pt.Tp is None
+            else None
             for pt in st.parts
         ]
 

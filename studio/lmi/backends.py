@@ -31,10 +31,12 @@ from tsstudio.lmi.problem import (
     LMIProblem,
     LMISolution,
     MatrixVar,
+    _svec_index,
     _term_coefficients,
 )
 
 __all__ = [
+    "DESIGN_BACKENDS",
     "AutoBackend",
     "ClarabelBackend",
     "ConicData",
@@ -76,12 +78,6 @@ _CVXPY_STATUS = {
 def _tril(n: int) -> tuple[Array, Array]:
     """Row-major lower triangle = column-major upper triangle (Clarabel svec)."""
     return np.tril_indices(n)
-
-
-def _svec_rows(s: int) -> tuple[Array, Array, Array]:
-    r, c = _tril(s)
-    scale = np.where(r == c, 1.0, _SQRT2)
-    return r, c, scale
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,7 +155,7 @@ class ClarabelBackend:
         # log det epigraph: [[diag(Z), Z^T], [Z, Q]] >= 0, Z lower triangular,
         # t_i <= log Z_ii (exponential cones).
         S = 2 * nq
-        sr, sc, ss = _svec_rows(S)
+        sr, sc, ss = _svec_index(S)
         index = {
             (int(r), int(c)): k for k, (r, c) in enumerate(zip(sr, sc, strict=True))
         }
@@ -398,7 +394,7 @@ class ClarabelBackend:
         vals: list[Array],
         bvec: list[Array],
     ) -> int:
-        sr, sc, ss = _svec_rows(blk.size)
+        sr, sc, ss = _svec_index(blk.size)
         bvec.append(blk.const[sr, sc] * ss)
         for t in blk.terms:
             v = problem.var(t.var)
@@ -598,8 +594,11 @@ def arrow_backend() -> ArrowBackend:
     return ArrowBackend(fallback=ClarabelBackend(tol=FALLBACK_TOL))
 
 
-BACKENDS = ("auto", "clarabel", "cvxpy", "arrow", "working-set")
-"""Names ``get_backend`` takes (``design.backend``, ``--backend``)."""
+DESIGN_BACKENDS = ("auto", "clarabel", "cvxpy", "arrow")
+"""The values of ``design.backend`` and ``--backend``."""
+
+BACKENDS = (*DESIGN_BACKENDS, "working-set")
+"""Names ``get_backend`` takes (the working set only from code)."""
 
 
 def get_backend(name: str) -> Any:

@@ -234,3 +234,14 @@ def test_an_ill_conditioned_elimination_still_converges() -> None:
     # below the optimum by no more than the gap it reports (<= 1e-4)
     assert -1e-7 <= ref.objective - sol.objective <= sol.info["gap"] <= 1e-4
     assert p.min_eigenvalues(sol.values).min() >= -1e-7
+
+
+def test_the_cli_spells_the_backends_and_threshold_as_the_engine() -> None:
+    from tsstudio.cli import _parser
+    from tsstudio.lmi.arrow import ARROW_BLOCKS
+    from tsstudio.lmi.backends import DESIGN_BACKENDS
+
+    sub = next(a for a in _parser()._actions if a.dest == "cmd")
+    backend = next(a for a in sub.choices["design"]._actions if a.dest == "backend")
+    assert tuple(backend.choices) == DESIGN_BACKENDS
+    assert f"below {ARROW_BLOCKS} LMIs" in backend.help
