@@ -66,18 +66,30 @@ CLICK_JS = """
 
 
 class Timed:
-    """Wraps a client's ``start_synthesis``: the press and the verdict's times."""
+    """Wraps a client's ``start_synthesis``: the press, the proof's verdict, the
+    final verdict and the job's end (the scene's paths), on the server."""
 
     def __init__(self, ui: object) -> None:
         self.ui = ui
         self.pressed: float | None = None
         self.done: float | None = None
+        self.stages: dict[str, float] = {}
         self.det_q: float | None = None
         self.verdict = ""
         start = ui.compute.start_synthesis  # type: ignore[attr-defined]
 
+        def stamped(name: str, fn: object) -> object:
+            def call(*a: object) -> object:
+                self.stages[name] = time.perf_counter()
+                return None if fn is None else fn(*a)  # type: ignore[operator]
+
+            return call
+
         def timed(*args: object, on_done: object = None, **kw: object) -> object:
             self.pressed, self.done = time.perf_counter(), None
+            self.stages = {}
+            for name in ("on_proof", "on_verified"):
+                kw[name] = stamped(name, kw.get(name))
 
             def finished(design: object) -> None:
                 self.done = time.perf_counter()
@@ -95,6 +107,11 @@ class Timed:
     def seconds(self) -> float:
         assert self.pressed is not None and self.done is not None
         return self.done - self.pressed
+
+    def stage(self, name: str) -> float:
+        """Seconds from the press to ``on_proof`` / ``on_verified``."""
+        assert self.pressed is not None
+        return self.stages[name] - self.pressed
 
 
 def _open(browser: object, studio: object, tab: str) -> tuple[object, Timed]:
@@ -155,6 +172,11 @@ def main() -> None:
     ap.add_argument("--eight", action="store_true", help="then N = 8 as well")
     ap.add_argument("--workers", type=int, default=2, help="worker processes")
     ap.add_argument(
+        "--no-lanes",
+        action="store_true",
+        help="one task per job through the gate (no proof lane)",
+    )
+    ap.add_argument(
         "--mc-runs", type=int, default=None, help="Monte-Carlo runs (preset's)"
     )
     ap.add_argument(
@@ -168,6 +190,7 @@ def main() -> None:
     viser._client_autobuild.ensure_client_is_built = lambda: None
     from playwright.sync_api import sync_playwright
 
+    from bench.bench_studio import _cpu_by_group, _say_cpu
     from tests.browser import CHROMIUM_FLAGS, chromium_path
     from tsstudio.app import Studio
     from tsstudio.presets import get_preset
@@ -180,10 +203,17 @@ def main() -> None:
 
     nice = WORKER_NICE if args.nice is None else args.nice
     st = Studio(
-        host="127.0.0.1", port=0, spec=spec, workers=args.workers, worker_nice=nice
+        host="127.0.0.1",
+        port=0,
+        spec=spec,
+        workers=args.workers,
+        worker_nice=nice,
+        lanes=not args.no_lanes,
     )
+    lanes = "no lanes" if st.lanes is None else f"lanes {st.lanes}"
     _say(
-        f"studio with {args.workers} worker processes (nice {nice}): started in "
+        f"studio with {args.workers} worker processes ({lanes}) (nice {nice}): "
+        "started in "
         f"{time.perf_counter() - t0:.1f} s; pendulum/exp-1, "
         f"{spec.mc_runs} Monte-Carlo runs, {spec.samples} V' samples"
     )
@@ -213,11 +243,15 @@ def main() -> None:
                     time.sleep(0.01)
                 browser_s = time.perf_counter() - w0
                 _say(
-                    f"{attempt}: Run -> verdict {t_single.seconds:.2f} s on the "
-                    f"server, {browser_s:.2f} s from Playwright's click "
+                    f"{attempt}: Run -> the proof's verdict "
+                    f"{t_single.stage('on_proof'):.2f} s, final verdict "
+                    f"{t_single.stage('on_verified'):.2f} s, job done "
+                    f"{t_single.seconds:.2f} s on the server, "
+                    f"{browser_s:.2f} s from Playwright's click "
                     f"({t_single.verdict}, det Q = {t_single.det_q:.6g})"
                 )
             single, ref_q = t_single.seconds, t_single.det_q
+            single_of = {k: t_single.stage(k) for k in ("on_proof", "on_verified")}
 
             for n in sizes:
                 group = pages[:n]
@@ -233,6 +267,7 @@ def main() -> None:
                     pg.evaluate(CLICK_JS, "Run synthesis")  # type: ignore[attr-defined]
                 while any(t.pressed is None for _, t in group):  # clicks arrived
                     time.sleep(0.005)
+                cpu0, wall0 = _cpu_by_group(), time.perf_counter()
                 trips: list[float] = []
                 k = 0
                 # Playwright's fill waits for animation frames, which only the
@@ -243,17 +278,33 @@ def main() -> None:
                     k += 1
                     time.sleep(0.1)
                 _wait([t for _, t in group])
+                wall = time.perf_counter() - wall0
+                _say_cpu(cpu0, _cpu_by_group(), wall, f"{n} clients")
                 times = sorted(t.seconds for _, t in group)
                 same = all(t.det_q == ref_q for _, t in group)
                 _say(f"\n{n} clients pressing Run at once:")
                 for i, (_, t) in enumerate(group):
                     _say(
-                        f"  client {i + 1}: Run -> verdict {t.seconds:6.2f} s, "
-                        f"ratio to single {t.seconds / single:5.2f} ({t.verdict})"
+                        f"  client {i + 1}: the proof's verdict "
+                        f"{t.stage('on_proof'):6.2f} s (ratio "
+                        f"{t.stage('on_proof') / single_of['on_proof']:5.2f}), final "
+                        f"verdict {t.stage('on_verified'):6.2f} s (ratio "
+                        f"{t.stage('on_verified') / single_of['on_verified']:5.2f}), "
+                        f"job done {t.seconds:6.2f} s (ratio "
+                        f"{t.seconds / single:5.2f}) ({t.verdict})"
+                    )
+                for key, what in (
+                    ("on_proof", "the proof's verdict"),
+                    ("on_verified", "final verdict"),
+                ):
+                    worst_k = max(t.stage(key) for _, t in group) / single_of[key]
+                    _say(
+                        f"  worst ratio, {what}: {worst_k:.2f} "
+                        f"(goal <= {VERDICT_GOAL:g})"
                     )
                 worst = times[-1] / single
                 _say(
-                    f"  worst ratio {worst:.2f} (goal <= {VERDICT_GOAL:g}), mean "
+                    f"  worst ratio, job done: {worst:.2f}, mean "
                     f"{statistics.mean(times) / single:.2f}; sequential would end "
                     f"at {n * single:.1f} s, the last ended at {times[-1]:.1f} s"
                 )

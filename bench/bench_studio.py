@@ -5,9 +5,12 @@ serve`` starts it):
 * the time from pressing Run to the DA mesh being in the scene for the
   pendulum (goal <= 0.5 s), measured on the server (button callback to mesh
   added) and in the browser (click to the panel showing the solved design);
-* Run -> verdict (goal <= 2 s), and beside it the engine alone on the same
-  cluster (``synthesize`` and the scene's paths called in this process): their
-  ratio is what the studio's path adds;
+* Run -> verdict (goal <= 2 s): the proof's verdict (shown while the sampled
+  checks run; they can only contradict it), the final verdict (after the V'
+  samples and the Monte-Carlo runs) and the job's end (the scene's paths drawn),
+  and beside the job's end the engine alone on the same cluster (``synthesize``
+  and the scene's paths called in this process): their ratio is what the
+  studio's path adds;
 * the server's CPU load while animating at 30 frames per second;
 * where the cores went during Run -> verdict: CPU seconds of Chromium (its
   software WebGL renders on the same two cores here), of this process (the
@@ -66,19 +69,38 @@ def main() -> None:
             pressed: list[float] = []
             start = ui.compute.start_synthesis
 
+            told: dict[str, float] = {}
+
+            def stamped(name: str, fn: object) -> object:
+                def call(*a: object) -> object:
+                    told[name] = time.perf_counter() - pressed[0]
+                    return fn(*a)  # type: ignore[operator]
+
+                return call
+
             def timed_start(*args: object, **kw: object) -> object:
                 pressed.append(time.perf_counter())
+                for name in ("on_proof", "on_verified", "on_done"):
+                    kw[name] = stamped(name, kw[name])
                 return start(*args, **kw)
 
             ui.compute.start_synthesis = timed_start  # type: ignore[method-assign]
             t0 = time.perf_counter()
             cpu0 = _cpu_by_group()
             pg.get_by_role("button", name="Run synthesis").click()
-            pg.get_by_text("verifying…").wait_for()
+            # the proof follows the solve within milliseconds: either text
+            pg.get_by_text(
+                re.compile("^verifying…|the sampled checks are running")
+            ).first.wait_for()
             browser_s = time.perf_counter() - pressed[0]
             click_s = pressed[0] - t0
             server_s = ui.solved_after
+            pg.get_by_text(re.compile("the sampled checks are running")).wait_for()
             pg.get_by_text("certified", exact=True).wait_for()
+            proof_s = time.perf_counter() - pressed[0]
+            pg.get_by_text(re.compile(r"^Monte-Carlo: \d+ of \d+ runs")).wait_for()
+            final_s = time.perf_counter() - pressed[0]
+            pg.get_by_text(re.compile(r"^done in ")).wait_for()
             total_s = time.perf_counter() - t0
             verdict_s = time.perf_counter() - pressed[0]
             cpu1 = _cpu_by_group()
@@ -96,10 +118,23 @@ def main() -> None:
             )
             spec = ui.session.spec
             print(
-                f"Run -> verdict ({spec.mc_runs} Monte-Carlo runs, {spec.samples} "
-                f"V' samples): {verdict_s:.2f} s from the click's arrival "
-                f"({total_s:.2f} s from Playwright's click)  ratio to goal "
-                f"{verdict_s / VERDICT_GOAL_S:.2f}"
+                "  on the server (the panel's callbacks): proof "
+                f"{told['on_proof']:.2f} s, final verdict {told['on_verified']:.2f} s, "
+                f"job done {told['on_done']:.2f} s"
+            )
+            print(
+                f"Run -> the proof's verdict (certified, the sampled checks "
+                f"running): {proof_s:.2f} s from the click's arrival  ratio to goal "
+                f"{proof_s / VERDICT_GOAL_S:.2f}"
+            )
+            print(
+                f"Run -> final verdict ({spec.mc_runs} Monte-Carlo runs, "
+                f"{spec.samples} V' samples): {final_s:.2f} s  ratio to goal "
+                f"{final_s / VERDICT_GOAL_S:.2f}"
+            )
+            print(
+                f"Run -> job done (the scene's paths drawn): {verdict_s:.2f} s from "
+                f"the click's arrival ({total_s:.2f} s from Playwright's click)"
             )
             _say_cpu(cpu0, cpu1, total_s)
             cpu0 = _cpu_by_group()

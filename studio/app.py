@@ -6,14 +6,20 @@ each other's changes. Long work (synthesis, simulation, set-point run) runs as
 jobs of the client's Compute with a progress bar and Cancel; results arrive in
 the panels, the plot panel and the scene, and as notifications.
 
-The studio starts a dask LocalCluster of worker processes (``workers``, 2 by
-default) or joins a running scheduler (``scheduler``, ``tsstudio serve
---scheduler ADDRESS``); every client's synthesis jobs and sweeps run there, one
-job per worker process, first come first served (``FairGate``), so several
-clients share both cores and the server's threads stay free for the GUI.
-``workers=0`` (or a cluster that does not start) keeps the jobs in threads.
-The local workers run at niceness ``worker_nice`` (``compute.WORKER_NICE``):
-the server's threads, which answer the GUI, come first on a full machine.
+The studio starts a dask LocalCluster of worker processes or joins a running
+scheduler (``scheduler``, ``tsstudio serve --scheduler ADDRESS``); every
+client's synthesis jobs and sweeps run there, so several clients share both
+cores and the server's threads stay free for the GUI. The LocalCluster has two
+lanes (``compute.Lanes``) of ``workers`` processes each (2 by default): a
+single design is solved and proven on the proof lane at once (its DA and its
+proof's verdict show within a fraction of a second, whatever else runs), then
+its sampled checks and the scene's paths run on the checks lane, one job per
+worker process, first come first served (``FairGate``); on a running
+scheduler's cluster each job is one task through the gate. ``workers=0`` (or a
+cluster that does not start) keeps the jobs in threads. The proof lane runs at
+niceness ``worker_nice`` (``compute.WORKER_NICE``), the checks lane
+``compute.CHECKS_NICE`` nicer: the server's threads, which answer the GUI, come
+first on a full machine, then the proofs.
 ``StudioUI`` is the panels' ``StudioContext`` (``tsstudio.panels.context``).
 """
 
@@ -26,8 +32,10 @@ import numpy as np
 import viser
 
 from tsstudio.compute import (
+    CHECKS_NICE,
     WORKER_NICE,
     Compute,
+    Lanes,
     columns,
     level_rows,
     warm_worker,
@@ -178,10 +186,11 @@ class StudioUI:
         cluster: object | None = None,
         gate: FairGate | None = None,
         build: bool = True,
+        lanes: Lanes | None = None,
     ) -> None:
         self.client = client
         self.session = session
-        self.compute = Compute(session, cluster=cluster, gate=gate)
+        self.compute = Compute(session, cluster=cluster, gate=gate, lanes=lanes)
         self.gui_lock = threading.RLock()
         self.da = DAScene(client.scene)
         self.nested = NestedScene(client.scene, self.da)
@@ -710,13 +719,19 @@ class Studio:
         scheduler: str | None = None,
         workers: int = 2,
         worker_nice: int = WORKER_NICE,
+        lanes: bool = True,
     ) -> None:
         self.preset = preset
         self.spec = spec
         self.store = store
         self.warmed = threading.Event()
         """Set once the workers have solved a preset's LMIs (or at once: none)."""
-        self.cluster, self.gate = self._start_cluster(scheduler, workers, worker_nice)
+        self.lanes: Lanes | None = None
+        """The local cluster's proof and checks lanes (None: a running scheduler's
+        cluster, or threads)."""
+        self.cluster, self.gate = self._start_cluster(
+            scheduler, workers, worker_nice, lanes
+        )
         if self.cluster is None:
             self.warmed.set()
         try:
@@ -740,7 +755,7 @@ class Studio:
         self.server.on_client_disconnect(self._disconnect)
 
     def _start_cluster(
-        self, scheduler: str | None, workers: int, nice: int
+        self, scheduler: str | None, workers: int, nice: int, two_lanes: bool = True
     ) -> tuple[object | None, FairGate | None]:
         """The dask client of the jobs and its gate, or (None, None): threads.
 
@@ -751,20 +766,33 @@ class Studio:
 
         if scheduler is None and workers <= 0:
             return None, None
+        # a local cluster: ``workers`` for the checks, as many for the proofs
+        n = max(1, int(workers))
+        two_lanes = two_lanes and scheduler is None
         try:
-            client = cluster.connect(scheduler, n_workers=max(1, int(workers)))
+            size = 2 * n if two_lanes else n
+            client = cluster.connect(scheduler, n_workers=size)
         except cluster.ClusterError:
             if scheduler is not None:
                 raise
             log.warning("no local dask cluster: the jobs run in threads", exc_info=True)
             return None, None
+        lanes = None
+        if two_lanes:
+            try:
+                client.wait_for_workers(2 * n, timeout=120)  # type: ignore[attr-defined]
+                lanes = Lanes.split(list(client.nthreads()), n)  # type: ignore[attr-defined]
+            except Exception:  # noqa: BLE001 - no lanes: one task per job, anywhere
+                log.warning("the workers did not start in two lanes", exc_info=True)
+        self.lanes = lanes
         threading.Thread(
             target=_warm_workers,
-            args=(client, self.warmed, nice if scheduler is None else 0),
+            args=(client, self.warmed, nice if scheduler is None else 0, lanes),
             daemon=True,
             name="tsstudio-warm",
         ).start()
-        return client, FairGate(cluster.worker_count(client))
+        slots = len(lanes.checks) if lanes is not None else cluster.worker_count(client)
+        return client, FairGate(slots)
 
     @property
     def port(self) -> int:
@@ -778,6 +806,7 @@ class Studio:
             cluster=self.cluster,
             gate=self.gate,
             build=False,
+            lanes=self.lanes,
         )
         with self._lock:  # registered before its panels appear in the browser
             self.uis[client.client_id] = ui
@@ -804,12 +833,27 @@ class Studio:
 
 
 def _warm_workers(
-    client: object, done: threading.Event, nice: int, preset: str = "pendulum/exp-1"
+    client: object,
+    done: threading.Event,
+    nice: int,
+    lanes: Lanes | None = None,
+    preset: str = "pendulum/exp-1",
 ) -> None:
     """Warm every worker of ``client`` at niceness ``nice`` (in the background;
-    failures only logged), then set ``done``."""
+    failures only logged), then set ``done``. With ``lanes`` the checks lane
+    runs ``CHECKS_NICE`` nicer still: where both lanes want a core, a proof
+    (a fraction of a second) goes first."""
     try:
-        client.run(warm_worker, preset, nice)  # type: ignore[attr-defined]
+        if lanes is None:
+            client.run(warm_worker, preset, nice)  # type: ignore[attr-defined]
+        else:
+            client.run(warm_worker, preset, nice, workers=list(lanes.proof))  # type: ignore[attr-defined]
+            client.run(  # type: ignore[attr-defined]
+                warm_worker,
+                preset,
+                min(19, nice + CHECKS_NICE),
+                workers=list(lanes.checks),
+            )
     except Exception:  # noqa: BLE001 - a closing cluster, a missing preset
         log.debug("warming the workers failed", exc_info=True)
     finally:

@@ -64,7 +64,9 @@ SCHEDULER_DEFAULT = "none"
 workers on one machine); ``sweep`` starts a LocalCluster by default."""
 
 
-def _scheduler(p: argparse.ArgumentParser, default: str) -> None:
+def _scheduler(
+    p: argparse.ArgumentParser, default: str, workers: str = "worker processes"
+) -> None:
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS|local|none",
@@ -77,7 +79,7 @@ def _scheduler(p: argparse.ArgumentParser, default: str) -> None:
         "--workers",
         type=_positive_int,
         default=2,
-        help="worker processes of a local cluster (default 2)",
+        help=f"{workers} of a local cluster (default 2)",
     )
 
 
@@ -161,7 +163,11 @@ def _parser() -> argparse.ArgumentParser:
     sv.add_argument(
         "--store", help="project store folder (default: the user's data dir)"
     )
-    _scheduler(sv, "local")
+    _scheduler(
+        sv,
+        "local",
+        "worker processes in each lane (the proofs, the sampled checks)",
+    )
     tr = sub.add_parser(
         "trajectory", help="plan a waypoint trajectory (Algorithm 8.2.1, Ch. 8)"
     )

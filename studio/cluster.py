@@ -24,8 +24,11 @@ from typing import Any
 __all__ = [
     "CONNECT_TIMEOUT_S",
     "ClusterError",
+    "batch_on",
+    "batch_workers",
     "close",
     "connect",
+    "core_count",
     "current",
     "in_worker",
     "set_client",
@@ -46,6 +49,10 @@ _scoped: contextvars.ContextVar[object] = contextvars.ContextVar(
     "tsstudio_cluster_client", default=_UNSET
 )
 """A ``use`` block's client: overrides the default in its own context."""
+_batch: contextvars.ContextVar[tuple[str, ...] | None] = contextvars.ContextVar(
+    "tsstudio_batch_workers", default=None
+)
+"""A ``batch_on`` block's workers: where its batch parts may run (None: any)."""
 
 
 class ClusterError(RuntimeError):
@@ -193,6 +200,23 @@ def use(client: Client | None) -> Iterator[Client | None]:
         _scoped.reset(token)
 
 
+@contextlib.contextmanager
+def batch_on(workers: tuple[str, ...] | None) -> Iterator[None]:
+    """Within the block, batch parts (``map_parts``) run on ``workers`` only
+    (addresses; None: on any worker). The studio keeps its proof lane free of
+    the Monte-Carlo parts this way (``compute.Lanes``)."""
+    token = _batch.set(None if workers is None else tuple(workers))
+    try:
+        yield
+    finally:
+        _batch.reset(token)
+
+
+def batch_workers() -> tuple[str, ...] | None:
+    """The ``batch_on`` block's workers, or None (any worker)."""
+    return _batch.get()
+
+
 def current() -> Client | None:
     """The client batch work goes to, or None (work in this process).
 
@@ -223,6 +247,31 @@ def in_worker() -> bool:
     except ValueError:
         return False
     return True
+
+
+_LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]")
+
+
+def core_count(client: Client) -> int:
+    """Threads over all workers of the client's cluster that can run at once
+    (>= 1): the workers on this machine (a LocalCluster: 127.0.0.1) count up to
+    its cores, whatever their number (the studio starts more workers than cores
+    so that a short job need not wait behind a long one; splitting a batch
+    over more parts than cores only costs: the batch kernels cost less per run
+    on larger parts)."""
+    import os
+
+    try:
+        threads = client.nthreads()
+    except Exception:  # noqa: BLE001 - a closing client: count one
+        return 1
+    local = sum(
+        int(k)
+        for addr, k in threads.items()
+        if str(addr).split("://")[-1].rsplit(":", 1)[0] in _LOCAL_HOSTS
+    )
+    remote = sum(int(k) for k in threads.values()) - local
+    return max(remote + min(local, os.cpu_count() or 1), 1)
 
 
 def worker_count(client: Client) -> int:

@@ -46,15 +46,17 @@ from tsstudio.session import MCPaths, Session, synthesis_takes_rules
 from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
 from tsstudio.sim.integrate import plant_step, simulate, simulate_batch, stable_step
 from tsstudio.sim.trace import Trace
-from tsstudio.synthesis.design import Design, DesignSpec
+from tsstudio.synthesis.design import Design, DesignSpec, Proof
 from tsstudio.synthesis.pipeline import synthesize
 
 __all__ = [
     "STARTS",
     "AccRun",
+    "Stages",
     "Bundle",
     "Compute",
     "DesignRun",
+    "Lanes",
     "LevelRow",
     "active_levels",
     "columns",
@@ -68,10 +70,13 @@ __all__ = [
     "SweepPlot",
     "TracePlots",
     "VERDICTS",
+    "checks_job",
     "design_job",
+    "proof_job",
     "scene_paths",
     "sweep_plot",
     "WORKER_NICE",
+    "CHECKS_NICE",
     "warm_worker",
 ]
 
@@ -103,6 +108,22 @@ class DesignRun:
     """The dask worker's address, or "" (the server's own thread)."""
     switched: Any | None = None
     """The nested / switched design (``levels``), with ``design`` its outermost."""
+
+
+@dataclass(frozen=True, slots=True)
+class Stages:
+    """What a synthesis job tells before it ends, in this order (each on the
+    job's thread; a nested or switched design tells none of them).
+
+    ``solved``: the design as soon as its LMIs are solved (the DA can be drawn);
+    ``proof``: the design and the proof half of its verification
+    (``verify.prove``), before the sampled checks (a proof's verdict can show
+    at once); ``verified``: the verified design, before the scene's paths.
+    """
+
+    solved: Callable[[Design], None] | None = None
+    proof: Callable[[Design, Proof], None] | None = None
+    verified: Callable[[Design], None] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,7 +227,7 @@ def synthesize_any(
     spec: DesignSpec,
     structured: Any | None,
     progress: Progress | None = None,
-    on_solved: Callable[[Design], None] | None = None,
+    stages: Stages = Stages(),
 ) -> tuple[Design, Any | None]:
     """Synthesise ``spec``, or the nested / switched spec around it.
 
@@ -220,7 +241,12 @@ def synthesize_any(
     (Design, switched or None)
     """
     if structured is None:
-        return synthesize(spec, progress=progress, on_solved=on_solved), None
+        design = synthesize(
+            spec, progress=progress, on_solved=stages.solved, on_proof=stages.proof
+        )
+        if stages.verified is not None:
+            stages.verified(design)
+        return design, None
     import dataclasses
 
     key = "outer" if hasattr(structured, "outer") else "base"
@@ -328,14 +354,16 @@ def design_job(
     stop: str,
     fan_out: bool = True,
     structured: Any | None = None,
+    batch: tuple[str, ...] | None = None,
 ) -> bytes:
     """The whole synthesis job in a dask worker (a task's body).
 
     Synthesises and verifies ``spec`` and records the scene's paths (with
     ``fan_out`` the verification's batches spread over the cluster's idle
-    workers, else they stay in this worker: another job holds the others); sends
-    ("progress", phase, fraction) at most ``PROGRESS_HZ`` a second and
-    ("solved", design) before the verification to the ``distributed.Queue``
+    workers, ``batch`` of them if given, else they stay in this worker: another
+    job holds the others); sends ("progress", phase, fraction) at most
+    ``PROGRESS_HZ`` a second and the ``Stages`` messages ("solved", "proof",
+    "verified" with their cloudpickled arguments) to the ``distributed.Queue``
     ``channel``; raises Cancelled at a checkpoint once the ``distributed.Event``
     ``stop`` is set.
 
@@ -345,8 +373,90 @@ def design_job(
         A cloudpickled DesignRun (a Design holds closures of its model that the
         plain pickle refuses).
     """
+    from distributed import get_worker
+
+    progress, stages, pickled = _worker_channel(channel, stop)
+    with _batch_scope(fan_out, batch):
+        design, result = synthesize_any(spec, structured, progress, stages)
+        paths = scene_paths(design, progress)
+    return pickled(
+        DesignRun(design, paths, os.getpid(), str(get_worker().address), result)
+    )
+
+
+def proof_job(spec: DesignSpec, channel: str, stop: str) -> bytes:
+    """A single design's first stage in a dask worker (a task's body): solve
+    (``pipeline.solved``) and prove (``verify.prove``), telling "solved" and
+    "proof" as ``design_job`` does. Short: the studio runs it on its proof lane
+    (``Lanes``) at once, whatever other jobs run.
+
+    Returns
+    -------
+    bytes
+        The cloudpickled (Design, Proof) for ``checks_job``.
+    """
+    from tsstudio.synthesis import pipeline
+    from tsstudio.synthesis import verify as verify_mod
+
+    progress, stages, pickled = _worker_channel(channel, stop)
+    design = pipeline.solved(spec, progress=progress)
+    stages.solved(design)  # type: ignore[misc]
+    proof = verify_mod.prove(design, design.synthesis, progress)  # type: ignore[arg-type]
+    stages.proof(design, proof)  # type: ignore[misc]
+    return pickled((design, proof))
+
+
+def checks_job(
+    proved: bytes,
+    channel: str,
+    stop: str,
+    fan_out: bool = True,
+    batch: tuple[str, ...] | None = None,
+) -> bytes:
+    """A single design's second stage in a dask worker (a task's body): the
+    sampled checks of ``proof_job``'s design (its proof is not made again,
+    ``pipeline.verified``), "verified" told, then the scene's paths.
+
+    Returns
+    -------
+    bytes
+        A cloudpickled DesignRun.
+    """
+    import pickle
+
+    from distributed import get_worker
+
+    from tsstudio.synthesis import pipeline
+
+    progress, stages, pickled = _worker_channel(channel, stop)
+    design, proof = pickle.loads(proved)
+    with _batch_scope(fan_out, batch):
+        design = pipeline.verified(design, progress, proof=proof)
+        stages.verified(design)  # type: ignore[misc]
+        paths = scene_paths(design, progress)
+    return pickled(DesignRun(design, paths, os.getpid(), str(get_worker().address)))
+
+
+def _batch_scope(
+    fan_out: bool, batch: tuple[str, ...] | None
+) -> contextlib.AbstractContextManager[Any]:
+    """Where a job's batch parts go: the cluster (``batch``'s workers if given)
+    with ``fan_out``, else this worker."""
+    from tsstudio import cluster
+
+    if not fan_out:
+        return cluster.use(None)
+    return cluster.batch_on(batch) if batch is not None else contextlib.nullcontext()
+
+
+def _worker_channel(
+    channel: str, stop: str
+) -> tuple[Progress, Stages, Callable[[Any], bytes]]:
+    """A worker task's progress (Cancel checked every ``CANCEL_POLL_S``,
+    messages at most ``PROGRESS_HZ`` a second), its Stages messages, and
+    cloudpickle's dumps (a Design holds closures the plain pickle refuses)."""
     import cloudpickle
-    from distributed import Event, Queue, get_client, get_worker
+    from distributed import Event, Queue, get_client
 
     client = get_client()
     queue = Queue(channel, client=client)
@@ -363,17 +473,36 @@ def design_job(
             state["sent"], state["phase"] = now, phase
             queue.put(("progress", phase, float(frac)))
 
-    def solved(design: Design) -> None:
-        queue.put(("solved", cloudpickle.dumps(design)))
+    def tell(kind: str) -> Callable[..., None]:
+        return lambda *what: queue.put((kind, cloudpickle.dumps(what)))
 
-    from tsstudio import cluster
+    stages = Stages(tell("solved"), tell("proof"), tell("verified"))
+    return progress, stages, cloudpickle.dumps
 
-    with contextlib.nullcontext() if fan_out else cluster.use(None):
-        design, result = synthesize_any(spec, structured, progress, solved)
-        paths = scene_paths(design, progress)
-    return cloudpickle.dumps(
-        DesignRun(design, paths, os.getpid(), str(get_worker().address), result)
-    )
+
+@dataclass(frozen=True, slots=True)
+class Lanes:
+    """The studio's LocalCluster in two lanes (a short job need not wait behind
+    a long one): ``proof`` runs each single design's first stage
+    (``proof_job``: solve and prove, a fraction of a second) as soon as it is
+    asked for; ``checks`` runs the sampled checks and the scene's paths
+    (``checks_job``, seconds), one job per worker, first come first served
+    (the FairGate), their batch parts on these workers only."""
+
+    proof: tuple[str, ...]
+    checks: tuple[str, ...]
+
+    @classmethod
+    def split(cls, addresses: list[str], checks: int) -> Lanes:
+        """The first ``checks`` of the sorted ``addresses`` check, the rest prove
+        (ValueError unless both lanes get a worker)."""
+        addrs = sorted(addresses)
+        if not 0 < checks < len(addrs):
+            raise ValueError(
+                f"lanes: {len(addrs)} workers cannot give {checks} to the checks "
+                "and at least one to the proofs"
+            )
+        return cls(proof=tuple(addrs[checks:]), checks=tuple(addrs[:checks]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -475,6 +604,8 @@ def warm_worker(preset: str = "pendulum/exp-1", nice: int = 0) -> int:
 
 WORKER_NICE = 5
 """Niceness of the studio's local worker processes (0: as the server's)."""
+CHECKS_NICE = 5
+"""How much nicer than ``WORKER_NICE`` the checks lane runs (``Lanes``)."""
 
 
 def _lower_priority(nice: int) -> None:
@@ -559,6 +690,7 @@ class Compute:
         session: Session,
         cluster: Any | None = None,
         gate: FairGate | None = None,
+        lanes: Lanes | None = None,
     ) -> None:
         self.session = session
         self.jobs = JobRunner()
@@ -566,6 +698,9 @@ class Compute:
         """A ``distributed.Client`` that runs the synthesis jobs, or None (threads)."""
         self.gate = gate
         """Shared by the studio's sessions: one job per worker process, FIFO."""
+        self.lanes = lanes
+        """The cluster's proof and checks lanes (``Lanes``), or None: one task
+        per job, anywhere."""
         self.last_run: DesignRun | None = None
         """Where the last synthesis of this session was computed."""
         self.last_sweep: Any | None = None
@@ -580,15 +715,21 @@ class Compute:
         on_solved: Callable[[Design], None] | None = None,
         on_done: Done | None = None,
         on_error: Failed | None = None,
+        on_proof: Callable[[Design, Proof], None] | None = None,
+        on_verified: Callable[[Design], None] | None = None,
     ) -> Job:
         """Synthesise and verify the session's spec as a job.
 
         ``on_solved`` gets the design as soon as the LMIs are solved (the studio
-        shows the DA at once), ``on_done`` the verified design.
+        shows the DA at once), ``on_proof`` the proof half of its verification
+        before the sampled checks, ``on_verified`` the verified design before the
+        scene's paths, ``on_done`` the verified design once the job has ended
+        (see ``Stages``).
         """
+        stages = Stages(on_solved, on_proof, on_verified)
         return self.jobs.submit(
             "synthesis",
-            lambda progress: self.run_design(progress, on_solved),
+            lambda progress: self.run_design(progress, stages),
             on_progress=on_progress,
             on_done=on_done,
             on_error=on_error,
@@ -598,7 +739,7 @@ class Compute:
     def run_design(
         self,
         progress: Progress | None = None,
-        on_solved: Callable[[Design], None] | None = None,
+        stages: Stages = Stages(),
     ) -> Design:
         """Synthesise, verify and record paths for the current spec (a job's body).
 
@@ -613,11 +754,11 @@ class Compute:
 
             structured = dataclasses.replace(structured, rule_base=rules)
         if self.cluster is None:
-            design, result = synthesize_any(spec, structured, progress, on_solved)
+            design, result = synthesize_any(spec, structured, progress, stages)
             paths = scene_paths(design, progress)
             run = DesignRun(design, paths, os.getpid(), "", result)
         else:
-            run = self._on_worker(spec, progress, on_solved, structured)
+            run = self._on_worker(spec, progress, stages, structured)
         self.last_run = run
         self.session.accept_design(spec, run.design, run.paths, run.switched)
         return run.design
@@ -626,10 +767,13 @@ class Compute:
         self,
         spec: DesignSpec,
         progress: Progress | None,
-        on_solved: Callable[[Design], None] | None,
+        stages: Stages,
         structured: Any | None = None,
     ) -> DesignRun:
-        """``design_job`` on the cluster, its progress and solved design relayed."""
+        """The job on the cluster, its progress and ``Stages`` relayed: with
+        ``lanes`` a single design's ``proof_job`` on the proof lane at once, then
+        its ``checks_job`` on the checks lane through the gate; else the whole
+        ``design_job`` through the gate."""
         import pickle
 
         from distributed import Event, Queue
@@ -653,8 +797,10 @@ class Compute:
             if msg[0] == "progress":
                 last[0], last[1] = msg[1], msg[2]
                 say(msg[1], msg[2])
-            elif msg[0] == "solved" and on_solved is not None:
-                on_solved(pickle.loads(msg[1]))
+            elif msg[0] in ("solved", "proof", "verified"):
+                tell = getattr(stages, msg[0])
+                if tell is not None:
+                    tell(*pickle.loads(msg[1]))
 
         def drain(wait_s: float) -> bool:
             try:
@@ -666,36 +812,78 @@ class Compute:
                 relay(m)
             return True
 
-        gate = self.gate
-        with gate.slot(queued) if gate is not None else _nothing():
-            say("sent to a worker", 0.0)
-            # alone on the cluster: the batches may use every worker; else one
-            # job per worker process (no worker runs two jobs' work at once)
-            alone = gate is None or (gate.running == 1 and gate.waiting == 0)
-            fut = client.submit(
-                design_job,
-                spec,
-                queue.name,
-                halt.name,
-                alone,
-                structured,
-                pure=False,
-                key=f"tsstudio-synthesis-{tag}",
-            )
+        def run(fut: Any) -> Any:
+            """Relay ``fut``'s messages until it is done; its result. Cancel (or
+            any error here) stops the worker at its next checkpoint."""
             try:
                 while not fut.done():
                     drain(0.1)
                     say(last[0], last[1])  # raises Cancelled once cancelled
                 while drain(0.0):
                     pass
-                data = fut.result()
+                return fut.result()
             except BaseException:
-                halt.set()  # the worker stops at its next checkpoint
+                halt.set()
                 fut.cancel()
                 raise
-            finally:
-                with contextlib.suppress(Exception):  # a closing client
-                    queue.close()
+
+        gate, lanes = self.gate, self.lanes
+        try:
+            if lanes is not None and structured is None:
+                # the proof lane at once (no gate: seconds of other jobs do not
+                # hold up a fraction of a second of this one), then the checks
+                # lane, first come first served
+                say("sent to a worker", 0.0)
+                proved = client.submit(
+                    proof_job,
+                    spec,
+                    queue.name,
+                    halt.name,
+                    pure=False,
+                    key=f"tsstudio-proof-{tag}",
+                    workers=list(lanes.proof),
+                )
+                run(proved)
+                with gate.slot(queued) if gate is not None else _nothing():
+                    say("sampled checks sent to a worker", 0.0)
+                    # the checks stay in their worker: spread over the lane, a
+                    # part would wait behind a job that came in meanwhile, and
+                    # halves cost nearly what the whole does (docs §14.8)
+                    data = run(
+                        client.submit(
+                            checks_job,
+                            proved,
+                            queue.name,
+                            halt.name,
+                            False,
+                            lanes.checks,
+                            pure=False,
+                            key=f"tsstudio-checks-{tag}",
+                            workers=list(lanes.checks),
+                        )
+                    )
+            else:
+                with gate.slot(queued) if gate is not None else _nothing():
+                    say("sent to a worker", 0.0)
+                    # alone on the cluster: the batches may use every worker;
+                    # else one job per worker process (no worker runs two jobs'
+                    # work at once)
+                    alone = gate is None or (gate.running == 1 and gate.waiting == 0)
+                    data = run(
+                        client.submit(
+                            design_job,
+                            spec,
+                            queue.name,
+                            halt.name,
+                            alone,
+                            structured,
+                            pure=False,
+                            key=f"tsstudio-synthesis-{tag}",
+                        )
+                    )
+        finally:
+            with contextlib.suppress(Exception):  # a closing client
+                queue.close()
         return pickle.loads(data)
 
     def mc_paths(

@@ -1,8 +1,9 @@
 """Synthesis panel: decay rate, gains, relaxation, samples; Run / Cancel; results.
 
 The run is a job (``Compute.start_synthesis``): a progress bar with the solver's
-phase, Cancel, the DA in the scene as soon as the LMIs are solved, then the
-verification's verdict.
+phase, Cancel, the DA in the scene as soon as the LMIs are solved, the proof's
+verdict as soon as the proof is checked (the sampled checks still running), then
+the verification's final verdict, then the scene's Monte-Carlo paths.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from tsstudio.panels.verdict import BADGE, COLOR
 
 if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
-    from tsstudio.synthesis.design import Design
+    from tsstudio.synthesis.design import Design, Proof
 
 __all__ = [
     "GAINS",
@@ -28,6 +29,7 @@ __all__ = [
     "SynthesisHandles",
     "build",
     "describe",
+    "describe_proof",
     "result_text",
     "start",
 ]
@@ -119,6 +121,36 @@ def describe(design: Design, stale: bool = False) -> str:
         lines.append(f"- … {F.shape[0] - 4} more")
     lines += ["", *[f"note: {n}" for n in design.notes]]
     return "\n".join(lines)
+
+
+SAMPLED_RUNNING = "the sampled checks are running"
+"""Said while V' samples and Monte-Carlo runs follow a proof's verdict."""
+
+
+def describe_proof(design: Design, proof: Proof) -> str:
+    """Markdown of the proof half of a verification, the sampled checks running.
+
+    A proof's verdict is final unless the sampled checks contradict it (then
+    the verdict becomes "refuted" with the counterexample, a fault to report);
+    without a proof the verdict waits for them.
+    """
+    spec = design.spec
+    checks = f"{spec.samples} V' samples, {spec.mc_runs} Monte-Carlo runs"
+    v = proof.verdict
+    if v is None:
+        head = (
+            f"⏳ **no proof** up to the design's η: the verdict (sample-backed or "
+            f"refuted) waits for {SAMPLED_RUNNING} ({checks})"
+        )
+    elif v == "certified":
+        head = (
+            f"{BADGE[v]} **{v}** (proof checked); {SAMPLED_RUNNING} ({checks}) "
+            "and can only contradict it"
+        )
+    else:
+        head = f"{BADGE[v]} **{v}** (the nesting fails); {SAMPLED_RUNNING}"
+    lines = [head, "", "because:", *[f"- {r}" for r in proof.reasons]]
+    return "\n".join(lines) + "\n\n" + describe(design)
 
 
 def result_text(ctx: StudioContext, design: Design, stale: bool = False) -> str:
@@ -280,15 +312,19 @@ def start(ctx: StudioContext) -> None:
     view = ctx.job_view("synthesis")
     started = time.perf_counter()
 
+    told: list[Design] = []
+
     def on_solved(design: Design) -> None:
         with ctx.gui_lock:
             ctx.solved_after = time.perf_counter() - started
             ctx.da.draw(design, None, stale=False)
             view.set_result("verifying…\n\n" + describe(design))
 
-    def on_done(design: Design) -> str:
-        ctx.refresh_scene()
-        view.set_result(result_text(ctx, design))
+    def on_proof(design: Design, proof: Proof) -> None:
+        with ctx.gui_lock:
+            view.set_result(describe_proof(design, proof))
+
+    def tell(design: Design) -> None:
         ver = design.verification
         word = "not verified" if ver is None else ver.verdict
         ctx.notify(
@@ -296,11 +332,30 @@ def start(ctx: StudioContext) -> None:
             f"det Q = {design.det_Q:.4g}",
             COLOR.get(word, "red"),
         )
+        told.append(design)
+
+    def on_verified(design: Design) -> None:
+        with ctx.gui_lock:
+            view.set_result(
+                describe(design) + "\n\n(the scene's Monte-Carlo paths: running)"
+            )
+            tell(design)
+
+    def on_done(design: Design) -> str:
+        ctx.refresh_scene()
+        view.set_result(result_text(ctx, design))
+        if not told:
+            tell(design)
         return f"done in {time.perf_counter() - started:.2f} s"
 
     view.run(
         lambda p, done, err: ctx.compute.start_synthesis(
-            on_progress=p, on_solved=on_solved, on_done=done, on_error=err
+            on_progress=p,
+            on_solved=on_solved,
+            on_done=done,
+            on_error=err,
+            on_proof=on_proof,
+            on_verified=on_verified,
         ),
         on_done,
     )

@@ -51,7 +51,8 @@ def _dask_client() -> tuple[Any, bool]:
 def width(default: int = 2) -> int:
     """How many parts a batch should be split into on the current dispatch path.
 
-    The cluster's worker threads (at least ``default``) when a dask client is
+    The cluster's worker threads that can run at once (at least ``default``;
+    ``cluster.core_count``) when a dask client is
     current (one part per thread: the batch kernels cost less per run on larger
     parts, measured 12 s against 7 s for exp-1's verification with twice as
     many parts); ``default`` in a
@@ -63,7 +64,7 @@ def width(default: int = 2) -> int:
     if client is not None:
         from tsstudio import cluster
 
-        return max(int(default), cluster.worker_count(client))
+        return max(int(default), cluster.core_count(client))
     if threading.active_count() == 1:
         return max(int(default), 1)
     return 1
@@ -158,19 +159,27 @@ def _spread(
 ) -> list[Any]:
     """Submit the parts round-robin over the workers, the worker ``last`` last.
 
+    Inside a ``cluster.batch_on`` block only its workers are used.
     Left to itself the scheduler puts tasks of unknown duration on one worker
     and only steals them later (measured: exp-1's verification took 12 s on two
     workers against 6.7 s on forked processes); a placement per part (other
     workers allowed) uses every worker from the start.
     """
-    addrs = sorted(client.scheduler_info().get("workers", {}))
+    from tsstudio import cluster
+
+    only = cluster.batch_workers()  # a batch lane (cluster.batch_on), or None
+    addrs = sorted(only or client.scheduler_info().get("workers", {}))
     if last in addrs:
         addrs = [a for a in addrs if a != last] + [last]
     if not addrs:
         return [client.submit(fn, p, pure=False) for p in parts]
     return [
         client.submit(
-            fn, p, pure=False, workers=[addrs[k % len(addrs)]], allow_other_workers=True
+            fn,
+            p,
+            pure=False,
+            workers=[addrs[k % len(addrs)]],
+            allow_other_workers=only is None,
         )
         for k, p in enumerate(parts)
     ]

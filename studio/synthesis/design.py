@@ -23,6 +23,7 @@ __all__ = [
     "Design",
     "DesignSpec",
     "LevelInfo",
+    "Proof",
     "Progress",
     "SolverInfo",
     "Synthesis",
@@ -166,6 +167,37 @@ class Synthesis:
 
 VERDICTS = ("refuted", "sample-backed", "certified")
 """The three verdicts, weakest first (architecture: what "certified" means)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Proof:
+    """The proof half of a verification (check (a), the bounds, the model's
+    exactness and the box cover), known before the sampled checks run.
+
+    ``verdict`` is what the proof alone decides: "certified" (the sampled checks
+    that follow can only contradict it, which would expose a fault in the proof
+    or the integrator, and then the final verdict is "refuted"), "refuted" (the
+    nesting already has a counterexample) or None (no proof: the final verdict,
+    sample-backed or refuted, waits for the samples and the runs).
+    """
+
+    certified: bool
+    certified_level: float
+    """The largest level eta with a proof (0: none)."""
+    min_margin: float
+    binding: str
+    lmi_checked: int
+    lmi_ok: bool
+    bounds_proven: bool
+    reasons: tuple[str, ...]
+    counterexample: tuple[float, ...] | None = None
+    """A state outside the enclosing level's DA (the nesting fails), or None."""
+
+    @property
+    def verdict(self) -> str | None:
+        if self.counterexample is not None:
+            return "refuted"
+        return "certified" if self.certified else None
 
 
 @dataclass(frozen=True, slots=True)

@@ -36,6 +36,7 @@ from tsstudio.synthesis.boxproof import VERIFY_BOX_BUDGET, BoxBudget, prove_leve
 from tsstudio.synthesis.design import (
     Design,
     Progress,
+    Proof,
     Synthesis,
     Verification,
     state_limits,
@@ -50,6 +51,7 @@ __all__ = [
     "monte_carlo",
     "needed_pairs",
     "nesting_checks",
+    "prove",
     "verify",
 ]
 
@@ -437,23 +439,18 @@ def monte_carlo(
     }, x0
 
 
-def verify(
+def prove(
     design: Design,
     syn: Synthesis,
-    loop: ClosedLoop,
     progress: Progress | None = None,
-    samples: int | None = None,
-    mc_runs: int | None = None,
     box_budget: BoxBudget | None = VERIFY_BOX_BUDGET,
-) -> Verification:
-    """All three checks and the graded verdict that goes into the Design.
-
-    Where the LMIs do not certify the design's level, a box cover
-    (``boxproof.prove_level``, within ``box_budget``; None: not tried) may
-    raise the certified level.
+) -> Proof:
+    """The proof half of ``verify``: (a), the nesting (Lemma 4.2.1), the bounds,
+    the model's exactness and, where the LMIs do not certify the design's level,
+    a box cover (``boxproof.prove_level``, within ``box_budget``; None: not
+    tried) that may raise the certified level. No sampling: this is what the
+    verdict "certified" rests on (architecture §6a), and it is known at once.
     """
-    spec = design.spec
-    rng = np.random.default_rng(spec.seed + 1)
     eta0 = design.level.eta0
     reasons: list[str] = []
     margin, binding, count = check_lmis(design, syn)
@@ -495,6 +492,51 @@ def verify(
             f"level: certified up to eta = {certified_level:.4g}, "
             f"the design claims eta = {design.eta:.4g}"
         )
+    return Proof(
+        certified=bool(certified),
+        certified_level=certified_level,
+        min_margin=float(margin),
+        binding=binding,
+        lmi_checked=count,
+        lmi_ok=lmi_ok,
+        bounds_proven=proven,
+        reasons=tuple(reasons),
+        counterexample=None
+        if nest_counter is None
+        else tuple(map(float, nest_counter)),
+    )
+
+
+def verify(
+    design: Design,
+    syn: Synthesis,
+    loop: ClosedLoop,
+    progress: Progress | None = None,
+    samples: int | None = None,
+    mc_runs: int | None = None,
+    box_budget: BoxBudget | None = VERIFY_BOX_BUDGET,
+    on_proof: Callable[[Proof], None] | None = None,
+    proof: Proof | None = None,
+) -> Verification:
+    """All three checks and the graded verdict that goes into the Design.
+
+    ``prove`` first (``on_proof`` receives its result before the sampled checks
+    start: a studio shows a proof's verdict at once; ``proof``: that result,
+    made already for this very design and ``box_budget``), then the sampled V'
+    claims (b) and the Monte-Carlo runs (c), which can only refute.
+    """
+    spec = design.spec
+    rng = np.random.default_rng(spec.seed + 1)
+    eta0 = design.level.eta0
+    if proof is None:
+        proof = prove(design, syn, progress, box_budget)
+    if on_proof is not None:
+        on_proof(proof)
+    reasons = list(proof.reasons)
+    certified = proof.certified
+    nest_counter = (
+        None if proof.counterexample is None else np.asarray(proof.counterexample)
+    )
     if progress is not None:
         progress("verification: sampled V'", 0.6)
     vd_ok, vd_n, vd_ratio, vd_counter = _vdot_check(
@@ -564,9 +606,9 @@ def verify(
         verdict = "sample-backed"
     return Verification(
         certificate_ok=bool(certified),
-        min_margin=float(margin),
-        binding=binding,
-        lmi_checked=count,
+        min_margin=proof.min_margin,
+        binding=proof.binding,
+        lmi_checked=proof.lmi_checked,
         vdot_ok=vd_ok,
         vdot_samples=vd_n,
         vdot_max_ratio=vd_ratio,
@@ -576,8 +618,8 @@ def verify(
         mc_t_end=spec.mc_t_end,
         verdict=verdict,
         reasons=tuple(reasons),
-        certified_level=certified_level,
+        certified_level=proof.certified_level,
         counterexample=None if counter is None else tuple(map(float, counter)),
-        lmi_ok=lmi_ok,
-        bounds_proven=proven,
+        lmi_ok=proof.lmi_ok,
+        bounds_proven=proof.bounds_proven,
     )

@@ -42,6 +42,8 @@ def test_jobs_show_progress_cancel_and_the_gui_answers_meanwhile(
     set_number(page, "Monte-Carlo runs", "100")
     page.get_by_role("button", name="Run synthesis").click()
     page.get_by_text("certified", exact=True).wait_for(timeout=120_000)
+    ui = list(studio.uis.values())[-1]
+    wait_for(lambda: not ui.compute.jobs.busy(), timeout=60)  # the job ended
 
     # a long simulation: its progress shows, the GUI answers a bad value meanwhile
     open_tab(page, "Run")

@@ -33,8 +33,18 @@ def test_pick_plant_change_limits_synthesize_and_simulate(page, studio):
     open_tab(page, "Design")
     set_number(page, "Monte-Carlo runs", "200")
     page.get_by_role("button", name="Run synthesis").click()
-    page.get_by_text("certified", exact=True).wait_for(timeout=120_000)
+    # the proof's verdict shows first, the sampled checks running ...
+    page.get_by_text(re.compile("the sampled checks are running")).wait_for(
+        timeout=120_000
+    )
+    page.get_by_text("certified", exact=True).wait_for()
+    # ... then the final verdict with the Monte-Carlo runs, and the job ends
+    page.get_by_text(re.compile(r"^Monte-Carlo: 0 of 200 runs")).wait_for(
+        timeout=120_000
+    )
     assert page.get_by_text(re.compile(r"det Q = \d")).count() >= 1
+    ui = list(studio.uis.values())[-1]
+    wait_for(lambda: not ui.compute.jobs.busy(), timeout=60)
     assert session.design is not None
     assert session.design.verification.verdict == "certified"
     # simulate: the animation frame advances

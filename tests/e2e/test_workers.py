@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import os
 import re
+import time
 
 import pytest
 from playwright.sync_api import expect
 
 from tests.e2e.gui import open_tab, set_number, wait_ready
 from tests.helpers import wait_for
+from tsstudio.compute import Stages
 
 
 def _open(browser, studio):  # noqa: ANN001, ANN202
@@ -39,7 +41,9 @@ def _synthesis_tasks(client) -> list[str]:  # noqa: ANN001
         str(k)
         for keys in client.processing().values()
         for k in keys
-        if str(k).startswith("tsstudio-synthesis")
+        if str(k).startswith(
+            ("tsstudio-synthesis", "tsstudio-proof", "tsstudio-checks")
+        )
     ]
 
 
@@ -124,3 +128,67 @@ def test_the_gate_admits_jobs_first_come_first_served_and_lets_cancel_leave():
         t.join(10)
     assert order == [1, -3, 2, 4]  # in the order they asked
     assert gate.running == 0 and gate.waiting == 0
+
+
+def test_a_proof_is_told_while_the_checks_lane_is_full(studio):
+    # issue 10: the studio's cluster has two lanes; a single design is solved
+    # and proven on the proof lane at once, even with every checks slot held,
+    # and its sampled checks wait their turn there (first come first served)
+    import threading
+
+    from tsstudio.compute import Compute, Lanes
+    from tsstudio.session import Session
+
+    lanes = studio.lanes
+    assert isinstance(lanes, Lanes) and len(lanes.proof) == len(lanes.checks) == 2
+    assert set(lanes.proof).isdisjoint(lanes.checks)
+    assert studio.gate.slots == 2
+    assert set(studio.cluster.nthreads()) == set(lanes.proof) | set(lanes.checks)
+    release = threading.Event()
+    held = threading.Barrier(3)
+
+    def hold() -> None:
+        with studio.gate.slot():
+            held.wait(10)
+            release.wait(60)
+
+    holders = [threading.Thread(target=hold) for _ in range(2)]
+    for t in holders:
+        t.start()
+    held.wait(10)  # both checks slots are taken
+    session = Session("pendulum/exp-1", store=studio.store)
+    session.spec = session.spec.replace(mc_runs=50, samples=2_000)
+    compute = Compute(session, cluster=studio.cluster, gate=studio.gate, lanes=lanes)
+    told: list[tuple[str, object]] = []
+    stages = Stages(
+        solved=lambda d: told.append(("solved", d)),
+        proof=lambda d, pr: told.append(("proof", pr)),
+        verified=lambda d: told.append(("verified", d)),
+    )
+    result: list[object] = []
+    job = threading.Thread(
+        target=lambda: result.append(compute.run_design(None, stages))
+    )
+    job.start()
+    try:
+        wait_for(lambda: [k for k, _ in told] == ["solved", "proof"], 60)
+        assert told[1][1].verdict == "certified"
+        time.sleep(0.5)
+        assert studio.gate.waiting == 1  # the checks wait for a slot
+        assert [k for k, _ in told] == ["solved", "proof"]
+    finally:
+        release.set()
+        for t in holders:
+            t.join(10)
+    job.join(120)
+    assert [k for k, _ in told] == ["solved", "proof", "verified"]
+    design = result[0]
+    assert design.verification.verdict == "certified"
+    assert design.verification.mc_runs == 50
+    assert told[2][1].verification == design.verification
+    run = compute.last_run
+    assert run.worker in lanes.checks and run.pid != os.getpid()
+    # the checks reuse the proof told (same margin and level), not a new one
+    proof = told[1][1]
+    assert design.verification.min_margin == proof.min_margin
+    assert design.verification.certified_level == proof.certified_level

@@ -170,3 +170,51 @@ def test_a_cli_with_a_dead_scheduler_exits_in_one_line_without_traceback():
         "tsstudio: error: --scheduler tcp://127.0.0.1:1: nothing answers at "
         "127.0.0.1:1 (Connection refused)"
     ]
+
+
+def test_core_count_caps_this_machines_workers_at_its_cores(client):
+    import os
+
+    cores = os.cpu_count() or 1
+    assert cluster.core_count(client) == min(2, cores)
+
+    class Fake:
+        def nthreads(self) -> dict[str, int]:
+            return {
+                **{f"tcp://127.0.0.1:{4000 + k}": 1 for k in range(cores + 3)},
+                "tcp://10.0.0.7:9000": 4,  # another machine: all its threads
+                "tcp://10.0.0.8:9000": 2,
+            }
+
+    assert cluster.core_count(Fake()) == cores + 6
+    with cluster.use(Fake()):
+        assert width(1) == cores + 6
+
+
+def test_lanes_split_the_workers_and_refuse_an_empty_lane():
+    from tsstudio.compute import Lanes
+
+    addrs = ["tcp://127.0.0.1:9", "tcp://127.0.0.1:3", "tcp://127.0.0.1:5"]
+    lanes = Lanes.split(addrs, 2)
+    assert lanes.checks == ("tcp://127.0.0.1:3", "tcp://127.0.0.1:5")
+    assert lanes.proof == ("tcp://127.0.0.1:9",)
+    for bad in (0, 3):
+        with pytest.raises(ValueError, match="at least one to the proofs"):
+            Lanes.split(addrs, bad)
+
+
+def test_batch_parts_stay_on_the_batch_lane(client):
+    # cluster.batch_on: every part on the named worker, none elsewhere
+    (a, b) = sorted(client.nthreads())
+
+    def where(p: np.ndarray) -> np.ndarray:
+        from distributed import get_worker
+
+        return np.array([get_worker().address])
+
+    with cluster.use(client), cluster.batch_on((b,)):
+        got = map_parts(where, [np.arange(2)] * 4)
+    assert [str(g[0]) for g in got] == [b] * 4
+    with cluster.use(client):
+        spread = {str(g[0]) for g in map_parts(where, [np.arange(2)] * 4)}
+    assert spread == {a, b}

@@ -129,3 +129,44 @@ def test_monte_carlo_on_two_cores_counts_the_same(monkeypatch):
     ]
     assert counts[0] == counts[1]
     assert counts[0]["violations"] > 0 and counts[0]["runs"] == 300
+
+
+@pytest.mark.parametrize(
+    "preset, proof_says, final",
+    [
+        ("pendulum/exp-1", "certified", "certified"),
+        # no proof (the DA crosses the UoD): the verdict waits for the samples,
+        # which refute it
+        ("textbook/ex-2.2.3-p2", None, "refuted"),
+    ],
+)
+def test_the_proof_is_told_before_the_sampled_checks(preset, proof_says, final):
+    # issue 10: a studio shows a proof's verdict at once; the proof told is the
+    # final verification's, and it arrives before any V' sample or run
+    events: list[str] = []
+    told = []
+
+    def on_proof(design, proof):
+        events.append("proof")
+        told.append((design, proof))
+
+    spec = get_preset(preset).spec.replace(mc_runs=100, samples=5_000)
+    d = synthesize(
+        spec,
+        progress=lambda phase, frac: events.append(phase),
+        on_proof=on_proof,
+    )
+    v = d.verification
+    assert len(told) >= 1
+    design, proof = told[-1]
+    assert proof.verdict == proof_says and v.verdict == final
+    assert design.eta == d.eta and np.array_equal(design.P, d.P)
+    assert proof.certified == v.certificate_ok
+    assert proof.certified_level == v.certified_level
+    assert (proof.min_margin, proof.binding) == (v.min_margin, v.binding)
+    assert v.reasons[: len(proof.reasons)] == proof.reasons
+    first = events.index("proof")
+    sampled = [i for i, e in enumerate(events) if e.startswith("verification: ")]
+    assert sampled and min(
+        i for i in sampled if "sampled" in events[i] or "Monte" in events[i]
+    ) > first

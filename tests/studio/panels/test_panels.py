@@ -169,3 +169,29 @@ def test_governor_panel_runs_the_set_point_change(make_ui):
     g.run.value = True
     wait_for(lambda: not ui.compute.jobs.busy())
     assert "FAILED" in g.result.content and "UoD left" in g.result.content
+
+
+def test_synthesis_shows_the_proofs_verdict_before_the_sampled_checks(make_ui):
+    # issue 10: the panel shows "certified (proof checked)" with the sampled
+    # checks running, then the final verdict (told once), then the paths
+    from tsstudio.panels.synthesis import SAMPLED_RUNNING
+
+    ui = make_ui(mc_runs=200, samples=20_000)
+    view = ui.job_view("synthesis")
+    shown: list[str] = []
+    set_result = view.set_result
+    view.set_result = lambda text: (shown.append(text), set_result(text))[-1]
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
+    wait_for(lambda: any(n[0].startswith("Synthesis") for n in ui.client.notes))
+    heads = [t.split("\n", 1)[0] for t in shown]
+    proof = next(i for i, h in enumerate(heads) if SAMPLED_RUNNING in h)
+    assert heads[proof].startswith("🟢 **certified** (proof checked)")
+    assert "200 Monte-Carlo runs" in heads[proof]
+    assert "LMIs: all 82 needed hold" in shown[proof]
+    assert heads[:proof] and heads[proof - 1] == "verifying…"
+    final = [i for i, h in enumerate(heads) if h == "🟢 **certified**"]
+    assert final and final[0] > proof
+    assert "Monte-Carlo: 0 of 200 runs" in shown[final[0]]
+    assert "paths: running" in shown[final[0]] and "paths" not in shown[-1]
+    assert [n[0] for n in ui.client.notes].count("Synthesis: certified") == 1
