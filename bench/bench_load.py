@@ -210,7 +210,11 @@ def main() -> None:
         worker_nice=nice,
         lanes=not args.no_lanes,
     )
-    lanes = "no lanes" if st.lanes is None else f"lanes {st.lanes}"
+    lanes = (
+        "no lanes"
+        if st.lanes is None
+        else f"{len(st.lanes.proof)} proof + {len(st.lanes.checks)} checks workers"
+    )
     _say(
         f"studio with {args.workers} worker processes ({lanes}) (nice {nice}): "
         "started in "

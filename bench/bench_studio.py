@@ -53,7 +53,12 @@ def main() -> None:
 
     nice = WORKER_NICE if args.nice is None else args.nice
     st = Studio(host="127.0.0.1", port=0, workers=args.workers, worker_nice=nice)
-    print(f"studio with {args.workers} worker processes (nice {nice})")
+    lanes = (
+        "no lanes"
+        if st.lanes is None
+        else f"{len(st.lanes.proof)} proof + {len(st.lanes.checks)} checks workers"
+    )
+    print(f"studio with {lanes}, nice {nice}")
     st.warmed.wait(300)
     try:
         with sync_playwright() as p:

@@ -9,6 +9,7 @@ the verification's final verdict, then the scene's Monte-Carlo paths.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -348,12 +349,25 @@ def start(ctx: StudioContext) -> None:
             tell(design)
         return f"done in {time.perf_counter() - started:.2f} s"
 
+    def failed(err: Callable[[BaseException], None]) -> Callable[[BaseException], None]:
+        def on_error(e: BaseException) -> None:
+            # the solved design and its proof were shown but are not the
+            # session's (cancelled or failed): back to the session's design
+            with ctx.gui_lock:
+                d = ctx.session.design
+                stale = ctx.session.stale
+                view.set_result("" if d is None else result_text(ctx, d, stale=stale))
+                ctx.refresh_scene()
+            err(e)
+
+        return on_error
+
     view.run(
         lambda p, done, err: ctx.compute.start_synthesis(
             on_progress=p,
             on_solved=on_solved,
             on_done=done,
-            on_error=err,
+            on_error=failed(err),
             on_proof=on_proof,
             on_verified=on_verified,
         ),

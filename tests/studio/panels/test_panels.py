@@ -195,3 +195,21 @@ def test_synthesis_shows_the_proofs_verdict_before_the_sampled_checks(make_ui):
     assert "Monte-Carlo: 0 of 200 runs" in shown[final[0]]
     assert "paths: running" in shown[final[0]] and "paths" not in shown[-1]
     assert [n[0] for n in ui.client.notes].count("Synthesis: certified") == 1
+
+
+def test_a_cancelled_synthesis_takes_back_its_proof(make_ui):
+    # issue 10: the proof of a design that is then cancelled was shown; after
+    # the cancel the panel and the scene are the session's again
+    from tsstudio.panels.synthesis import SAMPLED_RUNNING
+
+    ui = make_ui(mc_runs=200_000, samples=20_000)
+    ui.synthesis.run.value = True
+    wait_for(lambda: SAMPLED_RUNNING in ui.synthesis.results.content, timeout=60)
+    assert ui.da.meshes_drawn >= 1  # the solved DA, drawn early
+    ui.synthesis.cancel.value = True  # a click
+    wait_for(lambda: not ui.compute.jobs.busy(), timeout=60)
+    assert ui.session.design is None
+    assert SAMPLED_RUNNING not in ui.synthesis.results.content
+    assert "certified" not in ui.synthesis.results.content
+    assert "projection" not in ui.da.handles  # the unaccepted DA is gone
+    assert ("Synthesis cancelled", "nothing changed", "yellow") in ui.client.notes
