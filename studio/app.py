@@ -781,7 +781,8 @@ class Studio:
         if two_lanes:
             try:
                 client.wait_for_workers(2 * n, timeout=120)  # type: ignore[attr-defined]
-                lanes = Lanes.split(list(client.nthreads()), n)  # type: ignore[attr-defined]
+                info = client.scheduler_info(n_workers=-1)["workers"]  # type: ignore[attr-defined]
+                lanes = Lanes.split([w["name"] for w in info.values()], n)
             except Exception:  # noqa: BLE001 - no lanes: one task per job, anywhere
                 log.warning("the workers did not start in two lanes", exc_info=True)
         self.lanes = lanes
@@ -791,7 +792,14 @@ class Studio:
             daemon=True,
             name="tsstudio-warm",
         ).start()
-        slots = len(lanes.checks) if lanes is not None else cluster.worker_count(client)
+        # one job per checks worker (without lanes: per worker of a running
+        # scheduler's cluster, or per ``workers`` of a local one)
+        if lanes is not None:
+            slots = len(lanes.checks)
+        elif scheduler is None:
+            slots = n
+        else:
+            slots = cluster.worker_count(client)
         return client, FairGate(slots)
 
     @property
@@ -847,13 +855,19 @@ def _warm_workers(
         if lanes is None:
             client.run(warm_worker, preset, nice)  # type: ignore[attr-defined]
         else:
-            client.run(warm_worker, preset, nice, workers=list(lanes.proof))  # type: ignore[attr-defined]
-            client.run(  # type: ignore[attr-defined]
-                warm_worker,
-                preset,
-                min(19, nice + CHECKS_NICE),
-                workers=list(lanes.checks),
-            )
+            for lane, lane_nice in (
+                ("proof", nice),
+                ("checks", min(19, nice + CHECKS_NICE)),
+            ):
+                addrs = lanes.where(client, lane)
+                if not addrs:
+                    continue
+                try:  # each lane on its own: one failing leaves the other warm
+                    client.run(  # type: ignore[attr-defined]
+                        warm_worker, preset, lane_nice, workers=addrs
+                    )
+                except Exception:  # noqa: BLE001 - logged, the studio goes on
+                    log.debug("warming the %s lane failed", lane, exc_info=True)
     except Exception:  # noqa: BLE001 - a closing cluster, a missing preset
         log.debug("warming the workers failed", exc_info=True)
     finally:

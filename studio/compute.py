@@ -406,16 +406,13 @@ def proof_job(spec: DesignSpec, channel: str, stop: str) -> bytes:
     return pickled((design, proof))
 
 
-def checks_job(
-    proved: bytes,
-    channel: str,
-    stop: str,
-    fan_out: bool = True,
-    batch: tuple[str, ...] | None = None,
-) -> bytes:
+def checks_job(proved: bytes, channel: str, stop: str) -> bytes:
     """A single design's second stage in a dask worker (a task's body): the
     sampled checks of ``proof_job``'s design (its proof is not made again,
-    ``pipeline.verified``), "verified" told, then the scene's paths.
+    ``pipeline.verified``; the proof of a level the repair loop lowers is told
+    as "proof"), "verified" told, then the scene's paths, all in this worker
+    (spread over the lane, a part would wait behind a job that came in
+    meanwhile, and halves cost nearly what the whole does: docs §14.8-§14.9).
 
     Returns
     -------
@@ -430,8 +427,8 @@ def checks_job(
 
     progress, stages, pickled = _worker_channel(channel, stop)
     design, proof = pickle.loads(proved)
-    with _batch_scope(fan_out, batch):
-        design = pipeline.verified(design, progress, proof=proof)
+    with _batch_scope(False, None):
+        design = pipeline.verified(design, progress, stages.proof, proof=proof)
         stages.verified(design)  # type: ignore[misc]
         paths = scene_paths(design, progress)
     return pickled(DesignRun(design, paths, os.getpid(), str(get_worker().address)))
@@ -484,25 +481,49 @@ def _worker_channel(
 class Lanes:
     """The studio's LocalCluster in two lanes (a short job need not wait behind
     a long one): ``proof`` runs each single design's first stage
-    (``proof_job``: solve and prove, a fraction of a second) as soon as it is
-    asked for; ``checks`` runs the sampled checks and the scene's paths
-    (``checks_job``, seconds), one job per worker, first come first served
-    (the FairGate), their batch parts on these workers only."""
+    (``proof_job``: solve and prove, a fraction of a second for the presets
+    without a UoD search or a box proof) as soon as it is asked for;
+    ``checks`` runs the sampled checks and the scene's paths (``checks_job``,
+    seconds), every other job (nested and switched designs, sweep points) and
+    their batch parts, one job per worker, first come first served (the
+    FairGate).
+
+    The lanes hold worker *names* (a LocalCluster's 0, 1, ...), which a worker
+    keeps when its nanny restarts it on another port; ``where`` gives their
+    current addresses, and tasks are submitted with other workers allowed, so
+    a lane without a live worker never leaves a task waiting for it.
+    """
 
     proof: tuple[str, ...]
     checks: tuple[str, ...]
 
     @classmethod
-    def split(cls, addresses: list[str], checks: int) -> Lanes:
-        """The first ``checks`` of the sorted ``addresses`` check, the rest prove
-        (ValueError unless both lanes get a worker)."""
-        addrs = sorted(addresses)
-        if not 0 < checks < len(addrs):
+    def split(cls, names: list[object], checks: int) -> Lanes:
+        """The first ``checks`` of the sorted worker ``names`` check, the rest
+        prove (ValueError unless both lanes get a worker)."""
+        named = sorted(str(n) for n in names)
+        if not 0 < checks < len(named):
             raise ValueError(
-                f"lanes: {len(addrs)} workers cannot give {checks} to the checks "
+                f"lanes: {len(named)} workers cannot give {checks} to the checks "
                 "and at least one to the proofs"
             )
-        return cls(proof=tuple(addrs[checks:]), checks=tuple(addrs[:checks]))
+        return cls(proof=tuple(named[checks:]), checks=tuple(named[:checks]))
+
+    def where(self, client: Any, lane: str) -> list[str]:
+        """The current addresses of lane ``lane``'s ("proof" / "checks") live
+        workers (may be empty)."""
+        names = set(getattr(self, lane))
+        try:
+            workers = client.scheduler_info(n_workers=-1).get("workers", {})
+        except Exception:  # noqa: BLE001 - a closing client: no pinning
+            return []
+        return sorted(a for a, w in workers.items() if str(w.get("name")) in names)
+
+    def pin(self, client: Any, lane: str) -> dict[str, Any]:
+        """``client.submit`` keywords that put a task on lane ``lane`` (other
+        workers allowed where the lane has none alive)."""
+        addrs = self.where(client, lane)
+        return {"workers": addrs, "allow_other_workers": True} if addrs else {}
 
 
 @dataclass(frozen=True, slots=True)
@@ -785,13 +806,16 @@ class Compute:
         halt = Event(f"tsstudio-cancel-{tag}", client=client)
         last = ["waiting for a worker", 0.0]
 
-        def queued(ahead: int) -> None:
+        def queued(ahead: int, what: str = "", frac: float = 0.0) -> None:
             text = (
-                f"waiting for a worker ({ahead} job(s) ahead)"
+                f"{what}waiting for a worker ({ahead} job(s) ahead)"
                 if ahead
-                else "waiting for a free worker"
+                else f"{what}waiting for a free worker"
             )
-            say(text, 0.0)
+            say(text, frac)
+
+        def checks_queued(ahead: int) -> None:
+            queued(ahead, "sampled checks: ", 0.5)
 
         def relay(msg: tuple) -> None:
             if msg[0] == "progress":
@@ -841,25 +865,22 @@ class Compute:
                     halt.name,
                     pure=False,
                     key=f"tsstudio-proof-{tag}",
-                    workers=list(lanes.proof),
+                    **lanes.pin(client, "proof"),
                 )
                 run(proved)
-                with gate.slot(queued) if gate is not None else _nothing():
-                    say("sampled checks sent to a worker", 0.0)
-                    # the checks stay in their worker: spread over the lane, a
-                    # part would wait behind a job that came in meanwhile, and
-                    # halves cost nearly what the whole does (docs §14.8)
+                last[0], last[1] = "sampled checks: waiting for a worker", 0.5
+                with gate.slot(checks_queued) if gate is not None else _nothing():
+                    last[0] = "sampled checks sent to a worker"
+                    say(last[0], last[1])
                     data = run(
                         client.submit(
                             checks_job,
                             proved,
                             queue.name,
                             halt.name,
-                            False,
-                            lanes.checks,
                             pure=False,
                             key=f"tsstudio-checks-{tag}",
-                            workers=list(lanes.checks),
+                            **lanes.pin(client, "checks"),
                         )
                     )
             else:
@@ -869,6 +890,9 @@ class Compute:
                     # else one job per worker process (no worker runs two jobs'
                     # work at once)
                     alone = gate is None or (gate.running == 1 and gate.waiting == 0)
+                    # with lanes (a nested or switched design): on the checks
+                    # lane, its batch parts too, the proof lane kept free
+                    pin = {} if lanes is None else lanes.pin(client, "checks")
                     data = run(
                         client.submit(
                             design_job,
@@ -877,8 +901,10 @@ class Compute:
                             halt.name,
                             alone,
                             structured,
+                            pin.get("workers"),
                             pure=False,
                             key=f"tsstudio-synthesis-{tag}",
+                            **pin,
                         )
                     )
         finally:
@@ -932,14 +958,17 @@ class Compute:
         values: Any,
         progress: Progress,
     ) -> Any:
+        from tsstudio import cluster
         from tsstudio.synthesis.sweep import run_sweep
 
-        gate = self.gate
+        gate, lanes = self.gate, self.lanes
+        # with lanes the points go to the checks lane (the proof lane kept free)
+        checks = () if lanes is None else tuple(lanes.where(self.cluster, "checks"))
         with (
             gate.slot(lambda ahead: progress("waiting for a worker", 0.0))
             if (gate is not None)
             else _nothing()
-        ):
+        ), cluster.batch_on(checks or None):
             progress("designs", 0.0)
             sw = run_sweep(
                 spec,

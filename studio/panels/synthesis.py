@@ -313,8 +313,6 @@ def start(ctx: StudioContext) -> None:
     view = ctx.job_view("synthesis")
     started = time.perf_counter()
 
-    told: list[Design] = []
-
     def on_solved(design: Design) -> None:
         with ctx.gui_lock:
             ctx.solved_after = time.perf_counter() - started
@@ -325,7 +323,17 @@ def start(ctx: StudioContext) -> None:
         with ctx.gui_lock:
             view.set_result(describe_proof(design, proof))
 
-    def tell(design: Design) -> None:
+    def on_verified(design: Design) -> None:
+        with ctx.gui_lock:
+            view.set_result(
+                describe(design) + "\n\n(the scene's Monte-Carlo paths: running)"
+            )
+
+    def on_done(design: Design) -> str:
+        # the notification once the run is the session's (a cancel during the
+        # scene's paths discards it)
+        ctx.refresh_scene()
+        view.set_result(result_text(ctx, design))
         ver = design.verification
         word = "not verified" if ver is None else ver.verdict
         ctx.notify(
@@ -333,20 +341,6 @@ def start(ctx: StudioContext) -> None:
             f"det Q = {design.det_Q:.4g}",
             COLOR.get(word, "red"),
         )
-        told.append(design)
-
-    def on_verified(design: Design) -> None:
-        with ctx.gui_lock:
-            view.set_result(
-                describe(design) + "\n\n(the scene's Monte-Carlo paths: running)"
-            )
-            tell(design)
-
-    def on_done(design: Design) -> str:
-        ctx.refresh_scene()
-        view.set_result(result_text(ctx, design))
-        if not told:
-            tell(design)
         return f"done in {time.perf_counter() - started:.2f} s"
 
     def failed(err: Callable[[BaseException], None]) -> Callable[[BaseException], None]:

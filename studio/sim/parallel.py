@@ -168,7 +168,7 @@ def _spread(
     from tsstudio import cluster
 
     only = cluster.batch_workers()  # a batch lane (cluster.batch_on), or None
-    addrs = sorted(only or client.scheduler_info().get("workers", {}))
+    addrs = sorted(client.scheduler_info().get("workers", {}) if only is None else only)
     if last in addrs:
         addrs = [a for a in addrs if a != last] + [last]
     if not addrs:
@@ -179,7 +179,7 @@ def _spread(
             p,
             pure=False,
             workers=[addrs[k % len(addrs)]],
-            allow_other_workers=only is None,
+            allow_other_workers=True,  # a lane's worker may have gone
         )
         for k, p in enumerate(parts)
     ]

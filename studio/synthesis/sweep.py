@@ -327,10 +327,13 @@ def run_sweep(
     else:
         from distributed import as_completed
 
-        # a point fans its Monte-Carlo batch out only while there are idle threads
-        fan_out = len(vals) < cluster.worker_count(client)
+        # a point fans its Monte-Carlo batch out only while there are idle
+        # threads; inside a cluster.batch_on block the points go to its workers
+        only = cluster.batch_workers()
+        pin = {"workers": list(only), "allow_other_workers": True} if only else {}
+        fan_out = len(vals) < (len(only) if only else cluster.worker_count(client))
         futures = {
-            client.submit(_point, s, v, fan_out, pure=False): k
+            client.submit(_point, s, v, fan_out, pure=False, **pin): k
             for k, (s, v) in enumerate(zip(specs, vals, strict=True))
         }
         for done, fut in enumerate(as_completed(list(futures), loop=client.loop), 1):

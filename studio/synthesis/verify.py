@@ -522,16 +522,17 @@ def verify(
 
     ``prove`` first (``on_proof`` receives its result before the sampled checks
     start: a studio shows a proof's verdict at once; ``proof``: that result,
-    made already for this very design and ``box_budget``), then the sampled V'
-    claims (b) and the Monte-Carlo runs (c), which can only refute.
+    made already for this very design and ``box_budget``, neither made nor told
+    again), then the sampled V' claims (b) and the Monte-Carlo runs (c), which
+    can only refute.
     """
     spec = design.spec
     rng = np.random.default_rng(spec.seed + 1)
     eta0 = design.level.eta0
     if proof is None:
         proof = prove(design, syn, progress, box_budget)
-    if on_proof is not None:
-        on_proof(proof)
+        if on_proof is not None:
+            on_proof(proof)
     reasons = list(proof.reasons)
     certified = proof.certified
     nest_counter = (

@@ -143,7 +143,11 @@ def test_a_proof_is_told_while_the_checks_lane_is_full(studio):
     assert isinstance(lanes, Lanes) and len(lanes.proof) == len(lanes.checks) == 2
     assert set(lanes.proof).isdisjoint(lanes.checks)
     assert studio.gate.slots == 2
-    assert set(studio.cluster.nthreads()) == set(lanes.proof) | set(lanes.checks)
+    proof, checks = lanes.where(studio.cluster, "proof"), lanes.where(
+        studio.cluster, "checks"
+    )
+    assert len(proof) == len(checks) == 2
+    assert set(studio.cluster.nthreads()) == set(proof) | set(checks)
     release = threading.Event()
     held = threading.Barrier(3)
 
@@ -187,8 +191,40 @@ def test_a_proof_is_told_while_the_checks_lane_is_full(studio):
     assert design.verification.mc_runs == 50
     assert told[2][1].verification == design.verification
     run = compute.last_run
-    assert run.worker in lanes.checks and run.pid != os.getpid()
+    assert run.worker in checks and run.pid != os.getpid()
     # the checks reuse the proof told (same margin and level), not a new one
     proof = told[1][1]
     assert design.verification.min_margin == proof.min_margin
     assert design.verification.certified_level == proof.certified_level
+
+
+def test_a_restarted_worker_keeps_its_lane_and_no_job_waits_for_the_dead_one(studio):
+    # review finding: tasks pinned to a dead worker's address waited forever;
+    # the lanes hold worker names, which a restarted worker keeps
+    import signal
+
+    from tsstudio.compute import Compute
+    from tsstudio.session import Session
+
+    client, lanes = studio.cluster, studio.lanes
+    victims = lanes.where(client, "checks")  # the whole lane
+    for pid in client.run(os.getpid, workers=victims).values():
+        os.kill(pid, signal.SIGKILL)
+    wait_for(lambda: not set(victims) & set(lanes.where(client, "checks")), 60)
+    wait_for(lambda: len(lanes.where(client, "checks")) == 2, 120)
+    session = Session("pendulum/exp-1", store=studio.store)
+    session.spec = session.spec.replace(mc_runs=30, samples=2_000)
+    import threading
+
+    for _ in range(2):  # on the restarted lane
+        c = Compute(session, cluster=client, gate=studio.gate, lanes=lanes)
+        out: list[object] = []
+        t = threading.Thread(
+            target=lambda c=c, out=out: out.append(c.run_design(None, Stages())),
+            daemon=True,
+        )
+        t.start()
+        t.join(120)  # a task waiting for the dead worker would never end
+        assert out, "the synthesis did not end within 120 s"
+        assert out[0].verification.verdict == "certified"
+        assert c.last_run.worker in lanes.where(client, "checks")

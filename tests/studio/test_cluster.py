@@ -194,13 +194,29 @@ def test_core_count_caps_this_machines_workers_at_its_cores(client):
 def test_lanes_split_the_workers_and_refuse_an_empty_lane():
     from tsstudio.compute import Lanes
 
-    addrs = ["tcp://127.0.0.1:9", "tcp://127.0.0.1:3", "tcp://127.0.0.1:5"]
-    lanes = Lanes.split(addrs, 2)
-    assert lanes.checks == ("tcp://127.0.0.1:3", "tcp://127.0.0.1:5")
-    assert lanes.proof == ("tcp://127.0.0.1:9",)
+    lanes = Lanes.split([2, 0, 1], 2)  # a LocalCluster's worker names
+    assert lanes.checks == ("0", "1") and lanes.proof == ("2",)
     for bad in (0, 3):
         with pytest.raises(ValueError, match="at least one to the proofs"):
-            Lanes.split(addrs, bad)
+            Lanes.split([2, 0, 1], bad)
+
+    class Fake:
+        def scheduler_info(self, n_workers: int = 5) -> dict:
+            assert n_workers == -1  # every worker, not the first five
+            return {
+                "workers": {
+                    "tcp://127.0.0.1:7001": {"name": 0},
+                    "tcp://127.0.0.1:7002": {"name": 2},
+                    "tcp://127.0.0.1:7003": {"name": "x"},
+                }
+            }
+
+    assert lanes.where(Fake(), "checks") == ["tcp://127.0.0.1:7001"]
+    assert lanes.pin(Fake(), "proof") == {
+        "workers": ["tcp://127.0.0.1:7002"],
+        "allow_other_workers": True,
+    }
+    assert Lanes.split([5, 6], 1).pin(Fake(), "proof") == {}  # none alive
 
 
 def test_batch_parts_stay_on_the_batch_lane(client):
