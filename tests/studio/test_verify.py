@@ -170,3 +170,25 @@ def test_the_proof_is_told_before_the_sampled_checks(preset, proof_says, final):
     assert sampled and min(
         i for i in sampled if "sampled" in events[i] or "Monte" in events[i]
     ) > first
+
+
+def test_a_given_proof_is_not_told_again_but_a_repaired_levels_is():
+    # the studio's checks lane gets the proof made on the proof lane: it is
+    # reused (not told twice); each level the repair loop (§5.3) lowers to gets
+    # its own proof, told before its sampled checks
+    from tsstudio.synthesis import pipeline
+    from tsstudio.synthesis.verify import prove
+
+    spec = get_preset("textbook/alg-3.2.1").spec.replace(mc_runs=100, samples=5_000)
+    d = pipeline.solved(spec)
+    proof = prove(d, d.synthesis)
+    told = []
+    v = pipeline.verified(
+        d, on_proof=lambda design, pr: told.append((design.eta, pr)), proof=proof
+    )
+    assert v.eta < d.eta  # the samples found a counterexample: lowered
+    assert [eta for eta, _ in told] == sorted({eta for eta, _ in told}, reverse=True)
+    assert told and all(eta < d.eta for eta, _ in told) and told[-1][0] == v.eta
+    last = told[-1][1]
+    assert last.certified_level == v.verification.certified_level
+    assert v.verification.reasons[: len(last.reasons)] == last.reasons
