@@ -147,6 +147,7 @@ def verified(
         )
     return dataclasses.replace(design, verification=ver)
 
+
 def _told(
     on_proof: Callable[[Design, Proof], None] | None, design: Design
 ) -> Callable[[Proof], None] | None:
