@@ -815,7 +815,7 @@ class Compute:
             say(text, frac)
 
         def checks_queued(ahead: int) -> None:
-            queued(ahead, "sampled checks: ", 0.5)
+            queued(ahead, "sampled checks: ", 0.6)
 
         def relay(msg: tuple) -> None:
             if msg[0] == "progress":
@@ -868,7 +868,7 @@ class Compute:
                     **lanes.pin(client, "proof"),
                 )
                 run(proved)
-                last[0], last[1] = "sampled checks: waiting for a worker", 0.5
+                last[0], last[1] = "sampled checks: waiting for a worker", 0.6
                 with gate.slot(checks_queued) if gate is not None else _nothing():
                     last[0] = "sampled checks sent to a worker"
                     say(last[0], last[1])

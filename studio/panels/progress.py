@@ -191,7 +191,7 @@ class JobView:
     def _done(self, result: Any, on_done: Callable[[Any], str]) -> None:
         with self.lock:
             self.running = False
-            self.phase = ""
+            self.phase = "showing the result…"  # drawing a scene can take a second
             self._draw()
             try:
                 text = on_done(result)

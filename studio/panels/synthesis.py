@@ -97,10 +97,10 @@ def describe(design: Design, stale: bool = False) -> str:
     """Markdown of a design's results."""
     v = design.verification
     s = design.solver
-    verdict = "—" if v is None else f"{BADGE[v.verdict]} **{v.verdict}**"
+    verdict = "" if v is None else f"{BADGE[v.verdict]} **{v.verdict}**"
+    head = verdict + (" (settings changed since: stale)" if stale else "")
     lines = [
-        f"{verdict}" + (" (settings changed since: stale)" if stale else ""),
-        "",
+        *([head, ""] if head else []),
         f"det Q = **{design.det_Q:.6g}**, η = {design.eta:.4g}, "
         f"α = {design.alpha:g} 1/s",
         "",
@@ -136,12 +136,12 @@ def describe_proof(design: Design, proof: Proof) -> str:
     without a proof the verdict waits for them.
     """
     spec = design.spec
-    checks = f"{spec.samples} V' samples, {spec.mc_runs} Monte-Carlo runs"
+    checks = f"V' on the DA's shells, {spec.mc_runs} Monte-Carlo runs"
     v = proof.verdict
     if v is None:
         head = (
             f"⏳ **no proof** up to the design's η: the verdict (sample-backed or "
-            f"refuted) waits for {SAMPLED_RUNNING} ({checks})"
+            f"refuted) waits for them; {SAMPLED_RUNNING} ({checks})"
         )
     elif v == "certified":
         head = (
@@ -150,7 +150,16 @@ def describe_proof(design: Design, proof: Proof) -> str:
         )
     else:
         head = f"{BADGE[v]} **{v}** (the nesting fails); {SAMPLED_RUNNING}"
-    lines = [head, "", "because:", *[f"- {r}" for r in proof.reasons]]
+    lines = [head, ""]
+    stop = design.level.stop
+    if "lowered to" in stop:  # the repair loop (§5.3): a new proof of the lower η
+        lines += [
+            f"η = {design.eta:.4g}: the sampled checks found a counterexample "
+            "above it, so this lower level is proven and checked again "
+            f"({stop.split('; ', 1)[-1]})",
+            "",
+        ]
+    lines += ["because:", *[f"- {r}" for r in proof.reasons]]
     return "\n".join(lines) + "\n\n" + describe(design)
 
 

@@ -189,6 +189,8 @@ def test_synthesis_shows_the_proofs_verdict_before_the_sampled_checks(make_ui):
     assert heads[proof].startswith("🟢 **certified** (proof checked)")
     assert "200 Monte-Carlo runs" in heads[proof]
     assert "LMIs: all 82 needed hold" in shown[proof]
+    assert "\n—\n" not in shown[proof]  # no empty verdict slot of the design's
+    assert "V' on the DA's shells" in heads[proof]  # no count the final contradicts
     assert heads[:proof] and heads[proof - 1] == "verifying…"
     final = [i for i, h in enumerate(heads) if h == "🟢 **certified**"]
     assert final and final[0] > proof
@@ -213,3 +215,23 @@ def test_a_cancelled_synthesis_takes_back_its_proof(make_ui):
     assert "certified" not in ui.synthesis.results.content
     assert "projection" not in ui.da.handles  # the unaccepted DA is gone
     assert ("Synthesis cancelled", "nothing changed", "yellow") in ui.client.notes
+
+
+def test_the_proof_of_a_lowered_level_says_why_it_came_again():
+    # browser walk: the repair loop (§5.3) proves a lower eta again; the panel's
+    # interim text says so instead of changing eta silently
+    from tsstudio.panels.synthesis import SAMPLED_RUNNING, describe_proof
+    from tsstudio.presets import get_preset
+    from tsstudio.synthesis import pipeline
+
+    spec = get_preset("textbook/alg-3.2.1").spec.replace(mc_runs=100, samples=5_000)
+    told = []
+    pipeline.synthesize(spec, on_proof=lambda d, pr: told.append((d, pr)))
+    first = describe_proof(*told[0])
+    assert first.startswith("⏳ **no proof** up to the design's η")
+    assert SAMPLED_RUNNING in first and "counterexample above it" not in first
+    assert len(told) >= 2  # lowered at least once
+    d, pr = told[-1]
+    text = describe_proof(d, pr)
+    assert f"η = {d.eta:.4g}: the sampled checks found a counterexample" in text
+    assert "lowered to" in text
