@@ -726,12 +726,11 @@ class Studio:
         self.store = store
         self.warmed = threading.Event()
         """Set once the workers have solved a preset's LMIs (or at once: none)."""
-        self.lanes: Lanes | None = None
-        """The local cluster's proof and checks lanes (None: a running scheduler's
-        cluster, or threads)."""
-        self.cluster, self.gate = self._start_cluster(
+        self.cluster, self.gate, self.lanes = self._start_cluster(
             scheduler, workers, worker_nice, lanes
         )
+        """The dask client, its gate and the local cluster's proof and checks
+        lanes (``lanes`` None: a running scheduler's cluster, or threads)."""
         if self.cluster is None:
             self.warmed.set()
         try:
@@ -756,8 +755,9 @@ class Studio:
 
     def _start_cluster(
         self, scheduler: str | None, workers: int, nice: int, two_lanes: bool = True
-    ) -> tuple[object | None, FairGate | None]:
-        """The dask client of the jobs and its gate, or (None, None): threads.
+    ) -> tuple[object | None, FairGate | None, Lanes | None]:
+        """The dask client of the jobs, its gate and its lanes, or
+        (None, None, None): threads.
 
         A ``scheduler`` that cannot be reached is an error (the user asked for
         it); a LocalCluster that does not start leaves the jobs in threads.
@@ -765,7 +765,7 @@ class Studio:
         from tsstudio import cluster
 
         if scheduler is None and workers <= 0:
-            return None, None
+            return None, None, None
         # a local cluster: ``workers`` for the checks, as many for the proofs
         n = max(1, int(workers))
         two_lanes = two_lanes and scheduler is None
@@ -776,7 +776,7 @@ class Studio:
             if scheduler is not None:
                 raise
             log.warning("no local dask cluster: the jobs run in threads", exc_info=True)
-            return None, None
+            return None, None, None
         lanes = None
         if two_lanes:
             try:
@@ -785,7 +785,6 @@ class Studio:
                 lanes = Lanes.split([w["name"] for w in info.values()], n)
             except Exception:  # noqa: BLE001 - no lanes: one task per job, anywhere
                 log.warning("the workers did not start in two lanes", exc_info=True)
-        self.lanes = lanes
         threading.Thread(
             target=_warm_workers,
             args=(client, self.warmed, nice if scheduler is None else 0, lanes),
@@ -800,7 +799,7 @@ class Studio:
             slots = n
         else:
             slots = cluster.worker_count(client)
-        return client, FairGate(slots)
+        return client, FairGate(slots), lanes
 
     @property
     def port(self) -> int:

@@ -31,6 +31,7 @@ __all__ = [
     "core_count",
     "current",
     "in_worker",
+    "placed_on",
     "set_client",
     "use",
     "worker_count",
@@ -215,6 +216,15 @@ def batch_on(workers: tuple[str, ...] | None) -> Iterator[None]:
 def batch_workers() -> tuple[str, ...] | None:
     """The ``batch_on`` block's workers, or None (any worker)."""
     return _batch.get()
+
+
+def placed_on(workers: list[str] | tuple[str, ...] | None) -> dict[str, Any]:
+    """``client.submit`` keywords that put a task on ``workers`` (addresses),
+    other workers allowed: a task never waits for a worker that has gone (a
+    restarted one comes back on another port). None or empty: anywhere."""
+    if not workers:
+        return {}
+    return {"workers": list(workers), "allow_other_workers": True}
 
 
 def current() -> Client | None:

@@ -423,11 +423,12 @@ def checks_job(proved: bytes, channel: str, stop: str) -> bytes:
 
     from distributed import get_worker
 
+    from tsstudio import cluster
     from tsstudio.synthesis import pipeline
 
     progress, stages, pickled = _worker_channel(channel, stop)
     design, proof = pickle.loads(proved)
-    with _batch_scope(False, None):
+    with cluster.use(None):
         design = pipeline.verified(design, progress, stages.proof, proof=proof)
         stages.verified(design)  # type: ignore[misc]
         paths = scene_paths(design, progress)
@@ -522,8 +523,9 @@ class Lanes:
     def pin(self, client: Any, lane: str) -> dict[str, Any]:
         """``client.submit`` keywords that put a task on lane ``lane`` (other
         workers allowed where the lane has none alive)."""
-        addrs = self.where(client, lane)
-        return {"workers": addrs, "allow_other_workers": True} if addrs else {}
+        from tsstudio import cluster
+
+        return cluster.placed_on(self.where(client, lane))
 
 
 @dataclass(frozen=True, slots=True)

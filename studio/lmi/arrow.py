@@ -42,6 +42,7 @@ from threadpoolctl import threadpool_limits
 
 from tsstudio.arrays import Array
 from tsstudio.lmi.problem import (
+    POINT_TOL,
     LMIProblem,
     LMISolution,
     _svec_index,
@@ -61,10 +62,6 @@ FALLBACK_TOL = 1e-7
 """Clarabel tolerance of the direct path the arrow method hands problems to
 (docs/decisions.md §4.7: at 1e-8 the large random problems end "AlmostSolved"
 and are re-solved; at 1e-7 "Solved", det Q within 0.001 %)."""
-
-POINT_TOL = 1e-7
-"""Smallest block eigenvalue of an "optimal" answer: the cascade's tolerance for
-accepting a point (``synthesis.solve.POINT_TOL``)."""
 
 _STALL = 15
 """Iterations without a tenfold drop of the gap, the primal or the dual residual

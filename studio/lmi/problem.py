@@ -16,6 +16,7 @@ import scipy.sparse as sp
 from tsstudio.arrays import Array
 
 __all__ = [
+    "POINT_TOL",
     "BlockOperator",
     "LMIBlock",
     "LMIProblem",
@@ -26,6 +27,13 @@ __all__ = [
     "pack",
     "unpack",
 ]
+
+
+POINT_TOL = 1e-7
+"""Smallest block eigenvalue of an accepted point (scaled form, data O(1)): the
+cascade keeps an optimal_inaccurate point above it (``synthesis.solve.accepted``)
+and the arrow method calls only such a point "optimal"; the verification grades
+every point independently afterwards."""
 
 
 @dataclass(frozen=True, slots=True)

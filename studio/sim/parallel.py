@@ -174,13 +174,7 @@ def _spread(
     if not addrs:
         return [client.submit(fn, p, pure=False) for p in parts]
     return [
-        client.submit(
-            fn,
-            p,
-            pure=False,
-            workers=[addrs[k % len(addrs)]],
-            allow_other_workers=True,  # a lane's worker may have gone
-        )
+        client.submit(fn, p, pure=False, **cluster.placed_on([addrs[k % len(addrs)]]))
         for k, p in enumerate(parts)
     ]
 

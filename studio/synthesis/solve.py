@@ -30,7 +30,7 @@ from tsstudio.lmi.backends import (
     CvxpyBackend,
     get_backend,
 )
-from tsstudio.lmi.problem import LMIBlock, LMIProblem, LMISolution, Term
+from tsstudio.lmi.problem import POINT_TOL, LMIBlock, LMIProblem, LMISolution, Term
 from tsstudio.lmi.setpoint import (
     BoxRow,
     DAData,
@@ -72,12 +72,6 @@ __all__ = [
 
 
 Backend = ClarabelBackend | CvxpyBackend | ArrowBackend | AutoBackend
-
-POINT_TOL = 1e-7
-"""An optimal_inaccurate point is accepted when every block's smallest
-eigenvalue is >= -POINT_TOL (scaled form, data O(1)); the verification
-grades it independently afterwards."""
-
 
 def accepted(problem: LMIProblem, sol: LMISolution) -> bool:
     """A solution the cascade keeps: optimal, or inaccurate with a checked point

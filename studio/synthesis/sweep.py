@@ -330,7 +330,7 @@ def run_sweep(
         # a point fans its Monte-Carlo batch out only while there are idle
         # threads; inside a cluster.batch_on block the points go to its workers
         only = cluster.batch_workers()
-        pin = {"workers": list(only), "allow_other_workers": True} if only else {}
+        pin = cluster.placed_on(only)
         fan_out = len(vals) < (len(only) if only else cluster.worker_count(client))
         futures = {
             client.submit(_point, s, v, fan_out, pure=False, **pin): k
