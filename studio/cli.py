@@ -442,6 +442,7 @@ def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
         return np.asarray(a).tolist()
 
     legs = [tr.leg_time(k) for k in range(1, len(tr.set_points))]
+    settled = [tr.settling_time(k) for k in range(1, len(tr.set_points))]
     max_u = float(np.max(np.abs(tr.u)))
     max_demand = float(np.max(np.abs(tr.u_demand)))
     ratio = float(np.max(tr.V / tr.eta))
@@ -450,6 +451,7 @@ def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
         "variant": tr.variant,
         "gina": gina,
         "legs": [None if not np.isfinite(x) else x for x in legs],
+        "settling_2pct": [None if not np.isfinite(x) else x for x in settled],
         "max_abs_u": max_u,
         "max_abs_u_demand": max_demand,
         "max_V_over_eta": ratio,
@@ -488,7 +490,10 @@ def _simulate_ballbot(scene: object, args: argparse.Namespace) -> int:
         when = "never" if np.isnan(tr.reached[k]) else f"{tr.reached[k]:.2f} s"
         if tr.superseded[k]:
             when = f"superseded at {tr.activated[k + 1]:.2f} s by set point {k + 2}"
-        leg = "" if np.isnan(legs[k - 1]) else f" (leg {legs[k - 1]:.2f} s)"
+        leg = "" if np.isnan(legs[k - 1]) else f" (leg {legs[k - 1]:.2f} s"
+        if leg:
+            s2 = settled[k - 1]
+            leg += ")" if np.isnan(s2) else f"; within 2 % after {s2:.2f} s)"
         print(
             f"set point {k + 1}  x {p.x:g}, y {p.y:g}, "
             f"gamma {np.degrees(p.gamma):g} deg: activated {tr.activated[k]:.2f} s, "

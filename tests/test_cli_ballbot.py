@@ -42,7 +42,12 @@ def test_simulate_records_the_active_unit_per_sample(tmp_path, capsys):
     assert s["in_da"] and not s["fell"] and s["last_reached"]
     assert s["max_abs_u_demand"] <= 12.0
     assert obj["reached"][-1] is not None
-    assert "set point 5" in capsys.readouterr().out
+    # the last leg's 2 % settling time, beside the reaching rule's leg
+    settled, legs = s["settling_2pct"], s["legs"]
+    assert len(settled) == len(legs) == 4 and settled[2] is None  # yaw only
+    assert 0.7 * 21.1 <= settled[3] < legs[3]
+    text = capsys.readouterr().out
+    assert "set point 5" in text and f"within 2 % after {settled[3]:.2f} s" in text
 
 
 def test_simulate_without_gina_fails_its_checks(tmp_path):

@@ -299,7 +299,8 @@ def _fmt(v: float) -> str:
 def result_text(run: BallbotRun) -> str:
     """Markdown of a finished run: a FAILED / OK line (the active unit's DA left,
     the motors over-saturated), the set points reached (superseded ones named),
-    the demanded and applied voltages, and a table of the legs."""
+    the demanded and applied voltages, and a table of the legs (to the
+    "reached" rule and to the position's 2 % settling)."""
     tr = run.trace
     st = run_summary(tr)
     k = len(st.reached)
@@ -354,14 +355,24 @@ def result_text(run: BallbotRun) -> str:
     if k:
         lines += [
             "",
-            "| # | activated [s] | reached [s] | leg [s] |",
-            "|---|---|---|---|",
+            "| # | activated [s] | reached [s] | leg [s] | within 2 % [s] |",
+            "|---|---|---|---|---|",
         ]
         legs = _legs(tr)
+        settle = getattr(tr, "settling_time", None)
         for j, r in enumerate(st.reached):
             a = act[j] if j < len(act) else math.nan
             reached = "superseded" if legs[j] == "superseded" else _fmt(r)
-            lines.append(f"| {j + 1} | {_fmt(a)} | {reached} | {legs[j]} |")
+            s2 = _fmt(settle(j)) if settle is not None and j > 0 else "—"
+            lines.append(f"| {j + 1} | {_fmt(a)} | {reached} | {legs[j]} | {s2} |")
+        lines += [
+            "",
+            "leg: until the set point counts as reached (position, yaw and speed "
+            "within their tolerances, the PCU's c = 1), which activates the next; "
+            "within 2 %: from then on the position stays within 2 % of "
+            "the leg's length (Sec. 7.2.4's δt: 16.2 s T-S, 21.1 s linear, read off "
+            "its figures)",
+        ]
     return "\n".join(lines)
 
 

@@ -95,6 +95,8 @@ VCU_LQR_R = 1.2 * np.eye(3)
 TU_GAIN = 2.0 / np.sqrt(3.0)
 """The transformation unit's worst infinity-gain on sum u = 0 over the yaw
 (``tsstudio.plants.ballbot.transformation_gain``, Rmk 7.2.1)."""
+SETTLING_BAND = 0.02
+"""``BallbotTrace.settling_time``: the band, a fraction of the leg's length."""
 YAW_MODELS = 360
 """(7.27)-(7.30): r = 359, i = 0..r, one linearisation per degree (B-7)."""
 
@@ -406,6 +408,42 @@ class BallbotTrace:
     def leg_time(self, k: int) -> float:
         """Time from the activation of set point k to its reaching [s] (nan)."""
         return float(self.reached[k] - self.activated[k])
+
+    def settling_time(
+        self, k: int, band: float = SETTLING_BAND, min_length: float = 0.3
+    ) -> float:
+        """The position's settling time on the leg to set point k [s]: from its
+        activation to the first sample after which the planar distance to it
+        stays within ``band`` of the leg's length (the distance at the
+        activation), the textbook 2 % settling time of a step. The thesis reads
+        its leg times off Figs. 7.10/7.11 (Sec. 7.2.4) and names no band; the
+        stricter ``leg_time`` (within 5 cm, 0.05 rad, 0.05 m/s, the PCU's c = 1)
+        is what activates the next set point. nan for a leg shorter than
+        ``min_length`` [m] at its activation (a yaw-only set point; 0.3 m is
+        varpi_b, below which the VCU does not drive), one never activated, or
+        one whose window (to the next activation or the run's end) ends
+        outside the band.
+        """
+        if not 0 < band < 1:
+            raise SpecError(f"settling band = {band}: must be in (0, 1)")
+        n = len(self.set_points)
+        if not 0 < k < n:
+            raise SpecError(f"settling_time: set point {k} must be in [1, {n - 1}]")
+        sp, a = self.set_points[k], float(self.activated[k])
+        end = float(self.activated[k + 1]) if k + 1 < n else np.inf
+        end = end if np.isfinite(end) else np.inf
+        idx = np.flatnonzero((self.t >= a - 1e-9) & (self.t < end - 1e-9))
+        if not np.isfinite(a) or len(idx) == 0:
+            return float("nan")
+        dist = np.hypot(sp.x - self.x[idx, 0], sp.y - self.x[idx, 1])
+        if dist[0] < min_length:
+            return float("nan")
+        outside = np.flatnonzero(dist > band * dist[0])
+        if len(outside) == 0:
+            return 0.0
+        if outside[-1] + 1 >= len(idx):
+            return float("nan")
+        return float(self.t[idx[outside[-1] + 1]] - a)
 
 
 def _zoh(A: Array, B: Array, dt: float) -> tuple[Array, Array]:

@@ -94,20 +94,48 @@ def test_five_set_points_reached_inside_the_limits(runs, variant):
 
 
 def test_ts_is_faster_on_the_last_leg(runs):
-    """Sec. 7.2.4: the T-S variant reaches x_d,5* sooner than the linear one.
+    """Sec. 7.2.4: the T-S variant reaches x_d,5* sooner than the linear one,
+    16.2 s against 21.1 s (read off Figs. 7.10/7.11), each within +-30 %.
 
-    The linear leg is within +-30 % of the thesis's 21.1 s; the T-S leg (24.97 s)
-    is NOT within +-30 % of 16.2 s, and is not asserted to be: the PCU's slow
-    final approach dominates both legs (docs/decisions.md §9.1 item 12)."""
-    ts = runs[("ts", True)].leg_time(4)
-    lin = runs[("linear", True)].leg_time(4)
-    assert ts < lin
-    lo, hi = 0.7 * THESIS_LAST_LEG["linear"], 1.3 * THESIS_LAST_LEG["linear"]
-    assert lo <= lin <= hi
+    The thesis names no band; the leg is measured as the position's 2 %
+    settling time (``settling_time``). The stricter reaching rule (5 cm, PCU
+    c = 1), which activates the next set point, comes later in both variants:
+    the PCU's slow final approach (docs/decisions.md §9.1 item 12)."""
+    on = {v: runs[(v, True)] for v in sb.VARIANTS}
+    settled = {v: tr.settling_time(4) for v, tr in on.items()}
+    reached = {v: tr.leg_time(4) for v, tr in on.items()}
+    assert settled["ts"] < settled["linear"] and reached["ts"] < reached["linear"]
+    for v in sb.VARIANTS:
+        thesis = THESIS_LAST_LEG[v]
+        assert 0.7 * thesis <= settled[v] <= 1.3 * thesis, (v, settled[v])
+        assert settled[v] < reached[v]
+        # from the settling time on the position stays within 2 % of the leg
+        tr = on[v]
+        sp, a = tr.set_points[4], tr.activated[4]
+        i0 = int(np.searchsorted(tr.t, a - 1e-9))
+        dist = np.hypot(sp.x - tr.x[:, 0], sp.y - tr.x[:, 1])
+        late = tr.t >= a + settled[v] - 1e-9
+        assert np.all(dist[late] <= 0.02 * dist[i0])
+        assert dist[int(np.searchsorted(tr.t, a + settled[v] - 1e-9)) - 1] > (
+            0.02 * dist[i0]
+        )
     # higher voltages in the T-S run (Figs. 7.10(d)/7.11(d))
-    assert np.max(np.abs(runs[("ts", True)].u)) > np.max(
-        np.abs(runs[("linear", True)].u)
-    )
+    assert np.max(np.abs(on["ts"].u)) > np.max(np.abs(on["linear"].u))
+
+
+def test_settling_time_reads_the_band_off_the_trace(runs):
+    """The band's edge cases: a yaw-only leg has no settling time, a leg cut by
+    the next activation before it settles has none, a wider band settles
+    sooner, and a band outside (0, 1) is refused with the field named."""
+    tr = runs[("ts", True)]
+    assert np.isnan(tr.settling_time(3))  # yaw on the spot: not a position leg
+    assert np.isnan(tr.settling_time(1))  # x_d,2* superseded while driving
+    assert tr.settling_time(4, band=0.05) < tr.settling_time(4)
+    assert 0 < tr.settling_time(2) < tr.leg_time(2)
+    with pytest.raises(SpecError, match="settling band"):
+        tr.settling_time(4, band=1.5)
+    with pytest.raises(SpecError, match="set point 9"):
+        tr.settling_time(9)
 
 
 @pytest.mark.parametrize("variant", sb.VARIANTS)

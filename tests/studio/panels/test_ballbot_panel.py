@@ -245,7 +245,11 @@ def test_a_run_fills_the_readouts_and_the_unit_timeline(make_ui):
     assert peak <= 12.0 and f"(demanded {peak:.3g} V)" in text
     assert text.startswith("**✔ OK**: inside the active unit's DA throughout")
     leg = tr.reached[1] - tr.activated[1]
-    assert f"| 2 | {tr.activated[1]:.2f} | {tr.reached[1]:.2f} | {leg:.2f} |" in text
+    # a 1.5 m leg's 2 % band (3 cm) is tighter than the rule's 5 cm, and the run
+    # ends 2 s after the rule: not settled within the trace, shown as "—"
+    assert np.isnan(tr.settling_time(1)) and "| within 2 % [s] |" in text
+    row = f"| 2 | {tr.activated[1]:.2f} | {tr.reached[1]:.2f} | {leg:.2f} | — |"
+    assert row in text
     # the set-point table has the legs of this run
     wait_for(lambda: "leg [s]" in ui.sim.table.content, timeout=10)
     assert "| start | — |" in ui.sim.table.content
