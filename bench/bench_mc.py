@@ -5,8 +5,10 @@ Prints, in one run, the wall time of each integration path and its ratios
 
 * exact-actuator, the continuous loop (command evaluated continuously, not
   held) with the actuator (3.10) and the plant's linear part integrated
-  exactly at the plant's step (``simulate_batch(method="exact-actuator")``,
-  the verification's path), on the two cores (forked workers) and on one;
+  exactly (``simulate_batch(method="exact-actuator")``), observed at the
+  plant's step: as the verification runs it (``span=MC_SPAN`` steps per
+  integration step, the error in P's norm) on the two cores (forked workers)
+  and on one, and with span 1 (one step per observation) on one;
   its ratio to the goal, to the 70.7 s quoted in issue 10 and to continuous
   RK4 at the stability step (1 ms, tau = 1000 1/s) measured here on 1e3 runs
   and scaled to 1e4;
@@ -21,14 +23,17 @@ Prints, in one run, the wall time of each integration path and its ratios
 
 ``--accuracy`` prints max_t |V(x(t)) - V_LSODA(t)| / V(0) of the exact-actuator
 path along 64 runs of 10 s from the DA boundary (4 seeds x 10 random starts and
-the 6 with the largest |F x|), LSODA at rtol 1e-10, atol 1e-12.
+the 6 with the largest |F x|), LSODA at rtol 1e-10, atol 1e-12, at every 10 ms
+observation, for the verification's setting (``MC_SPAN`` steps of 10 ms per
+integration step, the error in P's norm) and for the default (span 1).
 
-``--profile`` integrates the batch on one process with a counting integrator
-and prints, per refinement level (0 = the plant's step, k = dt / 4^k), the
-number of ``step`` groups (numpy batches), the rows in them, their CPU time,
-how many rows asked for a redo, and the CPU time of the field evaluations
-(controller command, actuator, plant) inside them; then the CPU time after
-0.5, 1, 2, 5 and 10 s of simulated time.
+``--profile`` integrates the batch on one process with a counting integrator,
+as the verification runs it, and prints, per refinement level (0 = the
+integration step h = MC_SPAN plant steps, k = h / 4^k), the number of ``step``
+groups (numpy batches), the rows in them, their CPU time, how many rows asked
+for a redo, and the CPU time of the field evaluations (controller command,
+actuator, plant) inside them; then the CPU time after 0.16, 0.48, 0.96, 2.08,
+5.12 and 9.92 s of simulated time.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from tsstudio.sim import integrate
 from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.synthesis.pipeline import synthesize
 from tsstudio.synthesis.solve import build_loop, solve_da
+from tsstudio.synthesis.verify import MC_SPAN
 
 warnings.filterwarnings("ignore")
 GOAL_S = 2.0
@@ -54,7 +60,18 @@ TODAY_S = 70.7
 
 
 def accuracy(loop, P: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # noqa: ANN001
-    """Max V error relative to V(0) against LSODA, per seed (see the module doc)."""
+    """Max V error relative to V(0) against LSODA, per seed (see the module doc),
+    at every observation step dt: for the verification's setting (span
+    ``MC_SPAN``, the error in P's norm) and for the default (span 1)."""
+    for label, kw in (
+        ("verification (span, P norm)", {"weight": P, "span": MC_SPAN}),
+        ("default (span 1)", {}),
+    ):
+        print(f"{label}:")
+        _accuracy(loop, P, dt, t_end, kw)
+
+
+def _accuracy(loop, P: np.ndarray, dt: float, t_end: float, kw: dict) -> None:  # noqa: ANN001
     steps = int(round(t_end / dt))
     t = np.arange(steps + 1) * dt
     worst = 0.0
@@ -71,6 +88,7 @@ def accuracy(loop, P: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # no
             dt,
             method="exact-actuator",
             observe=lambda _t, xx, _f, seen=seen: seen.append(xx.copy()) and False,
+            **kw,
         )
         V = np.array([level_values(P, y) for y in seen])
         errs = []
@@ -94,8 +112,12 @@ def accuracy(loop, P: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # no
     print(f"all 64 runs: {worst:.2e} (test and MC allowance 1e-6)")
 
 
-def profile(loop, x0: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # noqa: ANN001
-    """Where the exact-actuator path spends its time (see the module doc)."""
+def profile(
+    loop, P: np.ndarray, x0: np.ndarray, dt: float, t_end: float = 10.0
+) -> None:  # noqa: ANN001
+    """Where the exact-actuator path spends its time, as the verification runs
+    it (steps of ``MC_SPAN`` observation steps, the error in P's norm; see the
+    module doc)."""
     stats: dict[int, list[float]] = {}
     field_cpu = [0.0]
 
@@ -106,10 +128,10 @@ def profile(loop, x0: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # no
             field_cpu[0] += time.process_time() - c0
             return out
 
-        def _group(self, y, f0, c0, w, h, kinds):  # noqa: ANN001, ANN202, PLR0913
+        def _group(self, y, f0, c0, w, h, kinds, dense=0):  # noqa: ANN001, ANN202, PLR0913
             level = int(round(np.log(self.dt / h) / np.log(self.sub)))
             t0, f_before = time.process_time(), field_cpu[0]
-            out = super()._group(y, f0, c0, w, h, kinds)
+            out = super()._group(y, f0, c0, w, h, kinds, dense)
             s = stats.setdefault(level, [0, 0, 0.0, 0, 0.0])
             s[0] += 1
             s[1] += len(y)
@@ -118,36 +140,38 @@ def profile(loop, x0: np.ndarray, dt: float, t_end: float = 10.0) -> None:  # no
             s[4] += field_cpu[0] - f_before
             return out
 
-    ea = Counting(loop, dt, None)
+    h = dt * MC_SPAN
+    depth = integrate.DEPTH + round(np.log(MC_SPAN) / np.log(integrate.SUB))
+    ea = Counting(loop, h, None, depth=depth, weight=P)
     x = np.array(x0, dtype=float)
-    steps = int(round(t_end / dt))
-    marks = {int(round(t / dt)): t for t in (0.5, 1.0, 2.0, 5.0, 10.0) if t <= t_end}
-    with np.errstate(over="ignore", invalid="ignore"), integrate.threadpool_limits(
-        1, "blas"
+    steps = int(round(t_end / h))
+    marks = {int(round(t / h)): t for t in (0.16, 0.48, 0.96, 2.08, 5.12, 9.92)}
+    with (
+        np.errstate(over="ignore", invalid="ignore"),
+        integrate.threadpool_limits(1, "blas"),
     ):
         c0 = time.process_time()
         f, c = ea.field(x, None)
         seen = []
         for k in range(1, steps + 1):
-            x, f, c, _ = ea.advance(x, f, c, None)
+            x, f, c, _ = ea.advance(x, f, c, None, marks=MC_SPAN)
             if k in marks:
                 seen.append(f"{marks[k]:g} s: {time.process_time() - c0:6.2f}")
     total = time.process_time() - c0
     print(f"exact-actuator profile, {len(x0)} runs x {t_end:g} s, one process:")
     print(f"  CPU after simulated time: {', '.join(seen)} s")
     print(
-        "  level  h          groups      rows  rows/grp  redo rows   CPU s  "
-        "of it field"
+        "  level  h          groups      rows  rows/grp  redo rows   CPU s  of it field"
     )
     for lv in sorted(stats):
         g, rows, cpu, redo, fcpu = stats[lv]
         print(
-            f"  {lv:>5}  dt/{ea.sub**lv:<6} {int(g):>7} {int(rows):>9} "
+            f"  {lv:>5}  h/{ea.sub**lv:<7} {int(g):>7} {int(rows):>9} "
             f"{rows / g:>9.0f} {int(redo):>10} {cpu:7.2f}  {fcpu:7.2f}"
         )
     sub_cpu = sum(v[2] for lv, v in stats.items() if lv > 0)
     print(
-        f"  total {total:.2f} s CPU: plant-step groups {stats[0][2]:.2f} s, sub-step "
+        f"  total {total:.2f} s CPU: step groups {stats[0][2]:.2f} s, sub-step "
         f"groups {sub_cpu:.2f} s, field evaluations {field_cpu[0]:.2f} s, "
         f"the rest (indexing, bookkeeping) "
         f"{total - stats[0][2] - sub_cpu:.2f} s"
@@ -175,14 +199,14 @@ def main() -> None:
         accuracy(loop, P, dt_ex)
         return
     if args.profile:
-        profile(loop, x0, dt_ex)
+        profile(loop, P, x0, dt_ex)
         return
 
     cpu_of: dict[str, float] = {}
 
-    def run(label: str, x0, dt: float, method: str, workers: int = 1) -> float:
+    def run(label: str, x0, dt: float, method: str, workers: int = 1, **kw) -> float:  # noqa: ANN003
         t0, c0 = time.perf_counter(), time.process_time()
-        xf = simulate_batch(loop, x0, 10.0, dt, method=method, workers=workers)
+        xf = simulate_batch(loop, x0, 10.0, dt, method=method, workers=workers, **kw)
         s, cpu = time.perf_counter() - t0, time.process_time() - c0
         vmax = float(np.max(level_values(P, xf)))
         cpu_of[label] = cpu / len(x0) * 1000
@@ -195,26 +219,31 @@ def main() -> None:
         return s
 
     print(f"goal: 1e4 continuous-time trajectories x 10 s in <= {GOAL_S} s, 2 cores")
-    e2 = run("exact-actuator, 2 processes", x0, dt_ex, "exact-actuator", 2) * scale
-    e1 = run("exact-actuator, 1 process", x0, dt_ex, "exact-actuator") * scale
+    mc = {"weight": P, "span": MC_SPAN}  # what the verification runs
+    e2 = run("exact-actuator MC, 2 processes", x0, dt_ex, "exact-actuator", 2, **mc)
+    e1 = run("exact-actuator MC, 1 process", x0, dt_ex, "exact-actuator", **mc)
+    d1 = run("exact-actuator span 1, 1 process", x0, dt_ex, "exact-actuator")
+    e2, e1, d1 = e2 * scale, e1 * scale, d1 * scale
     r1 = run("continuous RK4 at 1 ms, 1 process", x0[:1000], dt_rk4, "rk4") * 10
     s2 = run("sampled (held command), 2 processes", x0, 0.01, "sampled", 2) * scale
     s1 = run("sampled (held command), 1 process", x0, 0.01, "sampled") * scale
     print(f"\nper 1e4 runs of 10 s{' (scaled from 1e3)' if args.quick else ''}:")
     for label, s in (
-        ("exact-actuator, 2 processes", e2),
-        ("exact-actuator, 1 process", e1),
+        ("exact-actuator MC (span, P norm), 2 processes", e2),
+        ("exact-actuator MC (span, P norm), 1 process", e1),
+        ("exact-actuator span 1, largest entry, 1 process", d1),
         ("continuous RK4 1 ms, 1 process (1e3 x 10)", r1),
         ("sampled, 2 processes", s2),
         ("sampled, 1 process", s1),
     ):
-        print(f"  {label:<44} {s:8.2f} s  ratio to goal {s / GOAL_S:5.2f}")
+        print(f"  {label:<50} {s:8.2f} s  ratio to goal {s / GOAL_S:5.2f}")
     print(
         f"  exact-actuator 2 processes: {TODAY_S / e2:5.1f}x faster than the quoted "
         f"{TODAY_S} s, {r1 / e2:5.1f}x faster than RK4 measured here "
-        f"(1 process vs 1 process: {r1 / e1:5.1f}x)"
+        f"(1 process vs 1 process: {r1 / e1:5.1f}x); span {MC_SPAN} with P's norm vs "
+        f"span 1 with the largest entry, 1 process: {d1 / e1:4.2f}x"
     )
-    one = cpu_of["exact-actuator, 1 process"]
+    one = cpu_of["exact-actuator MC, 1 process"]
     print(
         f"  exact-actuator CPU per 1e3 runs of 10 s, 1 process: {one:5.2f} s "
         f"(goal ~0.4 s = 1e4 in {GOAL_S} s on 2 cores: ratio {one / 0.4:5.2f})"

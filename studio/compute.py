@@ -48,6 +48,7 @@ from tsstudio.sim.integrate import plant_step, simulate, simulate_batch, stable_
 from tsstudio.sim.trace import Trace
 from tsstudio.synthesis.design import Design, DesignSpec, Proof
 from tsstudio.synthesis.pipeline import synthesize
+from tsstudio.synthesis.verify import MC_SPAN
 
 __all__ = [
     "STARTS",
@@ -341,6 +342,8 @@ def scene_paths(
         observe=observe,
         every=every,
         method="exact-actuator" if exact else "rk4",
+        weight=design.P if exact else None,
+        span=MC_SPAN if exact else 1,
     )
     X = np.array(rec)
     V = level_values(design.P, X.reshape(-1, X.shape[-1])).reshape(X.shape[:2])

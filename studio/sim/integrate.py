@@ -54,6 +54,20 @@ def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> f
 
 DIVERGED = 1e6
 """A single run stops once |x| exceeds this times max(1, |x0|) (it diverges)."""
+SUB = 4
+DEPTH = 5
+"""Its refinement levels below the observation step: the finest sub-step dt / 4^5
+(39 us at the pendulum's 10 ms, where 4 levels left a kink's error at 2.6e-6 of
+V(0) on a two-input loop, docs/decisions.md §14.10)."""
+SPANS = (1, SUB, SUB**2)
+"""``simulate_batch``'s ``span``: observation steps per integration step."""
+"""Sub-steps per redone step of "exact-actuator" (and its one ``span`` > 1)."""
+ETOL = 3e-7
+"""Its error tolerance, largest entry of |y_ETDRK4 - y_ETD2| per row size."""
+WEIGHTED_ETOL = 5e-6
+"""The same in a ``weight``'s norm (the DA's P): ||y_4 - y_2||_W <= this times
+max(||y0||_W, ||y1||_W). Measured on pendulum exp-1 at span 4 (docs/decisions.md
+§14.10): V within 4e-7 of V(0) of LSODA along 64 runs of 10 s."""
 
 
 def simulate(
@@ -152,10 +166,12 @@ def simulate_batch(
     t_end: float,
     dt: float,
     w: Array | None = None,
-    observe: Callable[[float, Array, Array], bool | None] | None = None,
+    observe: Callable[[float, Array, Array | None], bool | None] | None = None,
     every: int = 1,
     method: str = "rk4",
     workers: int = 1,
+    weight: Array | None = None,
+    span: int = 1,
 ) -> Array:
     """Batched fixed-step integration from x0 (N, n_hat); returns the final states.
 
@@ -174,12 +190,29 @@ def simulate_batch(
     returning True stops the run early. ``workers > 1`` splits the batch over
     forked processes (Linux; not from a multi-threaded server), only without
     ``observe``.
+
+    Two options of "exact-actuator" (the verification's Monte-Carlo uses both,
+    docs/decisions.md §14.10): ``weight`` (an SPD (n_hat, n_hat) matrix, the
+    DA's P) measures the error estimate in its norm instead of the largest
+    entry, relative to the state's own norm, with its own tolerance
+    ``WEIGHTED_ETOL``; ``span`` (1 or 4) integrates ``span`` observation steps
+    ``dt`` at a time and gives the states in between by the method's continuous
+    extension (or, for a run that is sub-stepped, from its sub-steps); there
+    ``observe`` gets ``xdot = None``.
     """
     x = np.array(x0, dtype=float)
     if method not in ("rk4", "sampled", "exact-actuator"):
         raise ValueError(
             f"method = {method!r}: use 'rk4', 'sampled' or 'exact-actuator'"
         )
+    if span not in SPANS:
+        raise ValueError(f"span = {span}: must be one of {SPANS}")
+    if weight is not None:
+        weight = np.asarray(weight, dtype=float)
+        if weight.shape != (x.shape[1], x.shape[1]):
+            raise ValueError(
+                f"weight: shape {weight.shape}, need ({x.shape[1]}, {x.shape[1]})"
+            )
     if method != "rk4" and loop.tau is None:
         method = "rk4"  # no actuator state: the continuous loop is not stiff from it
     steps = int(np.ceil(t_end / dt - 1e-9))
@@ -197,14 +230,18 @@ def simulate_batch(
                     1,
                     method,
                     1,
+                    weight,
+                    span,
                 ),
                 parts,
             )
         )
-    run = {"rk4": _rk4, "sampled": _sampled, "exact-actuator": _exact}[method]
     # the per-step matmuls are small ((N, 5) @ (5, 5)): BLAS threads only fight
     # over the cores (and with the forked or dask workers), one thread is fastest
     with np.errstate(over="ignore", invalid="ignore"), threadpool_limits(1, "blas"):
+        if method == "exact-actuator":
+            return _exact(loop, x, w, steps, dt, observe, every, weight, span)
+        run = _rk4 if method == "rk4" else _sampled
         return run(loop, x, w, steps, dt, observe, every)
 
 
@@ -331,6 +368,30 @@ def _etd_coeffs(L: Array, h: float) -> dict[str, Array]:
     return {k: (v if k in ("E", "E2") else h * v).T.copy() for k, v in c.items()}
 
 
+def _dense_coeffs(L: Array, h: float, theta: float) -> dict[str, Array]:
+    """The continuous extension of ``_etd_coeffs``'s method at t0 + theta h.
+
+    y(theta h) = exp(theta h L) y0 + h (b1(theta) N0 + b4(theta) N4 + b5(theta) N5)
+    with b1 = theta phi1 - 3 theta^2 phi2 + 4 theta^3 phi3, b4 = -theta^2 phi2 +
+    4 theta^3 phi3, b5 = 4 theta^2 phi2 - 8 theta^3 phi3, phi_j = phi_j(theta h L):
+    the exponential order conditions up to order 3 on the stages c = 0, 1, 1/2
+    (at theta = 1 the method's own weights), transposed for rows; "l1", "l4"
+    give ETD2's extension from stages 0 and 1, for the error estimate.
+    """
+    E, p1, p2, p3 = _phi(theta * h * L)
+    t1, t2, t3 = theta, theta**2, theta**3
+    c = {
+        "b1": t1 * p1 - 3 * t2 * p2 + 4 * t3 * p3,
+        "b4": -t2 * p2 + 4 * t3 * p3,
+        "b5": 4 * t2 * p2 - 8 * t3 * p3,
+        "l1": t1 * p1 - t2 * p2,  # ETD2's extension: the error estimate
+        "l4": t2 * p2,
+    }
+    out = {k: (h * v).T.copy() for k, v in c.items()}
+    out["E"] = E.T.copy()
+    return out
+
+
 class _ExactActuator:
     """Exponential integrator of a loop with an actuator (3.10): "exact-actuator".
 
@@ -355,11 +416,16 @@ class _ExactActuator:
         loop: ClosedLoop,
         dt: float,
         w: Array | None,
-        sub: int = 4,
-        depth: int = 4,
-        etol: float = 3e-7,
+        sub: int = SUB,
+        depth: int = DEPTH,
+        etol: float | None = None,
+        weight: Array | None = None,
     ) -> None:
+        if etol is None:
+            etol = ETOL if weight is None else WEIGHTED_ETOL
         self.loop, self.dt, self.sub, self.depth, self.etol = loop, dt, sub, depth, etol
+        # ||z||_W = |z @ chol| with W = chol chol^T
+        self.chol = None if weight is None else np.linalg.cholesky(weight)
         n, m = loop.n, loop.m
         self.n, self.m = n, m
         nh = n + m
@@ -380,6 +446,7 @@ class _ExactActuator:
         self.J, self.F0 = J, F0
         self._L: dict[tuple[int, ...], Array] = {}
         self._C: dict[tuple[tuple[int, ...], float], dict[str, Array]] = {}
+        self._D: dict[tuple[tuple[int, ...], float, int], list[dict[str, Array]]] = {}
 
     def L(self, kinds: tuple[int, ...]) -> Array:
         if kinds not in self._L:
@@ -403,6 +470,16 @@ class _ExactActuator:
             C["LT"] = LT
             self._C[key] = C
         return self._C[key]
+
+    def dense(
+        self, kinds: tuple[int, ...], h: float, marks: int
+    ) -> list[dict[str, Array]]:
+        """The continuous extension's coefficients at theta = j / marks, j < marks."""
+        key = (kinds, h, marks)
+        if key not in self._D:
+            L = self.L(kinds)
+            self._D[key] = [_dense_coeffs(L, h, j / marks) for j in range(1, marks)]
+        return self._D[key]
 
     def field(self, y: Array, w: Array | None) -> tuple[Array, Array]:
         """(x_hat', mode class (N, m) int8): rate-limited +-3, saturated +-1, else 0.
@@ -430,33 +507,39 @@ class _ExactActuator:
         out[:, :n] = loop.plant_field(y[:, :n], y[:, n:], w)
         return out, cls
 
-    def step(self, y, f0, c0, w, h):  # noqa: ANN001, ANN201
-        """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo mask)."""
+    def step(self, y, f0, c0, w, h, dense=0):  # noqa: ANN001, ANN201
+        """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo mask), and
+        with ``dense`` = k > 1 the states at t0 + j h / k, j < k ((k - 1, N, n_hat))."""
         a = np.abs(c0)
         if self.m == 1:
             k0 = int(a[0, 0])
             if np.all(a[:, 0] == k0):  # one mode for all rows (the common case)
-                return self._group(y, f0, c0, w, h, (2 if k0 == 3 else k0,))
+                return self._group(y, f0, c0, w, h, (2 if k0 == 3 else k0,), dense)
             kind = np.where(a == 3, 2, a).astype(int)
             code = kind[:, 0]
         else:
             kind = np.where(a == 3, 2, a).astype(int)
             code = kind @ (3 ** np.arange(self.m))
             if np.all(code == code[0]):
-                return self._group(y, f0, c0, w, h, tuple(int(k) for k in kind[0]))
+                kinds = tuple(int(k) for k in kind[0])
+                return self._group(y, f0, c0, w, h, kinds, dense)
         y1 = np.empty_like(y)
         f1 = np.empty_like(y)
         cl1 = np.empty_like(c0)
         redo = np.zeros(len(y), bool)
+        mids = np.empty((dense - 1, *y.shape)) if dense else None
         for key in np.unique(code):
             sel = np.flatnonzero(code == key)
             kinds = tuple(int(k) for k in kind[sel[0]])
-            y1[sel], f1[sel], cl1[sel], redo[sel] = self._group(
-                y[sel], f0[sel], c0[sel], None if w is None else w[sel], h, kinds
+            out = self._group(
+                y[sel], f0[sel], c0[sel], None if w is None else w[sel], h, kinds, dense
             )
-        return y1, f1, cl1, redo
+            y1[sel], f1[sel], cl1[sel], redo[sel] = out[:4]
+            if dense:
+                mids[:, sel] = out[4]
+        return (y1, f1, cl1, redo, mids) if dense else (y1, f1, cl1, redo)
 
-    def _group(self, y, f0, c0, w, h, kinds):  # noqa: ANN001, ANN202, PLR0913
+    def _group(self, y, f0, c0, w, h, kinds, dense=0):  # noqa: ANN001, ANN202, PLR0913
         """The step of rows in one mode ``kinds`` (Hochbruck-Ostermann ETDRK4)."""
         C = self.coeffs(kinds, h)
         LT = C["LT"]
@@ -481,43 +564,115 @@ class _ExactActuator:
         low = yE + N0 @ C["l1"] + Nc @ C["l4"]  # ETD2: the error estimate
         fn, cn = self.field(yn, w)
         bad |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
-        scale = _row_max_abs(y) + _row_max_abs(yn)
-        bad |= ~(_row_max_abs(yn - low) <= self.etol * scale)
-        return yn, fn, cn, bad
+        bad |= self._rejects(yn, low, y)
+        if not dense:
+            return yn, fn, cn, bad
+        # the states inside the step, each held to the same error estimate
+        mids = np.empty((dense - 1, *y.shape))
+        for j, D in enumerate(self.dense(kinds, h, dense)):
+            yEt = y @ D["E"]
+            mids[j] = yEt + N0 @ D["b1"] + Nc @ D["b4"] + Nd @ D["b5"]
+            bad |= self._rejects(mids[j], yEt + N0 @ D["l1"] + Nc @ D["l4"], y)
+        return yn, fn, cn, bad, mids
 
-    def advance(self, y, f0, c0, w, h=None, depth=None):  # noqa: ANN001, ANN201
-        """One step h (default dt) of every row: (y1, f(y1), class(y1), redone rows).
+    def _rejects(self, y1: Array, low: Array, y0: Array) -> Array:
+        """Rows whose error estimate |y1 - low| exceeds etol of their size (the
+        largest entry, or the ``weight``'s norm, of y0 and y1)."""
+        if self.chol is None:
+            scale = _row_max_abs(y0) + _row_max_abs(y1)
+            return ~(_row_max_abs(y1 - low) <= self.etol * scale)
+        err, s0, s1 = ((z @ self.chol) for z in (y1 - low, y0, y1))
+        size = np.maximum(_row_sq(s0), _row_sq(s1))
+        return ~(_row_sq(err) <= self.etol**2 * size)
+
+    def advance(self, y, f0, c0, w, h=None, depth=None, marks=0):  # noqa: ANN001, ANN201, PLR0913
+        """One step h (default dt) of every row: (y1, f(y1), class(y1), redone rows),
+        and with ``marks`` = k > 1 (a power of sub, sub^depth / k an integer) the
+        states at h / k, 2 h / k, ... ((k - 1, N, n_hat): the continuous extension
+        where the step is accepted, the sub-steps' ends where it is redone).
 
         A row with a kink (or a large error estimate) is redone from the step's
         start in ``sub`` sub-steps, recursively down to ``depth`` levels: the
         sub-step that holds the kink is split again, the others are accepted.
-        (A breadth-first order, the rows of one level batched whatever their
-        sub-step, was tried: the rows fall out of step with each other and it
-        made 1.9-3x more ``step`` calls than this depth-first order.)
+        The recursion is walked for every redone row at once, in rounds: each
+        row keeps its own offset and level, and a round steps all rows of one
+        level (and mode) in one batch, whatever their offset (the loop is
+        autonomous, so the coefficients depend on the step only). Per row this
+        is the depth-first order: a rejected sub-step goes one level down, an
+        accepted one that completes its parent's goes back up.
         """
         h = self.dt if h is None else h
         depth = self.depth if depth is None else depth
-        y1, f1, c1, redo = self.step(y, f0, c0, w, h)
+        sub = self.sub
+        out = self.step(y, f0, c0, w, h, dense=marks)
+        y1, f1, c1, redo = out[:4]
+        mids = out[4] if marks else None
         redo &= _row_max_abs(y1) < DIVERGED
-        count = 0
-        if depth > 0 and redo.any():
-            idx = np.flatnonzero(redo)
-            count = len(idx)
-            ys, fs, cs = y[idx], f0[idx], c0[idx]
-            ws = None if w is None else w[idx]
-            for _ in range(self.sub):
-                ys, fs, cs, _ = self.advance(ys, fs, cs, ws, h / self.sub, depth - 1)
-            y1[idx], f1[idx], c1[idx] = ys, fs, cs
-        return y1, f1, c1, count
+        if depth == 0 or not redo.any():
+            return (y1, f1, c1, mids) if marks else (y1, f1, c1, 0)
+        idx = np.flatnonzero(redo)
+        ys, fs, cs = y[idx], f0[idx], c0[idx]
+        ws = None if w is None else w[idx]
+        unit = sub**depth  # the finest sub-steps in h
+        at = np.zeros(len(idx), np.int64)  # offset, in finest sub-steps
+        # with marks, a redone row starts at the marks' level (no step across one)
+        first = max(1, round(np.log(marks) / np.log(sub))) if marks else 1
+        level = np.full(len(idx), first, np.int64)
+        todo = np.ones(len(idx), bool)
+        while todo.any():
+            for lv in range(first, depth + 1):
+                sel = np.flatnonzero(todo & (level == lv))
+                if len(sel) == 0:
+                    continue
+                wsel = None if ws is None else ws[sel]
+                hs = h / sub**lv
+                y2, f2, c2, bad = self.step(ys[sel], fs[sel], cs[sel], wsel, hs)
+                bad &= _row_max_abs(y2) < DIVERGED
+                if lv == depth:
+                    bad[:] = False
+                ok = sel[~bad]
+                ys[ok], fs[ok], cs[ok] = y2[~bad], f2[~bad], c2[~bad]
+                at[ok] += unit // sub**lv
+                level[sel[bad]] += 1
+                if marks:
+                    done = ok[(at[ok] % (unit // marks) == 0) & (at[ok] < unit)]
+                    mids[at[done] * marks // unit - 1, idx[done]] = ys[done]
+                for _ in range(lv - first):  # a completed parent: one level up
+                    parent = unit // sub ** (level[ok] - 1)
+                    level[ok[(level[ok] > first) & (at[ok] % parent == 0)]] -= 1
+                todo[ok[at[ok] >= unit]] = False
+        y1[idx], f1[idx], c1[idx] = ys, fs, cs
+        return (y1, f1, c1, mids) if marks else (y1, f1, c1, len(idx))
 
 
-def _exact(loop, x, w, steps, dt, observe, every):  # noqa: ANN001, ANN202
-    ea = _ExactActuator(loop, dt, w)
+def _row_sq(a: Array) -> Array:
+    """sum_j a_ij^2 per row, column by column (see ``_row_max_abs``)."""
+    out = np.square(a[:, 0])
+    for j in range(1, a.shape[1]):
+        out += np.square(a[:, j])
+    return out
+
+
+def _exact(loop, x, w, steps, dt, observe, every, weight=None, span=1):  # noqa: ANN001, ANN202, PLR0913
+    """The "exact-actuator" run: one step per observation step dt, or (span > 1)
+    one step per ``span`` of them, the states between from ``advance(marks=)``."""
+    levels = round(np.log(span) / np.log(SUB))  # the finest sub-step: dt / 4^DEPTH
+    ea = _ExactActuator(loop, dt * span, w, depth=DEPTH + levels, weight=weight)
     f, c = ea.field(x, w)
-    for k in range(steps):
+    k = 0
+    while k + span <= steps and span > 1:
         if observe is not None and k % every == 0 and observe(k * dt, x, f):
             return x
-        x, f, c, _ = ea.advance(x, f, c, w)
+        x1, f, c, mids = ea.advance(x, f, c, w, marks=span)
+        for j in range(1, span):
+            seen = observe is not None and (k + j) % every == 0
+            if seen and observe((k + j) * dt, mids[j - 1], None):
+                return mids[j - 1]
+        x, k = x1, k + span
+    for i in range(k, steps):  # span 1, or the last steps short of a span
+        if observe is not None and i % every == 0 and observe(i * dt, x, f):
+            return x
+        x, f, c, _ = ea.advance(x, f, c, w, dt, DEPTH)
     if observe is not None:
         observe(steps * dt, x, f)
     return x

@@ -61,6 +61,10 @@ VDOT_RTOL = 1e-7
 """Round-off allowance of a sampled V' claim, relative to |V'| + alpha V."""
 MC_RTOL = 1e-6
 """Integrator allowance of a run's V claims, relative to V(0)."""
+MC_SPAN = 16
+"""Observation steps per exact-actuator step (``simulate_batch``'s ``span``): the
+runs are observed at the plant's step (10 ms on the pendulum), integrated 160 ms
+at a time, V within 4e-7 of V(0) of LSODA (docs/decisions.md §14.10)."""
 
 
 def needed_pairs(syn: Synthesis) -> tuple[tuple[tuple[int, int], ...], str]:
@@ -374,7 +378,8 @@ def monte_carlo(
     N = len(x0)
     w = loop.sample_weights(N, rng)
     # the continuous loop; with an actuator (3.10) it is integrated exactly
-    # (exponential integrator) at the plant's own step, else RK4 at its stable step
+    # (exponential integrator) observed at the plant's own step, MC_SPAN of them
+    # per integration step with the error in P's norm, else RK4 at its stable step
     exact = loop.tau is not None
     dt = plant_step(loop, A, B) if exact else stable_step(loop, A, B)
     every = 1 if exact else 5
@@ -414,6 +419,8 @@ def monte_carlo(
             observe=observe,
             every=every,
             method="exact-actuator" if exact else "rk4",
+            weight=P if exact else None,
+            span=MC_SPAN if exact else 1,
         )
         return np.stack([increase, decay, limit])
 

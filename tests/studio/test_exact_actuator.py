@@ -118,9 +118,78 @@ def test_batch_observe_and_workers(exp1):
     assert level_values(P, end) == pytest.approx(level_values(P, ref[-1]), abs=1e-6)
 
 
-def test_a_two_input_vertex_loop_with_actuator_feedback():
+def _observed(loop, x0, dt, t_end, w=None, **kw):
+    """States and times ``simulate_batch`` hands to ``observe`` (exact-actuator)."""
+    seen, ts, xdots = [], [], []
+
+    def observe(t, x, xd):
+        ts.append(t)
+        seen.append(x.copy())
+        xdots.append(xd)
+        return False
+
+    simulate_batch(
+        loop, x0, t_end, dt, w=w, method="exact-actuator", observe=observe, **kw
+    )
+    return np.array(ts), np.array(seen), xdots
+
+
+def test_the_verifications_setting_agrees_with_lsoda_at_every_step(exp1):
+    """span 4 (steps of 40 ms, the states in between by the continuous extension
+    or the sub-steps) and the error measured in P's norm, as ``monte_carlo``
+    runs it: V within 1e-6 of V(0) of LSODA at every 10 ms observation, also
+    inside the steps; fewer field evaluations than the default."""
+    _, loop, P, x0, dt, t, ref = exp1
+    ts, got, xdots = _observed(loop, x0, dt, T_END, weight=P, span=4)
+    assert ts == pytest.approx(t)  # observed at every plant step, not every 4th
+    assert [xd is None for xd in xdots[:5]] == [False, True, True, True, False]
+    err = _v_error(P, got, ref)
+    assert np.all(err < 1e-6), err
+    # the observations inside a step: the states between are not the step's ends
+    assert not np.allclose(got[1], got[0]) and not np.allclose(got[1], got[4])
+
+    calls = {"default": 0, "span": 0}
+
+    def counting(key):
+        def field(self, y, w, _orig=_ExactActuator.field):
+            calls[key] += len(y)
+            return _orig(self, y, w)
+
+        return field
+
+    for key, kw in (("default", {}), ("span", {"weight": P, "span": 4})):
+        orig = _ExactActuator.field
+        _ExactActuator.field = counting(key)
+        try:
+            simulate_batch(loop, x0, T_END, dt, method="exact-actuator", **kw)
+        finally:
+            _ExactActuator.field = orig
+    assert calls["span"] < 0.6 * calls["default"], calls
+
+
+def test_span_and_weight_are_checked(exp1):
+    _, loop, P, x0, dt, _, _ = exp1
+    with pytest.raises(ValueError, match="span = 3"):
+        simulate_batch(loop, x0, 0.1, dt, method="exact-actuator", span=3)
+    with pytest.raises(ValueError, match="weight: shape"):
+        simulate_batch(loop, x0, 0.1, dt, method="exact-actuator", weight=P[:4, :4])
+
+
+def test_a_span_that_does_not_divide_the_run_ends_on_time(exp1):
+    """t_end = 0.25 s: six steps of 40 ms, then one of 10 ms; the last state
+    agrees with the default path's."""
+    _, loop, P, x0, dt, _, _ = exp1
+    ts, got, _ = _observed(loop, x0, dt, 0.25, weight=P, span=4)
+    assert ts == pytest.approx(np.arange(26) * dt)
+    plain = simulate_batch(loop, x0, 0.25, dt, method="exact-actuator")
+    assert level_values(P, got[-1]) == pytest.approx(level_values(P, plain), abs=1e-6)
+
+
+@pytest.mark.parametrize("span", [1, 4])
+def test_a_two_input_vertex_loop_with_actuator_feedback(span):
     # m = 2 channels (modes combine per channel), gains on the actuator states
-    # (F_u != 0), a vertex plant blended by per-run weights w
+    # (F_u != 0), a vertex plant blended by per-run weights w; span 4 with the
+    # error in the norm of V = |x|^2 (weight I)
     from tsstudio.sim.loop import ClosedLoop, random_weights
 
     A = np.array(
@@ -144,17 +213,9 @@ def test_a_two_input_vertex_loop_with_actuator_feedback():
     w = random_weights(2, 6, rng)
     dt = plant_step(loop, A, B)
     assert dt == pytest.approx(min(0.01, 1.5 / 60.0))
-    seen = []
-    simulate_batch(
-        loop,
-        x0,
-        1.0,
-        dt,
-        w=w,
-        method="exact-actuator",
-        observe=lambda t, x, xd: seen.append(x.copy()) and False,
-    )
-    t = np.arange(len(seen)) * dt
+    kw = {} if span == 1 else {"span": span, "weight": np.eye(5)}
+    t, seen, _ = _observed(loop, x0, dt, 1.0, w=w, **kw)
+    assert t == pytest.approx(np.arange(len(seen)) * dt)
     for i in range(len(x0)):
         ref = solve_ivp(
             lambda _, z, i=i: loop.rhs(z[None], w[i : i + 1])[0],
