@@ -328,7 +328,7 @@ def scene_paths(
     every = max(1, int(round(0.05 / dt)))
     rec: list[Array] = []
 
-    def observe(t: float, x: Array, xdot: Array) -> bool:
+    def observe(t: float, x: Array, xdot: Array | None) -> bool:
         rec.append(x.copy())
         return False
 

@@ -55,13 +55,13 @@ def stable_step(loop: ClosedLoop, A: Array, B: Array, dt_max: float = 0.01) -> f
 DIVERGED = 1e6
 """A single run stops once |x| exceeds this times max(1, |x0|) (it diverges)."""
 SUB = 4
+"""Sub-steps per redone step of "exact-actuator" (and its ``span`` > 1)."""
 DEPTH = 5
 """Its refinement levels below the observation step: the finest sub-step dt / 4^5
 (39 us at the pendulum's 10 ms, where 4 levels left a kink's error at 2.6e-6 of
 V(0) on a two-input loop, docs/decisions.md §14.10)."""
 SPANS = (1, SUB, SUB**2)
 """``simulate_batch``'s ``span``: observation steps per integration step."""
-"""Sub-steps per redone step of "exact-actuator" (and its one ``span`` > 1)."""
 ETOL = 3e-7
 """Its error tolerance, largest entry of |y_ETDRK4 - y_ETD2| per row size."""
 WEIGHTED_ETOL = 5e-6
@@ -195,10 +195,11 @@ def simulate_batch(
     docs/decisions.md §14.10): ``weight`` (an SPD (n_hat, n_hat) matrix, the
     DA's P) measures the error estimate in its norm instead of the largest
     entry, relative to the state's own norm, with its own tolerance
-    ``WEIGHTED_ETOL``; ``span`` (1 or 4) integrates ``span`` observation steps
+    ``WEIGHTED_ETOL``; ``span`` (1, 4 or 16) integrates ``span`` observation steps
     ``dt`` at a time and gives the states in between by the method's continuous
     extension (or, for a run that is sub-stepped, from its sub-steps); there
-    ``observe`` gets ``xdot = None``.
+    ``observe`` gets ``xdot = None``. Both only act on "exact-actuator" (and a
+    loop with an actuator); the other methods ignore them.
     """
     x = np.array(x0, dtype=float)
     if method not in ("rk4", "sampled", "exact-actuator"):
@@ -213,6 +214,8 @@ def simulate_batch(
             raise ValueError(
                 f"weight: shape {weight.shape}, need ({x.shape[1]}, {x.shape[1]})"
             )
+        if not (np.allclose(weight, weight.T) and np.linalg.eigvalsh(weight)[0] > 0):
+            raise ValueError("weight: must be symmetric positive definite")
     if method != "rk4" and loop.tau is None:
         method = "rk4"  # no actuator state: the continuous loop is not stiff from it
     steps = int(np.ceil(t_end / dt - 1e-9))
@@ -607,7 +610,9 @@ class _ExactActuator:
         out = self.step(y, f0, c0, w, h, dense=marks)
         y1, f1, c1, redo = out[:4]
         mids = out[4] if marks else None
-        redo &= _row_max_abs(y1) < DIVERGED
+        # the start, not the end: a long step can blow up where its sub-steps
+        # do not (a far start across the rate-limited ramp, at span 16)
+        redo &= _row_max_abs(y) < DIVERGED
         if depth == 0 or not redo.any():
             return (y1, f1, c1, mids) if marks else (y1, f1, c1, 0)
         idx = np.flatnonzero(redo)
@@ -617,6 +622,8 @@ class _ExactActuator:
         at = np.zeros(len(idx), np.int64)  # offset, in finest sub-steps
         # with marks, a redone row starts at the marks' level (no step across one)
         first = max(1, round(np.log(marks) / np.log(sub))) if marks else 1
+        if marks and (sub**first != marks or marks > unit):
+            raise ValueError(f"marks = {marks}: must be sub^k <= sub^depth")
         level = np.full(len(idx), first, np.int64)
         todo = np.ones(len(idx), bool)
         while todo.any():
@@ -627,7 +634,7 @@ class _ExactActuator:
                 wsel = None if ws is None else ws[sel]
                 hs = h / sub**lv
                 y2, f2, c2, bad = self.step(ys[sel], fs[sel], cs[sel], wsel, hs)
-                bad &= _row_max_abs(y2) < DIVERGED
+                bad &= _row_max_abs(ys[sel]) < DIVERGED
                 if lv == depth:
                     bad[:] = False
                 ok = sel[~bad]

@@ -397,7 +397,7 @@ def monte_carlo(
         inner = e0 * (1 + 1e-9) >= V0
         prev = V0.copy()
 
-        def observe(t: float, x: Array, xdot: Array) -> bool:
+        def observe(t: float, x: Array, xdot: Array | None) -> bool:
             nonlocal prev
             if rep is not None:
                 rep(t / t_end)

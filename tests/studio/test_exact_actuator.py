@@ -167,12 +167,30 @@ def test_the_verifications_setting_agrees_with_lsoda_at_every_step(exp1):
     assert calls["span"] < 0.6 * calls["default"], calls
 
 
+def test_a_long_step_that_blows_up_is_redone_not_kept(exp1):
+    """Starts 30x the DA boundary (review: at span 16 one 160 ms step across the
+    rate-limited ramp reached |y| = 2.5e8 and was kept as "diverged" while its
+    sub-steps stay bounded): every run stays as bounded as at span 1."""
+    syn, loop, P, _, dt, _, _ = exp1
+    x = boundary_samples(P, 1.0, 1200, np.random.default_rng(3))
+    X = 30 * x[loop.reachable(x)][:60]
+    one = simulate_batch(loop, X, 2.0, dt, method="exact-actuator")
+    sixteen = simulate_batch(
+        loop, X, 2.0, dt, method="exact-actuator", weight=P, span=16
+    )
+    assert np.all(np.isfinite(sixteen))
+    big = np.max(np.abs(one), axis=1)
+    assert np.max(np.abs(sixteen), axis=1) == pytest.approx(big, rel=0.05, abs=1.0)
+
+
 def test_span_and_weight_are_checked(exp1):
     _, loop, P, x0, dt, _, _ = exp1
     with pytest.raises(ValueError, match="span = 3"):
         simulate_batch(loop, x0, 0.1, dt, method="exact-actuator", span=3)
     with pytest.raises(ValueError, match="weight: shape"):
         simulate_batch(loop, x0, 0.1, dt, method="exact-actuator", weight=P[:4, :4])
+    with pytest.raises(ValueError, match="positive definite"):
+        simulate_batch(loop, x0, 0.1, dt, method="exact-actuator", weight=-P)
 
 
 def test_a_span_that_does_not_divide_the_run_ends_on_time(exp1):
