@@ -58,15 +58,15 @@ SUB = 4
 """Sub-steps per redone step of "exact-actuator" (and its ``span`` > 1)."""
 DEPTH = 5
 """Its refinement levels below the observation step: the finest sub-step dt / 4^5
-(39 us at the pendulum's 10 ms, where 4 levels left a kink's error at 2.6e-6 of
-V(0) on a two-input loop, docs/decisions.md §14.10)."""
+(9.8 us at the pendulum's 10 ms; with 4 levels, 39 us, a rate-limit kink left
+2.6e-6 of V(0) on a two-input loop, docs/decisions.md §14.10)."""
 SPANS = (1, SUB, SUB**2)
 """``simulate_batch``'s ``span``: observation steps per integration step."""
 ETOL = 3e-7
 """Its error tolerance, largest entry of |y_ETDRK4 - y_ETD2| per row size."""
 WEIGHTED_ETOL = 5e-6
 """The same in a ``weight``'s norm (the DA's P): ||y_4 - y_2||_W <= this times
-max(||y0||_W, ||y1||_W). Measured on pendulum exp-1 at span 4 (docs/decisions.md
+max(||y0||_W, ||y1||_W). Measured on pendulum exp-1 at span 16 (docs/decisions.md
 §14.10): V within 4e-7 of V(0) of LSODA along 64 runs of 10 s."""
 
 
