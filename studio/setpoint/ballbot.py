@@ -417,8 +417,9 @@ class BallbotTrace:
         stays within ``band`` of the leg's length (the distance at the
         activation), the textbook 2 % settling time of a step. The thesis reads
         its leg times off Figs. 7.10/7.11 (Sec. 7.2.4) and names no band; the
-        stricter ``leg_time`` (within 5 cm, 0.05 rad, 0.05 m/s, the PCU's c = 1)
-        is what activates the next set point. nan for a leg shorter than
+        stricter ``leg_time`` (the settings' tolerances, by default 5 cm, 0.05
+        rad and 0.05 m/s, with the PCU's c = 1) is what activates the next set
+        point. nan for a leg shorter than
         ``min_length`` [m] at its activation (a yaw-only set point; 0.3 m is
         varpi_b, below which the VCU does not drive), one never activated, or
         one whose window (to the next activation or the run's end) ends
@@ -428,7 +429,9 @@ class BallbotTrace:
             raise SpecError(f"settling band = {band}: must be in (0, 1)")
         n = len(self.set_points)
         if not 0 < k < n:
-            raise SpecError(f"settling_time: set point {k} must be in [1, {n - 1}]")
+            raise SpecError(
+                f"settling_time: set point index {k} must be in [1, {n - 1}]"
+            )
         sp, a = self.set_points[k], float(self.activated[k])
         end = float(self.activated[k + 1]) if k + 1 < n else np.inf
         end = end if np.isfinite(end) else np.inf
