@@ -134,7 +134,7 @@ def test_settling_time_reads_the_band_off_the_trace(runs):
     assert 0 < tr.settling_time(2) < tr.leg_time(2)
     with pytest.raises(SpecError, match="settling band"):
         tr.settling_time(4, band=1.5)
-    with pytest.raises(SpecError, match="set point 9"):
+    with pytest.raises(SpecError, match="set point index 9"):
         tr.settling_time(9)
 
 
