@@ -141,8 +141,7 @@ def profile(
             return out
 
     h = dt * MC_SPAN
-    depth = integrate.DEPTH + round(np.log(MC_SPAN) / np.log(integrate.SUB))
-    ea = Counting(loop, h, None, depth=depth, weight=P)
+    ea = Counting(loop, h, None, depth=integrate.span_depth(MC_SPAN), weight=P)
     x = np.array(x0, dtype=float)
     steps = int(round(t_end / h))
     marks = {int(round(t / h)): t for t in (0.16, 0.48, 0.96, 2.08, 5.12, 9.92)}

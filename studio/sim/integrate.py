@@ -567,7 +567,8 @@ class _ExactActuator:
         low = yE + N0 @ C["l1"] + Nc @ C["l4"]  # ETD2: the error estimate
         fn, cn = self.field(yn, w)
         bad |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
-        bad |= self._rejects(yn, low, y)
+        size0 = self._size(y)
+        bad |= self._rejects(yn, low, size0)
         if not dense:
             return yn, fn, cn, bad
         # the states inside the step, each held to the same error estimate
@@ -575,24 +576,30 @@ class _ExactActuator:
         for j, D in enumerate(self.dense(kinds, h, dense)):
             yEt = y @ D["E"]
             mids[j] = yEt + N0 @ D["b1"] + Nc @ D["b4"] + Nd @ D["b5"]
-            bad |= self._rejects(mids[j], yEt + N0 @ D["l1"] + Nc @ D["l4"], y)
+            bad |= self._rejects(mids[j], yEt + N0 @ D["l1"] + Nc @ D["l4"], size0)
         return yn, fn, cn, bad, mids
 
-    def _rejects(self, y1: Array, low: Array, y0: Array) -> Array:
+    def _size(self, y: Array) -> Array:
+        """Each row's size for ``_rejects``: its largest entry, or its squared
+        ``weight`` norm."""
+        return _row_max_abs(y) if self.chol is None else _row_sq(y @ self.chol)
+
+    def _rejects(self, y1: Array, low: Array, size0: Array) -> Array:
         """Rows whose error estimate |y1 - low| exceeds etol of their size (the
-        largest entry, or the ``weight``'s norm, of y0 and y1)."""
+        largest entry, or the ``weight``'s norm, of the step's start, ``size0``
+        from ``_size``, and of y1)."""
         if self.chol is None:
-            scale = _row_max_abs(y0) + _row_max_abs(y1)
+            scale = size0 + _row_max_abs(y1)
             return ~(_row_max_abs(y1 - low) <= self.etol * scale)
-        err, s0, s1 = ((z @ self.chol) for z in (y1 - low, y0, y1))
-        size = np.maximum(_row_sq(s0), _row_sq(s1))
-        return ~(_row_sq(err) <= self.etol**2 * size)
+        size = np.maximum(size0, _row_sq(y1 @ self.chol))
+        return ~(_row_sq((y1 - low) @ self.chol) <= self.etol**2 * size)
 
     def advance(self, y, f0, c0, w, h=None, depth=None, marks=0):  # noqa: ANN001, ANN201, PLR0913
-        """One step h (default dt) of every row: (y1, f(y1), class(y1), redone rows),
-        and with ``marks`` = k > 1 (a power of sub, sub^depth / k an integer) the
-        states at h / k, 2 h / k, ... ((k - 1, N, n_hat): the continuous extension
-        where the step is accepted, the sub-steps' ends where it is redone).
+        """One step h (default dt) of every row: (y1, f(y1), class(y1), mids),
+        mids None, or with ``marks`` = k > 1 (a power of sub, at most sub^depth)
+        the states at h / k, 2 h / k, ... ((k - 1, N, n_hat): the continuous
+        extension where the step is accepted, the sub-steps' ends where it is
+        redone).
 
         A row with a kink (or a large error estimate) is redone from the step's
         start in ``sub`` sub-steps, recursively down to ``depth`` levels: the
@@ -614,7 +621,7 @@ class _ExactActuator:
         # do not (a far start across the rate-limited ramp, at span 16)
         redo &= _row_max_abs(y) < DIVERGED
         if depth == 0 or not redo.any():
-            return (y1, f1, c1, mids) if marks else (y1, f1, c1, 0)
+            return y1, f1, c1, mids
         idx = np.flatnonzero(redo)
         ys, fs, cs = y[idx], f0[idx], c0[idx]
         ws = None if w is None else w[idx]
@@ -649,7 +656,13 @@ class _ExactActuator:
                     level[ok[(level[ok] > first) & (at[ok] % parent == 0)]] -= 1
                 todo[ok[at[ok] >= unit]] = False
         y1[idx], f1[idx], c1[idx] = ys, fs, cs
-        return (y1, f1, c1, mids) if marks else (y1, f1, c1, len(idx))
+        return y1, f1, c1, mids
+
+
+def span_depth(span: int) -> int:
+    """Refinement levels of a step of ``span`` observation steps: the finest
+    sub-step stays dt / SUB^DEPTH whatever the span."""
+    return DEPTH + round(np.log(span) / np.log(SUB))
 
 
 def _row_sq(a: Array) -> Array:
@@ -663,8 +676,7 @@ def _row_sq(a: Array) -> Array:
 def _exact(loop, x, w, steps, dt, observe, every, weight=None, span=1):  # noqa: ANN001, ANN202, PLR0913
     """The "exact-actuator" run: one step per observation step dt, or (span > 1)
     one step per ``span`` of them, the states between from ``advance(marks=)``."""
-    levels = round(np.log(span) / np.log(SUB))  # the finest sub-step: dt / 4^DEPTH
-    ea = _ExactActuator(loop, dt * span, w, depth=DEPTH + levels, weight=weight)
+    ea = _ExactActuator(loop, dt * span, w, depth=span_depth(span), weight=weight)
     f, c = ea.field(x, w)
     k = 0
     while k + span <= steps and span > 1:

@@ -73,6 +73,7 @@ __all__ = [
 
 Backend = ClarabelBackend | CvxpyBackend | ArrowBackend | AutoBackend
 
+
 def accepted(problem: LMIProblem, sol: LMISolution) -> bool:
     """A solution the cascade keeps: optimal, or inaccurate with a checked point
     (every block's smallest eigenvalue >= -POINT_TOL)."""
