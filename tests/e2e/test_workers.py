@@ -170,9 +170,15 @@ def test_a_proof_is_told_while_the_checks_lane_is_full(studio):
         verified=lambda d: told.append(("verified", d)),
     )
     result: list[object] = []
-    job = threading.Thread(
-        target=lambda: result.append(compute.run_design(None, stages))
-    )
+    errors: list[BaseException] = []
+
+    def body() -> None:
+        try:
+            result.append(compute.run_design(None, stages))
+        except BaseException as e:  # noqa: BLE001 - reported by the assertion
+            errors.append(e)
+
+    job = threading.Thread(target=body)
     job.start()
     try:
         wait_for(lambda: [k for k, _ in told] == ["solved", "proof"], 60)
@@ -185,7 +191,8 @@ def test_a_proof_is_told_while_the_checks_lane_is_full(studio):
         for t in holders:
             t.join(10)
     job.join(120)
-    assert [k for k, _ in told] == ["solved", "proof", "verified"]
+    why = f"job alive: {job.is_alive()}, errors: {errors!r}"
+    assert [k for k, _ in told] == ["solved", "proof", "verified"], why
     design = result[0]
     assert design.verification.verdict == "certified"
     assert design.verification.mc_runs == 50
