@@ -574,9 +574,9 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> BallbotHandles:
         if show is not None:
             show(run)
         h.units.content = units_text(run.design)
-        view.set_result(result_text(run))
         with ctx.gui_lock:
             refresh_points(ctx, h)  # the legs of this run in the table
+        view.set_result(result_text(run))  # last: a watcher reads it as the end
         return "done"
 
     @job.run.on_click
@@ -784,10 +784,11 @@ def build_design(gui: viser.GuiApi, ctx: StudioContext) -> UnitsHandles:
             variant == "ts" and models is not None and len(models) != wanted
         ):
             return "discarded: the preset or the yaw models changed meanwhile"
-        view.set_result(units_text(d))
+        text = units_text(d)
         run = getattr(ctx, "sim", None)
-        if isinstance(run, BallbotHandles):
-            run.units.content = units_text(d)
+        if isinstance(run, BallbotHandles):  # before the Design tab's text, which
+            run.units.content = text  # tells a watcher that the job is done
+        view.set_result(text)
         return "done"
 
     @job.run.on_click

@@ -122,15 +122,15 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> GovernorHandles:
         if ctx.session.trace is not run.trace:  # another design or project came
             return "discarded: the design changed meanwhile"
         tr = run.trace
-        if tr.failure:  # the integration stopped early: the run is shorter
-            view.set_result(
-                f"⚠ **stopped early**: {tr.failure}\n\n" + describe(run.summary)
-            )
-            ctx.notify("Set-point run stopped early", tr.failure, "red")
-        else:
-            view.set_result(describe(run.summary))
         if len(tr.t) > 0:
             ctx.show_trace(tr)
+        if tr.failure:  # the integration stopped early: the run is shorter
+            ctx.notify("Set-point run stopped early", tr.failure, "red")
+            view.set_result(  # last: a watcher reads the result as the end
+                f"⚠ **stopped early**: {tr.failure}\n\n" + describe(run.summary)
+            )
+        else:
+            view.set_result(describe(run.summary))
         return "⚠ the integration stopped before t_end" if tr.failure else "done"
 
     @job.run.on_click

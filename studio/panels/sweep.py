@@ -162,13 +162,13 @@ def load_point(ctx: StudioContext, param: str, point: Any) -> None:
     view = ctx.job_view("synthesis")
 
     def on_done(design: Any) -> str:
-        view.set_result(describe(design))
         ctx.build()
         ctx.notify(
             f"Loaded {param} = {point.value:g}",
             f"{point.verdict}, det Q = {point.det_Q:.4g}",
             COLOR.get(point.verdict, "blue"),
         )
+        view.set_result(describe(design))  # last: a watcher reads it as the end
         return f"loaded the sweep's design at {param} = {point.value:g}"
 
     try:

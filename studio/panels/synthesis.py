@@ -342,7 +342,6 @@ def start(ctx: StudioContext) -> None:
         # the notification once the run is the session's (a cancel during the
         # scene's paths discards it)
         ctx.refresh_scene()
-        view.set_result(result_text(ctx, design))
         ver = design.verification
         word = "not verified" if ver is None else ver.verdict
         ctx.notify(
@@ -350,6 +349,7 @@ def start(ctx: StudioContext) -> None:
             f"det Q = {design.det_Q:.4g}",
             COLOR.get(word, "red"),
         )
+        view.set_result(result_text(ctx, design))  # last: read as the end
         return f"done in {time.perf_counter() - started:.2f} s"
 
     def failed(err: Callable[[BaseException], None]) -> Callable[[BaseException], None]:
