@@ -662,6 +662,7 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
     err = np.linalg.norm(tr.e[:, idx], axis=1)
     tol = 0.01 * float(err[0]) if err[0] > 0 else 1e-3
     settle = settling_time(tr.t, err, tol)
+    outside, worst = tr.outside_da()
 
     def num(v: float) -> float | None:
         return None if not np.isfinite(v) else float(v)
@@ -683,6 +684,8 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         "verdict_reasons": list(sc.da.reasons),
         "lisa_condition": sc.lisa_condition,
         "c_one_time": num(tr.c_one_time()),
+        "outside_da_until": num(outside),
+        "max_V_over_eta": num(worst),
         "settling_time_1pct": num(settle),
         "peaks": {k: np.asarray(v).tolist() for k, v in tr.peaks.items()},
         "failure": tr.failure,
@@ -739,6 +742,17 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         print(f"GINA         c = 1 at {c1:.3f} s")
     else:
         print("GINA         c never reaches 1")
+    if np.isfinite(outside):
+        print(
+            "DA check     FAILS: the error lies outside E(P, eta(t)) around e_t* "
+            f"(0 without GINA) until t = {outside:.3f} s (max V/eta = {worst:.3g}); "
+            "no guarantee covers this run"
+        )
+    else:
+        print(
+            "DA check     holds: the error stays in E(P, eta(t)) around e_t* at "
+            f"every recorded step (max V/eta = {worst:.3g})"
+        )
     print(
         f"error        |{names}| within 1 % of its start for good after "
         + (f"{settle:.3f} s" if np.isfinite(settle) else "never")
@@ -755,6 +769,13 @@ def _simulate_tracking(scene: object, args: argparse.Namespace) -> int:
         print(
             f"tsstudio: warning: the tracking design is {sc.verdict}, below "
             f"--require {args.require}",
+            file=sys.stderr,
+        )
+        return EXIT_UNVERIFIED
+    if np.isfinite(outside):
+        print(
+            "tsstudio: warning: the error lay outside the DA E(P, eta(t)) until "
+            f"t = {outside:.3f} s: the run is not covered by the design",
             file=sys.stderr,
         )
         return EXIT_UNVERIFIED

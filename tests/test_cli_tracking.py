@@ -50,6 +50,8 @@ def test_pendulum_lisa_gina_against_static(tmp_path, capsys) -> None:  # noqa: A
     e = np.array(lisa["e"])
     assert e[0, 1] == pytest.approx(1.2)
     assert max(s["peaks"]["u_e_clip"]) == 0.0  # the demand never clipped
+    assert "DA check     holds: the error stays in E(P, eta(t))" in text
+    assert s["outside_da_until"] is None and s["max_V_over_eta"] <= 1.0 + 1e-9
     rc, _, static = _run(capsys, tmp_path, "--allocation", "static")
     assert rc == EXIT_OK
     # Sec. 12.1: LISA-GINA removes the error in about half the static time
@@ -60,6 +62,8 @@ def test_pendulum_lisa_gina_against_static(tmp_path, capsys) -> None:  # noqa: A
         capsys, tmp_path, "--allocation", "static", "--governor", "none"
     )
     assert rc == EXIT_UNVERIFIED and "FAILED" in text and "|phi|" in text
+    assert "DA check     FAILS: the error lies outside E(P, eta(t))" in text
+    assert bad["summary"]["outside_da_until"] > 0.0
     assert bad["summary"]["failure"].startswith("failed at")
     assert max(bad["summary"]["peaks"]["u_e_demand"]) > 30.0
 
@@ -94,3 +98,26 @@ def test_tracking_presets_refused_elsewhere(argv, field, capsys) -> None:  # noq
     err = captured.err.strip().splitlines()
     assert len(err) == 1 and field in err[0]
     assert captured.out == ""  # refused before any work
+
+
+def test_a_run_outside_its_da_fails_its_check(tmp_path, capsys) -> None:  # noqa: ANN001
+    # the Ballbot's 0.5 m start lies outside the error DA: with GINA the error
+    # stays in E(P, eta(t)) around e_t* (exit 0); without GINA nothing covers
+    # the first 0.45 s, so the run fails its check (exit 4) though it converges
+    out = tmp_path / "b.json"
+    argv = ["simulate", "ballbot/tracking", "--out", str(out)]
+    assert main(argv) == EXIT_OK
+    assert "DA check     holds" in capsys.readouterr().out
+    assert json.loads(out.read_text())["summary"]["outside_da_until"] is None
+    assert main([*argv, "--governor", "none"]) == EXIT_UNVERIFIED
+    cap = capsys.readouterr()
+    s = json.loads(out.read_text())["summary"]
+    assert s["verdict"] == "certified" and s["failure"] == ""
+    assert s["settling_time_1pct"] < 10.0  # it converges nonetheless
+    assert 0.0 < s["outside_da_until"] < 2.0 and s["max_V_over_eta"] > 1.0
+    assert (
+        f"DA check     FAILS: the error lies outside E(P, eta(t)) around e_t* "
+        f"(0 without GINA) until t = {s['outside_da_until']:.3f} s" in cap.out
+    )
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1 and "outside the DA E(P, eta(t))" in err[0]

@@ -272,6 +272,20 @@ def result_text(
             f"(t = {key['t_end']:.3g} s): |{', '.join(names)}| = "
             f"{key['final_error']:.3g} m left",
         ]
+    outside, worst = tr.outside_da()
+    if math.isfinite(outside):
+        lines += [
+            "",
+            f"✘ **outside the DA until t = {outside:.3f} s** (max V/η = "
+            f"{worst:.3g}): the error lay outside E(P, η(t)) around e_t* (0 "
+            "without GINA), so no guarantee covers this run",
+        ]
+    else:
+        lines += [
+            "",
+            f"DA check: the error stays in E(P, η(t)) around e_t* at every "
+            f"recorded step (max V/η = {worst:.3g})",
+        ]
     if sc.verdict == "refuted":
         lines += [
             "",

@@ -393,6 +393,21 @@ class TrackingTrace:
         hit = np.flatnonzero(self.c >= 1.0 - 1e-12)
         return float(self.t[hit[0]]) if hit.size else float("nan")
 
+    def outside_da(self) -> tuple[float, float]:
+        """The run's DA check: (the last recorded time at which the error lay
+        outside E(P, eta(t)) around e_t*, nan if never; max V / eta).
+
+        The guarantees (Thm 10.4.1, Thm 11.2.1) cover an error inside that set
+        only. With GINA it stays inside by construction (Alg. 6.3.1 in the
+        error domain); a start outside it without GINA is covered by nothing,
+        whatever the run then does.
+        """
+        out = np.flatnonzero(~np.asarray(self.inside, dtype=bool))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.asarray(self.V, dtype=float) / np.asarray(self.eta, dtype=float)
+        worst = float(np.nanmax(ratio)) if ratio.size else float("nan")
+        return (float(self.t[out[-1]]) if out.size else float("nan")), worst
+
     def to_json(self) -> dict:
         """Plain lists for ``tsstudio simulate`` and the studio."""
 

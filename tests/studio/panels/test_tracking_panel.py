@@ -239,7 +239,9 @@ def _fake(name="vtol/evasive", gain_times=None, verdict="sample-backed"):
     )  # fmt: skip
 
 
-def _trace(e0, allocation="lisa", governor=True, c_end=1.0, settle=True):
+def _trace(  # noqa: PLR0913
+    e0, allocation="lisa", governor=True, c_end=1.0, settle=True, outside=np.nan
+):
     from types import SimpleNamespace
 
     t = np.linspace(0.0, 20.0, 201)
@@ -255,6 +257,7 @@ def _trace(e0, allocation="lisa", governor=True, c_end=1.0, settle=True):
         t=t, e=e, c=c, c_one_time=c_one_time, allocation=allocation,
         governor=governor, failure="", input_names=("v1", "v2"),
         peaks={"u_e_demand": np.array([29.1, 93.3]), "u_e_clip": np.zeros(2)},
+        outside_da=lambda: (outside, 1.0 if np.isnan(outside) else 75.0),
     )  # fmt: skip
 
 
@@ -306,6 +309,15 @@ def test_warnings_c_never_one_not_settled_refuted_and_the_previous_run():
     off = panel.result_text(_fake(), _trace(e0, governor=False))
     assert "thesis-reported: unstable without GINA (Sec. 12.3)" in off
     assert "for good after **never**" in slow
+    # the run's DA check: held (GINA keeps the error in E(P, eta(t))) or not
+    assert "DA check: the error stays in E(P, η(t)) around e_t* at every" in ok
+    out = panel.result_text(_fake(), _trace(e0, governor=False, outside=3.26))
+    assert (
+        "✘ **outside the DA until t = 3.260 s** (max V/η = 75): the error lay "
+        "outside E(P, η(t)) around e_t* (0 without GINA), so no guarantee covers "
+        "this run" in out
+    )
+    assert "DA check:" not in out
 
 
 def test_e0_beyond_the_range_is_refused_naming_the_field():

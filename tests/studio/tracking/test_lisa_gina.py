@@ -291,6 +291,14 @@ def test_vtol_without_governor(vtol) -> None:
     assert ng.V[0] > 10 * ng.eta[0]
     assert np.all(ng.peaks["u_e_demand"] > 2 * tr.peaks["u_e_demand"])
     assert ng.failure == ""
+    # the run's DA check fails (outside until the last outside sample), with
+    # GINA it holds: the error on the boundary of E(P, eta(t)) at most
+    until, worst = ng.outside_da()
+    last = ng.t[np.flatnonzero(~ng.inside)[-1]]
+    assert until == last and 1.0 < until < 10.0 and worst > 45.0
+    assert worst == pytest.approx(np.max(ng.V / ng.eta))
+    until, worst = tr.outside_da()
+    assert np.isnan(until) and worst == pytest.approx(1.0, abs=1e-6)
 
 
 def test_vtol_small_error_within_transition(vtol) -> None:
