@@ -334,6 +334,8 @@ def result_text(run: BallbotRun) -> str:
         for j in range(k)
         if sup[j] and j + 1 < k
     ]
+    if k:  # the start counts as reached at t = 0: say so
+        notes.insert(0, "set point 1 is the start")
     count = f"{st.n_reached} of {k - n_sup} set points reached" + (
         f" ({'; '.join(notes)})" if notes else ""
     )

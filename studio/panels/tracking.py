@@ -45,6 +45,7 @@ from tsstudio.scene.tracking import (
     initial_error,
     input_series,
     is_thesis_run,
+    is_thesis_start,
     limits,
     peak_rows,
     plane_positions,
@@ -90,6 +91,18 @@ E0_HINT = (
     f"|e0_i| ≤ {E0_MAX:g}"
 )
 THESIS_VTOL_E0 = (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+PEAK_LEGEND = {
+    "u_e_demand": "u_e_demand the error controller's demand F (e − e_t*), unsaturated",
+    "u_e": "u_e the share applied (within its band)",
+    "u_e_clip": "u_e_clip what the band cut off, ∣demand − share∣",
+    "rate_demand": "rate_demand the actuator rate's error share asked for",
+    "rate": "rate that share applied",
+    "u": "u the command applied, u_T + share",
+    "udot": "udot the actuator's rate",
+    "u_state": "u_state the actuator's state",
+}
+"""What each row of a run's peak table measures (``TrackingTrace.peaks``)."""
 """The initial error of Sec. 12.3 for which the thesis reports c = 1 at 9.6 s
 (``THESIS_C_ONE_TIME``) and Table 12.3."""
 
@@ -242,13 +255,13 @@ def result_text(
     c1 = tr.c_one_time()
     if not tr.governor:
         lines.append("GINA off: no c(t)")
-        if sc.name == "vtol/evasive" and not tr.failure:
+        if is_thesis_start(sc, tr, THESIS_VTOL_E0) and not tr.failure:
             lines += [
                 "",
                 "thesis-reported: unstable without GINA (Sec. 12.3); this run does "
                 "not diverge on the reconstructed model (docs/decisions.md §11.g "
                 "item 7): the governor's role shows as the guarantee it restores "
-                "(the start lies outside the DA), not as a fall here",
+                "(see the DA check below), not as a fall here",
             ]
     elif math.isfinite(c1):
         ref = f" (thesis-reported {THESIS_C_ONE_TIME['vtol']:g} s)" if thesis else ""
@@ -313,6 +326,9 @@ def result_text(
         + " | ".join(f"{x:.4g}" for x in limits(sc))
         + (" |  |" if thesis else " |")
     )
+    legend = [PEAK_LEGEND[n] for n, _ in peak_rows(tr) if n in PEAK_LEGEND]
+    if legend:
+        lines += ["", "peaks over every integration step: " + "; ".join(legend)]
     if previous is not None:
         lines += ["", f"previous run: {key_line(previous)}"]
     return "\n".join(lines)
@@ -576,7 +592,8 @@ def show_frame(ctx: Any, k: int) -> None:
     )
     h.readout.content = (
         f"plant at ({p[0]:.3f}, {p[1]:.3f}) m · reference ({r[0]:.3f}, {r[1]:.3f}) m"
-        f" · c = {tr.c[k]:.3f} · η0 = {tr.eta[k]:.4g}"
+        + (f" · c = {tr.c[k]:.3f}" if tr.governor else " · GINA off")
+        + f" · η0 = {tr.eta[k]:.4g}"
     )
     h.clock.content = f"frame {k}, t = {tr.t[k]:.3f} s"
     if ctx.player.playing:

@@ -146,18 +146,26 @@ def initial_error(trace: Any) -> tuple[float, ...]:
     return tuple(float(v) for v in np.asarray(trace.e[0], dtype=float))
 
 
-def is_thesis_run(scenario: Any, trace: Any, e0_thesis: tuple[float, ...]) -> bool:
-    """True iff ``trace`` is the run Table 12.3 and the reported c = 1 time
-    describe: the ``vtol/evasive`` scenario with the printed gain (12.21)
-    (``gain_times is None``), LISA's allocation, GINA on and e0 = ``e0_thesis``."""
+def is_thesis_start(scenario: Any, trace: Any, e0_thesis: tuple[float, ...]) -> bool:
+    """True iff ``trace`` starts as the thesis's VTOL runs do: the ``vtol/evasive``
+    scenario with the printed gain (12.21) (``gain_times is None``) from e0 =
+    ``e0_thesis`` (with or without GINA, any allocation)."""
     e0 = np.asarray(trace.e[0], dtype=float)
     return (
         scenario.name == "vtol/evasive"
         and scenario.gain_times is None
-        and str(trace.allocation).startswith("lisa")
-        and bool(trace.governor)
         and e0.shape == (len(e0_thesis),)
         and bool(np.allclose(e0, e0_thesis))
+    )
+
+
+def is_thesis_run(scenario: Any, trace: Any, e0_thesis: tuple[float, ...]) -> bool:
+    """True iff ``trace`` is the run Table 12.3 and the reported c = 1 time
+    describe: ``is_thesis_start`` with LISA's allocation and GINA on."""
+    return (
+        is_thesis_start(scenario, trace, e0_thesis)
+        and str(trace.allocation).startswith("lisa")
+        and bool(trace.governor)
     )
 
 

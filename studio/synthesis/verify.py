@@ -288,7 +288,11 @@ def exact_level(design: Design, syn: Synthesis) -> tuple[float, str]:
         cand = b**2 / Pinv[i, i]
         if cand < level:
             level, what = cand, f"|{name}| <= {b:.4g}"
-    return level, f"the DA keeps the UoD {what} up to eta = {level:.4g}"
+    return level, (
+        f"the DA keeps the UoD {what} (where the T-S model is the plant) up to "
+        f"eta = {level:.4g}; beyond it only the box proof, on the nonlinear loop, "
+        "certifies"
+    )
 
 
 def _bounds_proven(syn: Synthesis) -> tuple[bool, str]:

@@ -469,7 +469,10 @@ def test_superseded_set_points_and_the_failed_line():
     text = result_text(BallbotRun(None, _trace()))
     lines = text.splitlines()
     assert lines[0].startswith("**✔ OK**: inside the active unit's DA throughout")
-    assert "4 of 4 set points reached (set point 2 superseded at 4.01 s by 3)" in text
+    assert (
+        "4 of 4 set points reached (set point 1 is the start; set point 2 "
+        "superseded at 4.01 s by 3)" in text
+    )
     assert "| 2 | 0.00 | superseded | superseded |" in text
     assert "| 3 | 4.01 | 6.00 | 1.99 |" in text and "| 1 | 0.00 | 0.00 | — |" in text
     # GINA off: the DA left (V/eta 64.4) and a demand of 15.9 V clipped at 12 V

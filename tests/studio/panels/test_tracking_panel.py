@@ -204,6 +204,8 @@ def test_pendulum_static_without_gina_and_ballbot(make_ui):
     assert "GINA off" in h.result.content and "thesis-reported" not in h.result.content
     assert ui.plots["c"].title == "c(t): GINA off (the desired error 0 at once)"
     assert f"| u | {want.peaks['u'][0]:.4g} |" in h.result.content
+    panel.show_frame(ui, 3)  # the read-out names no c without GINA
+    assert " · GINA off · η0 = " in h.readout.content and "c =" not in h.readout.content
     view = ui.tracking_view
     assert view.kind == "pendulum" and view.da is not None
     # a rebuild keeps the run shown; the fields show its e0
@@ -278,6 +280,7 @@ def test_table_12_3_only_beside_the_thesis_configuration():
         assert "Table 12.3" not in text and "thesis-reported" not in rest
         assert ("unstable without GINA" in text) == (not tr.governor)
         assert "| u_e_demand | 29.1 | 93.3 |" in text
+        assert "u_e_clip what the band cut off, ∣demand − share∣" in text
 
 
 def test_warnings_c_never_one_not_settled_refuted_and_the_previous_run():
@@ -318,6 +321,15 @@ def test_warnings_c_never_one_not_settled_refuted_and_the_previous_run():
         "this run" in out
     )
     assert "DA check:" not in out
+    # the thesis's "unstable without GINA" only beside its own start (12.22),
+    # not beside the small error (12.23) or the co-designed gains
+    small = (-5.0, 0, -0.5, 0, 0, 0, 0, 0)
+    for sc, tr in (
+        (_fake(), _trace(small, governor=False)),
+        (_fake(gain_times=np.linspace(0, 12, 11)), _trace(e0, governor=False)),
+    ):
+        text = panel.result_text(sc, tr)
+        assert "GINA off" in text and "unstable without GINA" not in text
 
 
 def test_e0_beyond_the_range_is_refused_naming_the_field():
