@@ -100,7 +100,7 @@ def _number(
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise SpecError(f"{field} = {_fmt(v)}: must be a number")
     x = float(v)
-    u = f" {unit}" if unit else ""
+    u = f" {unit}" if unit and unit != "-" else ""  # "-": dimensionless
     rng = f"{'(' if open_lo else '['}{lo:g}, {hi:g}{')' if math.isinf(hi) else ']'}"
     if not math.isfinite(x) or x > hi or x < lo or (open_lo and x <= lo):
         raise SpecError(f"{field} = {_fmt(v)}{u}: must be in {rng}{u}")

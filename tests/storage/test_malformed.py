@@ -142,3 +142,19 @@ def test_a_50_mb_file(tmp_path, capsys):
     assert "limited to" in err and err.count("\n") == 1
     with pytest.raises(SpecError, match="limit"):
         Store(tmp_path / "s").import_bytes("huge", f.read_bytes())
+
+
+@pytest.mark.parametrize(
+    ("unit", "message"),
+    [
+        ("-", "design.u_max[0] = -3: must be in (0, inf)"),  # dimensionless
+        ("", "design.u_max[0] = -3: must be in (0, inf)"),
+        ("V", "design.u_max[0] = -3 V: must be in (0, inf) V"),
+    ],
+)
+def test_a_dimensionless_unit_is_not_printed(unit, message) -> None:
+    from tsstudio.storage.validate import _number
+
+    with pytest.raises(SpecError) as err:
+        _number(-3, "design.u_max[0]", 0.0, float("inf"), True, unit)
+    assert str(err.value) == message
