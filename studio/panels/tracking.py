@@ -127,6 +127,12 @@ class TrackingHandles:
     readout: viser.GuiMarkdownHandle
     cancel: viser.GuiButtonHandle
     shown: dict[str, Any] = field(default_factory=dict)
+    e0_wait: viser.GuiMarkdownHandle | None = None
+    """The e0 folder's placeholder until the fields come. viser's folder opens
+    with a height transition when its first child arrives; in a tab not shown
+    that transition never ends and the folder stays 4 px tall, its fields under
+    the Run button (a browser walk after a preset change). A folder that is
+    never empty has no such transition."""
 
 
 # -- texts ---------------------------------------------------------------------------
@@ -407,6 +413,9 @@ def _ready(ctx: Any, sc: Any) -> None:
                     h.e0[name] = gui.add_text(
                         name, initial_value=f"{v:.10g}", hint=E0_HINT
                     )
+            if h.e0_wait is not None:  # after the fields: never an empty folder
+                h.e0_wait.remove()
+                h.e0_wait = None
         if ctx.session.tracking_trace is None:
             view = getattr(ctx, "tracking_view", None)
             if view is not None and view.run is None:
@@ -714,6 +723,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
             "GINA", initial_value=True, hint="the governor (Alg. 6.3.1 on the error)"
         )
         e0_folder = gui.add_folder("Initial error e0 = x_T − x (SI)")
+        with e0_folder:
+            e0_wait = gui.add_markdown("(the fields come with the scenario)")
         run_b = gui.add_button("Run tracking", disabled=True)
         cancel_b = gui.add_button("Cancel run", disabled=True)
         status = gui.add_markdown("preparing the scenario ...")
@@ -723,7 +734,7 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> TrackingHandles:
         readout = gui.add_markdown("plant: — (Run first)")
     h = TrackingHandles(
         summary, allocation, gina, e0_folder, {}, run_b, status, result,
-        pc.play, pc.time, pc.speed, pc.clock, readout, cancel_b,
+        pc.play, pc.time, pc.speed, pc.clock, readout, cancel_b, e0_wait=e0_wait,
     )  # fmt: skip
     ctx.player.speed = float(pc.speed.value.rstrip("x"))
     run_b.on_click(lambda _: run(ctx, h))

@@ -45,11 +45,16 @@ def _open(page, ui, name: str):  # noqa: ANN001
     return sc
 
 
-def _type(page, label: str, value: str, handle) -> None:  # noqa: ANN001
-    """Type into a text field (found in its label's row) and leave it."""
+def _field(page, label: str):  # noqa: ANN001, ANN202
+    """A text field's input, found in its label's row."""
     tag = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$"))
     row = tag.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
-    box = row.locator("input").first
+    return row.locator("input").first
+
+
+def _type(page, label: str, value: str, handle) -> None:  # noqa: ANN001
+    """Type into a text field (found in its label's row) and leave it."""
+    box = _field(page, label)
     box.fill(value)
     box.press("Tab")
     wait_for(lambda: handle.value == value, timeout=10)
@@ -159,3 +164,26 @@ def test_other_tracking_presets_run(page, studio, name):
     c1 = tr.c_one_time()
     page.get_by_text(f"c = 1 at {c1:.3f} s").first.wait_for()
     assert ui.tracking_view.run is not None
+
+
+_HIT_JS = """
+([x, y]) => { const e = document.elementFromPoint(x, y); return e ? e.tagName : null }
+"""
+
+
+def test_the_e0_fields_stay_usable_after_preset_changes_and_runs(page, studio):
+    # a browser walk: after a preset change and a run, the e0 folder kept a
+    # 4 px height and its fields lay under the Run button (filled while its tab
+    # was hidden, viser's folder transition never ended)
+    ui = _ui(studio)
+    for name in ("vtol/evasive", "ballbot/tracking", "pendulum/tracking"):
+        open_tab(page, "Model")
+        _open(page, ui, name)
+        _run(page, ui)
+        box = _field(page, next(iter(ui.sim.e0)))
+        box.scroll_into_view_if_needed()
+        bb = box.bounding_box()
+        assert bb is not None and bb["height"] > 10
+        mid = [bb["x"] + bb["width"] / 2, bb["y"] + bb["height"] / 2]
+        assert page.evaluate(_HIT_JS, mid) == "INPUT", name  # not under a button
+        assert "the fields come with the scenario" not in page.content()
