@@ -380,9 +380,10 @@ def _ballbot_waypoints() -> Preset:
     note = (
         "Waypoints (12.11) Gamma = [x, y] (gamma_T = 0), constraints (12.12): "
         "|alpha_T|, |beta_T| <= 10 deg, |u_k,T| <= 8 V; VCU damping d_rot = 0.1 "
-        "(C.6), the model that reproduces Table 12.1 (44.93 s; 43.75 s here) "
-        "although the text cites (C.4): a reconstruction (docs/decisions.md §9, "
-        "§11). --optimise: velocities and piece times optimised within (12.13) "
+        "(C.6), the model whose Algorithm 8.2.1 time comes closest to Table 12.1 "
+        "(thesis 44.93 s, 43.75 s here) although the text cites (C.4): a "
+        "reconstruction (docs/decisions.md §9, §11). Optimise (the CLI's "
+        "--optimise): velocities and piece times optimised within (12.13) "
         "(thesis pattern search 43.25 s in 279.92 s)."
     )
     scene = dataclasses.replace(BALLBOT_WAYPOINTS_SCENE, title=title, note=note)
@@ -421,7 +422,8 @@ def _tracking(kind: str, small: bool = False) -> Preset:
             "The linear pendulum (12.1) tracks pendulum/trajectory from a 1.2 m "
             "cart error; rho = 0.7 of 12 V, error LQR Q_LQR,2 / R = 10 (Table 7.1), "
             "DA of that gain avoiding saturation with decay 2 alpha_L, eta0(t) by "
-            "(A.16), GINA on the cart error. --allocation static: the 3.6 V share. "
+            "(A.16), GINA on the cart error. Allocation \"static (2.50)\" (the CLI's "
+            "--allocation static): the 3.6 V share. "
             "alpha_L is computed (thesis-reported 1); docs/decisions.md §11.g."
         )
         e0: tuple[float, ...] = (0.0, 1.2, 0.0, 0.0)
