@@ -196,8 +196,7 @@ def _summary(design: object) -> str:
     lines = [
         f"plant        {design.spec.plant}",
         f"states       {', '.join(design.state_names)}",
-        "uod          "
-        + ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in design.uod.items()),
+        f"uod          {design.uod_text()}",
         f"alpha        {design.alpha:g} 1/s",
         f"det Q        {design.det_Q:.6g}   (Q = eta P^-1, plant units)",
         f"eta          {design.eta:.4g}   (Alg. 3.2.1 part 2: {design.level.stop})",
@@ -288,7 +287,7 @@ def _nested_summary(nd: object) -> str:
         f"{'nesting margin':>15}  verdict        stop",
     ]
     for q, d in enumerate(nd.levels, start=1):
-        uod = ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in d.uod.items())
+        uod = d.uod_text()
         mg = nd.nesting_margins[q - 1] if q <= len(nd.nesting_margins) else None
         verdict = d.verification.verdict if d.verification is not None else "-"
         lines.append(

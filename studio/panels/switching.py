@@ -50,15 +50,16 @@ def describe_levels(
         return NO_LEVELS
     common = any(r.members for r in rows)
     lines = [
-        "| level | α [1/s] | η | det Q | verdict |"
+        "| level | α [1/s] | UoD | η | det Q | verdict |"
         + (" controllers |" if common else ""),
-        "|---|---|---|---|---|" + ("---|" if common else ""),
+        "|---|---|---|---|---|---|" + ("---|" if common else ""),
     ]
     for r in rows:
         v = r.verdict
         word = "—" if v is None else f"{BADGE.get(v, '')} {v}"
         lines.append(
-            f"| {r.name} | {r.alpha:g} | {r.eta:.4g} | {r.det_Q:.4g} | {word} |"
+            f"| {r.name} | {r.alpha:g} | {r.design.uod_text().replace('|', '∣')} "
+            f"| {r.eta:.4g} | {r.det_Q:.4g} | {word} |"
             + (f" {r.members} |" if common else "")
         )
     margins = tuple(getattr(switched, "nesting_margins", ()) or ())

@@ -327,6 +327,16 @@ class Design:
     def det_Q(self) -> float:
         return float(np.linalg.det(self.Q))
 
+    def uod_text(self) -> str:
+        """The UoD (Def. 2.1.1) as text: "|x1| <= 0.81" (symmetric) or
+        "x1 in [lo, hi]", one per premise ("-" for none)."""
+        parts = [
+            f"|{k}| <= {hi:.4g}" if abs(lo + hi) <= 1e-12 * max(1.0, abs(hi))
+            else f"{k} in [{lo:.4g}, {hi:.4g}]"
+            for k, (lo, hi) in self.uod.items()
+        ]  # fmt: skip
+        return ", ".join(parts) or "-"
+
 
 def state_limits(
     x_max: dict[str, float], state_names: tuple[str, ...]

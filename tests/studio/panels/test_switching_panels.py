@@ -181,6 +181,9 @@ def test_nested_synthesis_in_the_studio_shows_each_level(make_ui):
     for ln, d in zip(rows, sw.levels, strict=True):
         word = d.verification.verdict
         assert ln.endswith(f"{BADGE[word]} {word} |")
+        # each level's own UoD (the inner one searched in [0.4, 1.6])
+        lo, hi = d.uod["x1"]
+        assert f"| ∣x1∣ <= {hi:.4g} |" in ln and lo == -hi
     assert "| q = 1 (α = 3) |" in ui.synthesis.results.content
     assert len(ui.nested.meshes) == 2
     assert ui.nested.labels[1].text.startswith("q = 2 (α = 0)")
@@ -501,3 +504,17 @@ def test_switched_and_acc_projects_reopen_by_their_name(store):
     other.open("car project")
     assert other.name == "car project" and other.acc == "rfs"
     assert other.structured is None and len(other.rule_base.rules) == 24
+
+
+def test_a_uod_reads_symmetric_or_as_an_interval():
+    import dataclasses
+
+    from tsstudio.presets import get_preset
+    from tsstudio.synthesis.pipeline import synthesize
+
+    spec = get_preset("textbook/alg-3.2.1").spec.replace(mc_runs=0, samples=500)
+    d = synthesize(spec, verify=False)
+    assert d.uod_text() == ", ".join(f"|{k}| <= {v[1]:.4g}" for k, v in d.uod.items())
+    skew = dataclasses.replace(d, uod={"x1": (-0.5, 1.25)})
+    assert skew.uod_text() == "x1 in [-0.5, 1.25]"
+    assert dataclasses.replace(d, uod={}).uod_text() == "-"
