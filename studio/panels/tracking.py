@@ -91,6 +91,8 @@ E0_HINT = (
     f"|e0_i| ≤ {E0_MAX:g}"
 )
 THESIS_VTOL_E0 = (-50.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""The initial error of Sec. 12.3 for which the thesis reports c = 1 at 9.6 s
+(``THESIS_C_ONE_TIME``) and Table 12.3."""
 
 PEAK_LEGEND = {
     "u_e_demand": "u_e_demand the error controller's demand F (e − e_t*), unsaturated",
@@ -103,8 +105,6 @@ PEAK_LEGEND = {
     "u_state": "u_state the actuator's state",
 }
 """What each row of a run's peak table measures (``TrackingTrace.peaks``)."""
-"""The initial error of Sec. 12.3 for which the thesis reports c = 1 at 9.6 s
-(``THESIS_C_ONE_TIME``) and Table 12.3."""
 
 
 @dataclass
