@@ -58,6 +58,7 @@ from tsstudio.panels import (
     trajectory,
     view,
 )
+from tsstudio.panels.playback import slider_end
 from tsstudio.panels.progress import JobView
 from tsstudio.presets import get_preset
 from tsstudio.scene.ballbot import OFFSET as BALLBOT_OFFSET
@@ -423,7 +424,7 @@ class StudioUI:
             if self.ballbot is not None:
                 self.ballbot.load(tr.x, step=max(1, len(tr.t) // 600))
             ballbot.show_plots(self.client.gui, self.plot_panel, tr)
-            self.sim.time.max = float(tr.t[-1])
+            self.sim.time.max = slider_end(tr.t[-1])
             self.sim.time.disabled = False
             self.sim.play.disabled = False
             self.refresh_scene()
@@ -602,7 +603,7 @@ class StudioUI:
             else:
                 self.da.move_to(np.zeros(trace.x[0][c].shape[0]))
             sim = self.sim
-            sim.time.max = float(trace.t[-1])
+            sim.time.max = slider_end(trace.t[-1])
             sim.time.disabled = False
             sim.play.disabled = False
             data = self.compute.plot_data(trace)

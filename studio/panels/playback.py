@@ -8,6 +8,7 @@ the speed choice sets the playback rate.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -16,7 +17,14 @@ import viser
 if TYPE_CHECKING:
     from tsstudio.panels.context import StudioContext
 
-__all__ = ["PlayerControls", "add_player_controls"]
+__all__ = ["PlayerControls", "add_player_controls", "slider_end"]
+
+
+def slider_end(t_end: float) -> float:
+    """The time slider's end for a trace ending at ``t_end`` s: rounded up to
+    10 ms, so the slider reads "36.72", not "36.710992" (the player clips a
+    seek to the trace)."""
+    return math.ceil(float(t_end) * 100.0 - 1e-9) / 100.0
 
 
 @dataclass

@@ -103,7 +103,8 @@ def build(gui: viser.GuiApi, ctx: StudioContext) -> SwitchingHandles:
             max=2.0,
             step=0.01,
             hint="ramps (5.1)-(5.4) at a switch, bridged where needed "
-            "(Thm 5.2.1); 0: hard switching",
+            "(Thm 5.2.1); a bridged switch waits until the state lies in the set "
+            "its bridge is proven on, so a level may be skipped; 0: hard switching",
         )
         active = gui.add_markdown(
             active_text(rows, -1) if rows else "active level: —"

@@ -36,7 +36,7 @@ import viser
 
 from tsstudio.errors import SpecError
 from tsstudio.jobs import Busy, Cancelled
-from tsstudio.panels.playback import add_player_controls
+from tsstudio.panels.playback import add_player_controls, slider_end
 from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
 from tsstudio.scene.tracking import (
     E0_MAX,
@@ -577,7 +577,7 @@ def _show_run(
     prev = h.shown.get("previous")
     h.result.content = result_text(sc, trace, prev)
     show_plots(ctx.client.gui, ctx.plot_panel, sc, trace)
-    h.time.max = float(trace.t[-1])
+    h.time.max = slider_end(trace.t[-1])
     h.time.disabled = False
     h.play.disabled = False
     ctx.player.load(SimpleNamespace(t=trace.t))

@@ -27,7 +27,7 @@ import viser
 
 from tsstudio.errors import SpecError
 from tsstudio.jobs import Busy
-from tsstudio.panels.playback import add_player_controls
+from tsstudio.panels.playback import add_player_controls, slider_end
 from tsstudio.panels.plots import COLORS, HEIGHT, TABS, PlotsPanel
 from tsstudio.scene.trajectory import (
     TrajectoryView,
@@ -532,7 +532,7 @@ def _show_plan(ctx: Any, h: TrajectoryHandles, plan: Any, play: bool = True) -> 
         view.fit(plane_points(ctx.session.trajectory.waypoints, plan.path))
         view.load(plan)
     show_plots(ctx.client.gui, ctx.plot_panel, plan)
-    h.time.max = float(plan.t[-1])
+    h.time.max = slider_end(plan.t[-1])
     h.time.disabled = False
     h.play.disabled = False
     ctx.player.load(SimpleNamespace(t=plan.t))

@@ -235,3 +235,14 @@ def test_the_proof_of_a_lowered_level_says_why_it_came_again():
     text = describe_proof(d, pr)
     assert f"η = {d.eta:.4g}: the sampled checks found a counterexample" in text
     assert "lowered to" in text
+
+
+def test_the_time_slider_ends_on_a_round_time():
+    # an optimised trajectory ended at 36.710992 s and the slider showed it so
+    from tsstudio.panels.playback import slider_end
+
+    assert slider_end(36.710992) == 36.72
+    assert slider_end(20.0) == 20.0 and slider_end(19.999999999999) == 20.0
+    for t in np.random.default_rng(1).uniform(0.0, 600.0, 200):
+        end = slider_end(t)
+        assert t - 1e-9 <= end < t + 0.01 and abs(end * 100 - round(end * 100)) < 1e-6
