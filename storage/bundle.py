@@ -117,7 +117,7 @@ def _report(design: Any, summary: dict | None, figures: list[tuple[str, str]]) -
         return f"<tr><th>{esc(str(k))}</th><td>{esc(str(v))}</td></tr>"
 
     limits = [
-        row("UoD", ", ".join(f"|{k}| ≤ {v[1]:.4g}" for k, v in design.uod.items())),
+        row("UoD", design.uod_text().replace("<=", "≤")),
         row("u_max", spec.u_max.tolist()),
         row("u̇_max", None if spec.udot_max is None else spec.udot_max.tolist()),
         row("τ", None if spec.tau is None else spec.tau.tolist()),
