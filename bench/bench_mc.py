@@ -120,6 +120,7 @@ def profile(
     module doc)."""
     stats: dict[int, list[float]] = {}
     field_cpu = [0.0]
+    calls = [0]
 
     class Counting(integrate._ExactActuator):
         def field(self, y, w):  # noqa: ANN001, ANN202
@@ -128,16 +129,20 @@ def profile(
             field_cpu[0] += time.process_time() - c0
             return out
 
-        def _group(self, y, f0, c0, w, h, kinds, dense=0):  # noqa: ANN001, ANN202, PLR0913
-            level = int(round(np.log(self.dt / h) / np.log(self.sub)))
+        def _group(self, y, f0, c0, w, plan, dense=0):  # noqa: ANN001, ANN202, PLR0913
             t0, f_before = time.process_time(), field_cpu[0]
-            out = super()._group(y, f0, c0, w, h, kinds, dense)
-            s = stats.setdefault(level, [0, 0, 0.0, 0, 0.0])
-            s[0] += 1
-            s[1] += len(y)
-            s[2] += time.process_time() - t0
-            s[3] += int(np.sum(out[3]))
-            s[4] += field_cpu[0] - f_before
+            out = super()._group(y, f0, c0, w, plan, dense)
+            cpu, fcpu = time.process_time() - t0, field_cpu[0] - f_before
+            calls[0] += 1
+            for s_, e_, _, h_ in plan:  # the call's time shared by its rows
+                level = int(round(np.log(self.dt / h_) / np.log(self.sub)))
+                s = stats.setdefault(level, [0, 0, 0.0, 0, 0.0])
+                share = (e_ - s_) / len(y)
+                s[0] += 1
+                s[1] += e_ - s_
+                s[2] += cpu * share
+                s[3] += int(np.sum(out[3][s_:e_]))
+                s[4] += fcpu * share
             return out
 
     h = dt * MC_SPAN
@@ -161,6 +166,7 @@ def profile(
     print(f"  CPU after simulated time: {', '.join(seen)} s")
     print(
         "  level  h          groups      rows  rows/grp  redo rows   CPU s  of it field"
+        "  (a call's CPU shared by its groups' rows)"
     )
     for lv in sorted(stats):
         g, rows, cpu, redo, fcpu = stats[lv]
@@ -171,7 +177,8 @@ def profile(
     sub_cpu = sum(v[2] for lv, v in stats.items() if lv > 0)
     print(
         f"  total {total:.2f} s CPU: step groups {stats[0][2]:.2f} s, sub-step "
-        f"groups {sub_cpu:.2f} s, field evaluations {field_cpu[0]:.2f} s, "
+        f"groups {sub_cpu:.2f} s ({calls[0]} step calls), field evaluations "
+        f"{field_cpu[0]:.2f} s, "
         f"the rest (indexing, bookkeeping) "
         f"{total - stats[0][2] - sub_cpu:.2f} s"
     )

@@ -510,61 +510,94 @@ class _ExactActuator:
         out[:, :n] = loop.plant_field(y[:, :n], y[:, n:], w)
         return out, cls
 
-    def step(self, y, f0, c0, w, h, dense=0):  # noqa: ANN001, ANN201
+    def step(self, y, f0, c0, w, h, dense=0, level=None):  # noqa: ANN001, ANN201, PLR0913
         """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo mask), and
-        with ``dense`` = k > 1 the states at t0 + j h / k, j < k ((k - 1, N, n_hat))."""
+        with ``dense`` = k > 1 the states at t0 + j h / k, j < k ((k - 1, N, n_hat)).
+
+        ``level`` (N,) int: row i steps h / sub^level[i] (None: every row h).
+        Rows of one mode and level are one group of the same coefficients; all
+        groups go through one ``_group`` call (one field evaluation per stage
+        for every row, whatever its group)."""
         a = np.abs(c0)
-        if self.m == 1:
+        if self.m == 1 and level is None:
             k0 = int(a[0, 0])
             if np.all(a[:, 0] == k0):  # one mode for all rows (the common case)
-                return self._group(y, f0, c0, w, h, (2 if k0 == 3 else k0,), dense)
-            kind = np.where(a == 3, 2, a).astype(int)
-            code = kind[:, 0]
-        else:
-            kind = np.where(a == 3, 2, a).astype(int)
-            code = kind @ (3 ** np.arange(self.m))
-            if np.all(code == code[0]):
-                kinds = tuple(int(k) for k in kind[0])
-                return self._group(y, f0, c0, w, h, kinds, dense)
-        y1 = np.empty_like(y)
-        f1 = np.empty_like(y)
-        cl1 = np.empty_like(c0)
-        redo = np.zeros(len(y), bool)
-        mids = np.empty((dense - 1, *y.shape)) if dense else None
-        for key in np.unique(code):
-            sel = np.flatnonzero(code == key)
-            kinds = tuple(int(k) for k in kind[sel[0]])
-            out = self._group(
-                y[sel], f0[sel], c0[sel], None if w is None else w[sel], h, kinds, dense
+                kinds = (2 if k0 == 3 else k0,)
+                return self._group(y, f0, c0, w, ((0, len(y), kinds, h),), dense)
+        kind = np.where(a == 3, 2, a).astype(np.int64)
+        key = kind[:, 0] if self.m == 1 else kind @ (3 ** np.arange(self.m))
+        if level is not None:
+            key = key + 3**self.m * level
+        lv0 = 0 if level is None else int(level[0])
+        if np.all(key == key[0]):
+            kinds = tuple(int(k) for k in kind[0])
+            return self._group(
+                y, f0, c0, w, ((0, len(y), kinds, h / self.sub**lv0),), dense
             )
-            y1[sel], f1[sel], cl1[sel], redo[sel] = out[:4]
-            if dense:
-                mids[:, sel] = out[4]
-        return (y1, f1, cl1, redo, mids) if dense else (y1, f1, cl1, redo)
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        cuts = [0, *(np.flatnonzero(ks[1:] != ks[:-1]) + 1).tolist(), len(y)]
+        plan = []
+        for s, e in zip(cuts[:-1], cuts[1:], strict=True):
+            i = order[s]
+            lv = 0 if level is None else int(level[i])
+            plan.append((s, e, tuple(int(k) for k in kind[i]), h / self.sub**lv))
+        out = self._group(
+            y[order], f0[order], c0[order], None if w is None else w[order], plan, dense
+        )
+        res = []
+        for k, part in enumerate(out):
+            back = np.empty_like(part)
+            if k == 4:  # mids: (dense - 1, N, n_hat)
+                back[:, order] = part
+            else:
+                back[order] = part
+            res.append(back)
+        return tuple(res)
 
-    def _group(self, y, f0, c0, w, h, kinds, dense=0):  # noqa: ANN001, ANN202, PLR0913
-        """The step of rows in one mode ``kinds`` (Hochbruck-Ostermann ETDRK4)."""
-        C = self.coeffs(kinds, h)
-        LT = C["LT"]
+    def _group(self, y, f0, c0, w, plan, dense=0):  # noqa: ANN001, ANN202, PLR0913
+        """The step of rows grouped by ``plan`` (Hochbruck-Ostermann ETDRK4):
+        ((start, end, kinds, h), ...), each group a contiguous run of rows in
+        one mode ``kinds`` with its own step h; the field is evaluated once per
+        stage for all of them."""
+        if dense and any(g[3] != plan[0][3] for g in plan):
+            raise ValueError("dense output needs one step h for every row")
+        groups = [(slice(s, e), self.coeffs(k, hh)) for s, e, k, hh in plan]
+        if dense:
+            denses = [self.dense(k, hh, dense) for s, e, k, hh in plan]
+        if len(groups) == 1:
+            C0 = groups[0][1]
+
+            def mm(z: Array, name: str, j: int | None = None) -> Array:
+                return z @ (C0[name] if j is None else denses[0][j][name])
+        else:
+
+            def mm(z: Array, name: str, j: int | None = None) -> Array:
+                out = np.empty_like(z)
+                for g, (sl, C) in enumerate(groups):
+                    M = C[name] if j is None else denses[g][j][name]
+                    np.matmul(z[sl], M, out=out[sl])
+                return out
+
         one = c0.shape[1] == 1
         bad = np.zeros(len(y), bool)
 
         def rem(z: Array) -> Array:
             fz, cz = self.field(z, w)
             bad[:] |= (cz[:, 0] != c0[:, 0]) if one else np.any(cz != c0, axis=1)
-            fz -= z @ LT
+            fz -= mm(z, "LT")
             return fz
 
-        N0 = f0 - y @ LT
-        yE2 = y @ C["E2"]
-        Na = rem(yE2 + N0 @ C["a21"])
-        Nb = rem(yE2 + N0 @ C["a31"] + Na @ C["a32"])
-        yE = y @ C["E"]
+        N0 = f0 - mm(y, "LT")
+        yE2 = mm(y, "E2")
+        Na = rem(yE2 + mm(N0, "a21"))
+        Nb = rem(yE2 + mm(N0, "a31") + mm(Na, "a32"))
+        yE = mm(y, "E")
         Nab = Na + Nb
-        Nc = rem(yE + N0 @ C["a41"] + Nab @ C["a42"])
-        Nd = rem(yE2 + N0 @ C["a51"] + Nab @ C["a52"] + Nc @ C["a54"])
-        yn = yE + N0 @ C["b1"] + Nc @ C["b4"] + Nd @ C["b5"]
-        low = yE + N0 @ C["l1"] + Nc @ C["l4"]  # ETD2: the error estimate
+        Nc = rem(yE + mm(N0, "a41") + mm(Nab, "a42"))
+        Nd = rem(yE2 + mm(N0, "a51") + mm(Nab, "a52") + mm(Nc, "a54"))
+        yn = yE + mm(N0, "b1") + mm(Nc, "b4") + mm(Nd, "b5")
+        low = yE + mm(N0, "l1") + mm(Nc, "l4")  # ETD2: the error estimate
         fn, cn = self.field(yn, w)
         bad |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
         size0 = self._size(y)
@@ -573,10 +606,11 @@ class _ExactActuator:
             return yn, fn, cn, bad
         # the states inside the step, each held to the same error estimate
         mids = np.empty((dense - 1, *y.shape))
-        for j, D in enumerate(self.dense(kinds, h, dense)):
-            yEt = y @ D["E"]
-            mids[j] = yEt + N0 @ D["b1"] + Nc @ D["b4"] + Nd @ D["b5"]
-            bad |= self._rejects(mids[j], yEt + N0 @ D["l1"] + Nc @ D["l4"], size0)
+        for j in range(dense - 1):
+            yEt = mm(y, "E", j)
+            mids[j] = yEt + mm(N0, "b1", j) + mm(Nc, "b4", j) + mm(Nd, "b5", j)
+            est = yEt + mm(N0, "l1", j) + mm(Nc, "l4", j)
+            bad |= self._rejects(mids[j], est, size0)
         return yn, fn, cn, bad, mids
 
     def _size(self, y: Array) -> Array:
@@ -605,11 +639,12 @@ class _ExactActuator:
         start in ``sub`` sub-steps, recursively down to ``depth`` levels: the
         sub-step that holds the kink is split again, the others are accepted.
         The recursion is walked for every redone row at once, in rounds: each
-        row keeps its own offset and level, and a round steps all rows of one
-        level (and mode) in one batch, whatever their offset (the loop is
-        autonomous, so the coefficients depend on the step only). Per row this
-        is the depth-first order: a rejected sub-step goes one level down, an
-        accepted one that completes its parent's goes back up.
+        row keeps its own offset and level, and a round steps every unfinished
+        row once, at its own level and in its own mode, in one ``step`` call
+        (one field evaluation per stage for all of them, whatever their offset:
+        the loop is autonomous, so the coefficients depend on the step only).
+        Per row this is the depth-first order: a rejected sub-step goes one
+        level down, an accepted one that completes its parent's goes back up.
         """
         h = self.dt if h is None else h
         depth = self.depth if depth is None else depth
@@ -634,27 +669,27 @@ class _ExactActuator:
         level = np.full(len(idx), first, np.int64)
         todo = np.ones(len(idx), bool)
         while todo.any():
-            for lv in range(first, depth + 1):
-                sel = np.flatnonzero(todo & (level == lv))
-                if len(sel) == 0:
-                    continue
-                wsel = None if ws is None else ws[sel]
-                hs = h / sub**lv
-                y2, f2, c2, bad = self.step(ys[sel], fs[sel], cs[sel], wsel, hs)
-                bad &= _row_max_abs(ys[sel]) < DIVERGED
-                if lv == depth:
-                    bad[:] = False
-                ok = sel[~bad]
-                ys[ok], fs[ok], cs[ok] = y2[~bad], f2[~bad], c2[~bad]
-                at[ok] += unit // sub**lv
-                level[sel[bad]] += 1
-                if marks:
-                    done = ok[(at[ok] % (unit // marks) == 0) & (at[ok] < unit)]
-                    mids[at[done] * marks // unit - 1, idx[done]] = ys[done]
-                for _ in range(lv - first):  # a completed parent: one level up
-                    parent = unit // sub ** (level[ok] - 1)
-                    level[ok[(level[ok] > first) & (at[ok] % parent == 0)]] -= 1
-                todo[ok[at[ok] >= unit]] = False
+            # every unfinished row one sub-step at its own level, in one call
+            sel = np.flatnonzero(todo)
+            lv = level[sel]
+            wsel = None if ws is None else ws[sel]
+            y2, f2, c2, bad = self.step(ys[sel], fs[sel], cs[sel], wsel, h, level=lv)
+            bad &= _row_max_abs(ys[sel]) < DIVERGED
+            bad[lv == depth] = False
+            ok = sel[~bad]
+            ys[ok], fs[ok], cs[ok] = y2[~bad], f2[~bad], c2[~bad]
+            at[ok] += unit // sub ** level[ok]
+            level[sel[bad]] += 1
+            if marks:
+                done = ok[(at[ok] % (unit // marks) == 0) & (at[ok] < unit)]
+                mids[at[done] * marks // unit - 1, idx[done]] = ys[done]
+            for _ in range(depth - first):  # completed parents: levels up
+                lo = level[ok]
+                up = ok[(lo > first) & (at[ok] % (unit // sub ** (lo - 1)) == 0)]
+                if len(up) == 0:
+                    break
+                level[up] -= 1
+            todo[ok[at[ok] >= unit]] = False
         y1[idx], f1[idx], c1[idx] = ys, fs, cs
         return y1, f1, c1, mids
 

@@ -288,9 +288,29 @@ def test_stacked_matmul_step_equals_the_stagewise_formulas(exp1):
     f, c = ea.field(y, None)
     for kinds in ((0,), (1,), (2,)):  # every actuator mode's L
         for h in (dt, dt / 16):
-            got = ea._group(y, f, c, None, h, kinds)[0]
+            got = ea._group(y, f, c, None, ((0, len(y), kinds, h),))[0]
             want = _group_reference(ea, y, f, c, h, kinds)
             assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
+
+
+def test_one_call_of_mixed_modes_and_levels_equals_each_group_alone(exp1):
+    # the refinement rounds step rows of every level and mode in one call
+    _, loop, _, _, dt, _, ref = exp1
+    ea = _ExactActuator(loop, dt, None)
+    y = np.concatenate([ref[0], ref[30]])  # 14 rows: the start and t = 0.3 s
+    f, c = ea.field(y, None)
+    assert len(np.unique(np.abs(c[:, 0]))) >= 2  # the start has rows in two modes
+    level = np.arange(len(y)) % 3
+    got = ea.step(y, f, c, None, dt, level=level)
+    for i in range(len(y)):
+        one = slice(i, i + 1)
+        alone = ea.step(y[one], f[one], c[one], None, dt / 4 ** level[i])
+        y1, f1, c1, redo = (a[i : i + 1] for a in got)
+        assert np.max(np.abs(y1 - alone[0])) <= 1e-12 * np.max(np.abs(alone[0]))
+        # f's actuator row is tau = 1000 times a difference of the states
+        scale = float(loop.tau[0]) * np.max(np.abs(alone[0]))
+        assert np.max(np.abs(f1 - alone[1])) <= 1e-12 * scale
+        assert np.array_equal(c1, alone[2]) and np.array_equal(redo, alone[3])
 
 
 def test_pendulum_nonlinearities_equal_their_forms_bit_for_bit():
