@@ -19,7 +19,9 @@ scheduler's cluster each job is one task through the gate. ``workers=0`` (or a
 cluster that does not start) keeps the jobs in threads. The proof lane runs at
 niceness ``worker_nice`` (``compute.WORKER_NICE``), the checks lane
 ``compute.CHECKS_NICE`` nicer: the server's threads, which answer the GUI, come
-first on a full machine, then the proofs.
+first on a full machine, then the proofs. A single design whose spec equals
+one in flight in another client joins that job (``jobs.Shared``): a class
+pressing Run on the same preset computes it once.
 ``StudioUI`` is the panels' ``StudioContext`` (``tsstudio.panels.context``).
 """
 
@@ -40,7 +42,7 @@ from tsstudio.compute import (
     level_rows,
     warm_worker,
 )
-from tsstudio.jobs import FairGate
+from tsstudio.jobs import FairGate, Shared
 from tsstudio.panels import (
     acc,
     ballbot,
@@ -188,10 +190,13 @@ class StudioUI:
         gate: FairGate | None = None,
         build: bool = True,
         lanes: Lanes | None = None,
+        shared: Shared | None = None,
     ) -> None:
         self.client = client
         self.session = session
-        self.compute = Compute(session, cluster=cluster, gate=gate, lanes=lanes)
+        self.compute = Compute(
+            session, cluster=cluster, gate=gate, lanes=lanes, shared=shared
+        )
         self.gui_lock = threading.RLock()
         self.da = DAScene(client.scene)
         self.nested = NestedScene(client.scene, self.da)
@@ -734,6 +739,8 @@ class Studio:
         lanes (``lanes`` None: a running scheduler's cluster, or threads)."""
         if self.cluster is None:
             self.warmed.set()
+        self.shared = Shared()
+        """Identical single designs in flight over the sessions: computed once."""
         try:
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         except BaseException:  # e.g. the port is taken: the workers go too
@@ -815,6 +822,7 @@ class Studio:
             gate=self.gate,
             build=False,
             lanes=self.lanes,
+            shared=self.shared,
         )
         with self._lock:  # registered before its panels appear in the browser
             self.uis[client.client_id] = ui

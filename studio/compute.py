@@ -18,7 +18,10 @@ one job per worker process, first come first served; the worker's progress and
 its solved design (for the DA mesh before the verification) come back through a
 ``distributed.Queue``, Cancel sets a ``distributed.Event`` that the worker's
 progress checks (it stops at its next checkpoint) and the result is discarded.
-Without a client the jobs run in the session's thread, as before.
+Without a client the jobs run in the session's thread, as before. With
+``shared`` (the studio's ``Shared``), a single design whose spec equals one in
+flight in any session joins that job: it is computed once and every session
+gets its stages and its result (a class pressing Run on the same preset).
 
 The arithmetic the panels must not do lives here too: initial states on the DA,
 V/η along a trace, the input rate for the plots, the equilibrium coordinates of
@@ -28,7 +31,9 @@ the Governor panel. Plain Python, no viser.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
+import pickle
 import time
 import uuid
 from collections.abc import Callable
@@ -40,7 +45,7 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.errors import SpecError
-from tsstudio.jobs import Cancelled, FairGate, Job, JobRunner, Progress
+from tsstudio.jobs import Cancelled, FairGate, Job, JobRunner, Progress, Shared
 from tsstudio.presets import get_preset
 from tsstudio.session import MCPaths, Session, synthesis_takes_rules
 from tsstudio.setpoint.scenario import Scenario, run_scenario, summarize
@@ -75,6 +80,7 @@ __all__ = [
     "design_job",
     "proof_job",
     "scene_paths",
+    "spec_key",
     "sweep_plot",
     "WORKER_NICE",
     "CHECKS_NICE",
@@ -422,8 +428,6 @@ def checks_job(proved: bytes, channel: str, stop: str) -> bytes:
     bytes
         A cloudpickled DesignRun.
     """
-    import pickle
-
     from distributed import get_worker
 
     from tsstudio import cluster
@@ -436,6 +440,21 @@ def checks_job(proved: bytes, channel: str, stop: str) -> bytes:
         stages.verified(design)  # type: ignore[misc]
         paths = scene_paths(design, progress)
     return pickled(DesignRun(design, paths, os.getpid(), str(get_worker().address)))
+
+
+def spec_key(spec: DesignSpec) -> str | None:
+    """A digest of everything in ``spec`` (equal specs, equal digests: the same
+    design, verdict and paths, the seed included), or None if it does not
+    pickle."""
+    try:
+        data = pickle.dumps(spec, protocol=5)
+    except Exception:  # noqa: BLE001 - no digest: the job is not shared
+        return None
+    return hashlib.sha256(data).hexdigest()
+
+
+def _teller(tell: Callable[[str, tuple], None], kind: str) -> Callable[..., None]:
+    return lambda *args: tell(kind, args)
 
 
 def _batch_scope(
@@ -717,6 +736,7 @@ class Compute:
         cluster: Any | None = None,
         gate: FairGate | None = None,
         lanes: Lanes | None = None,
+        shared: Shared | None = None,
     ) -> None:
         self.session = session
         self.jobs = JobRunner()
@@ -727,6 +747,9 @@ class Compute:
         self.lanes = lanes
         """The cluster's proof and checks lanes (``Lanes``), or None: one task
         per job, anywhere."""
+        self.shared = shared
+        """Shared by the studio's sessions: a single design whose spec equals
+        one in flight joins that job (``Shared``), or None: every job its own."""
         self.last_run: DesignRun | None = None
         """Where the last synthesis of this session was computed."""
         self.last_sweep: Any | None = None
@@ -779,10 +802,24 @@ class Compute:
             import dataclasses
 
             structured = dataclasses.replace(structured, rule_base=rules)
+        key = None if structured is not None else spec_key(spec)
         if self.cluster is None:
             design, result = synthesize_any(spec, structured, progress, stages)
             paths = scene_paths(design, progress)
             run = DesignRun(design, paths, os.getpid(), "", result)
+        elif self.shared is not None and key is not None:
+
+            def relay(kind: str, args: tuple) -> None:
+                tell = getattr(stages, kind)
+                if tell is not None:
+                    tell(*args)
+
+            def work(say: Progress, tell: Callable[[str, tuple], None]) -> DesignRun:
+                kinds = ("solved", "proof", "verified")
+                told = Stages(*(_teller(tell, k) for k in kinds))
+                return self._on_worker(spec, say, told)
+
+            run = self.shared.run(("design", key), work, progress, relay)
         else:
             run = self._on_worker(spec, progress, stages, structured)
         self.last_run = run
@@ -800,8 +837,6 @@ class Compute:
         ``lanes`` a single design's ``proof_job`` on the proof lane at once, then
         its ``checks_job`` on the checks lane through the gate; else the whole
         ``design_job`` through the gate."""
-        import pickle
-
         from distributed import Event, Queue
 
         say = progress if progress is not None else (lambda phase, frac: None)

@@ -19,7 +19,16 @@ from typing import Any
 
 from tsstudio.errors import TSStudioError
 
-__all__ = ["Busy", "Cancelled", "FairGate", "Job", "JobRunner", "Progress"]
+__all__ = [
+    "Busy",
+    "Cancelled",
+    "FairGate",
+    "Job",
+    "JobRunner",
+    "Progress",
+    "Shared",
+    "Tell",
+]
 
 log = logging.getLogger(__name__)
 
@@ -216,3 +225,132 @@ class FairGate:
             with self._cond:
                 self._running -= 1
                 self._cond.notify_all()
+
+
+Tell = Callable[[str, tuple], None]
+"""``tell(kind, args)``: a job's message before its result (a stage's arguments)."""
+
+
+class _Flight:
+    """One shared job: what it told, its latest progress, its end."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.told: list[tuple[str, tuple]] = []
+        self.phase, self.fraction = "waiting for a worker", 0.0
+        self.done = False
+        self.result: Any = None
+        self.error: BaseException | None = None
+        self.followers = 0
+        self.stop = threading.Event()
+
+
+class Shared:
+    """Identical jobs in flight, computed once (a class on one studio: every
+    client presses Run on the same preset).
+
+    ``run(key, work, progress, tell)`` joins the job of ``key`` that is running
+    or starts it: ``work(progress, tell)`` runs once, in a thread of its own;
+    each caller gets every ``tell`` message (those told before it joined
+    first), the job's progress while it waits, and the job's result or error.
+    A caller that is cancelled (its ``progress`` raises Cancelled) leaves; the
+    job stops at its next checkpoint once every caller has left, and a new
+    call of the same key then starts a new job. Finished results are not kept:
+    a later call computes afresh.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._flights: dict[object, _Flight] = {}
+
+    @property
+    def running(self) -> int:
+        """Jobs in flight now."""
+        with self._lock:
+            return len(self._flights)
+
+    def followers(self, key: object) -> int:
+        """Callers waiting on ``key``'s job now (0: none in flight)."""
+        with self._lock:
+            fl = self._flights.get(key)
+            return 0 if fl is None else fl.followers
+
+    def run(
+        self,
+        key: object,
+        work: Callable[[Progress, Tell], Any],
+        progress: Progress | None = None,
+        tell: Tell | None = None,
+        poll_s: float = 0.1,
+    ) -> Any:
+        with self._lock:
+            fl = self._flights.get(key)
+            start = fl is None
+            if fl is None:
+                fl = self._flights[key] = _Flight()
+            fl.followers += 1
+        if start:
+            threading.Thread(
+                target=self._fly,
+                args=(key, fl, work),
+                daemon=True,
+                name="tsstudio-shared",
+            ).start()
+        seen = 0
+        try:
+            while True:
+                with fl.cond:
+                    fl.cond.wait_for(
+                        lambda n=seen: fl.done or len(fl.told) > n, poll_s
+                    )
+                    news, seen = fl.told[seen:], len(fl.told)
+                    phase, frac, done = fl.phase, fl.fraction, fl.done
+                for kind, args in news:
+                    if tell is not None:
+                        tell(kind, args)
+                if done:
+                    break
+                if progress is not None:
+                    progress(phase, frac)  # raises Cancelled once this caller is
+        except BaseException:
+            self._leave(key, fl)
+            raise
+        with self._lock:
+            fl.followers -= 1
+        if fl.error is not None:
+            raise fl.error
+        return fl.result
+
+    def _leave(self, key: object, fl: _Flight) -> None:
+        """A caller gives up: the last one stops the job (a new call starts anew)."""
+        with self._lock:
+            fl.followers -= 1
+            if fl.followers == 0 and not fl.done:
+                fl.stop.set()
+                if self._flights.get(key) is fl:
+                    del self._flights[key]
+
+    def _fly(
+        self, key: object, fl: _Flight, work: Callable[[Progress, Tell], Any]
+    ) -> None:
+        def progress(phase: str, frac: float) -> None:
+            if fl.stop.is_set():
+                raise Cancelled("shared job")
+            with fl.cond:
+                fl.phase, fl.fraction = phase, frac
+
+        def tell(kind: str, args: tuple) -> None:
+            with fl.cond:
+                fl.told.append((kind, args))
+                fl.cond.notify_all()
+
+        try:
+            result, error = work(progress, tell), None
+        except BaseException as e:  # noqa: BLE001 - handed to every caller
+            result, error = None, e
+        with self._lock:
+            if self._flights.get(key) is fl:
+                del self._flights[key]
+        with fl.cond:
+            fl.result, fl.error, fl.done = result, error, True
+            fl.cond.notify_all()

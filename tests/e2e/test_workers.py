@@ -235,3 +235,73 @@ def test_a_restarted_worker_keeps_its_lane_and_no_job_waits_for_the_dead_one(stu
         assert out, "the synthesis did not end within 120 s"
         assert out[0].verification.verdict == "certified"
         assert c.last_run.worker in lanes.where(client, "checks")
+
+
+def test_identical_designs_in_flight_are_computed_once_and_cancel_leaves(studio):
+    # issue 10 (a class on one studio): sessions that press Run on the same
+    # spec while it is in flight share its worker job; another spec has its
+    # own; a cancelled session leaves without stopping the others' job
+    import threading
+
+    from tsstudio.compute import Compute
+    from tsstudio.jobs import Cancelled, Shared
+    from tsstudio.session import Session
+
+    assert isinstance(studio.shared, Shared)
+    spec = Session("pendulum/exp-1", store=studio.store).spec.replace(
+        mc_runs=2000, samples=5_000
+    )
+    sessions = [Session("pendulum/exp-1", store=studio.store) for _ in range(4)]
+    for s in sessions[:3]:
+        s.spec = spec
+    sessions[3].spec = spec.replace(alpha=2.0)  # another design
+    computes = [
+        Compute(
+            s,
+            cluster=studio.cluster,
+            gate=studio.gate,
+            lanes=studio.lanes,
+            shared=studio.shared,
+        )
+        for s in sessions
+    ]
+    cancel = threading.Event()
+    told: list[list[str]] = [[] for _ in computes]
+    out: list[object] = [None] * len(computes)
+
+    def body(i: int) -> None:
+        def progress(phase: str, frac: float) -> None:
+            if i == 2 and cancel.is_set():
+                raise Cancelled("synthesis")
+
+        stages = Stages(
+            solved=lambda d: told[i].append("solved"),
+            proof=lambda d, pr: told[i].append("proof"),
+            verified=lambda d: told[i].append("verified"),
+        )
+        try:
+            out[i] = computes[i].run_design(progress, stages)
+        except BaseException as e:  # noqa: BLE001 - checked below
+            out[i] = e
+
+    threads = [threading.Thread(target=body, args=(i,), daemon=True) for i in range(4)]
+    threads[0].start()
+    wait_for(lambda: studio.shared.running >= 1, 30)
+    for t in threads[1:]:
+        t.start()
+    wait_for(lambda: all("proof" in told[i] for i in range(3)), 60)
+    cancel.set()  # session 2 leaves during the sampled checks
+    for t in threads:
+        t.join(120)
+    assert isinstance(out[2], Cancelled)
+    a, b, other = out[0], out[1], out[3]
+    assert a is b  # one job's design, handed to both sessions
+    assert computes[0].last_run is computes[1].last_run
+    assert told[0] == told[1] == ["solved", "proof", "verified"]
+    assert a.verification.verdict == "certified" and a.verification.mc_runs == 2000
+    assert sessions[0].design is a and sessions[1].design is a
+    assert sessions[2].design is None or sessions[2].design is not a
+    assert other.alpha == 2.0 and other.det_Q < a.det_Q
+    assert computes[3].last_run is not computes[0].last_run
+    wait_for(lambda: studio.shared.running == 0, 30)
+    wait_for(lambda: studio.gate.running == 0, 30)
