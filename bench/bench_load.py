@@ -9,7 +9,10 @@ the idle round trip p95 < 300 ms):
 * the single-client Run -> verdict time (server: the click's arrival to the
   verdict's delivery; browser: Playwright's click to the verdict shown);
 * each concurrent client's Run -> verdict time and its ratio to the single time,
-  and whether each client's det Q equals the single-client value;
+  and whether each client's det Q equals the single-client value, twice: all
+  on the same design (a class on one preset: the studio computes a design in
+  flight once, ``jobs.Shared``), then each on its own design (the preset with
+  its own Monte-Carlo seed: the same work, nothing shared);
 * the idle client's round trip alone and while the others synthesise
   (p50 / p95 / max), timed inside the page (click to the message in the DOM).
 
@@ -180,6 +183,11 @@ def main() -> None:
         "--mc-runs", type=int, default=None, help="Monte-Carlo runs (preset's)"
     )
     ap.add_argument(
+        "--same-only",
+        action="store_true",
+        help="only the clients on the same design (not also each on its own)",
+    )
+    ap.add_argument(
         "--nice",
         type=int,
         default=None,
@@ -257,8 +265,18 @@ def main() -> None:
             single, ref_q = t_single.seconds, t_single.det_q
             single_of = {k: t_single.stage(k) for k in ("on_proof", "on_verified")}
 
-            for n in sizes:
+            scenarios = [("the same design (a class on one preset)", False)]
+            if not args.same_only:
+                scenarios.append(("each its own design (its own seed)", True))
+            for n, (what_run, distinct) in (
+                (n, sc) for n in sizes for sc in scenarios
+            ):
                 group = pages[:n]
+                for i, (_, t) in enumerate(group):
+                    with t.ui.session.lock:  # type: ignore[attr-defined]
+                        t.ui.session.spec = (  # type: ignore[attr-defined]
+                            spec.replace(seed=spec.seed + 1 + i) if distinct else spec
+                        )
                 for _, t in group:
                     t.pressed = t.done = None
                 # the last run's end reached every browser; poll on timers: a
@@ -286,7 +304,7 @@ def main() -> None:
                 _say_cpu(cpu0, _cpu_by_group(), wall, f"{n} clients")
                 times = sorted(t.seconds for _, t in group)
                 same = all(t.det_q == ref_q for _, t in group)
-                _say(f"\n{n} clients pressing Run at once:")
+                _say(f"\n{n} clients pressing Run at once, {what_run}:")
                 for i, (_, t) in enumerate(group):
                     _say(
                         f"  client {i + 1}: the proof's verdict "

@@ -33,6 +33,44 @@ GOAL_S = 0.5
 VERDICT_GOAL_S = 2.0
 """Run -> verdict, s."""
 
+WATCH_JS = """
+(patterns) => {
+  // the page's own clock: when each text first enters the DOM after the click
+  window.__seen = {};
+  const tests = patterns.map(([name, re]) => [name, new RegExp(re)]);
+  const look = (node) => {
+    const walk = document.createTreeWalker(node, NodeFilter.SHOW_TEXT);
+    for (let n = node.nodeType === 3 ? node : walk.nextNode(); n; n = walk.nextNode()) {
+      for (const [name, re] of tests) {
+        if (!(name in window.__seen) && re.test(n.data.trim())) {
+          window.__seen[name] = performance.now() - window.__t0;
+        }
+      }
+      if (node.nodeType === 3) break;
+    }
+  };
+  new MutationObserver((records) => {
+    for (const r of records) {
+      if (r.type === 'characterData') look(r.target);
+      else r.addedNodes.forEach(look);
+    }
+  }).observe(document.body, {childList: true, subtree: true, characterData: true});
+  const btn = [...document.querySelectorAll('button')]
+    .find(b => b.textContent.trim() === 'Run synthesis');
+  window.__t0 = performance.now();
+  btn.click();
+}
+"""
+"""Watch for ``patterns`` ((name, regex) pairs, matched on each text node), then
+click Run synthesis; ``window.__seen[name]`` is ms from the click."""
+
+SEEN = (
+    ("proof", "the sampled checks are running"),
+    ("certified", "^certified$"),
+    ("final", "^Monte-Carlo: \\d+ of \\d+ runs"),
+    ("done", "^done in "),
+)
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -92,7 +130,9 @@ def main() -> None:
             ui.compute.start_synthesis = timed_start  # type: ignore[method-assign]
             t0 = time.perf_counter()
             cpu0 = _cpu_by_group()
-            pg.get_by_role("button", name="Run synthesis").click()
+            # clicked in the page (as a user's click, without Playwright's
+            # actionability waits), each text's arrival timed by the page
+            pg.evaluate(WATCH_JS, [list(x) for x in SEEN])
             # the proof follows the solve within milliseconds: either text
             pg.get_by_text(
                 re.compile("^verifying…|the sampled checks are running")
@@ -141,6 +181,20 @@ def main() -> None:
                 f"Run -> job done (the scene's paths drawn): {verdict_s:.2f} s from "
                 f"the click's arrival ({total_s:.2f} s from Playwright's click)"
             )
+            seen = pg.evaluate("() => window.__seen")
+            print(
+                "  in the page (its clock, from the click to the text in the DOM): "
+                + ", ".join(
+                    f"{name} {seen[name] / 1e3:.2f} s"
+                    for name, _ in SEEN
+                    if name in seen
+                )
+            )
+            if "final" in seen:
+                print(
+                    f"Run -> final verdict in the page: {seen['final'] / 1e3:.2f} s  "
+                    f"ratio to goal {seen['final'] / 1e3 / VERDICT_GOAL_S:.2f}"
+                )
             _say_cpu(cpu0, cpu1, total_s)
             cpu0 = _cpu_by_group()
             t0 = time.perf_counter()
