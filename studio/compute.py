@@ -812,12 +812,13 @@ class Compute:
             import dataclasses
 
             structured = dataclasses.replace(structured, rule_base=rules)
-        key = None if structured is not None else spec_key(spec)
+        shared = self.shared if structured is None else None
+        key = None if shared is None else spec_key(spec)
         if self.cluster is None:
             design, result = synthesize_any(spec, structured, progress, stages)
             paths = scene_paths(design, progress)
             run = DesignRun(design, paths, os.getpid(), "", result)
-        elif self.shared is not None and key is not None:
+        elif shared is not None and key is not None:
 
             def relay(kind: str, args: tuple) -> None:
                 tell = getattr(stages, kind)
@@ -829,7 +830,7 @@ class Compute:
                 told = Stages(*(_teller(tell, k) for k in kinds))
                 return self._on_worker(spec, say, told)
 
-            run = self.shared.run(("design", key), work, progress, relay)
+            run = shared.run(("design", key), work, progress, relay)
         else:
             run = self._on_worker(spec, progress, stages, structured)
         self.last_run = run
