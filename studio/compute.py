@@ -415,20 +415,13 @@ def proof_job(spec: DesignSpec, channel: str, stop: str) -> bytes:
     return pickled((design, proof))
 
 
-def checks_job(
-    proved: bytes,
-    channel: str,
-    stop: str,
-    batch: tuple[str, ...] | None = None,
-) -> bytes:
+def checks_job(proved: bytes, channel: str, stop: str) -> bytes:
     """A single design's second stage in a dask worker (a task's body): the
     sampled checks of ``proof_job``'s design (its proof is not made again,
     ``pipeline.verified``; the proof of a level the repair loop lowers is told
-    as "proof"), "verified" told, then the scene's paths. The checks' batch
-    parts go to ``batch``'s workers (the checks lane, when no other job holds
-    it: a half of exp-1's Monte-Carlo costs 75 % of the whole), or with
-    ``batch`` None stay in this worker (a part on a lane another job holds
-    would wait behind it: docs §14.8-§14.9); the paths stay in this worker.
+    as "proof"), "verified" told, then the scene's paths, all in this worker
+    (spread over the lane, a part would wait behind a job that came in
+    meanwhile, and halves cost nearly what the whole does: docs §14.8-§14.9).
 
     Returns
     -------
@@ -442,10 +435,9 @@ def checks_job(
 
     progress, stages, pickled = _worker_channel(channel, stop)
     design, proof = pickle.loads(proved)
-    with _batch_scope(batch is not None, batch):
-        design = pipeline.verified(design, progress, stages.proof, proof=proof)
-    stages.verified(design)  # type: ignore[misc]
     with cluster.use(None):
+        design = pipeline.verified(design, progress, stages.proof, proof=proof)
+        stages.verified(design)  # type: ignore[misc]
         paths = scene_paths(design, progress)
     return pickled(DesignRun(design, paths, os.getpid(), str(get_worker().address)))
 
@@ -931,16 +923,12 @@ class Compute:
                 with gate.slot(checks_queued) if gate is not None else _nothing():
                     last[0] = "sampled checks sent to a worker"
                     say(last[0], last[1])
-                    # alone on the checks lane: its batch parts use the lane
-                    alone = gate is None or (gate.running == 1 and gate.waiting == 0)
-                    lane = tuple(lanes.where(client, "checks"))
                     data = run(
                         client.submit(
                             checks_job,
                             proved,
                             queue.name,
                             halt.name,
-                            lane if alone and len(lane) > 1 else None,
                             pure=False,
                             key=f"tsstudio-checks-{tag}",
                             **lanes.pin(client, "checks"),
