@@ -858,11 +858,10 @@ def _warm_workers(
     """Warm every worker of ``client`` at niceness ``nice`` (in the background;
     failures only logged), then set ``done``. With ``lanes`` the checks lane
     runs ``CHECKS_NICE`` nicer still: where both lanes want a core, a proof
-    (a fraction of a second) goes first; the workers that verify (the checks
-    lane, or every worker without lanes) also run a short verification."""
+    (a fraction of a second) goes first."""
     try:
         if lanes is None:
-            client.run(warm_worker, preset, nice, True)  # type: ignore[attr-defined]
+            client.run(warm_worker, preset, nice)  # type: ignore[attr-defined]
         else:
             for lane, lane_nice in (
                 ("proof", nice),
@@ -873,7 +872,7 @@ def _warm_workers(
                     continue
                 try:  # each lane on its own: one failing leaves the other warm
                     client.run(  # type: ignore[attr-defined]
-                        warm_worker, preset, lane_nice, lane == "checks", workers=addrs
+                        warm_worker, preset, lane_nice, workers=addrs
                     )
                 except Exception:  # noqa: BLE001 - logged, the studio goes on
                     log.debug("warming the %s lane failed", lane, exc_info=True)

@@ -632,12 +632,9 @@ class TracePlots:
     """Names of the levels / Lyapunov functions."""
 
 
-def warm_worker(
-    preset: str = "pendulum/exp-1", nice: int = 0, checks: bool = False
-) -> int:
+def warm_worker(preset: str = "pendulum/exp-1", nice: int = 0) -> int:
     """On a worker: lower its CPU priority by ``nice`` (every thread, and so the
-    threads it starts later), then solve a preset's LMIs once (no verification;
-    with ``checks`` a short one: 20 Monte-Carlo runs of 1 s, 2000 V' samples),
+    threads it starts later), then solve a preset's LMIs once (no verification),
     so that a client's first synthesis does not pay for the imports and first
     calls. The studio's own LocalCluster runs at ``WORKER_NICE``: the server's
     threads and the browsers answer first, the jobs take the rest of the cores.
@@ -646,14 +643,7 @@ def warm_worker(
     """
     if nice > 0:
         _lower_priority(nice)
-    spec = get_preset(preset).spec
-    if checks:
-        from tsstudio import cluster
-
-        with cluster.use(None):
-            synthesize(spec.replace(mc_runs=20, mc_t_end=1.0, samples=2000))
-    else:
-        synthesize(spec, verify=False)
+    synthesize(get_preset(preset).spec, verify=False)
     return os.getpid()
 
 
