@@ -51,7 +51,7 @@ from tsstudio.sim import integrate
 from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.synthesis.pipeline import synthesize
 from tsstudio.synthesis.solve import build_loop, solve_da
-from tsstudio.synthesis.verify import MC_SPAN
+from tsstudio.synthesis.verify import MC_SPAN, monte_carlo
 
 warnings.filterwarnings("ignore")
 GOAL_S = 2.0
@@ -253,6 +253,19 @@ def main() -> None:
     print(
         f"  exact-actuator CPU per 1e3 runs of 10 s, 1 process: {one:5.2f} s "
         f"(goal ~0.4 s = 1e4 in {GOAL_S} s on 2 cores: ratio {one / 0.4:5.2f})"
+    )
+    # the verification's own Monte-Carlo: the same runs with its claims (V never
+    # increases, the decay inside the LMI level) observed every 10 ms
+    t0 = time.perf_counter()
+    counts, _ = monte_carlo(
+        loop, P, 1.0, runs, 10.0, syn.model.A, syn.model.B, np.random.default_rng(0),
+        eta0=1.0, alpha=spec.alpha,
+    )
+    s = (time.perf_counter() - t0) * scale
+    print(
+        f"  verify.monte_carlo ({runs} runs of 10 s, the claims observed every "
+        f"10 ms, 2 processes): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
+        f"{counts['violations']} violations"
     )
     t0 = time.perf_counter()
     design = synthesize(spec)

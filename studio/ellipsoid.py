@@ -63,7 +63,9 @@ def interior_samples(
 def level_values(P: Array, x: Array, center: Array | None = None) -> Array:
     """V(x) = (x - x*)^T P (x - x*), (2.30), batched: (N, n) -> (N,)."""
     e = x if center is None else x - center
-    return np.einsum("...i,ij,...j->...", e, P, e)
+    # one GEMM, then the row sums: the 3-operand einsum is a naive loop (8x
+    # slower on (5000, 5) rows; the Monte-Carlo calls this every observation)
+    return np.einsum("...i,...i->...", e @ P, e)
 
 
 def projection_shape(P: Array, eta: float, axes: tuple[int, ...]) -> Array:
