@@ -1476,10 +1476,7 @@ class Compute:
                 return np.full(len(trace.t), np.nan)
             x = x[:, cols]
             x_t = None if x_t is None else x_t[:, cols]
-        if x_t is None:
-            return level_values(d.P, x) / d.eta
-        e = x - x_t
-        return np.einsum("ki,ij,kj->k", e, d.P, e) / d.eta
+        return level_values(d.P, x, x_t) / d.eta
 
     def plot_data(self, trace: Trace) -> TracePlots:
         """The series of the time plots of ``trace`` (SI units)."""

@@ -26,7 +26,7 @@ __all__ = ["enlarge", "nesting_margin", "optimize_uod", "vdot"]
 
 def vdot(loop: ClosedLoop, P: Array, x: Array, w: Array | None = None) -> Array:
     """V'(x) = 2 x^T P f(x) on the nonlinear loop, batched (Alg. 3.2.1 line 9)."""
-    return 2.0 * np.einsum("ni,ij,nj->n", x, P, loop.rhs(x, w))
+    return 2.0 * np.einsum("ni,ni->n", x @ P, loop.rhs(x, w))  # one GEMM
 
 
 def nesting_margin(P_in: Array, eta_in: float, P_out: Array, eta_out: float) -> float:
