@@ -35,6 +35,7 @@ __all__ = [
     "set_client",
     "use",
     "worker_count",
+    "worker_environ",
 ]
 
 CONNECT_TIMEOUT_S = 10.0
@@ -82,6 +83,7 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
     """
     import logging
 
+    import dask
     from distributed import Client as _Client
     from distributed import LocalCluster
 
@@ -92,15 +94,16 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
         if int(n_workers) < 1:
             raise ValueError(f"n_workers = {n_workers}: must be >= 1")
         try:
-            cluster = LocalCluster(
-                n_workers=int(n_workers),
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=":0",  # a free port (the scheduler's http server)
-                worker_dashboard_address=None,
-                silence_logs=logging.CRITICAL,
-            )
+            with dask.config.set({PRE_SPAWN: worker_environ()}):
+                cluster = LocalCluster(
+                    n_workers=int(n_workers),
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=":0",  # a free port (the scheduler's http)
+                    worker_dashboard_address=None,
+                    silence_logs=logging.CRITICAL,
+                )
         except Exception as err:  # noqa: BLE001 - reported in one line
             raise ClusterError(
                 f"could not start a local dask cluster ({type(err).__name__}: {err})"
@@ -122,6 +125,29 @@ def connect(scheduler: str | None = None, n_workers: int = 2) -> Client:
             f"--scheduler {address}: no dask scheduler reachable within "
             f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__})"
         ) from err
+
+
+PRE_SPAWN = "distributed.nanny.pre-spawn-environ"
+"""The dask setting whose variables a nanny sets before it spawns its worker."""
+
+
+def worker_environ() -> dict[str, Any]:
+    """dask's pre-spawn environment for a LocalCluster's workers, without
+    ``MALLOC_TRIM_THRESHOLD_`` (dask sets 65536).
+
+    Setting glibc's trim threshold at all also fixes its mmap threshold at
+    128 KiB, so every batch array above it (a (5000, 5) state block is 200 KB)
+    is a fresh mmap, page-faulted in and unmapped again: the exact-actuator
+    Monte-Carlo of 5000 pendulum runs took 4.9-5.0 s of CPU in such a worker
+    against 1.7-1.8 s with glibc's own (dynamic) thresholds (docs/decisions.md
+    §14.12). The thread limits (OMP/MKL/OPENBLAS = 1) stay.
+    """
+    import dask
+    import distributed  # noqa: F401 - registers the distributed.* settings
+
+    env = dict(dask.config.get(PRE_SPAWN, default={}) or {})
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
+    return env
 
 
 _ADDRESS = re.compile(r"^(?:tcp://)?(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")

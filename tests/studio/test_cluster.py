@@ -234,3 +234,19 @@ def test_batch_parts_stay_on_the_batch_lane(client):
     with cluster.use(client):
         spread = {str(g[0]) for g in map_parts(where, [np.arange(2)] * 4)}
     assert spread == {a, b}
+
+
+def _worker_environ() -> tuple[str | None, str | None]:
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS")
+
+
+def test_local_workers_keep_glibcs_own_malloc_thresholds(client):
+    # dask's default MALLOC_TRIM_THRESHOLD_=65536 pins glibc's mmap threshold at
+    # 128 KiB: the Monte-Carlo of 5000 runs then cost 3x the CPU (§14.12)
+    assert "MALLOC_TRIM_THRESHOLD_" not in cluster.worker_environ()
+    assert cluster.worker_environ()["OMP_NUM_THREADS"] == 1
+    seen = client.run(_worker_environ)
+    assert len(seen) == 2
+    assert all(v == (None, "1") for v in seen.values()), seen
