@@ -108,11 +108,21 @@ class SectorBlending:
         """mu_{k,1} (weight of the first vertex value), (2.11): (N, p)."""
         lo, inv, flat, zlo, zhi = self._consts
         z = np.asarray(z)
-        # np.minimum(np.maximum(.)) is np.clip's definition without its call overhead
-        zc = np.minimum(np.maximum(z if z.ndim == 2 else np.atleast_2d(z), zlo), zhi)
-        th = self.plant.theta(zc)
-        mu_max = np.minimum(np.maximum((th - lo) * inv + flat, 0.0), 1.0)
-        return mu_max if self.order == "max-first" else 1.0 - mu_max
+        z = z if z.ndim == 2 else np.atleast_2d(z)
+        # np.clip's definition column by column into a (q, N) array (a (q,)
+        # row broadcast over C-order (N, q) rows is ~3x slower), passed on as
+        # its (N, q) transpose
+        zc = np.empty((z.shape[1], z.shape[0]))
+        for j in range(z.shape[1]):
+            np.maximum(z[:, j], zlo[j], out=zc[j])
+            np.minimum(zc[j], zhi[j], out=zc[j])
+        mu = self.plant.theta(zc.T)  # a fresh array: (th - lo) inv + flat in place
+        mu -= lo
+        mu *= inv
+        mu += flat
+        np.maximum(mu, 0.0, out=mu)
+        np.minimum(mu, 1.0, out=mu)
+        return mu if self.order == "max-first" else 1.0 - mu
 
     def blend(self, z: Array, G: Array) -> Array:
         """sum_i h_i(z) G_i without forming h: (N, r, ...) -> (N, ...).
@@ -126,8 +136,11 @@ class SectorBlending:
         extra = (1,) * len(tail)
         for k in range(mu1.shape[1]):
             G = G.reshape(N, -1, 2, *tail)
-            a = mu1[:, k].reshape(N, 1, *extra)
-            G = G[:, :, 1] + a * (G[:, :, 0] - G[:, :, 1])
+            lo = G[:, :, 1]
+            d = np.subtract(G[:, :, 0], lo)  # lo + a (G_0 - lo), one temporary
+            d *= mu1[:, k].reshape(N, 1, *extra)
+            d += lo
+            G = d
         return G.reshape(N, *tail)
 
     def weights(self, z: Array) -> Array:

@@ -492,21 +492,25 @@ class _ExactActuator:
         """
         loop, n = self.loop, self.n
         v = loop.command(y, w)
-        umax = loop.u_max
         out = np.empty_like(y)
-        d = out[:, n:]
-        np.maximum(v, -umax, out=d)
-        np.minimum(d, umax, out=d)  # = np.clip(v, -u_max, u_max)
-        d -= y[:, n:]
-        d *= self.tau
-        cls = (v > umax).view(np.int8) - (v < -umax).view(np.int8)
-        if self.rate is not None:
-            rate = self.rate
-            hi, lo = d > rate, d < -rate
-            cls[hi] = 3
-            cls[lo] = -3
-            np.minimum(d, rate, out=d)
-            np.maximum(d, -rate, out=d)
+        cls = np.empty(v.shape, np.int8)
+        # input by input on 1-D columns: numpy's ops over (N, m) rows with a
+        # (m,) row broadcast run several times slower
+        for c in range(self.m):
+            vc, umax = v[:, c], float(loop.u_max[c])
+            d = np.maximum(vc, -umax)  # contiguous, written to out once
+            np.minimum(d, umax, out=d)  # = np.clip(v, -u_max, u_max)
+            d -= y[:, n + c]
+            d *= self.tau[c]
+            k = cls[:, c]
+            np.subtract((vc > umax).view(np.int8), (vc < -umax).view(np.int8), out=k)
+            if self.rate is not None:
+                rate = float(self.rate[c])
+                np.copyto(k, 3, where=d > rate)
+                np.copyto(k, -3, where=d < -rate)
+                np.minimum(d, rate, out=d)
+                np.maximum(d, -rate, out=d)
+            out[:, n + c] = d
         out[:, :n] = loop.plant_field(y[:, :n], y[:, n:], w)
         return out, cls
 
