@@ -267,6 +267,30 @@ def main() -> None:
         f"10 ms, 2 processes): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
         f"{counts['violations']} violations"
     )
+    # the same on the path the studio and the CLI take: a LocalCluster of two
+    # worker processes (started and warmed first, not timed)
+    from tsstudio import cluster
+
+    client = cluster.connect(n_workers=2)
+    try:
+        with cluster.use(client):
+            monte_carlo(
+                loop, P, 1.0, 200, 1.0, syn.model.A, syn.model.B,
+                np.random.default_rng(1), eta0=1.0, alpha=spec.alpha,
+            )
+            t0 = time.perf_counter()
+            counts, _ = monte_carlo(
+                loop, P, 1.0, runs, 10.0, syn.model.A, syn.model.B,
+                np.random.default_rng(0), eta0=1.0, alpha=spec.alpha,
+            )
+            s = (time.perf_counter() - t0) * scale
+    finally:
+        cluster.close(client)
+    print(
+        f"  verify.monte_carlo on a LocalCluster (2 workers, the studio's and the "
+        f"CLI's path): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
+        f"{counts['violations']} violations"
+    )
     t0 = time.perf_counter()
     design = synthesize(spec)
     s = time.perf_counter() - t0
