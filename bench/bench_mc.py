@@ -14,6 +14,9 @@ Prints, in one run, the wall time of each integration path and its ratios
   and scaled to 1e4;
 * sampled, dt = 10 ms: command held per step (the digital loop, a different
   loop);
+* the verification's own Monte-Carlo (``verify.monte_carlo``, its claims
+  observed every 10 ms) on the same runs: on forked processes, and on a
+  LocalCluster of 2 workers (the studio's path);
 * ``synthesize(get_preset("pendulum/exp-1").spec)`` wall to wall (its 1000
   Monte-Carlo runs included).
 
@@ -267,8 +270,9 @@ def main() -> None:
         f"10 ms, 2 processes): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
         f"{counts['violations']} violations"
     )
-    # the same on the path the studio and the CLI take: a LocalCluster of two
-    # worker processes (started and warmed first, not timed)
+    # the same on the studio's path (and the CLI's with --scheduler local, its
+    # sweeps by default): a LocalCluster of two worker processes (started and
+    # warmed first, not timed)
     from tsstudio import cluster
 
     client = cluster.connect(n_workers=2)
@@ -287,8 +291,8 @@ def main() -> None:
     finally:
         cluster.close(client)
     print(
-        f"  verify.monte_carlo on a LocalCluster (2 workers, the studio's and the "
-        f"CLI's path): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
+        f"  verify.monte_carlo on a LocalCluster (2 workers, the studio's "
+        f"path): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
         f"{counts['violations']} violations"
     )
     t0 = time.perf_counter()
