@@ -20,6 +20,11 @@ the idle round trip p95 < 300 ms):
     python bench/bench_load.py --eight      (N = 4, then N = 8)
     python bench/bench_load.py --clients 2 --mc-runs 300 --workers 2
 
+The clients' pages are left until this bench's Chromium is idle (< 0.2
+cores over a second) before anything is timed: freshly opened pages keep
+software WebGL busy for tens of seconds, the harness's start, not the studio's
+serving; the wait is printed.
+
 With W worker processes the jobs run W at a time, first come first served; a
 job that finds idle workers spreads its verification's batches over them.
 """
@@ -161,6 +166,29 @@ def _quantiles(xs: list[float]) -> str:
     )
 
 
+SETTLED_CORES = 0.2
+"""The browsers count as settled below this many cores of CPU over a second."""
+
+
+def _settle(cpu_by_group: object, timeout: float = 120.0) -> tuple[float, float]:
+    """Wait until this bench's Chromium is idle: (seconds waited, its cores in
+    the last second). Freshly opened pages keep software WebGL busy for tens of
+    seconds (4 pages: 1.4-1.7 cores 8-14 s after opening, 0.1 core after 40 s),
+    which is the harness's start, not the studio's serving."""
+    t0 = time.perf_counter()
+    while True:
+        a = cpu_by_group()  # type: ignore[operator]
+        time.sleep(1.0)
+        b = cpu_by_group()  # type: ignore[operator]
+        cores = sum(
+            cpu - a[pid][1]
+            for pid, (group, cpu) in b.items()
+            if group == "chromium" and pid in a
+        )
+        if cores < SETTLED_CORES or time.perf_counter() - t0 > timeout:
+            return time.perf_counter() - t0, cores
+
+
 def _wait(timed: list[Timed], timeout: float = 1800.0) -> None:
     end = time.monotonic() + timeout
     while any(t.done is None for t in timed):
@@ -241,6 +269,11 @@ def main() -> None:
             _say(f"idle round trip, nothing running: {_quantiles(alone)}")
 
             pages = [_open(br, st, "Design") for _ in range(max(sizes))]
+            waited, cores = _settle(_cpu_by_group)
+            _say(
+                f"browsers settled after {waited:.1f} s (Chromium {cores:.2f} cores "
+                f"over the last second; goal < {SETTLED_CORES:g})"
+            )
             pg0, t_single = pages[0]
             for attempt in ("first (cold worker)", "single client"):
                 while t_single.ui.compute.jobs.busy():
