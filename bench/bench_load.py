@@ -14,7 +14,11 @@ the idle round trip p95 < 300 ms):
   flight once, ``jobs.Shared``), then each on its own design (the preset with
   its own Monte-Carlo seed: the same work, nothing shared);
 * the idle client's round trip alone and while the others synthesise
-  (p50 / p95 / max), timed inside the page (click to the message in the DOM).
+  (p50 / p95 / max), timed inside the page (click to the message in the DOM);
+* with ``--repeat K`` (default 3): the single-client time is the median of K
+  runs, each scenario runs K times, and a summary gives each repeat's worst
+  ratios and the idle round trips pooled over the repeats (a scenario's few
+  seconds hold only 5-15 trips, so one repeat's p95 is its maximum).
 
     python bench/bench_load.py              (N = 4)
     python bench/bench_load.py --eight      (N = 4, then N = 8)
@@ -216,6 +220,13 @@ def main() -> None:
         help="only the clients on the same design (not also each on its own)",
     )
     ap.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="single-client runs (their median is the baseline) and repeats of "
+        "each scenario (default 3)",
+    )
+    ap.add_argument(
         "--nice",
         type=int,
         default=None,
@@ -275,7 +286,15 @@ def main() -> None:
                 f"over the last second; goal < {SETTLED_CORES:g})"
             )
             pg0, t_single = pages[0]
-            for attempt in ("first (cold worker)", "single client"):
+            base: dict[str, list[float]] = {
+                "on_proof": [],
+                "on_verified": [],
+                "done": [],
+            }
+            attempts = ["first (cold worker)"] + [
+                f"single client {k + 1}" for k in range(max(1, args.repeat))
+            ]
+            for attempt in attempts:
                 while t_single.ui.compute.jobs.busy():
                     time.sleep(0.01)
                 t_single.pressed = t_single.done = None
@@ -295,15 +314,32 @@ def main() -> None:
                     f"{browser_s:.2f} s from Playwright's click "
                     f"({t_single.verdict}, det Q = {t_single.det_q:.6g})"
                 )
-            single, ref_q = t_single.seconds, t_single.det_q
-            single_of = {k: t_single.stage(k) for k in ("on_proof", "on_verified")}
+                if attempt != attempts[0]:
+                    for key in ("on_proof", "on_verified"):
+                        base[key].append(t_single.stage(key))
+                    base["done"].append(t_single.seconds)
+            ref_q = t_single.det_q
+            single = statistics.median(base["done"])
+            single_of = {
+                k: statistics.median(base[k]) for k in ("on_proof", "on_verified")
+            }
+            _say(
+                f"single-client baseline (median of {len(base['done'])}): the proof's "
+                f"verdict {single_of['on_proof']:.2f} s, final verdict "
+                f"{single_of['on_verified']:.2f} s, job done {single:.2f} s"
+            )
 
+            summary: dict[tuple[int, str], dict[str, list]] = {}
             scenarios = [("the same design (a class on one preset)", False)]
             if not args.same_only:
                 scenarios.append(("each its own design (its own seed)", True))
-            for n, (what_run, distinct) in (
-                (n, sc) for n in sizes for sc in scenarios
+            for n, (what_run, distinct), r in (
+                (n, sc, r)
+                for n in sizes
+                for sc in scenarios
+                for r in range(max(1, args.repeat))
             ):
+                key_run = (n, what_run)
                 group = pages[:n]
                 for i, (_, t) in enumerate(group):
                     with t.ui.session.lock:  # type: ignore[attr-defined]
@@ -337,7 +373,10 @@ def main() -> None:
                 _say_cpu(cpu0, _cpu_by_group(), wall, f"{n} clients")
                 times = sorted(t.seconds for _, t in group)
                 same = all(t.det_q == ref_q for _, t in group)
-                _say(f"\n{n} clients pressing Run at once, {what_run}:")
+                _say(
+                    f"\n{n} clients pressing Run at once, {what_run} "
+                    f"(repeat {r + 1} of {max(1, args.repeat)}):"
+                )
                 for i, (_, t) in enumerate(group):
                     _say(
                         f"  client {i + 1}: the proof's verdict "
@@ -348,15 +387,20 @@ def main() -> None:
                         f"job done {t.seconds:6.2f} s (ratio "
                         f"{t.seconds / single:5.2f}) ({t.verdict})"
                     )
+                pooled = summary.setdefault(key_run, {"trips": [], "worst": []})
+                worsts = []
                 for key, what in (
                     ("on_proof", "the proof's verdict"),
                     ("on_verified", "final verdict"),
                 ):
                     worst_k = max(t.stage(key) for _, t in group) / single_of[key]
+                    worsts.append(worst_k)
                     _say(
                         f"  worst ratio, {what}: {worst_k:.2f} "
                         f"(goal <= {VERDICT_GOAL:g})"
                     )
+                pooled["worst"].append(tuple(worsts))
+                pooled["trips"].extend(trips)
                 worst = times[-1] / single
                 _say(
                     f"  worst ratio, job done: {worst:.2f}, mean "
@@ -367,6 +411,18 @@ def main() -> None:
                 _say(
                     f"  idle round trip meanwhile: {_quantiles(trips)} "
                     f"(goal p95 < {1e3 * ROUND_TRIP_GOAL_S:.0f} ms)"
+                )
+            _say("\nover the repeats (each ratio against the single-client median):")
+            for (n, what_run), pooled in summary.items():
+                proof = [w[0] for w in pooled["worst"]]
+                final = [w[1] for w in pooled["worst"]]
+                _say(
+                    f"  {n} clients, {what_run}: worst ratio per repeat, the "
+                    f"proof's verdict {', '.join(f'{v:.2f}' for v in proof)}; final "
+                    f"verdict {', '.join(f'{v:.2f}' for v in final)} (goal <= "
+                    f"{VERDICT_GOAL:g}); the idle round trip over all repeats: "
+                    f"{_quantiles(pooled['trips'])} (goal p95 < "
+                    f"{1e3 * ROUND_TRIP_GOAL_S:.0f} ms)"
                 )
             br.close()
     finally:
