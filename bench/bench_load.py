@@ -177,7 +177,7 @@ SETTLED_CORES = 0.2
 def _settle(cpu_by_group: object, timeout: float = 120.0) -> tuple[float, float]:
     """Wait until this bench's Chromium is idle: (seconds waited, its cores in
     the last second). Freshly opened pages keep software WebGL busy for tens of
-    seconds (4 pages: 1.4-1.7 cores 8-14 s after opening, 0.1 core after 40 s),
+    seconds (4 pages: 1.6-1.8 cores 8-14 s after opening, 0.1 core after 40 s),
     which is the harness's start, not the studio's serving."""
     t0 = time.perf_counter()
     while True:

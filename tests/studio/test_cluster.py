@@ -245,8 +245,12 @@ def _worker_environ() -> tuple[str | None, str | None]:
 def test_local_workers_keep_glibcs_own_malloc_thresholds(client):
     # dask's default MALLOC_TRIM_THRESHOLD_=65536 pins glibc's mmap threshold at
     # 128 KiB: the Monte-Carlo of 5000 runs then cost 3x the CPU (§14.12)
+    import os
+
     assert "MALLOC_TRIM_THRESHOLD_" not in cluster.worker_environ()
     assert cluster.worker_environ()["OMP_NUM_THREADS"] == 1
     seen = client.run(_worker_environ)
     assert len(seen) == 2
-    assert all(v == (None, "1") for v in seen.values()), seen
+    # not set by dask: absent, or what this process exports (inherited)
+    inherited = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    assert all(v == (inherited, "1") for v in seen.values()), seen
