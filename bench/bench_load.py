@@ -71,10 +71,16 @@ ENABLED_JS = """
   .some(b => b.textContent.trim() === label && !b.disabled)
 """
 
-CLICK_JS = """
-(label) => [...document.querySelectorAll('button')]
-  .find(b => b.textContent.trim() === label).click()
+CLICK_AT_JS = """
+([label, at]) => { setTimeout(() => [...document.querySelectorAll('button')]
+  .find(b => b.textContent.trim() === label).click(), Math.max(0, at - Date.now())); }
 """
+"""Click at the epoch time ``at`` (ms; every page shares the system clock), not
+now: the clients press Run at once, not one Playwright round trip after another
+(those took up to ~0.5 s for four busy pages)."""
+
+CLICK_LEAD_S = 0.5
+"""How far ahead the clicks are scheduled (more than the evaluates take)."""
 
 
 class Timed:
@@ -354,10 +360,13 @@ def main() -> None:
                     pg.wait_for_function(  # type: ignore[attr-defined]
                         ENABLED_JS, arg="Run synthesis", polling=100
                     )
+                at_ms = (time.time() + CLICK_LEAD_S) * 1e3
                 for pg, _ in group:
-                    pg.evaluate(CLICK_JS, "Run synthesis")  # type: ignore[attr-defined]
+                    pg.evaluate(CLICK_AT_JS, ["Run synthesis", at_ms])  # type: ignore[attr-defined]
                 while any(t.pressed is None for _, t in group):  # clicks arrived
                     time.sleep(0.005)
+                arrived = [t.pressed for _, t in group]
+                spread = max(arrived) - min(arrived)  # type: ignore[type-var, operator]
                 cpu0, wall0 = _cpu_by_group(), time.perf_counter()
                 trips: list[float] = []
                 k = 0
@@ -375,7 +384,8 @@ def main() -> None:
                 same = all(t.det_q == ref_q for _, t in group)
                 _say(
                     f"\n{n} clients pressing Run at once, {what_run} "
-                    f"(repeat {r + 1} of {max(1, args.repeat)}):"
+                    f"(repeat {r + 1} of {max(1, args.repeat)}; the clicks "
+                    f"arrived within {1e3 * spread:.0f} ms):"
                 )
                 for i, (_, t) in enumerate(group):
                     _say(
