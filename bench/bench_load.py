@@ -18,7 +18,7 @@ the idle round trip p95 < 300 ms):
 * with ``--repeat K`` (default 3): the single-client time is the median of K
   runs, each scenario runs K times, and a summary gives each repeat's worst
   ratios and the idle round trips pooled over the repeats (a scenario's few
-  seconds hold only 5-15 trips, so one repeat's p95 is its maximum).
+  seconds hold only 5-22 trips, so one repeat's p95 is about its maximum).
 
     python bench/bench_load.py              (N = 4)
     python bench/bench_load.py --eight      (N = 4, then N = 8)
@@ -76,8 +76,9 @@ CLICK_AT_JS = """
   .find(b => b.textContent.trim() === label).click(), Math.max(0, at - Date.now())); }
 """
 """Click at the epoch time ``at`` (ms; every page shares the system clock), not
-now: the clients press Run at once, not one Playwright round trip after another
-(those took up to ~0.5 s for four busy pages)."""
+now: every page is told first, then they all click at that moment, rather than
+one Playwright round trip after another; busy pages still fire late, so each
+scenario prints how far apart the clicks reached the server."""
 
 CLICK_LEAD_S = 0.5
 """How far ahead the clicks are scheduled (more than the evaluates take)."""
@@ -180,21 +181,18 @@ SETTLED_CORES = 0.2
 """The browsers count as settled below this many cores of CPU over a second."""
 
 
-def _settle(cpu_by_group: object, timeout: float = 120.0) -> tuple[float, float]:
+def _settle(timeout: float = 120.0) -> tuple[float, float]:
     """Wait until this bench's Chromium is idle: (seconds waited, its cores in
     the last second). Freshly opened pages keep software WebGL busy for tens of
     seconds (4 pages: 1.6-1.8 cores 8-14 s after opening, 0.1 core after 40 s),
     which is the harness's start, not the studio's serving."""
+    from bench.bench_studio import _cpu_by_group, _cpu_used
+
     t0 = time.perf_counter()
     while True:
-        a = cpu_by_group()  # type: ignore[operator]
+        a = _cpu_by_group()
         time.sleep(1.0)
-        b = cpu_by_group()  # type: ignore[operator]
-        cores = sum(
-            cpu - a[pid][1]
-            for pid, (group, cpu) in b.items()
-            if group == "chromium" and pid in a
-        )
+        cores = _cpu_used(a, _cpu_by_group())["chromium"]
         if cores < SETTLED_CORES or time.perf_counter() - t0 > timeout:
             return time.perf_counter() - t0, cores
 
@@ -286,7 +284,7 @@ def main() -> None:
             _say(f"idle round trip, nothing running: {_quantiles(alone)}")
 
             pages = [_open(br, st, "Design") for _ in range(max(sizes))]
-            waited, cores = _settle(_cpu_by_group)
+            waited, cores = _settle()
             _say(
                 f"browsers settled after {waited:.1f} s (Chromium {cores:.2f} cores "
                 f"over the last second; goal < {SETTLED_CORES:g})"

@@ -259,42 +259,37 @@ def main() -> None:
     )
     # the verification's own Monte-Carlo: the same runs with its claims (V never
     # increases, the decay inside the LMI level) observed every 10 ms
-    t0 = time.perf_counter()
-    counts, _ = monte_carlo(
-        loop, P, 1.0, runs, 10.0, syn.model.A, syn.model.B, np.random.default_rng(0),
-        eta0=1.0, alpha=spec.alpha,
-    )
-    s = (time.perf_counter() - t0) * scale
-    print(
-        f"  verify.monte_carlo ({runs} runs of 10 s, the claims observed every "
-        f"10 ms, 2 processes): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
-        f"{counts['violations']} violations"
-    )
-    # the same on the studio's path (and the CLI's with --scheduler local, its
-    # sweeps by default): a LocalCluster of two worker processes (started and
-    # warmed first, not timed)
+    def verification_mc(n: int, t_end: float, seed: int) -> tuple[float, int]:
+        t0 = time.perf_counter()
+        counts, _ = monte_carlo(
+            loop, P, 1.0, n, t_end, syn.model.A, syn.model.B,
+            np.random.default_rng(seed), eta0=1.0, alpha=spec.alpha,
+        )
+        return (time.perf_counter() - t0) * scale, counts["violations"]
+
+    # on forked processes, then on the studio's path (and the CLI's with
+    # --scheduler local, its sweeps by default): a LocalCluster of two worker
+    # processes, started and warmed first (not timed)
     from tsstudio import cluster
 
-    client = cluster.connect(n_workers=2)
-    try:
-        with cluster.use(client):
-            monte_carlo(
-                loop, P, 1.0, 200, 1.0, syn.model.A, syn.model.B,
-                np.random.default_rng(1), eta0=1.0, alpha=spec.alpha,
-            )
-            t0 = time.perf_counter()
-            counts, _ = monte_carlo(
-                loop, P, 1.0, runs, 10.0, syn.model.A, syn.model.B,
-                np.random.default_rng(0), eta0=1.0, alpha=spec.alpha,
-            )
-            s = (time.perf_counter() - t0) * scale
-    finally:
-        cluster.close(client)
-    print(
-        f"  verify.monte_carlo on a LocalCluster (2 workers, the studio's "
-        f"path): {s:5.2f} s per 1e4  ratio to goal {s / GOAL_S:5.2f}; "
-        f"{counts['violations']} violations"
-    )
+    for label, local in (
+        ("2 processes", False),
+        ("a LocalCluster of 2 workers (the studio's path)", True),
+    ):
+        client = cluster.connect(n_workers=2) if local else None
+        try:
+            with cluster.use(client):
+                if client is not None:
+                    verification_mc(200, 1.0, 1)  # the workers' imports
+                s, violations = verification_mc(runs, 10.0, 0)
+        finally:
+            if client is not None:
+                cluster.close(client)
+        print(
+            f"  verify.monte_carlo ({runs} runs of 10 s, the claims observed every "
+            f"10 ms, {label}): {s:5.2f} s per 1e4  ratio to goal "
+            f"{s / GOAL_S:5.2f}; {violations} violations"
+        )
     t0 = time.perf_counter()
     design = synthesize(spec)
     s = time.perf_counter() - t0

@@ -249,18 +249,25 @@ def _cpu_by_group() -> dict[int, tuple[str, float]]:
     return out
 
 
+def _cpu_used(
+    before: dict[int, tuple[str, float]], after: dict[int, tuple[str, float]]
+) -> dict[str, float]:
+    """CPU seconds per group between two ``_cpu_by_group`` snapshots (a process
+    that ended in between is not counted; one that started counts from 0)."""
+    used = {"chromium": 0.0, "server": 0.0, "workers": 0.0, "other": 0.0}
+    for pid, (group, cpu) in after.items():
+        used[group] += cpu - before.get(pid, (group, 0.0))[1]
+    return used
+
+
 def _say_cpu(
     before: dict[int, tuple[str, float]],
     after: dict[int, tuple[str, float]],
     wall: float,
     label: str = "",
 ) -> None:
-    """Print where the cores went over ``wall`` seconds (a process that ended in
-    between is not counted; one that started counts from 0)."""
-    used = {"chromium": 0.0, "server": 0.0, "workers": 0.0, "other": 0.0}
-    for pid, (group, cpu) in after.items():
-        used[group] += cpu - before.get(pid, (group, 0.0))[1]
-    parts = ", ".join(f"{k} {v:.2f}" for k, v in used.items())
+    """Print where the cores went over ``wall`` seconds (``_cpu_used``)."""
+    parts = ", ".join(f"{k} {v:.2f}" for k, v in _cpu_used(before, after).items())
     print(
         f"  CPU s over {label + ': ' if label else ''}{wall:.2f} s wall "
         f"({2 * wall:.2f} core-s on 2 cores): {parts}"
