@@ -60,6 +60,15 @@ DEPTH = 5
 """Its refinement levels below the observation step: the finest sub-step dt / 4^5
 (9.8 us at the pendulum's 10 ms; with 4 levels, 39 us, a rate-limit kink left
 2.6e-6 of V(0) on a two-input loop, docs/decisions.md §14.10)."""
+RICHARDSON = (SUB**4 - 1) / 64
+"""Richardson's test of a group of sub-steps (``_ExactActuator.advance``): the
+SUB sub-steps that redo a step rejected for its error estimate alone are kept
+when their end lies within this times the tolerance of that step's end. ETDRK4
+is of order 4, so their error is about 1 / (SUB^4 - 1) of the difference: about
+1/64 of the tolerance (1/16 put V 9.5e-7 of V(0) off LSODA on pendulum exp-1,
+docs/decisions.md §14.13)."""
+ROUGH, KINK = 1, 2
+"""Bits of a step's redo code: the error estimate too large; a mode switched."""
 SPANS = (1, SUB, SUB**2)
 """``simulate_batch``'s ``span``: observation steps per integration step."""
 ETOL = 3e-7
@@ -412,6 +421,9 @@ class _ExactActuator:
     whose embedded error estimate |y_4 - y_ETD2| exceeds ``etol`` times its
     size (the fast start of a run), is redone from the step's start in ``sub``
     sub-steps, recursively ``depth`` levels deep (finest step dt / sub^depth).
+    Sub-steps that redo a sub-step rejected for its estimate alone are kept
+    without their own estimates when they end within ``RICHARDSON`` x etol of
+    it (Richardson's test of the order-4 method, ``advance``).
     """
 
     def __init__(
@@ -515,7 +527,7 @@ class _ExactActuator:
         return out, cls
 
     def step(self, y, f0, c0, w, h, dense=0, level=None):  # noqa: ANN001, ANN201, PLR0913
-        """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo mask), and
+        """One ETDRK4 step of every row: (y1, f(y1), class(y1), redo code), and
         with ``dense`` = k > 1 the states at t0 + j h / k, j < k ((k - 1, N, n_hat)).
 
         ``level`` (N,) int: row i steps h / sub^level[i] (None: every row h).
@@ -584,11 +596,11 @@ class _ExactActuator:
                 return out
 
         one = c0.shape[1] == 1
-        bad = np.zeros(len(y), bool)
+        kink = np.zeros(len(y), bool)
 
         def rem(z: Array) -> Array:
             fz, cz = self.field(z, w)
-            bad[:] |= (cz[:, 0] != c0[:, 0]) if one else np.any(cz != c0, axis=1)
+            kink[:] |= (cz[:, 0] != c0[:, 0]) if one else np.any(cz != c0, axis=1)
             fz -= mm(z, "LT")
             return fz
 
@@ -603,34 +615,37 @@ class _ExactActuator:
         yn = yE + mm(N0, "b1") + mm(Nc, "b4") + mm(Nd, "b5")
         low = yE + mm(N0, "l1") + mm(Nc, "l4")  # ETD2: the error estimate
         fn, cn = self.field(yn, w)
-        bad |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
+        kink |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
         size0 = self._size(y)
-        bad |= self._rejects(yn, low, size0)
+        rough = self._rejects(yn, low, size0)
         if not dense:
-            return yn, fn, cn, bad
+            return yn, fn, cn, _redo_code(kink, rough)
         # the states inside the step, each held to the same error estimate
         mids = np.empty((dense - 1, *y.shape))
         for j in range(dense - 1):
             yEt = mm(y, "E", j)
             mids[j] = yEt + mm(N0, "b1", j) + mm(Nc, "b4", j) + mm(Nd, "b5", j)
             est = yEt + mm(N0, "l1", j) + mm(Nc, "l4", j)
-            bad |= self._rejects(mids[j], est, size0)
-        return yn, fn, cn, bad, mids
+            rough |= self._rejects(mids[j], est, size0)
+        return yn, fn, cn, _redo_code(kink, rough), mids
 
     def _size(self, y: Array) -> Array:
         """Each row's size for ``_rejects``: its largest entry, or its squared
         ``weight`` norm."""
         return _row_max_abs(y) if self.chol is None else _row_sq(y @ self.chol)
 
-    def _rejects(self, y1: Array, low: Array, size0: Array) -> Array:
+    def _rejects(
+        self, y1: Array, low: Array, size0: Array, factor: float = 1.0
+    ) -> Array:
         """Rows whose error estimate |y1 - low| exceeds etol of their size (the
         largest entry, or the ``weight``'s norm, of the step's start, ``size0``
         from ``_size``, and of y1)."""
+        tol = self.etol * factor
         if self.chol is None:
             scale = size0 + _row_max_abs(y1)
-            return ~(_row_max_abs(y1 - low) <= self.etol * scale)
+            return ~(_row_max_abs(y1 - low) <= tol * scale)
         size = np.maximum(size0, _row_sq(y1 @ self.chol))
-        return ~(_row_sq((y1 - low) @ self.chol) <= self.etol**2 * size)
+        return ~(_row_sq((y1 - low) @ self.chol) <= tol**2 * size)
 
     def advance(self, y, f0, c0, w, h=None, depth=None, marks=0):  # noqa: ANN001, ANN201, PLR0913
         """One step h (default dt) of every row: (y1, f(y1), class(y1), mids),
@@ -649,16 +664,24 @@ class _ExactActuator:
         the loop is autonomous, so the coefficients depend on the step only).
         Per row this is the depth-first order: a rejected sub-step goes one
         level down, an accepted one that completes its parent's goes back up.
+
+        A sub-step rejected for its error estimate alone (no kink) opens a
+        group: its ``sub`` sub-steps are kept without their own estimates (a
+        kink in one still refines it) if their end lies within ``RICHARDSON`` x
+        etol of the rejected sub-step's end. ETDRK4 is of order 4, so their
+        error is about 1 / (sub^4 - 1) of that difference: below etol / 64. If
+        not, the row goes back to the group's start and takes the sub-steps on
+        their own estimates, as without groups (docs/decisions.md §14.13).
         """
         h = self.dt if h is None else h
         depth = self.depth if depth is None else depth
         sub = self.sub
         out = self.step(y, f0, c0, w, h, dense=marks)
-        y1, f1, c1, redo = out[:4]
+        y1, f1, c1 = out[:3]
         mids = out[4] if marks else None
         # the start, not the end: a long step can blow up where its sub-steps
         # do not (a far start across the rate-limited ramp, at span 16)
-        redo &= _row_max_abs(y) < DIVERGED
+        redo = (out[3] != 0) & (_row_max_abs(y) < DIVERGED)
         if depth == 0 or not redo.any():
             return y1, f1, c1, mids
         idx = np.flatnonzero(redo)
@@ -672,14 +695,31 @@ class _ExactActuator:
             raise ValueError(f"marks = {marks}: must be sub^k <= sub^depth")
         level = np.full(len(idx), first, np.int64)
         todo = np.ones(len(idx), bool)
+        # a sub-step rejected for its error estimate alone opens a group: its
+        # sub sub-steps are kept without their own estimates (kinks still
+        # refine) if at its end they agree with it (Richardson); else the row
+        # goes back to the group's start and steps them on their own estimates
+        group = np.full(len(idx), -1, np.int64)  # the group's level, -1: none
+        g_end = np.zeros(len(idx), np.int64)
+        g_at = np.zeros(len(idx), np.int64)
+        g_ref, g_y, g_f, g_c = (np.empty_like(a) for a in (ys, ys, fs, cs))
         while todo.any():
             # every unfinished row one sub-step at its own level, in one call
             sel = np.flatnonzero(todo)
             lv = level[sel]
             wsel = None if ws is None else ws[sel]
-            y2, f2, c2, bad = self.step(ys[sel], fs[sel], cs[sel], wsel, h, level=lv)
+            y2, f2, c2, code = self.step(ys[sel], fs[sel], cs[sel], wsel, h, level=lv)
+            rough = code == ROUGH
+            bad = ((code & KINK) != 0) | (rough & (group[sel] != lv))
             bad &= _row_max_abs(ys[sel]) < DIVERGED
             bad[lv == depth] = False
+            # (not above the finest level: its sub-steps are kept anyway)
+            opens = bad & rough & (group[sel] < 0) & (lv + 1 < depth)
+            if opens.any():
+                o = sel[opens]
+                group[o] = lv[opens] + 1
+                g_at[o], g_end[o] = at[o], at[o] + unit // sub ** lv[opens]
+                g_ref[o], g_y[o], g_f[o], g_c[o] = y2[opens], ys[o], fs[o], cs[o]
             ok = sel[~bad]
             ys[ok], fs[ok], cs[ok] = y2[~bad], f2[~bad], c2[~bad]
             at[ok] += unit // sub ** level[ok]
@@ -687,6 +727,15 @@ class _ExactActuator:
             if marks:
                 done = ok[(at[ok] % (unit // marks) == 0) & (at[ok] < unit)]
                 mids[at[done] * marks // unit - 1, idx[done]] = ys[done]
+            ends = (group[ok] >= 0) & (at[ok] == g_end[ok])
+            if ends.any():
+                e = ok[ends]
+                far = self._rejects(ys[e], g_ref[e], self._size(g_y[e]), RICHARDSON)
+                back = e[far]
+                ys[back], fs[back], cs[back] = g_y[back], g_f[back], g_c[back]
+                at[back], level[back] = g_at[back], group[back]
+                group[e] = -1
+                ok = np.setdiff1d(ok, back, assume_unique=True)
             for _ in range(depth - first):  # completed parents: levels up
                 lo = level[ok]
                 up = ok[(lo > first) & (at[ok] % (unit // sub ** (lo - 1)) == 0)]
@@ -696,6 +745,13 @@ class _ExactActuator:
             todo[ok[at[ok] >= unit]] = False
         y1[idx], f1[idx], c1[idx] = ys, fs, cs
         return y1, f1, c1, mids
+
+
+def _redo_code(kink: Array, rough: Array) -> Array:
+    """Each row's redo code (uint8): ``KINK`` | ``ROUGH`` bits, 0 to keep."""
+    code = rough.astype(np.uint8)
+    code[kink] |= KINK
+    return code
 
 
 def span_depth(span: int) -> int:

@@ -6,6 +6,7 @@ from scipy.integrate import solve_ivp
 
 from tsstudio.ellipsoid import boundary_samples, level_values
 from tsstudio.presets import get_preset
+from tsstudio.sim import integrate
 from tsstudio.sim.integrate import (
     _ExactActuator,
     plant_step,
@@ -165,6 +166,36 @@ def test_the_verifications_setting_agrees_with_lsoda_at_every_step(exp1):
         finally:
             _ExactActuator.field = orig
     assert calls["span"] < 0.6 * calls["default"], calls
+
+
+def test_richardson_groups_keep_the_accuracy_with_fewer_evaluations(
+    exp1, monkeypatch
+):
+    """The verification's own setting (span 16, P's norm): the sub-steps that
+    redo a step rejected for its error estimate alone are kept when they end
+    within RICHARDSON x etol of it. V stays within 1e-6 of V(0) of LSODA at every
+    10 ms observation both with the groups and with every group redone on the
+    sub-steps' own estimates (RICHARDSON = 0: the way back to the group's start),
+    and the groups save field evaluations."""
+    _, loop, P, x0, dt, t, ref = exp1
+    calls = {"groups": 0, "redone": 0}
+    key = "groups"
+
+    def field(self, y, w, _orig=_ExactActuator.field):
+        calls[key] += len(y)
+        return _orig(self, y, w)
+
+    monkeypatch.setattr(_ExactActuator, "field", field)
+    states = {}
+    for key, factor in (("groups", integrate.RICHARDSON), ("redone", 0.0)):  # noqa: B007
+        monkeypatch.setattr(integrate, "RICHARDSON", factor)
+        ts, got, _ = _observed(loop, x0, dt, T_END, weight=P, span=16)
+        assert ts == pytest.approx(t)
+        err = _v_error(P, got, ref)
+        assert np.all(err < 1e-6), (key, err)
+        states[key] = got
+    assert calls["groups"] < 0.8 * calls["redone"], calls
+    assert np.max(np.abs(states["groups"] - states["redone"])) < 1e-5  # |u| to 16 V
 
 
 def test_a_long_step_that_blows_up_is_redone_not_kept(exp1):
