@@ -144,7 +144,7 @@ def profile(
                 s[0] += 1
                 s[1] += e_ - s_
                 s[2] += cpu * share
-                s[3] += int(np.sum(out[3][s_:e_]))
+                s[3] += int(np.count_nonzero(out[3][s_:e_]))  # a redo code
                 s[4] += fcpu * share
             return out
 
