@@ -60,8 +60,9 @@ DEPTH = 5
 """Its refinement levels below the observation step: the finest sub-step dt / 4^5
 (9.8 us at the pendulum's 10 ms; with 4 levels, 39 us, a rate-limit kink left
 2.6e-6 of V(0) on a two-input loop, docs/decisions.md §14.10)."""
-RICHARDSON = (SUB**4 - 1) / 64
-"""Richardson's test of a group of sub-steps (``_ExactActuator.advance``): the
+RICHARDSON: float | None = (SUB**4 - 1) / 64
+"""Richardson's test of a group of sub-steps (``_ExactActuator.advance``; None:
+no groups, every sub-step on its own estimate): the
 SUB sub-steps that redo a step rejected for its error estimate alone are kept
 when their end lies within this times the tolerance of that step's end. ETDRK4
 is of order 4, so their error is about 1 / (SUB^4 - 1) of the difference: about
@@ -715,7 +716,7 @@ class _ExactActuator:
             bad[lv == depth] = False
             # (not above the finest level: its sub-steps are kept anyway)
             opens = bad & rough & (group[sel] < 0) & (lv + 1 < depth)
-            if opens.any():
+            if RICHARDSON is not None and opens.any():
                 o = sel[opens]
                 group[o] = lv[opens] + 1
                 g_at[o], g_end[o] = at[o], at[o] + unit // sub ** lv[opens]

@@ -174,28 +174,35 @@ def test_richardson_groups_keep_the_accuracy_with_fewer_evaluations(
     """The verification's own setting (span 16, P's norm): the sub-steps that
     redo a step rejected for its error estimate alone are kept when they end
     within RICHARDSON x etol of it. V stays within 1e-6 of V(0) of LSODA at every
-    10 ms observation both with the groups and with every group redone on the
-    sub-steps' own estimates (RICHARDSON = 0: the way back to the group's start),
-    and the groups save field evaluations."""
+    10 ms observation with the groups; every group sent back (RICHARDSON = 0)
+    gives the states of no groups at all (None) up to round-off, so the way back
+    to a group's start leaves nothing of the discarded sub-steps; and the groups
+    need fewer field evaluations than no groups."""
     _, loop, P, x0, dt, t, ref = exp1
-    calls = {"groups": 0, "redone": 0}
-    key = "groups"
+    calls = {"groups": 0, "back": 0, "none": 0}
+    now = ["groups"]
 
     def field(self, y, w, _orig=_ExactActuator.field):
-        calls[key] += len(y)
+        calls[now[0]] += len(y)
         return _orig(self, y, w)
 
     monkeypatch.setattr(_ExactActuator, "field", field)
     states = {}
-    for key, factor in (("groups", integrate.RICHARDSON), ("redone", 0.0)):  # noqa: B007
+    for key, factor in (
+        ("groups", integrate.RICHARDSON),
+        ("back", 0.0),
+        ("none", None),
+    ):
+        now[0] = key
         monkeypatch.setattr(integrate, "RICHARDSON", factor)
         ts, got, _ = _observed(loop, x0, dt, T_END, weight=P, span=16)
         assert ts == pytest.approx(t)
         err = _v_error(P, got, ref)
         assert np.all(err < 1e-6), (key, err)
         states[key] = got
-    assert calls["groups"] < 0.8 * calls["redone"], calls
-    assert np.max(np.abs(states["groups"] - states["redone"])) < 1e-5  # |u| to 16 V
+    scale = np.max(np.abs(states["none"]))
+    assert np.max(np.abs(states["back"] - states["none"])) <= 1e-11 * scale
+    assert calls["groups"] < 0.95 * calls["none"] < calls["back"], calls
 
 
 def test_a_long_step_that_blows_up_is_redone_not_kept(exp1):
