@@ -61,13 +61,12 @@ DEPTH = 5
 (9.8 us at the pendulum's 10 ms; with 4 levels, 39 us, a rate-limit kink left
 2.6e-6 of V(0) on a two-input loop, docs/decisions.md §14.10)."""
 RICHARDSON: float | None = (SUB**4 - 1) / 64
-"""Richardson's test of a group of sub-steps (``_ExactActuator.advance``; None:
-no groups, every sub-step on its own estimate): the
+"""Richardson's test of a group of sub-steps (``_ExactActuator.advance``): the
 SUB sub-steps that redo a step rejected for its error estimate alone are kept
 when their end lies within this times the tolerance of that step's end. ETDRK4
 is of order 4, so their error is about 1 / (SUB^4 - 1) of the difference: about
 1/64 of the tolerance (1/16 put V 9.5e-7 of V(0) off LSODA on pendulum exp-1,
-docs/decisions.md §14.13)."""
+docs/decisions.md §14.13). None: no groups, every sub-step on its own estimate."""
 ROUGH, KINK = 1, 2
 """Bits of a step's redo code: the error estimate too large; a mode switched."""
 SPANS = (1, SUB, SUB**2)
