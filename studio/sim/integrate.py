@@ -598,9 +598,12 @@ class _ExactActuator:
         one = c0.shape[1] == 1
         kink = np.zeros(len(y), bool)
 
+        def switched(cz: Array) -> Array:
+            return (cz[:, 0] != c0[:, 0]) if one else np.any(cz != c0, axis=1)
+
         def rem(z: Array) -> Array:
             fz, cz = self.field(z, w)
-            kink[:] |= (cz[:, 0] != c0[:, 0]) if one else np.any(cz != c0, axis=1)
+            kink[:] |= switched(cz)
             fz -= mm(z, "LT")
             return fz
 
@@ -615,7 +618,7 @@ class _ExactActuator:
         yn = yE + mm(N0, "b1") + mm(Nc, "b4") + mm(Nd, "b5")
         low = yE + mm(N0, "l1") + mm(Nc, "l4")  # ETD2: the error estimate
         fn, cn = self.field(yn, w)
-        kink |= (cn[:, 0] != c0[:, 0]) if one else np.any(cn != c0, axis=1)
+        kink |= switched(cn)
         size0 = self._size(y)
         rough = self._rejects(yn, low, size0)
         if not dense:
@@ -700,8 +703,7 @@ class _ExactActuator:
         # refine) if at its end they agree with it (Richardson); else the row
         # goes back to the group's start and steps them on their own estimates
         group = np.full(len(idx), -1, np.int64)  # the group's level, -1: none
-        g_end = np.zeros(len(idx), np.int64)
-        g_at = np.zeros(len(idx), np.int64)
+        g_at = np.zeros(len(idx), np.int64)  # its start (its end: one step up)
         g_ref, g_y, g_f, g_c = (np.empty_like(a) for a in (ys, ys, fs, cs))
         while todo.any():
             # every unfinished row one sub-step at its own level, in one call
@@ -718,7 +720,7 @@ class _ExactActuator:
             if RICHARDSON is not None and opens.any():
                 o = sel[opens]
                 group[o] = lv[opens] + 1
-                g_at[o], g_end[o] = at[o], at[o] + unit // sub ** lv[opens]
+                g_at[o] = at[o]
                 g_ref[o], g_y[o], g_f[o], g_c[o] = y2[opens], ys[o], fs[o], cs[o]
             ok = sel[~bad]
             ys[ok], fs[ok], cs[ok] = y2[~bad], f2[~bad], c2[~bad]
@@ -727,9 +729,9 @@ class _ExactActuator:
             if marks:
                 done = ok[(at[ok] % (unit // marks) == 0) & (at[ok] < unit)]
                 mids[at[done] * marks // unit - 1, idx[done]] = ys[done]
-            ends = (group[ok] >= 0) & (at[ok] == g_end[ok])
-            if ends.any():
-                e = ok[ends]
+            e = ok[group[ok] >= 0]
+            e = e[at[e] == g_at[e] + unit // sub ** (group[e] - 1)]  # groups' ends
+            if len(e):
                 far = self._rejects(ys[e], g_ref[e], self._size(g_y[e]), RICHARDSON)
                 back = e[far]
                 ys[back], fs[back], cs[back] = g_y[back], g_f[back], g_c[back]
