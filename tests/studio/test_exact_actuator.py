@@ -135,7 +135,25 @@ def _observed(loop, x0, dt, t_end, w=None, **kw):
     return np.array(ts), np.array(seen), xdots
 
 
-def test_the_verifications_setting_agrees_with_lsoda_at_every_step(exp1):
+class _Rows(dict):
+    """Rows of field evaluations per ``key`` (the one counted now)."""
+
+    key = ""
+
+
+def _count_field_rows(monkeypatch) -> _Rows:
+    """Count the rows ``_ExactActuator.field`` evaluates, under ``calls.key``."""
+    calls = _Rows()
+
+    def field(self, y, w, _orig=_ExactActuator.field):
+        calls[calls.key] = calls.get(calls.key, 0) + len(y)
+        return _orig(self, y, w)
+
+    monkeypatch.setattr(_ExactActuator, "field", field)
+    return calls
+
+
+def test_the_verifications_setting_agrees_with_lsoda_at_every_step(exp1, monkeypatch):
     """span 4 (steps of 40 ms, the states in between by the continuous extension
     or the sub-steps) and the error measured in P's norm, as ``monte_carlo``
     runs it: V within 1e-6 of V(0) of LSODA at every 10 ms observation, also
@@ -149,22 +167,10 @@ def test_the_verifications_setting_agrees_with_lsoda_at_every_step(exp1):
     # the observations inside a step: the states between are not the step's ends
     assert not np.allclose(got[1], got[0]) and not np.allclose(got[1], got[4])
 
-    calls = {"default": 0, "span": 0}
-
-    def counting(key):
-        def field(self, y, w, _orig=_ExactActuator.field):
-            calls[key] += len(y)
-            return _orig(self, y, w)
-
-        return field
-
+    calls = _count_field_rows(monkeypatch)
     for key, kw in (("default", {}), ("span", {"weight": P, "span": 4})):
-        orig = _ExactActuator.field
-        _ExactActuator.field = counting(key)
-        try:
-            simulate_batch(loop, x0, T_END, dt, method="exact-actuator", **kw)
-        finally:
-            _ExactActuator.field = orig
+        calls.key = key
+        simulate_batch(loop, x0, T_END, dt, method="exact-actuator", **kw)
     assert calls["span"] < 0.6 * calls["default"], calls
 
 
@@ -179,21 +185,14 @@ def test_richardson_groups_keep_the_accuracy_with_fewer_evaluations(
     to a group's start leaves nothing of the discarded sub-steps; and the groups
     need fewer field evaluations than no groups."""
     _, loop, P, x0, dt, t, ref = exp1
-    calls = {"groups": 0, "back": 0, "none": 0}
-    now = ["groups"]
-
-    def field(self, y, w, _orig=_ExactActuator.field):
-        calls[now[0]] += len(y)
-        return _orig(self, y, w)
-
-    monkeypatch.setattr(_ExactActuator, "field", field)
+    calls = _count_field_rows(monkeypatch)
     states = {}
     for key, factor in (
         ("groups", integrate.RICHARDSON),
         ("back", 0.0),
         ("none", None),
     ):
-        now[0] = key
+        calls.key = key
         monkeypatch.setattr(integrate, "RICHARDSON", factor)
         ts, got, _ = _observed(loop, x0, dt, T_END, weight=P, span=16)
         assert ts == pytest.approx(t)
