@@ -377,7 +377,7 @@ def _design_spec_from_json(
     if "gains" in d:
         g = d["gains"]
         if isinstance(g, str):
-            kw["gains"] = _choice(g, "design.gains", ("co-design", "lqr"))
+            kw["gains"] = _choice(g, "design.gains", ("co-design", "linear", "lqr"))
         else:
             ndim = (
                 3

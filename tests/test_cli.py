@@ -88,7 +88,8 @@ def test_project_file_round_trip(tmp_path):
     assert b["det_Q"] == pytest.approx(a["det_Q"], rel=1e-9)
 
 
-def test_ts_vertices_project(tmp_path):
+@pytest.mark.parametrize("gains", ["co-design", "linear"])
+def test_ts_vertices_project(tmp_path, gains):
     proj = {
         "plant": {
             "type": "ts-vertices",
@@ -100,7 +101,7 @@ def test_ts_vertices_project(tmp_path):
             "u_max": [2.0],
             "x_max": {"p": 1.0},
             "alpha": 0.5,
-            "gains": "co-design",
+            "gains": gains,
             "mc_runs": 200,
             "samples": 5000,
         },
@@ -112,6 +113,8 @@ def test_ts_vertices_project(tmp_path):
     d = json.loads(out.read_text())
     assert d["verification"]["ok"] and d["state_names"] == ["p", "v"]
     assert len(d["gains"]) == 2
+    # "linear": one gain F for both vertices (Sec. 12.3); PDC: one per vertex
+    assert (d["gains"][0] == d["gains"][1]) == (gains == "linear")
 
 
 BAD = [
@@ -137,6 +140,10 @@ BAD = [
     (
         {"preset": "pendulum/exp-1", "design": {"gains": [[1, 2]]}},
         r"design\.gains has shape",
+    ),
+    (
+        {"preset": "pendulum/exp-1", "design": {"gains": "linaer"}},
+        r'design\.gains = "linaer": must be one of co-design, linear, lqr',
     ),
     (
         {"preset": "pendulum/exp-1", "design": {"lqr": {"Q": [[1]]}}},

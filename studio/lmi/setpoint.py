@@ -75,6 +75,11 @@ class DAData:
     nest : (n, n) or None  Q_{q+1} of the enclosing DA: the nesting LMI
         Q < Q_{q+1} of Lemma 4.2.1 (4.2), solved as Q <= (1 - nest_margin) Q_{q+1}
     nest_margin : float  relative strictness of the nesting LMI
+    linear : bool  with co-designed gains (``gains`` None): one gain F common
+        to every controller, a linear control law u = F x (Rmk 3.2.2 with
+        F_j = F; Sec. 12.3, (12.21)); the auxiliary gains H_j, J_j of the
+        saturation polytope stay one per controller (sigma(F x) lies in
+        co{F x, H_j x} for each j on its own). Not with ``symmetry``.
     symmetry : Symmetry or None  an invariance of the family (checked by the
         caller, ``tsstudio.lmi.symmetry.check_symmetry``): ``da_problem`` then
         builds one pair per orbit and one controller per orbit, with Q restricted
@@ -98,6 +103,7 @@ class DAData:
     box_margin: float = 1e-6
     nest: Array | None = None
     nest_margin: float = 1e-6
+    linear: bool = False
     symmetry: Symmetry | None = None
 
     @property
@@ -222,6 +228,12 @@ def _row_selector(n: int) -> Array:
     return R
 
 
+def _var(data: DAData, kind: str, j: int) -> str:
+    """The LMI variable of gain ``kind`` of controller j: "F0" for every j of
+    a linear control law (``DAData.linear``)."""
+    return f"F{data.controllers[0]}" if kind == "F" and data.linear else f"{kind}{j}"
+
+
 def da_problem(data: DAData, W: Array) -> LMIProblem:
     """The DA problem (2.42): max log det Q s.t. the Lyapunov and box families.
 
@@ -244,10 +256,16 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
     var_kinds = [k for k in ("F", "H", "J") if k != "F" or codesign]
     used = {k for br in branches(data) for k in br}
     var_kinds = [k for k in var_kinds if k in used]
+    if data.linear and data.symmetry is not None:
+        raise ValueError("a linear control law (one common F) with a symmetry")
     pairs, controllers = reduction(data)
     variables = [MatrixVar("Q", n, n, symmetric=True)]
+    names: set[str] = set()
     for j in controllers:
-        variables += [MatrixVar(f"{k}{j}", m, n) for k in var_kinds]
+        for k in var_kinds:
+            if _var(data, k, j) not in names:
+                names.add(_var(data, k, j))
+                variables.append(MatrixVar(_var(data, k, j), m, n))
 
     blocks: list[LMIBlock] = []
     Kc = data.K if data.augmented else np.zeros((m, n))
@@ -269,7 +287,7 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
                     continue
                 mult, zeta = _channel_scale(data, kind)
                 terms.append(
-                    Term(f"{kind}{j}", -Wi @ Bi @ np.diag(sel * mult * zeta), I)
+                    Term(_var(data, kind, j), -Wi @ Bi @ np.diag(sel * mult * zeta), I)
                 )
             blocks.append(
                 LMIBlock(
@@ -285,6 +303,8 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
         for kind in var_kinds:
             if kind == "F" and data.saturation == "over":
                 continue  # F may saturate; only its polytope gains are boxed
+            if kind == "F" and data.linear and j != controllers[0]:
+                continue  # the common F's box is the first controller's
             for l in range(m):
                 E = np.zeros((n + 1, m))
                 E[0, l] = 1.0
@@ -294,7 +314,7 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
                         fam[kind],
                         f"j={j + 1}, channel {l + 1}",
                         data.box_margin,
-                        [Term(f"{kind}{j}", E, R)],
+                        [Term(_var(data, kind, j), E, R)],
                     )
                 )
         if data.saturation == "avoid":
@@ -323,13 +343,15 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
                     L[0] = (Kc[l] @ W) / data.udot_max[l]
                     E = np.zeros((n + 1, m))
                     E[0, l] = T[l] * data.u_max[l] / data.udot_max[l]
+                    if data.linear and j != controllers[0]:
+                        continue  # the common F's rate row is the same block
                     blocks.append(
                         _box_block(
                             n,
                             fam["rate"],
                             f"j={j + 1}, channel {l + 1}",
                             data.box_margin,
-                            [Term("Q", L, R), Term(f"F{j}", E, R)],
+                            [Term("Q", L, R), Term(_var(data, "F", j), E, R)],
                         )
                     )
     for bx in data.boxes:
@@ -401,13 +423,13 @@ def decode(data: DAData, W: Array, values: dict[str, Array]) -> DASolution:
     Gsym_inv = None if data.symmetry is None else np.linalg.inv(data.symmetry.G)
 
     def gains(kind: str) -> Array | None:
-        if not any(f"{kind}{j}" in values for j in data.controllers):
+        if not any(_var(data, kind, j) in values for j in data.controllers):
             return None
         _, zeta = _channel_scale(data, kind)
         G = np.zeros((r, data.m, data.n))
         for j in data.controllers:
-            if orbits is None or f"{kind}{j}" in values:
-                G[j] = np.diag(zeta) @ values[f"{kind}{j}"] @ W.T @ Qi
+            if orbits is None or _var(data, kind, j) in values:
+                G[j] = np.diag(zeta) @ values[_var(data, kind, j)] @ W.T @ Qi
         if orbits is not None:
             # the other controllers of an orbit: G_sigma^k(c) = G_c G^-k
             for j, (c, k) in orbits.items():

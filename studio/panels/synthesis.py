@@ -38,6 +38,7 @@ __all__ = [
 GAINS = {
     "LQR per vertex (7.4)": "lqr",
     "co-design (Rmk 3.2.2)": "co-design",
+    "co-design one linear F (Sec. 12.3)": "linear",
     "fixed (preset)": "fixed",
 }
 SATURATIONS = {

@@ -51,7 +51,10 @@ class DesignSpec:
         (default 1000 1/s, docs/decisions.md §3.1).
     x_max : dict state -> bound, physical limits (3.5a), Rmk 3.2.1.
     alpha : decay rate, V' <= -alpha V.
-    gains : "co-design", "lqr" or an array (r, m, n) / (r, m, n + m) of F_j.
+    gains : "co-design", "linear", "lqr" or an array (r, m, n) / (r, m, n + m) of F_j.
+        "co-design": one gain F_j per vertex (PDC) designed with the DA (Rmk
+        3.2.2); "linear": one gain F for every vertex, u = F x, designed with
+        the DA (Sec. 12.3, (12.21): "we search for a linear control law").
     saturation : "over" (over-saturating DA) or "avoid" (Prop. 3.2.1 / (2.46)).
     pairs : "auto", "diagonal" (i = j, Thm 2.2.3/3.2.3) or "all" (Thm 2.2.2/3.2.2).
     uod_in_lmi : add the UoD boxes (3.5a) (Thm 3.2.1); off only to replay Ch. 2.

@@ -62,12 +62,13 @@ def lqr_gains(
 
 def fixed_gains(spec: DesignSpec, model: TSModel, ctrl: TSModel) -> Array | None:
     if isinstance(spec.gains, str):
-        if spec.gains == "co-design":
+        if spec.gains in ("co-design", "linear"):
             return None
         if spec.gains == "lqr":
             return lqr_gains(spec, ctrl, model.n)
         raise SpecError(
-            f"design.gains = {spec.gains!r}: use 'co-design', 'lqr' or a list"
+            f"design.gains = {spec.gains!r}: use 'co-design', 'linear', 'lqr' "
+            "or a list"
         )
     F = np.asarray(spec.gains, dtype=float)
     r, m, n = model.r, model.m, model.n

@@ -55,7 +55,8 @@ class LevelSpec:
         (max det Q_q); hi is capped by the enclosing level's bound (4.5a).
     u_max, udot_max : (m,) limits of the level; None: the enclosing level's.
         Each must not exceed the enclosing level's (4.5b).
-    gains : "co-design" (Rmk 3.2.2, the thesis's choice), "lqr" or an array.
+    gains : "co-design" (Rmk 3.2.2, the thesis's choice), "linear" (one gain for
+        every vertex), "lqr" or an array.
     enlarge : run the level enlargement (Alg. 4.2.1 lines 12-16).
     """
 

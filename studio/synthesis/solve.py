@@ -459,7 +459,13 @@ def solve_da(
         tau=None if act is None else act.tau,
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
         nest=nest,
+        linear=isinstance(spec.gains, str) and spec.gains == "linear",
     )
+    if sym is not None and data.linear:
+        raise SpecError(
+            "design.symmetry: not with design.gains = 'linear' (one common gain); "
+            "drop the symmetry or co-design one gain per vertex"
+        )
     if sym is not None:
         try:
             reduction(dataclasses.replace(data, symmetry=sym))

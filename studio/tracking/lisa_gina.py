@@ -1458,13 +1458,15 @@ def vtol_scenario(
     r : int
         LO samples (Thm 9.2.1).
     allocation : "lisa" or "lisa-asymmetric"
-    gains : "printed" or "co-design"
+    gains : "printed", "co-design" or "linear"
         "printed": the one gain (12.21) as above. "co-design": one gain per LO
         sample, designed with the DA by the pipeline (over-saturating (3.24),
         decay 2 alpha_L, the full limits 25 / 45 that LISA allocates), blended
         by the triangular memberships in t (the PDC controller of Thm 9.2.1's
         model); the level law holds for it by the same homogeneity (the blend
-        depends on t, not on e).
+        depends on t, not on e). "linear": one gain for every LO sample
+        designed with the DA the same way (Sec. 12.3's "linear control law",
+        ``DesignSpec.gains = "linear"``), the search that gave (12.21).
     """
     from tsstudio.plants.vtol import STATE_NAMES as VTOL_STATE_NAMES
     from tsstudio.plants.vtol import VtolParams, augmented_field
@@ -1508,8 +1510,10 @@ def vtol_scenario(
         f"{float(em.t[int(np.argmax(abscissa))]):.3g} s, spectral abscissa "
         f"{float(np.max(abscissa)):.4g})"
     ]
-    if gains not in ("printed", "co-design"):
-        raise SpecError(f"gains: got {gains!r}, use 'printed' or 'co-design'")
+    if gains not in ("printed", "co-design", "linear"):
+        raise SpecError(
+            f"gains: got {gains!r}, use 'printed', 'co-design' or 'linear'"
+        )
     gain_times = None
 
     def jac(tt: float) -> tuple[Array, Array]:
@@ -1522,12 +1526,15 @@ def vtol_scenario(
     def B_of_t(tt: float) -> Array:
         return jac(tt)[1]
 
-    if gains == "co-design":
+    if gains in ("co-design", "linear"):
         alpha = 2.0 * alpha_L if alpha is None else float(alpha)
-        da, F, gain_times = _codesigned_da(em, u_max, udot_max, alpha, A_of_t, B_of_t)
+        da, F, gain_times = _codesigned_da(
+            em, u_max, udot_max, alpha, A_of_t, B_of_t, linear=gains == "linear"
+        )
+        what = "one linear gain" if gains == "linear" else "gains per LO sample"
         notes = [
             f"alpha_L = {alpha_L:.4g} computed (thesis-reported "
-            f"{THESIS_ALPHA_L['vtol']}); gains co-designed per LO sample at "
+            f"{THESIS_ALPHA_L['vtol']}); {what} co-designed with the DA at "
             f"alpha = {alpha:.4g} (the printed (12.21) reaches at most {bound:.4g})"
         ]
     elif alpha is None:
@@ -1589,9 +1596,11 @@ def _codesigned_da(
     alpha: float,
     A_of_t: Callable[[float], Array] | None = None,
     B_of_t: Callable[[float], Array] | None = None,
-) -> tuple[ErrorDA, Array, Array]:
-    """One gain per LO sample with a common P (the pipeline, over-saturating),
-    in the run's coordinates [e; u_T - u]: (DA, (r, m, n) gains, sample times)."""
+    linear: bool = False,
+) -> tuple[ErrorDA, Array, Array | None]:
+    """One gain per LO sample (or, ``linear``, one for all) with a common P (the
+    pipeline, over-saturating), in the run's coordinates [e; u_T - u]: (DA,
+    gains (r, m, n) with their sample times, or (m, n) and None)."""
     from tsstudio.tracking.error import design_error
 
     ed = design_error(
@@ -1602,10 +1611,14 @@ def _codesigned_da(
         saturation="over",
         A_of_t=A_of_t,
         B_of_t=B_of_t,
+        gains="linear" if linear else "co-design",
     )
     D = np.ones(model.n_hat)  # type: ignore[attr-defined]
     D[model.n :] = -1.0  # type: ignore[attr-defined]
     G = np.asarray(ed.design.gains, dtype=float) * D[None, None, :]
+    if linear:
+        da = _error_da(model, ed, G[0], D, float(alpha), "over")
+        return da, G[0], None
     da = _error_da(model, ed, G, D, float(alpha), "over")
     return da, G, np.asarray(model.t, dtype=float)  # type: ignore[attr-defined]
 

@@ -246,3 +246,17 @@ def test_the_time_slider_ends_on_a_round_time():
     for t in np.random.default_rng(1).uniform(0.0, 600.0, 200):
         end = slider_end(t)
         assert t - 1e-9 <= end < t + 0.01 and abs(end * 100 - round(end * 100)) < 1e-6
+
+
+def test_synthesis_co_designs_one_linear_gain(make_ui):
+    """The gains dropdown's "one linear F" (Sec. 12.3): Run gives a certified
+    design whose vertices share one gain; the spec keeps the choice."""
+    ui = make_ui("textbook/ex-2.2.3", mc_runs=50, samples=5_000)
+    ui.synthesis.gains.value = "co-design one linear F (Sec. 12.3)"
+    ui.synthesis.run.value = True
+    wait_for(lambda: ui.session.design is not None and not ui.compute.jobs.busy())
+    wait_for(lambda: "**certified**" in ui.synthesis.results.content)
+    assert ui.session.spec.gains == "linear"
+    F = np.asarray(ui.session.design.gains)
+    assert F.shape[0] == 2 and np.array_equal(F[0], F[1])
+    assert F[0, 0] == pytest.approx([-3.07, -5.61], abs=0.01)
