@@ -28,6 +28,7 @@ import numpy as np
 
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
+from tsstudio.errors import SpecError
 from tsstudio.lmi.setpoint import branch_feedback, branches
 from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.sim.loop import ClosedLoop
@@ -57,6 +58,14 @@ __all__ = [
 
 MIN_BACKING_RUNS = 100
 """Monte-Carlo runs made when there is no proof and none were asked for."""
+MC_ROW_STEPS = 1e8
+"""Budget of one verification's Monte-Carlo: runs x steps per run (1000 runs
+of pendulum/exp-1 take 1e6; ``bench/bench_mc.py``'s 1e4 runs 1e7)."""
+MC_RUN_STEPS = 2e5
+"""Budget of one run's steps (they are taken one after another: exp-1's run
+has 1000, the VTOL's linear error gain at alpha 0.66 2.5e4). A loop too fast
+for the budgets (huge gains: steps of 1e-7 s) gets fewer runs, or none
+(``verify``)."""
 VDOT_RTOL = 1e-7
 """Round-off allowance of a sampled V' claim, relative to |V'| + alpha V."""
 MC_RTOL = 1e-6
@@ -342,6 +351,18 @@ def _vdot_check(
     return True, len(x), max_ratio, None
 
 
+def mc_step(loop: ClosedLoop, A: Array, B: Array) -> float:
+    """The step of ``monte_carlo``'s runs.
+
+    With an actuator (3.10) the loop is integrated exactly (exponential
+    integrator), observed at the plant's own step, MC_SPAN of them per
+    integration step with the error in P's norm; else RK4 at its stable step.
+    """
+    if loop.tau is not None:
+        return plant_step(loop, A, B)
+    return stable_step(loop, A, B)
+
+
 def monte_carlo(
     loop: ClosedLoop,
     P: Array,
@@ -381,11 +402,8 @@ def monte_carlo(
     x0 = cand[:runs]
     N = len(x0)
     w = loop.sample_weights(N, rng)
-    # the continuous loop; with an actuator (3.10) it is integrated exactly
-    # (exponential integrator) observed at the plant's own step, MC_SPAN of them
-    # per integration step with the error in P's norm, else RK4 at its stable step
     exact = loop.tau is not None
-    dt = plant_step(loop, A, B) if exact else stable_step(loop, A, B)
+    dt = mc_step(loop, A, B)
     every = 1 if exact else 5
     sl = state_limits or {}
     e0 = eta if eta0 is None else eta0
@@ -518,6 +536,39 @@ def prove(
     )
 
 
+def _within_budget(
+    runs: int, dt: float, t_end: float, certified: bool, reasons: list[str]
+) -> int:
+    """The Monte-Carlo runs that fit ``MC_RUN_STEPS`` and ``MC_ROW_STEPS`` at
+    steps of ``dt``.
+
+    Fewer than asked are said in ``reasons``; none fit: a certified design
+    rests on its proof (said), one without a proof cannot be backed by samples
+    and raises SpecError naming ``design.mc_t_end``.
+    """
+    steps = int(np.ceil(t_end / dt))
+    fit = int(MC_ROW_STEPS // steps) if steps <= MC_RUN_STEPS else 0
+    if fit >= runs:
+        return runs
+    why = (
+        f"a run of {t_end:g} s needs {steps:.3g} steps of {dt:.3g} s (the closed "
+        f"loop's fastest mode); the budgets are {MC_RUN_STEPS:.0e} steps a run, "
+        f"{MC_ROW_STEPS:.0e} in all"
+    )
+    if fit >= 1:
+        reasons.append(f"Monte-Carlo: {fit} of the {runs} runs asked for made: {why}")
+        return fit
+    if certified:
+        reasons.append(f"Monte-Carlo: not run ({why}); the verdict rests on the proof")
+        return 0
+    raise SpecError(
+        f"design.mc_t_end = {t_end:g} s: {why}, and the design has no proof, so "
+        "it needs Monte-Carlo runs; lower mc_t_end to at most "
+        f"{MC_RUN_STEPS * dt:.3g} s or make the loop slower (a lower alpha, "
+        "fixed gains)"
+    )
+
+
 def verify(
     design: Design,
     syn: Synthesis,
@@ -574,6 +625,9 @@ def verify(
 
     mc: dict[str, int] = {"runs": 0, "violations": 0, "first": -1}
     x0 = np.zeros((0, design.P.shape[0]))
+    if runs > 0:
+        dt = mc_step(loop, syn.model.A, syn.model.B)
+        runs = _within_budget(runs, dt, spec.mc_t_end, certified, reasons)
     if runs > 0:
         mc, x0 = monte_carlo(
             loop,

@@ -212,3 +212,31 @@ def test_a_failed_lsoda_run_says_so():
     tr = simulate(blowup, np.array([5.0, 5.0, 0.0]), 10.0, ("x1", "x2", "u"))
     assert tr.t[-1] < 10.0 and tr.failure.startswith("LSODA stopped at t = ")
     assert tr.events[-1][1] == tr.failure
+
+
+def test_a_loop_too_fast_for_the_monte_carlo_budgets(monkeypatch):
+    """A loop whose runs need more steps than the budgets (huge gains: steps of
+    1e-7 s, the VTOL's linear error gain at alpha 1.3) is not integrated for
+    hours: fewer runs are made and said; none when one run exceeds
+    ``MC_RUN_STEPS``, and then only a proof can carry the verdict."""
+    from tsstudio.synthesis import verify as vmod
+
+    spec = get_preset("textbook/ex-3.2.2").spec.replace(mc_runs=200)
+    syn = solve_da(spec)
+    dt = vmod.mc_step(build_loop(syn, spec), syn.model.A, syn.model.B)
+    steps = int(np.ceil(spec.mc_t_end / dt))
+    monkeypatch.setattr(vmod, "MC_ROW_STEPS", 37 * steps)
+    v = synthesize(spec).verification
+    assert v.verdict == "certified" and v.mc_runs == 37, v.reasons
+    assert any("37 of the 200 runs asked for made" in r for r in v.reasons)
+    monkeypatch.setattr(vmod, "MC_RUN_STEPS", steps - 1)
+    v = synthesize(spec).verification
+    assert v.verdict == "certified" and v.mc_runs == 0
+    assert any("not run" in r and "rests on the proof" in r for r in v.reasons)
+    # no proof: the samples cannot back it, and the message names the field
+    unproven = get_preset("textbook/alg-3.2.1").spec.replace(
+        uod={"x1": 1.27}, uod_search={}, samples=20_000
+    )
+    monkeypatch.setattr(vmod, "MC_RUN_STEPS", 10)
+    with pytest.raises(SpecError, match=r"design\.mc_t_end = .* no proof"):
+        synthesize(unproven)
