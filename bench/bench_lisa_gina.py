@@ -8,18 +8,25 @@ static allocation without GINA. For the VTOL (e0 = [-50, 0, -20, 0, ...]):
 alpha_L beside the thesis's 0.33, the alpha used, the time c reaches 1
 (thesis 9.6 s), the maxima of Table 12.3 ([30, 93], [25, 25], [152, 250],
 [45, 45]) with their ratios, the run without the governor, and the small
-error [-5, 0, -0.5, 0, ...]. Wall times of each run (the machine may be busy:
-compare ratios within one run).
+error [-5, 0, -0.5, 0, ...]. Then the thesis's own search for the VTOL's gain
+(Sec. 12.3: one linear gain designed with the over-saturating DA,
+``vtol_scenario(gains="linear")``) at alpha = 0.66 (the thesis's 2 alpha_L),
+0.8, 1.0 and 2 alpha_L computed: the gain's largest entry, V(e0)/eta0, the time
+c reaches 1, the unsaturated demands against Table 12.3 and the run without
+the governor. Wall times of each run (the machine may be busy: compare ratios
+within one run).
 
-    python bench/bench_lisa_gina.py
+    python bench/bench_lisa_gina.py [--only pendulum|vtol|vtol-linear]
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
 
+from tsstudio.errors import TSStudioError
 from tsstudio.tracking.lisa_gina import (
     TABLE_12_3,
     pendulum_scenario,
@@ -117,6 +124,44 @@ def vtol() -> None:
     )
 
 
+def vtol_linear(alphas: tuple[float, ...] = (0.66, 0.8, 1.0)) -> None:
+    """Sec. 12.3's search: one linear gain with the DA, at several decay rates."""
+    sc0 = vtol_scenario()
+    for alpha in (*alphas, 2.0 * sc0.alpha_L):
+        t0 = time.perf_counter()
+        try:
+            sc = vtol_scenario(alpha=alpha, gains="linear")
+        except TSStudioError as err:
+            print(f"vtol linear alpha {alpha:.4g}: {type(err).__name__}: {err}")
+            continue
+        built = time.perf_counter() - t0
+        print(
+            f"vtol linear alpha {alpha:.4g}: built in {built:.2f} s, verdict "
+            f"{sc.da.verdict} (LO model), max|F| {float(np.max(np.abs(sc.F))):.4g}, "
+            f"V(e0)/eta0(0) {float(sc.e0 @ sc.da.P @ sc.e0) / float(sc.eta_t[0]):.4g}"
+        )
+        for gov in (True, False):
+            tr = sc.run("lisa", governor=gov)
+            until, worst = tr.outside_da()
+            print(
+                f"  governor {gov}: c = 1 at "
+                f"{tr.c_one_time() if gov else float('nan'):.3f} s (thesis 9.6 s), "
+                f"failure {tr.failure or 'none'!r}, max|theta| "
+                f"{float(np.max(np.abs(tr.x[:, 4]))):.3f} rad, outside the DA "
+                f"until {until:.3f} s (max V/eta {worst:.3g}), demand amplitude "
+                f"{_fmt(tr.peaks['u_e_demand'])} rate {_fmt(tr.peaks['rate_demand'])}"
+                " (Table 12.3 [30, 93], [152, 250])"
+            )
+
+
 if __name__ == "__main__":
-    pendulum()
-    vtol()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", choices=("pendulum", "vtol", "vtol-linear"))
+    only = ap.parse_args().only
+    for name, run in (
+        ("pendulum", pendulum),
+        ("vtol", vtol),
+        ("vtol-linear", vtol_linear),
+    ):
+        if only in (None, name):
+            run()
