@@ -378,6 +378,7 @@ def monte_carlo(
     tol: float = MC_RTOL,
     report: Callable[[float], None] | None = None,
     workers: int = 2,
+    dt: float | None = None,
 ) -> tuple[dict[str, int], Array]:
     """(c): runs of the nonlinear loop from random points of X(P, eta).
 
@@ -387,7 +388,8 @@ def monte_carlo(
     |x_i| <= b_i is broken; each within ``tol`` of V(0) for the integrator.
     Arrival by ``t_end`` is not a claim (a decay rate alpha promises V(0)
     e^(-alpha t_end), no more). The amplitude and rate of u are not checked:
-    the loop saturates them by construction.
+    the loop saturates them by construction. ``dt``: the step, ``mc_step``'s
+    unless given.
 
     Returns
     -------
@@ -403,7 +405,7 @@ def monte_carlo(
     N = len(x0)
     w = loop.sample_weights(N, rng)
     exact = loop.tau is not None
-    dt = mc_step(loop, A, B)
+    dt = mc_step(loop, A, B) if dt is None else dt
     every = 1 if exact else 5
     sl = state_limits or {}
     e0 = eta if eta0 is None else eta0
@@ -642,6 +644,7 @@ def verify(
             eta0=eta0,
             alpha=design.alpha,
             report=report,
+            dt=dt,
         )
     mc_counter = None if mc["first"] < 0 else x0[mc["first"]]
     if mc["runs"]:
