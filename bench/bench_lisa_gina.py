@@ -76,12 +76,61 @@ def pendulum() -> None:
     )
 
 
+def printed_gain_decay(times: int = 401) -> None:
+    """(12.21) on the nonlinear loop, independently of the error model: the
+    spectral abscissa of the closed loop's finite-difference Jacobian at the
+    trajectory (V' <= -alpha V needs alpha <= -2 max Re lambda), and the LO
+    model's reflection symmetry (x, theta, u2) -> -(x, theta, u2), i <-> r-1-i."""
+    from tsstudio.plants.vtol import VtolParams, augmented_field
+    from tsstudio.tracking.error import VTOL_F_12_21, vtol_error_model
+    from tsstudio.tracking.vtol import evaluate, evasive_trajectory
+
+    p, traj = VtolParams(), evasive_trajectory()
+    F = np.asarray(VTOL_F_12_21, dtype=float)
+    ts = np.linspace(0.0, traj.t_e, times)
+    out = evaluate(traj.coefficients, traj.t_e, ts, p)
+    h, absc = 1e-6, np.zeros(times)
+    for k in range(times):
+        xT = np.concatenate([out["x"][:, k], out["u"][:, k]])
+        vT = out["v"][:, k]
+        J = np.zeros((8, 8))
+        for j in range(8):
+            d = np.zeros(8)
+            d[j] = h
+            up = augmented_field(xT + d, vT - F @ d, p)
+            dn = augmented_field(xT - d, vT + F @ d, p)
+            J[:, j] = (up - dn) / (2 * h)
+        absc[k] = np.max(np.linalg.eigvals(J).real)
+    k = int(np.argmax(absc))
+    print(
+        f"  (12.21) on the nonlinear loop, {times} times: spectral abscissa "
+        f"{absc[0]:.4f} at hover (t = 0), worst {absc[k]:.4f} at t = {ts[k]:.3f} s: "
+        f"V' <= -alpha V at most for alpha < {-2 * absc[k]:.4f} (thesis: 0.66)"
+    )
+    em = vtol_error_model(traj, 11)
+    g = np.array([-1.0, -1, 1, 1, -1, -1])
+    A, B = np.asarray(em.A), np.asarray(em.B_plant)
+    res = max(
+        max(
+            float(np.max(np.abs(A[-1 - i] - g[:, None] * A[i] * g[None, :]))),
+            float(np.max(np.abs(B[-1 - i] - g[:, None] * B[i] * [1.0, -1.0]))),
+        )
+        for i in range(A.shape[0])
+    )
+    gap = float(np.max(np.abs(F - F * np.r_[g, 1.0, -1.0] * [[1.0], [-1.0]])))
+    print(
+        f"  the LO model's reflection residual {res:.2g}; (12.21)'s distance from "
+        f"a reflection-invariant gain max|F - R_u F R| {gap:.4g}"
+    )
+
+
 def vtol() -> None:
     t0 = time.perf_counter()
     sc = vtol_scenario()
     print(f"vtol: built in {time.perf_counter() - t0:.2f} s")
     for n in sc.notes:
         print("  " + n)
+    printed_gain_decay()
     print(
         f"  alpha_L computed {sc.alpha_L:.4f} (thesis-reported {sc.alpha_L_thesis}); "
         f"alpha of the DA {sc.da.alpha:.4f}; V(e0)/eta0(0) = "
