@@ -295,16 +295,20 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
 
     With vertex groups (``TSModel.groups``) ``"auto"`` and differing input
     matrices give the pairs within a group (``group_pairs``): for triangular
-    memberships over a periodic premise 3 r pairs instead of r^2.
+    memberships over a periodic premise 3 r pairs instead of r^2. A linear law
+    (``gains = "linear"``) needs i = j only, whatever the input matrices and
+    the controller's premises: its loop sum_i h_i (A_i x + B_i sigma(F x)) has
+    no controller blend, and vertex i may use its own auxiliary gain H_i.
     """
     r = model.r
     diag = tuple((i, i) for i in range(r))
+    linear = isinstance(spec.gains, str) and spec.gains == "linear"
 
     def every() -> tuple[tuple[int, int], ...]:
         return tuple((i, j) for i in range(r) for j in range(r))
 
     if spec.pairs == "diagonal":
-        if not model.common_B:
+        if not model.common_B and not linear:
             spread = float(np.max(np.abs(model.B - model.B[:1])))
             raise SpecError(
                 "design.pairs = 'diagonal': the i = j form (Thm 2.2.3/3.2.3) is "
@@ -319,7 +323,7 @@ def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], .
         raise SpecError(
             f"design.pairs = {spec.pairs!r}: use 'auto', 'diagonal' or 'all'"
         )
-    if model.common_B:
+    if model.common_B or linear:
         return diag
     groups = model.groups
     return every() if groups is None else group_pairs(groups)
@@ -420,7 +424,8 @@ def solve_da(
     else:
         F = fixed_gains(spec, model, ctrl)
     pairs = lyapunov_pairs(spec, model)
-    if not pdc_exact and all(i == j for i, j in pairs):
+    linear = isinstance(spec.gains, str) and spec.gains == "linear"
+    if not pdc_exact and not linear and all(i == j for i, j in pairs):
         notes.append(
             "PDC premise approximate: the controller blends on its own UoD "
             f"{ctrl_box} while the model uses {uod_box}; the i = j pairing of "
@@ -459,7 +464,7 @@ def solve_da(
         tau=None if act is None else act.tau,
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
         nest=nest,
-        linear=isinstance(spec.gains, str) and spec.gains == "linear",
+        linear=linear,
     )
     if sym is not None and data.linear:
         raise SpecError(

@@ -85,9 +85,13 @@ def needed_pairs(syn: Synthesis) -> tuple[tuple[tuple[int, int], ...], str]:
     them, or with vertex groups (``TSModel.groups``: the vertices that can be
     active together) exactly the pairs within a group, never all r^2. A
     symmetry reduction of the solve (``DAData.symmetry``) changes nothing
-    here: every pair is checked.
+    here: every pair is checked. A linear law (``DAData.linear``: one F, an
+    auxiliary H_j per controller) needs only the design's pairs: its loop
+    sum_i h_i (A_i x + B_i sigma(F x)) has no controller blend.
     """
     data = syn.data
+    if data.linear:
+        return data.pairs, ""
     r = data.A.shape[0]
     groups = syn.model.groups
     ctrl = set(data.controllers)

@@ -89,3 +89,27 @@ def test_vtol_linear_error_gain_keeps_the_decay_on_every_sample():
     abscissa = em.abscissae(project_gain(sc.F))
     assert abscissa.shape == (11,)
     assert np.max(abscissa) <= -alpha / 2
+
+
+def test_a_linear_gain_needs_the_diagonal_pairs_only_where_b_differs():
+    """The pendulum without its actuator (b depends on phi: B_i differ): PDC
+    needs every pair (i, j), r^2 = 256 (Thm 2.2.2); a linear law's loop
+    sum_i h_i (A_i x + B_i sigma(F x)) has no controller blend, so i = j with
+    an auxiliary H_i per vertex is exact: 16 pairs, a DA at least as large as
+    with all pairs, certified on exactly those pairs (the sampled V' and the
+    Monte-Carlo runs of the nonlinear loop agree)."""
+    spec = get_preset("pendulum/exp-1").spec.replace(
+        udot_max=None, tau=None, u_max=np.array([16.0]), alpha=1.0, gains="linear"
+    )
+    diag = solve_da(spec)
+    every = solve_da(spec.replace(pairs="all"))
+    assert diag.data.pairs == tuple((i, i) for i in range(16))
+    assert len(every.data.pairs) == 256
+    assert diag.det_Q >= every.det_Q * (1 - 1e-4)
+    design = synthesize(spec.replace(mc_runs=300, samples=20_000))
+    v = design.verification
+    assert v is not None and v.verdict == "certified", v.reasons
+    assert v.lmi_checked == diag.solver.lmi_count
+    assert v.mc_runs == 300 and v.mc_violations == 0 and v.vdot_ok
+    # PDC on the same plant needs all 256 pairs
+    assert len(solve_da(spec.replace(gains="co-design")).data.pairs) == 256
