@@ -228,6 +228,19 @@ def _row_selector(n: int) -> Array:
     return R
 
 
+def one_gain(linear: bool, gains: Array | None) -> bool:
+    """A linear law u = F x: one co-designed F (``linear``) or fixed gains that
+    are all the same. Its loop sum_i h_i (A_i x + B_i sigma(F x)) has no
+    controller blend, so the pairs i = j (each vertex with its own auxiliary
+    gains) are exact whatever the input matrices and premises."""
+    if linear:
+        return True
+    if gains is None:
+        return False
+    G = np.asarray(gains)
+    return bool(np.array_equal(G, np.broadcast_to(G[:1], G.shape)))
+
+
 def _var(data: DAData, kind: str, j: int) -> str:
     """The LMI variable of gain ``kind`` of controller j: "F0" for every j of
     a linear control law (``DAData.linear``)."""

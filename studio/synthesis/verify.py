@@ -29,7 +29,7 @@ import numpy as np
 from tsstudio.arrays import Array
 from tsstudio.ellipsoid import boundary_samples, interior_samples, level_values
 from tsstudio.errors import SpecError
-from tsstudio.lmi.setpoint import branch_feedback, branches
+from tsstudio.lmi.setpoint import branch_feedback, branches, one_gain
 from tsstudio.sim.integrate import plant_step, simulate_batch, stable_step
 from tsstudio.sim.loop import ClosedLoop
 from tsstudio.sim.parallel import map_parts, width
@@ -85,12 +85,12 @@ def needed_pairs(syn: Synthesis) -> tuple[tuple[tuple[int, int], ...], str]:
     them, or with vertex groups (``TSModel.groups``: the vertices that can be
     active together) exactly the pairs within a group, never all r^2. A
     symmetry reduction of the solve (``DAData.symmetry``) changes nothing
-    here: every pair is checked. A linear law (``DAData.linear``: one F, an
+    here: every pair is checked. A linear law (``one_gain``: one F, an
     auxiliary H_j per controller) needs only the design's pairs: its loop
     sum_i h_i (A_i x + B_i sigma(F x)) has no controller blend.
     """
     data = syn.data
-    if data.linear:
+    if one_gain(data.linear, data.gains):
         return data.pairs, ""
     r = data.A.shape[0]
     groups = syn.model.groups

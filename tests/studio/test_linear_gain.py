@@ -113,3 +113,22 @@ def test_a_linear_gain_needs_the_diagonal_pairs_only_where_b_differs():
     assert v.mc_runs == 300 and v.mc_violations == 0 and v.vdot_ok
     # PDC on the same plant needs all 256 pairs
     assert len(solve_da(spec.replace(gains="co-design")).data.pairs) == 256
+
+
+def test_a_fixed_common_gain_is_a_linear_law_too():
+    """Fixed gains that are all the same (one row given) are the same linear
+    law: i = j pairs where B_i differ, the DA at least the co-designed one's
+    (its Q and H_i are feasible), certified; gains that differ keep all pairs."""
+    spec = get_preset("pendulum/exp-1").spec.replace(
+        udot_max=None, tau=None, u_max=np.array([16.0]), alpha=1.0, gains="linear"
+    )
+    lin = solve_da(spec)
+    fixed_spec = spec.replace(gains=lin.sol.F[:1], mc_runs=200, samples=20_000)
+    fixed = solve_da(fixed_spec)
+    assert fixed.data.pairs == tuple((i, i) for i in range(16))
+    assert fixed.det_Q >= lin.det_Q * (1 - 1e-4)
+    v = synthesize(fixed_spec).verification
+    assert v is not None and v.verdict == "certified", v.reasons
+    assert v.lmi_checked == fixed.solver.lmi_count
+    two = np.concatenate([lin.sol.F[:1], 1.01 * lin.sol.F[1:]])
+    assert len(solve_da(spec.replace(gains=two)).data.pairs) == 256
