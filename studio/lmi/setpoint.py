@@ -352,12 +352,12 @@ def da_problem(data: DAData, W: Array) -> LMIProblem:
                             )
                         )
                 elif data.augmented:
+                    if data.linear and j != controllers[0]:
+                        continue  # the common F's rate row is the same block
                     L = np.zeros((n + 1, n))
                     L[0] = (Kc[l] @ W) / data.udot_max[l]
                     E = np.zeros((n + 1, m))
                     E[0, l] = T[l] * data.u_max[l] / data.udot_max[l]
-                    if data.linear and j != controllers[0]:
-                        continue  # the common F's rate row is the same block
                     blocks.append(
                         _box_block(
                             n,

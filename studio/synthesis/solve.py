@@ -291,22 +291,29 @@ def diagonal_scaling(model: TSModel, boxes: tuple[BoxRow, ...], u_max: Array) ->
     return np.diag(d)
 
 
-def lyapunov_pairs(
-    spec: DesignSpec, model: TSModel, gains: Array | None = None
-) -> tuple[tuple[int, int], ...]:
+def linear_law(spec: DesignSpec) -> bool:
+    """The spec's controller is one gain u = F x: ``gains = "linear"`` or fixed
+    gains that are all the same (one row, or r equal rows; ``one_gain``)."""
+    if isinstance(spec.gains, str):
+        return spec.gains == "linear"
+    F = np.asarray(spec.gains, dtype=float)
+    return F.ndim == 2 or one_gain(False, F)
+
+
+def lyapunov_pairs(spec: DesignSpec, model: TSModel) -> tuple[tuple[int, int], ...]:
     """Lyapunov pairs: i = j needs PDC and a common input matrix (Thm 2.2.3/3.2.3).
 
     With vertex groups (``TSModel.groups``) ``"auto"`` and differing input
     matrices give the pairs within a group (``group_pairs``): for triangular
     memberships over a periodic premise 3 r pairs instead of r^2. A linear law
-    (``gains = "linear"``, or fixed ``gains`` all the same: ``one_gain``) needs
+    (``gains = "linear"``, or fixed ``gains`` all the same: ``linear_law``) needs
     i = j only, whatever the input matrices and the controller's premises:
     its loop sum_i h_i (A_i x + B_i sigma(F x)) has no controller blend, and
     vertex i may use its own auxiliary gain H_i.
     """
     r = model.r
     diag = tuple((i, i) for i in range(r))
-    linear = one_gain(isinstance(spec.gains, str) and spec.gains == "linear", gains)
+    linear = linear_law(spec)
 
     def every() -> tuple[tuple[int, int], ...]:
         return tuple((i, j) for i in range(r) for j in range(r))
@@ -427,9 +434,8 @@ def solve_da(
         F = _symmetric_lqr(spec, model, ctrl)
     else:
         F = fixed_gains(spec, model, ctrl)
-    pairs = lyapunov_pairs(spec, model, F)
-    linear = isinstance(spec.gains, str) and spec.gains == "linear"
-    if not pdc_exact and not one_gain(linear, F) and all(i == j for i, j in pairs):
+    pairs = lyapunov_pairs(spec, model)
+    if not pdc_exact and not linear_law(spec) and all(i == j for i, j in pairs):
         notes.append(
             "PDC premise approximate: the controller blends on its own UoD "
             f"{ctrl_box} while the model uses {uod_box}; the i = j pairing of "
@@ -468,7 +474,7 @@ def solve_da(
         tau=None if act is None else act.tau,
         udot_max=None if act is None else np.asarray(spec.udot_max, dtype=float),
         nest=nest,
-        linear=linear,
+        linear=isinstance(spec.gains, str) and spec.gains == "linear",
     )
     if sym is not None and data.linear:
         raise SpecError(

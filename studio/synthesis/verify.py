@@ -634,22 +634,22 @@ def verify(
     if runs > 0:
         dt = mc_step(loop, syn.model.A, syn.model.B)
         runs = _within_budget(runs, dt, spec.mc_t_end, certified, reasons)
-    if runs > 0:
-        mc, x0 = monte_carlo(
-            loop,
-            design.P,
-            design.eta,
-            runs,
-            spec.mc_t_end,
-            syn.model.A,
-            syn.model.B,
-            rng,
-            state_limits(spec.x_max, design.state_names),
-            eta0=eta0,
-            alpha=design.alpha,
-            report=report,
-            dt=dt,
-        )
+        if runs > 0:
+            mc, x0 = monte_carlo(
+                loop,
+                design.P,
+                design.eta,
+                runs,
+                spec.mc_t_end,
+                syn.model.A,
+                syn.model.B,
+                rng,
+                state_limits(spec.x_max, design.state_names),
+                eta0=eta0,
+                alpha=design.alpha,
+                report=report,
+                dt=dt,
+            )
     mc_counter = None if mc["first"] < 0 else x0[mc["first"]]
     if mc["runs"]:
         kinds = ", ".join(

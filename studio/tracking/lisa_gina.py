@@ -1616,11 +1616,9 @@ def _codesigned_da(
     D = np.ones(model.n_hat)  # type: ignore[attr-defined]
     D[model.n :] = -1.0  # type: ignore[attr-defined]
     G = np.asarray(ed.design.gains, dtype=float) * D[None, None, :]
-    if linear:
-        da = _error_da(model, ed, G[0], D, float(alpha), "over")
-        return da, G[0], None
-    da = _error_da(model, ed, G, D, float(alpha), "over")
-    return da, G, np.asarray(model.t, dtype=float)  # type: ignore[attr-defined]
+    F = G[0] if linear else G
+    times = None if linear else np.asarray(model.t, dtype=float)  # type: ignore[attr-defined]
+    return _error_da(model, ed, F, D, float(alpha), "over"), F, times
 
 
 BALLBOT_E0 = (0.5, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0)

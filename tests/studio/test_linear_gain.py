@@ -17,7 +17,7 @@ from tsstudio.lmi.setpoint import da_problem
 from tsstudio.lmi.symmetry import Symmetry
 from tsstudio.presets import get_preset
 from tsstudio.synthesis.pipeline import synthesize
-from tsstudio.synthesis.solve import solve_da
+from tsstudio.synthesis.solve import build_model, lyapunov_pairs, solve_da
 from tsstudio.tracking.error import project_gain, vtol_error_model
 from tsstudio.tracking.lisa_gina import vtol_scenario
 from tsstudio.tracking.vtol import evasive_trajectory
@@ -130,5 +130,10 @@ def test_a_fixed_common_gain_is_a_linear_law_too():
     v = synthesize(fixed_spec).verification
     assert v is not None and v.verdict == "certified", v.reasons
     assert v.lmi_checked == fixed.solver.lmi_count
+    # "diagonal" is exact for it too: accepted, also by the session's check
+    # (lyapunov_pairs on the spec alone), and one row of gains is the same law
+    diag = tuple((i, i) for i in range(16))
+    one_row = spec.replace(gains=lin.sol.F[0], pairs="diagonal")
+    assert lyapunov_pairs(one_row, build_model(one_row)) == diag
     two = np.concatenate([lin.sol.F[:1], 1.01 * lin.sol.F[1:]])
     assert len(solve_da(spec.replace(gains=two)).data.pairs) == 256

@@ -44,7 +44,7 @@ def test_diagonal_pairs_are_refused_where_b_differs(monkeypatch):
     import tsstudio.synthesis.solve as solve_mod
 
     monkeypatch.setattr(
-        solve_mod, "lyapunov_pairs", lambda s, m, *_: tuple((i, i) for i in range(m.r))
+        solve_mod, "lyapunov_pairs", lambda s, m: tuple((i, i) for i in range(m.r))
     )
     v = synthesize(spec).verification
     assert not v.lmi_ok and v.min_margin < -1 and "input matrices differ" in v.binding
