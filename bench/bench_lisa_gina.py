@@ -89,18 +89,14 @@ def printed_gain_decay(times: int = 401) -> None:
     F = np.asarray(VTOL_F_12_21, dtype=float)
     ts = np.linspace(0.0, traj.t_e, times)
     out = evaluate(traj.coefficients, traj.t_e, ts, p)
-    h, absc = 1e-6, np.zeros(times)
-    for k in range(times):
-        xT = np.concatenate([out["x"][:, k], out["u"][:, k]])
-        vT = out["v"][:, k]
-        J = np.zeros((8, 8))
-        for j in range(8):
-            d = np.zeros(8)
-            d[j] = h
-            up = augmented_field(xT + d, vT - F @ d, p)
-            dn = augmented_field(xT - d, vT + F @ d, p)
-            J[:, j] = (up - dn) / (2 * h)
-        absc[k] = np.max(np.linalg.eigvals(J).real)
+    xT = np.concatenate([out["x"], out["u"]]).T[:, None, :]  # (times, 1, 8)
+    vT = out["v"].T[:, None, :]
+    d = 1e-6 * np.eye(8)  # one perturbed state per column: (8, 8)
+    dv = d @ F.T  # v = v_T + F (x_T - x): the perturbation's input, (8, 2)
+    up = augmented_field(xT + d, vT - dv, p)  # (times, 8 columns, 8)
+    dn = augmented_field(xT - d, vT + dv, p)
+    J = np.swapaxes((up - dn) / 2e-6, 1, 2)  # J[k, :, j] = d field / d x_j
+    absc = np.max(np.linalg.eigvals(J).real, axis=1)
     k = int(np.argmax(absc))
     print(
         f"  (12.21) on the nonlinear loop, {times} times: spectral abscissa "
